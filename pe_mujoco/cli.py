@@ -1,0 +1,285 @@
+"""``pe-mujoco``: run the paper's pursuit and evasion laws on ideal unicycles and in MuJoCo.
+
+Sub-commands: ``list``, ``show``, ``run``, ``reproduce``, ``view``, ``bench``. Every error in
+the input (unknown scenario or key, a value out of range, a malformed file) prints one line
+``pe-mujoco: error: ...`` naming the field and the allowed values, and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+from pe_mujoco.scenarios import (
+    PAPER_CASES,
+    Scenario,
+    ScenarioError,
+    get_scenario,
+    list_scenarios,
+    load_scenario_dict,
+    parse_override,
+)
+
+MODELS = ("kinematic", "mujoco", "both")
+
+
+class CliError(Exception):
+    """An input error to report in one line with exit code 2."""
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def build_scenario(name: str, sets: list[str] | None, seed: int | None) -> Scenario:
+    overrides = dict(parse_override(s) for s in (sets or []))
+    if seed is not None:
+        overrides["seed"] = seed
+    return get_scenario(name, overrides)
+
+
+def _note_conditions(scenario: Scenario) -> None:
+    report = scenario.conditions()
+    if report is not None and not report.all_hold:
+        bad = ", ".join(c.name for c in report.violated())
+        print(
+            f"note: {scenario.name}: {report.theorem} sufficient conditions not met ({bad}); "
+            "running anyway, bounds reported as null",
+            file=sys.stderr,
+        )
+
+
+def run_model(scenario: Scenario, model: str, seed: int = 0):
+    """Simulate ``scenario`` in 'kinematic' or 'mujoco'; returns (Trajectory, summary dict)."""
+    from pe_mujoco.summary import summarize
+
+    if model == "kinematic":
+        from pe_mujoco.kinematic import simulate
+
+        traj = simulate(scenario)
+        return traj, summarize(scenario, traj, "kinematic")
+    try:
+        from pe_mujoco import mujoco_sim
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise CliError(f"--model mujoco is unavailable: {e}") from None
+    traj = mujoco_sim.simulate_mujoco(scenario, seed=seed)
+    summary = summarize(scenario, traj, "mujoco")
+    summary.update(mujoco_sim.physical_summary(scenario, traj))
+    return traj, summary
+
+
+def run_to_dir(
+    scenario: Scenario,
+    model: str,
+    out: Path,
+    plot: bool = False,
+    rrd: Path | None = None,
+    video: Path | None = None,
+    quiet: bool = False,
+) -> dict[str, Any]:
+    """Run one scenario and write summary.json, trajectory.npz (and comparison.json for
+    ``both``) under ``out``. Returns {model: summary} (+ 'comparison')."""
+    models = ("kinematic", "mujoco") if model == "both" else (model,)
+    results: dict[str, Any] = {}
+    trajs = {}
+    for m in models:
+        d = out / m if model == "both" else out
+        traj, summary = run_model(scenario, m, seed=scenario.seed)
+        d.mkdir(parents=True, exist_ok=True)
+        traj.save(d / "trajectory.npz")
+        _write_json(d / "summary.json", summary)
+        results[m], trajs[m] = summary, traj
+        if not quiet:
+            ct = summary["capture_time"]
+            print(
+                f"{scenario.name} [{m}]: {summary['status']}"
+                + (f" at {ct:.4f} s" if ct is not None else "")
+                + f", range {summary['min_range']:.4f}..{summary['max_range']:.4f} m"
+                + f" -> {d / 'summary.json'}"
+            )
+    if model == "both":
+        from pe_mujoco.compare import compare
+
+        comp = compare(trajs["kinematic"], trajs["mujoco"])
+        _write_json(out / "comparison.json", comp)
+        results["comparison"] = comp
+    if plot:
+        from pe_mujoco.plots import plot_run
+        from pe_mujoco.summary import bound_curves
+
+        first = next(iter(trajs.values()))
+        png = plot_run(trajs, bound_curves(scenario, first.t), out / "figure.png", title=scenario.name)
+        if not quiet:
+            print(f"figure -> {png}")
+    if rrd is not None:
+        from pe_mujoco.recording import record_run
+
+        record_run(scenario, trajs, rrd)
+        if not quiet:
+            print(f"recording -> {rrd}")
+    if video is not None:
+        from pe_mujoco.video import render_video
+
+        render_video(scenario, video)
+        if not quiet:
+            print(f"video -> {video}")
+    return results
+
+
+# --- sub-commands ----------------------------------------------------------------------
+def cmd_list(args: argparse.Namespace) -> int:
+    for name in list_scenarios():
+        data = load_scenario_dict(name)
+        print(f"{name:16s} {data.get('role', ''):8s} {data.get('description', '')}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    s = build_scenario(args.scenario, args.set, args.seed)
+    print(json.dumps(s.to_dict(), indent=2, default=str))
+    print(f"initial (rho, delta, gamma) = {s.initial_errors}")
+    report = s.conditions()
+    if report is not None:
+        print(report)
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    s = build_scenario(args.scenario, args.set, args.seed)
+    _note_conditions(s)
+    out = Path(args.out) if args.out else Path("out") / s.name
+    run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video)
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from pe_mujoco.reproduce import reproduce
+
+    reproduce(
+        Path(args.out),
+        cases=args.cases or list(PAPER_CASES),
+        models=args.model,
+        videos=not args.no_video,
+        recordings=not args.no_rrd,
+        seed=args.seed or 0,
+    )
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    import shutil
+    import subprocess
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise CliError(f"recording {str(path)!r} does not exist")
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    return subprocess.call([exe, str(path)])
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from experiments import bench  # type: ignore[import-not-found]
+
+    return int(bench.main(args.bench_args) or 0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="pe-mujoco",
+        description=(
+            "Global directional pursuit (Theorem 2) and evasion (Theorem 3) feedbacks of Wang & "
+            "Krstic on ideal unicycles ('kinematic') and on MuJoCo differential-drive robots "
+            "('mujoco'). All quantities in SI units: m, s, rad."
+        ),
+        epilog=(
+            "examples:\n"
+            "  pe-mujoco list\n"
+            "  pe-mujoco run pursuit-case1 --model kinematic --out out/p1\n"
+            "  pe-mujoco run pursuit-case2 --set capture_radius=0.05 --set law.k=0.5\n"
+            "  pe-mujoco run my_scenario.toml --model both --plot\n"
+            "  pe-mujoco reproduce --out report"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sp = sub.add_parser("list", help="list the built-in scenarios")
+    sp.set_defaults(func=cmd_list)
+
+    def scenario_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "scenario",
+            help=f"built-in name ({', '.join(list_scenarios())}) or a scenario .toml file",
+        )
+        sp.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY=VALUE",
+            help="override a scenario key with a dotted name, e.g. capture_radius=0.05, "
+            "law.k=0.5, evader.theta=pi/4, mujoco.friction=0.3 (repeatable)",
+        )
+        sp.add_argument("--seed", type=int, default=None, help="random seed (default: scenario's)")
+
+    sp = sub.add_parser("show", help="print a scenario, its initial errors and the theorem's conditions")
+    scenario_args(sp)
+    sp.set_defaults(func=cmd_show)
+
+    sp = sub.add_parser(
+        "run",
+        help="run one scenario, write summary.json and trajectory.npz",
+        description="Run one scenario. Writes DIR/summary.json and DIR/trajectory.npz; with "
+        "--model both, DIR/kinematic/, DIR/mujoco/ and DIR/comparison.json.",
+    )
+    scenario_args(sp)
+    sp.add_argument("--model", choices=MODELS, default="kinematic",
+                    help="ideal unicycles, MuJoCo robots, or both with a comparison")  # fmt: skip
+    sp.add_argument("--out", metavar="DIR", help="output folder (default out/SCENARIO)")
+    sp.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper layout)")
+    sp.add_argument("--rrd", type=Path, metavar="FILE", help="write a rerun recording (.rrd)")
+    sp.add_argument("--video", type=Path, metavar="FILE", help="render an .mp4 of the MuJoCo run")
+    sp.set_defaults(func=cmd_run)
+
+    sp = sub.add_parser(
+        "reproduce",
+        help="the paper's four cases, kinematic and MuJoCo, with figures and a summary table",
+    )
+    sp.add_argument("--out", default="report", metavar="DIR", help="report folder (default report)")
+    sp.add_argument("--cases", nargs="*", choices=list(PAPER_CASES), help="subset of the cases")
+    sp.add_argument("--model", choices=MODELS, default="both", help="which models (default both)")
+    sp.add_argument("--no-video", action="store_true", help="skip the videos")
+    sp.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")
+    sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("view", help="open a .rrd recording in the rerun viewer")
+    sp.add_argument("file", help="the .rrd file")
+    sp.set_defaults(func=cmd_view)
+
+    sp = sub.add_parser("bench", help="throughput of our episode loop against a bare mj_step loop")
+    sp.add_argument("bench_args", nargs=argparse.REMAINDER, help="arguments for experiments/bench.py")
+    sp.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*sufficient conditions violated.*")
+            return int(args.func(args) or 0)
+    except (ScenarioError, CliError, ValueError) as e:
+        print(f"pe-mujoco: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pe-mujoco: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,432 @@
+"""Scenarios as data: the paper's four cases and user TOML files.
+
+A scenario file is TOML (see ``pe_mujoco/scenarios/*.toml`` and the README)::
+
+    name, role ("pursuit" | "evasion"), description
+    omega_max        known bound on the opponent's turn rate (rad/s), > 0
+    capture_radius   capture when rho <= capture_radius (m), > 0        [default 0.01]
+    rho_min          evasion safety margin (m), > 0; a breach stops the run
+    t_final          time limit (s), > 0
+    sample_dt        output grid step (s), > 0                          [default 0.01]
+    seed             for seeded strategies and noise                    [default 0]
+    [pursuer] / [evader]   x (m), y (m), theta (rad): initial poses
+    [law]            the agent's law (pursuer in pursuit, evader in evasion):
+                     kind = "global" (Theorem 2 / 3), "half-global" or "pure-pursuit"
+                     (pursuit only); epsilon, c0, c (m/s), k (1/s), eta (optional);
+                     v_max (m/s), omega_cap (rad/s) for half-global; gain (1/s), speed (m/s)
+                     for pure-pursuit
+    [opponent]       kind = "sinusoids" | "tanh-los" | "constant" | "bang-bang" | "random";
+                     speed (m/s) and the kind's parameters (see controllers.strategies)
+    [mujoco]         options of the MuJoCo model (see pe_mujoco.mujoco_sim.MujocoConfig)
+
+Numbers may be written as strings with pi ("pi/2", "-3*pi/4"). ``--set key=value`` on the
+command line takes dotted keys (``law.k=0.5``, ``capture_radius=0.05``, ``evader.x=10``).
+Every bad value raises :class:`ScenarioError` naming the field and the allowed range.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import math
+import operator
+import tomllib
+import warnings
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from controllers.angles import polar_errors_wrapped
+from controllers.baselines import HalfGlobalPursuit, PurePursuit
+from controllers.conditions import ConditionReport, check_evasion, check_pursuit
+from controllers.evasion import EvasionGains, EvasionLaw
+from controllers.pursuit import PursuitGains, PursuitLaw
+from controllers.strategies import BangBang, ConstantTurn, RandomSmooth, Sinusoids, TanhLOS
+
+ROLES = ("pursuit", "evasion")
+LAW_KINDS = {"pursuit": ("global", "half-global", "pure-pursuit"), "evasion": ("global",)}
+OPPONENT_KINDS = ("sinusoids", "tanh-los", "constant", "bang-bang", "random")
+
+
+class ScenarioError(ValueError):
+    """A scenario, file or override is invalid; the message names the field and the range."""
+
+
+# --- numbers written with pi ------------------------------------------------------------
+_OPS = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+    ast.USub: operator.neg,
+    ast.UAdd: operator.pos,
+}
+
+
+def _eval_number(node: ast.AST) -> float:
+    if isinstance(node, ast.Constant) and isinstance(node.value, int | float):
+        return float(node.value)
+    if isinstance(node, ast.Name) and node.id == "pi":
+        return math.pi
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+        return _OPS[type(node.op)](_eval_number(node.left), _eval_number(node.right))
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
+        return _OPS[type(node.op)](_eval_number(node.operand))
+    raise ValueError("not a number expression")
+
+
+def to_float(name: str, value: Any) -> float:
+    """A float from a number or an expression string of numbers and pi ("pi/2")."""
+    if isinstance(value, bool):
+        raise ScenarioError(f"{name}={value!r}: expected a number")
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return _eval_number(ast.parse(value.strip(), mode="eval").body)
+        except (SyntaxError, ValueError, ZeroDivisionError):
+            pass
+    raise ScenarioError(f"{name}={value!r}: expected a number (SI units; 'pi' allowed)")
+
+
+def _check(name: str, value: float, ok: bool, allowed: str) -> None:
+    if not (ok and math.isfinite(value)):
+        raise ScenarioError(f"{name}={value!r} is out of range: allowed {allowed}")
+
+
+# --- configuration dataclasses ----------------------------------------------------------
+@dataclass(frozen=True)
+class Pose:
+    """Planar pose: x (m), y (m), theta (rad, heading from the x axis)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.x, self.y, self.theta)
+
+
+@dataclass(frozen=True)
+class LawConfig:
+    """The agent's feedback law. See module docstring for kinds; units SI."""
+
+    kind: str = "global"
+    epsilon: float = 0.2
+    c0: float = 1.0
+    c: float = 5.0  # m/s
+    k: float = 0.1  # 1/s
+    eta: float | None = None  # rad; None: the largest admissible (eq. eta)
+    v_max: float = 3.0  # m/s, half-global speed cap
+    omega_cap: float = 10.0  # rad/s, half-global turn-rate cap
+    gain: float = 1.0  # 1/s, pure pursuit
+    speed: float | None = None  # m/s, pure pursuit; None: (1 + epsilon) * opponent speed
+
+
+@dataclass(frozen=True)
+class OpponentConfig:
+    """The opponent's scripted strategy (controllers.strategies). Units SI."""
+
+    kind: str = "constant"
+    speed: float = 1.0  # m/s
+    sin_terms: tuple[tuple[float, float], ...] = ()  # ((amplitude rad/s, frequency rad/s),)
+    cos_terms: tuple[tuple[float, float], ...] = ()
+    gain: float = 1.0  # tanh-los: omega = gain tanh(gamma)
+    switch_off_time: float | None = None  # s, tanh-los
+    omega0: float = 0.0  # rad/s, constant
+    amplitude: float = 1.0  # rad/s, bang-bang
+    period: float = 10.0  # s, bang-bang
+    omega_bound: float | None = None  # rad/s, random; None: the scenario's omega_max
+    n_terms: int = 5  # random
+    max_frequency: float = 1.0  # rad/s, random
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run's full specification (immutable). Build with :func:`get_scenario`."""
+
+    name: str
+    role: str
+    pursuer: Pose
+    evader: Pose
+    law: LawConfig
+    opponent: OpponentConfig
+    omega_max: float
+    t_final: float
+    capture_radius: float = 0.01
+    rho_min: float | None = None
+    sample_dt: float = 0.01
+    seed: int = 0
+    description: str = ""
+    mujoco: dict[str, Any] = field(default_factory=dict)
+
+    # -- derived --------------------------------------------------------------------
+    @property
+    def initial_errors(self) -> tuple[float, float, float]:
+        """(rho0 m, delta0 rad, gamma0 rad), angles wrapped to (-pi, pi]."""
+        rho, d, g = polar_errors_wrapped(self.pursuer.as_tuple(), self.evader.as_tuple())
+        return float(rho), float(d), float(g)
+
+    @property
+    def opponent_speed(self) -> float:
+        return self.opponent.speed
+
+    def pursuit_gains(self) -> PursuitGains:
+        return PursuitGains(self.law.epsilon, self.law.c0, self.law.c, self.law.k)
+
+    def evasion_gains(self) -> EvasionGains:
+        assert self.rho_min is not None
+        return EvasionGains(self.law.epsilon, self.law.c0, self.law.c, self.law.k, self.rho_min)
+
+    def make_agent(self):
+        """The agent's law: ``command(t, rho, delta, gamma) -> (v, omega)``."""
+        L = self.law
+        if self.role == "evasion":
+            return EvasionLaw(self.evasion_gains(), self.opponent.speed)
+        if L.kind == "global":
+            return PursuitLaw(self.pursuit_gains(), self.opponent.speed)
+        if L.kind == "half-global":
+            return HalfGlobalPursuit(
+                self.opponent.speed, L.epsilon, L.c0, L.c, L.v_max, L.omega_cap
+            )
+        speed = L.speed if L.speed is not None else (1 + L.epsilon) * self.opponent.speed
+        return PurePursuit(speed=speed, gain=L.gain)
+
+    def make_opponent(self):
+        """The opponent's strategy: ``command(t, rho, delta, gamma) -> (v, omega)``."""
+        o = self.opponent
+        if o.kind == "sinusoids":
+            return Sinusoids(o.speed, o.sin_terms, o.cos_terms)
+        if o.kind == "tanh-los":
+            return TanhLOS(o.speed, o.gain, o.switch_off_time)
+        if o.kind == "constant":
+            return ConstantTurn(o.speed, o.omega0)
+        if o.kind == "bang-bang":
+            return BangBang(o.speed, o.amplitude, o.period)
+        bound = self.omega_max if o.omega_bound is None else o.omega_bound
+        return RandomSmooth(o.speed, bound, self.seed, o.n_terms, o.max_frequency)
+
+    def conditions(self) -> ConditionReport | None:
+        """The theorem's sufficient conditions for the global law, else None."""
+        if self.law.kind != "global":
+            return None
+        if self.role == "pursuit":
+            return check_pursuit(
+                self.pursuit_gains(), self.opponent.speed, self.omega_max, self.law.eta
+            )
+        return check_evasion(
+            self.evasion_gains(),
+            self.opponent.speed,
+            self.omega_max,
+            self.initial_errors[0],
+            self.law.eta,
+        )
+
+    def breakpoints(self) -> list[float]:
+        """Times (s) where the opponent's strategy switches (for exact integration)."""
+        o = self.opponent
+        pts: list[float] = []
+        if o.kind == "tanh-los" and o.switch_off_time is not None:
+            pts.append(o.switch_off_time)
+        if o.kind == "bang-bang":
+            n = int(self.t_final / (0.5 * o.period))
+            pts.extend(0.5 * o.period * i for i in range(1, n + 1))
+        return [p for p in pts if 0.0 < p < self.t_final]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    # -- validation -----------------------------------------------------------------
+    def validate(self) -> Scenario:
+        """Check every field; raise ScenarioError naming the first bad one. Returns self."""
+        if self.role not in ROLES:
+            raise ScenarioError(f"role={self.role!r}: allowed {', '.join(ROLES)}")
+        kinds = LAW_KINDS[self.role]
+        if self.law.kind not in kinds:
+            raise ScenarioError(
+                f"law.kind={self.law.kind!r}: allowed for role {self.role!r}: {', '.join(kinds)}"
+            )
+        if self.opponent.kind not in OPPONENT_KINDS:
+            raise ScenarioError(
+                f"opponent.kind={self.opponent.kind!r}: allowed {', '.join(OPPONENT_KINDS)}"
+            )
+        _check("omega_max", self.omega_max, self.omega_max > 0, "omega_max > 0 (rad/s)")
+        _check("t_final", self.t_final, self.t_final > 0, "t_final > 0 (s)")
+        _check("capture_radius", self.capture_radius, self.capture_radius > 0, "> 0 (m)")
+        _check("sample_dt", self.sample_dt, 0 < self.sample_dt <= self.t_final, "0 < dt <= t_final")
+        _check("opponent.speed", self.opponent.speed, self.opponent.speed > 0, "speed > 0 (m/s)")
+        rho0 = self.initial_errors[0]
+        _check("initial range rho0", rho0, rho0 > self.capture_radius, "rho0 > capture_radius")
+        if self.role == "evasion":
+            if self.rho_min is None:
+                raise ScenarioError("rho_min is required for role 'evasion': allowed rho_min > 0 (m)")
+            _check("rho_min", self.rho_min, self.rho_min > 0, "rho_min > 0 (m)")
+            _check("rho0", rho0, rho0 > self.rho_min, f"rho0 > rho_min = {self.rho_min:g} (m)")
+        try:
+            self.make_agent()
+            opp = self.make_opponent()
+            self.conditions()
+        except ScenarioError:
+            raise
+        except ValueError as e:  # from controllers: already names the field
+            raise ScenarioError(f"{self.name}: {e}") from None
+        if opp.omega_bound > self.omega_max * (1 + 1e-12):
+            warnings.warn(
+                f"opponent's turn rate can reach {opp.omega_bound:g} rad/s > omega_max = "
+                f"{self.omega_max:g} rad/s: the theorem's bound assumption fails",
+                stacklevel=2,
+            )
+        return self
+
+
+# --- building from dictionaries, files and overrides ------------------------------------
+_SECTIONS = {"pursuer": Pose, "evader": Pose, "law": LawConfig, "opponent": OpponentConfig}
+_TOP_FLOATS = ("omega_max", "t_final", "capture_radius", "rho_min", "sample_dt")
+
+
+def _coerce(cls, section: str, data: dict[str, Any]):
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kw: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise ScenarioError(
+                f"unknown key {section}.{key}: allowed {', '.join(section + '.' + f for f in fields)}"
+            )
+        name = f"{section}.{key}"
+        ftype = str(fields[key].type)
+        if ftype == "str":
+            kw[key] = str(value)
+        elif "tuple" in ftype:
+            try:
+                kw[key] = tuple(
+                    (to_float(name, a), to_float(name, b)) for a, b in (value or ())
+                )
+            except (TypeError, ValueError):
+                raise ScenarioError(
+                    f"{name}={value!r}: expected a list of [amplitude, frequency] pairs"
+                ) from None
+        elif ftype == "int":
+            if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
+                raise ScenarioError(f"{name}={value!r}: expected an integer")
+            kw[key] = int(value)
+        elif value is None or (isinstance(value, str) and value.lower() == "none"):
+            if "None" not in ftype:
+                raise ScenarioError(f"{name}: a value is required")
+            kw[key] = None
+        else:
+            kw[key] = to_float(name, value)
+    return cls(**kw)
+
+
+def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Scenario:
+    """Build and validate a Scenario from a nested dict (the TOML structure)."""
+    data = dict(data)
+    allowed_top = {f.name for f in dataclasses.fields(Scenario)}
+    for key in data:
+        if key not in allowed_top:
+            raise ScenarioError(f"unknown key {key!r}: allowed {', '.join(sorted(allowed_top))}")
+    for req in ("role", "omega_max", "t_final", "pursuer", "evader"):
+        if req not in data:
+            raise ScenarioError(f"missing required key {req!r}")
+    kw: dict[str, Any] = {"name": str(data.get("name", default_name)), "role": str(data["role"])}
+    for sec, cls in _SECTIONS.items():
+        sub = data.get(sec, {})
+        if not isinstance(sub, dict):
+            raise ScenarioError(f"[{sec}] must be a table, got {sub!r}")
+        kw[sec] = _coerce(cls, sec, sub)
+    for key in _TOP_FLOATS:
+        if key in data and data[key] is not None:
+            kw[key] = to_float(key, data[key])
+    if "seed" in data:
+        seed = data["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ScenarioError(f"seed={seed!r}: expected an integer >= 0")
+        kw["seed"] = seed
+    kw["description"] = str(data.get("description", ""))
+    mj = data.get("mujoco", {})
+    if not isinstance(mj, dict):
+        raise ScenarioError(f"[mujoco] must be a table, got {mj!r}")
+    kw["mujoco"] = dict(mj)
+    return Scenario(**kw).validate()
+
+
+def _builtin_dir():
+    return resources.files("pe_mujoco") / "scenarios"
+
+
+def list_scenarios() -> list[str]:
+    """Names of the built-in scenarios."""
+    return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario_dict(name_or_path: str | Path) -> dict[str, Any]:
+    """The raw nested dict of a built-in scenario name or a TOML file path."""
+    p = Path(name_or_path)
+    if str(name_or_path) in list_scenarios():
+        text = (_builtin_dir() / f"{name_or_path}.toml").read_text()
+        src = f"built-in scenario {name_or_path}"
+    elif p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise ScenarioError(f"scenario file {str(p)!r} does not exist")
+        text, src = p.read_text(), str(p)
+    else:
+        raise ScenarioError(
+            f"unknown scenario {str(name_or_path)!r}: allowed {', '.join(list_scenarios())} "
+            "or a path to a .toml file"
+        )
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{src}: malformed TOML: {e}") from None
+    data.setdefault("name", p.stem if src == str(p) else str(name_or_path))
+    return data
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """'a.b=value' -> ('a.b', value); the value is read as a TOML literal, else a string."""
+    if "=" not in item:
+        raise ScenarioError(f"--set {item!r}: expected key=value (e.g. law.k=0.5)")
+    key, raw = item.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    if not key:
+        raise ScenarioError(f"--set {item!r}: empty key")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``data`` with dotted-key overrides applied (validation happens after)."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for key, value in overrides.items():
+        parts = key.split(".")
+        if len(parts) == 1:
+            out[key] = value
+        elif len(parts) == 2:
+            sec, sub = parts
+            if sec not in _SECTIONS and sec != "mujoco":
+                raise ScenarioError(
+                    f"unknown section in key {key!r}: allowed {', '.join([*_SECTIONS, 'mujoco'])}"
+                )
+            out.setdefault(sec, {})
+            if not isinstance(out[sec], dict):
+                raise ScenarioError(f"[{sec}] must be a table")
+            out[sec][sub] = value
+        else:
+            raise ScenarioError(f"key {key!r}: at most one dot (section.key)")
+    return out
+
+
+def get_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """A validated Scenario from a built-in name or TOML path, with dotted-key overrides."""
+    data = load_scenario_dict(name_or_path)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return scenario_from_dict(data, default_name=str(name_or_path))
+
+
+PAPER_CASES = ("pursuit-case1", "pursuit-case2", "evasion-case1", "evasion-case2")

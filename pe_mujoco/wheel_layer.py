@@ -1,0 +1,80 @@
+"""The robot-side layer between a unicycle law and the MuJoCo wheel servos.
+
+At the control rate (default 100 Hz) a :class:`WheelLayer` takes the law's command
+(v m/s, omega rad/s), applies the ROS 2 style velocity/acceleration/jerk limits, the inverse
+kinematics with the *controller's nominal* wheel radius and track (which may differ from the
+model's: calibration error), and the wheel-speed saturation policy, and returns wheel speed
+set points (rad/s). The set points are written to the velocity actuators' ``ctrl`` and held
+(zero-order hold) over the physics sub-steps until the next control step.
+
+All of the mathematics is :class:`controllers.wheels.WheelCommandMapper`; this module only
+fixes the control period and the nominal geometry. Units: m, s, rad, m/s, rad/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from controllers.wheels import AxisLimits, WheelCommand, WheelCommandMapper, WheelGeometry
+from pe_mujoco import constants as C
+
+
+@dataclass(frozen=True)
+class WheelLayerConfig:
+    """Controller-side wheel parameters.
+
+    Attributes:
+        control_dt: control period (s), > 0.
+        radius: nominal wheel radius the IK uses (m); the calibrated rolling radius by
+            default.
+        track: nominal track the IK uses (m).
+        w_max: wheel speed limit (rad/s); None = no limit in the controller (the actuator's
+            ctrlrange still clamps).
+        policy: saturation policy, "clip", "scale" or "steer-first".
+        linear: rate limits of v (m/s, m/s^2, m/s^3); None = unlimited.
+        angular: rate limits of omega (rad/s, rad/s^2, rad/s^3); None = unlimited.
+    """
+
+    control_dt: float = 0.01
+    radius: float = C.ROLLING_RADIUS_M
+    track: float = C.TRACK_M
+    w_max: float | None = C.WHEEL_SPEED_LIMIT_RAD_S
+    policy: str = "scale"
+    linear: AxisLimits | None = None
+    angular: AxisLimits | None = None
+
+    @property
+    def geometry(self) -> WheelGeometry:
+        return WheelGeometry(self.radius, self.track)
+
+
+class WheelLayer:
+    """Unicycle command -> wheel set points (rad/s), one robot, fixed control period."""
+
+    def __init__(self, config: WheelLayerConfig | None = None) -> None:
+        self.config = WheelLayerConfig() if config is None else config
+        if not self.config.control_dt > 0:
+            raise ValueError(f"control_dt must be > 0 s, got {self.config.control_dt!r}")
+        self.geometry = self.config.geometry
+        self._mapper = WheelCommandMapper(
+            self.geometry,
+            w_max=self.config.w_max,
+            policy=self.config.policy,
+            linear=self.config.linear,
+            angular=self.config.angular,
+        )
+        self._dt = float(self.config.control_dt)
+
+    def reset(self, v0: float = 0.0, omega0: float = 0.0) -> None:
+        """Start the rate limiters from a steady command (v0 m/s, omega0 rad/s)."""
+        self._mapper.reset(v0, omega0)
+
+    def __call__(self, v: float, omega: float) -> WheelCommand:
+        """Wheel set points and applied command for the law's (v m/s, omega rad/s)."""
+        return self._mapper(v, omega, self._dt)
+
+    def wheels_for(self, v: float, omega: float) -> tuple[float, float]:
+        """Plain IK (no limits): wheel speeds (rad/s) for (v m/s, omega rad/s)."""
+        half = 0.5 * self.geometry.track * omega
+        r = self.geometry.radius
+        return (v - half) / r, (v + half) / r
