@@ -6,10 +6,11 @@ HalfGlobalPursuit: the half-global law of Krstić 2026 as the paper's first rema
 defined only where cos(gamma) > 0 (the favourable half). What this implementation does:
     * inside the domain, v_p is capped at ``v_max`` (m/s) and omega_p at +/-``omega_cap``
       (rad/s), since both grow without bound as cos(gamma) -> 0;
-    * outside (cos(gamma) <= 0) the law is undefined: the pursuer drives at v_max and turns at
-      omega_cap towards gamma = 0 (sign of gamma), and ``in_domain`` is False for that step so
-      runners flag it. This is our choice, not the original paper's: it makes "leaves its
-      domain" observable instead of a NaN.
+    * outside (cos(gamma) <= 0) the speed law would ask for v_p <= 0, which a forward-only
+      vehicle cannot do: the pursuer drives at v_max and keeps applying the steering formula
+      (still capped at omega_cap), whose tan(gamma) has changed sign there; ``in_domain`` is
+      False for that step so runners can flag it. This continuation is our choice: it is the
+      law's own formula run where it is no longer valid, with no recovery logic added.
 PurePursuit: constant speed, omega_p = gain * gamma (turn the heading onto the LOS).
 
 State, units: rho (m), delta and gamma (rad, continuous representatives); outputs (m/s, rad/s).
@@ -67,8 +68,8 @@ class HalfGlobalPursuit:
         v = np.where(inside, np.minimum((1 + self.epsilon) * v_e / safe_c, self.v_max), self.v_max)
         gt = np.tan(gamma) + self.c0 * np.asarray(delta, dtype=float)
         w_in = self.c * gt / (safe_c * safe_c) / rho
-        w = np.where(inside, w_in, np.sign(gamma) * self.omega_cap)
-        w = np.clip(w, -self.omega_cap, self.omega_cap)
+        w_out = self.c * gt / (cg * cg + 1e-12) / rho  # sec^2 stays finite at cos = 0
+        w = np.clip(np.where(inside, w_in, w_out), -self.omega_cap, self.omega_cap)
         return (v if v.ndim else float(v)), (w if w.ndim else float(w))
 
     def reorientation_error(self, rho, delta, gamma):

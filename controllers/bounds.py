@@ -5,8 +5,8 @@ Pursuit (Theorem 2), with gamma_tilde_0 = gamma0 + arctan(tanh(c0 delta0)):
     T2 = 2 rho0/(eps v_e) + (6 + 5 eps)/eps * T1           capture time T <= T2 (eq. T1)
     rho_bar(t): two-phase range majorant                                          (eq. rho_bar)
     max rho <= rho0 + (1+eps) v_e/k |gt0| [1 + c0 omega_M/k + |gt0|/4]            (eq. bound_rho)
-    max |gamma_tilde| <= max{|gt0|, c0 omega_M/k}                                 (eq. bound_tilde_gamma)
-    |gamma_tilde(t)| <= e^{-kt}|gt0| + c0 omega_M/k (1 - e^{-kt})                 (eq. tilde_gamma_bound)
+    max |gamma_tilde| <= max{|gt0|, c0 omega_M/k}                      (eq. bound_tilde_gamma)
+    |gamma_tilde(t)| <= e^{-kt}|gt0| + c0 omega_M/k (1 - e^{-kt})      (eq. tilde_gamma_bound)
     (1+eps) v_e <= v_p < sqrt(2)(1+eps) v_e                                       (eq. bound_vp)
 Evasion (Theorem 3), with delta_tilde_0 = delta0 - arctan(tanh(c0 phi0)), r0 = rho0 - rho_min,
 nu = c - (3 + 2 eps) v_p:

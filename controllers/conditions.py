@@ -128,7 +128,9 @@ def check_pursuit(
     k_min = c0 * omega_max / e
     conds = (
         Condition("c0 >= max(1, c0*)", c0 >= max(1.0, c0s), f"c0={c0:g}, c0*={c0s:.4g}"),
-        Condition("c > eps*v_e", c > eps * evader_speed, f"c={c:g}, eps*v_e={eps * evader_speed:g}"),
+        Condition(
+            "c > eps*v_e", c > eps * evader_speed, f"c={c:g}, eps*v_e={eps * evader_speed:g}"
+        ),
         Condition("eta", eta_condition_holds(e, eps), f"eta={e:.4g}, eta_max={eta_max(eps):.4g}"),
         Condition("k > c0*omega_M/eta", k > k_min, f"k={k:g}, c0*omega_M/eta={k_min:.4g}"),
     )
@@ -156,7 +158,9 @@ def check_evasion(
         Condition("c > (3+2eps)*v_p", c > c_min, f"c={c:g}, (3+2eps)*v_p={c_min:g}"),
         Condition("eta", eta_condition_holds(e, eps), f"eta={e:.4g}, eta_max={eta_max(eps):.4g}"),
         Condition("k > c0*omega_M/eta", k > k_min, f"k={k:g}, c0*omega_M/eta={k_min:.4g}"),
-        Condition("rho0 > rho_min", rho0 > gains.rho_min, f"rho0={rho0:g}, rho_min={gains.rho_min:g}"),
+        Condition(
+            "rho0 > rho_min", rho0 > gains.rho_min, f"rho0={rho0:g}, rho_min={gains.rho_min:g}"
+        ),
     )
     return ConditionReport("Theorem 3 (evasion)", conds, e)
 

@@ -113,7 +113,9 @@ def run_to_dir(
         from pe_mujoco.summary import bound_curves
 
         first = next(iter(trajs.values()))
-        png = plot_run(trajs, bound_curves(scenario, first.t), out / "figure.png", title=scenario.name)
+        png = plot_run(
+            trajs, bound_curves(scenario, first.t), out / "figure.png", title=scenario.name
+        )
         if not quiet:
             print(f"figure -> {png}")
     if rrd is not None:
@@ -225,7 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
         )
         sp.add_argument("--seed", type=int, default=None, help="random seed (default: scenario's)")
 
-    sp = sub.add_parser("show", help="print a scenario, its initial errors and the theorem's conditions")
+    sp = sub.add_parser(
+        "show", help="print a scenario, its initial errors and the theorem's conditions"
+    )
     scenario_args(sp)
     sp.set_defaults(func=cmd_show)
 
@@ -261,7 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_view)
 
     sp = sub.add_parser("bench", help="throughput of our episode loop against a bare mj_step loop")
-    sp.add_argument("bench_args", nargs=argparse.REMAINDER, help="arguments for experiments/bench.py")
+    sp.add_argument(
+        "bench_args", nargs=argparse.REMAINDER, help="arguments for experiments/bench.py"
+    )
     sp.set_defaults(func=cmd_bench)
     return p
 

@@ -112,7 +112,9 @@ def simulate(scenario: Scenario) -> Trajectory:
             f, (t0, t1), y, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True, events=events
         )
         if sol.status == -1:
-            raise RuntimeError(f"{scenario.name}: integration failed at t={sol.t[-1]:.6g}: {sol.message}")
+            raise RuntimeError(
+                f"{scenario.name}: integration failed at t={sol.t[-1]:.6g}: {sol.message}"
+            )
         sols.append(sol)
         y = sol.y[:, -1]
         if sol.status == 1:  # a terminal event

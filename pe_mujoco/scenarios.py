@@ -261,7 +261,9 @@ class Scenario:
         _check("initial range rho0", rho0, rho0 > self.capture_radius, "rho0 > capture_radius")
         if self.role == "evasion":
             if self.rho_min is None:
-                raise ScenarioError("rho_min is required for role 'evasion': allowed rho_min > 0 (m)")
+                raise ScenarioError(
+                    "rho_min is required for role 'evasion': allowed rho_min > 0 (m)"
+                )
             _check("rho_min", self.rho_min, self.rho_min > 0, "rho_min > 0 (m)")
             _check("rho0", rho0, rho0 > self.rho_min, f"rho0 > rho_min = {self.rho_min:g} (m)")
         try:
@@ -291,18 +293,15 @@ def _coerce(cls, section: str, data: dict[str, Any]):
     kw: dict[str, Any] = {}
     for key, value in data.items():
         if key not in fields:
-            raise ScenarioError(
-                f"unknown key {section}.{key}: allowed {', '.join(section + '.' + f for f in fields)}"
-            )
+            allowed = ", ".join(f"{section}.{f}" for f in fields)
+            raise ScenarioError(f"unknown key {section}.{key}: allowed {allowed}")
         name = f"{section}.{key}"
         ftype = str(fields[key].type)
         if ftype == "str":
             kw[key] = str(value)
         elif "tuple" in ftype:
             try:
-                kw[key] = tuple(
-                    (to_float(name, a), to_float(name, b)) for a, b in (value or ())
-                )
+                kw[key] = tuple((to_float(name, a), to_float(name, b)) for a, b in (value or ()))
             except (TypeError, ValueError):
                 raise ScenarioError(
                     f"{name}={value!r}: expected a list of [amplitude, frequency] pairs"

@@ -107,7 +107,11 @@ def summarize(scenario: Scenario, traj: Trajectory, model: str) -> dict[str, Any
     bounds = {k: (v if holds or k == "speed_bounds" else None) for k, v in evaluated.items()}
 
     def errs(i: int) -> dict[str, float]:
-        return {"rho": float(traj.rho[i]), "delta": float(traj.delta[i]), "gamma": float(traj.gamma[i])}
+        return {
+            "rho": float(traj.rho[i]),
+            "delta": float(traj.delta[i]),
+            "gamma": float(traj.gamma[i]),
+        }
 
     out: dict[str, Any] = {
         "scenario": scenario.name,

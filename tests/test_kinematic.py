@@ -1,0 +1,155 @@
+"""Simulation tier (ideal): the paper's claims on its four cases and the theorems' guarantees."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.bounds import evasion_bounds, pursuit_bounds
+from controllers.conditions import conservative_evasion_gains, conservative_pursuit_gains
+from pe_mujoco.kinematic import simulate, simulate_batch
+from pe_mujoco.scenarios import get_scenario
+
+
+@pytest.mark.parametrize("name", ["pursuit-case1", "pursuit-case2"])
+def test_paper_pursuit_cases(name):
+    """Nonmonotone range, capture, and delta, gamma near 0 at capture (Fig. 2)."""
+    tr = simulate(get_scenario(name))
+    assert tr.captured and tr.status == "captured"
+    assert tr.rho[-1] == pytest.approx(0.01, abs=1e-9)
+    drho = np.diff(tr.rho)
+    assert np.any(drho > 0) and np.any(drho < 0)  # nonmonotone
+    assert tr.rho.max() > tr.rho[0]  # range overshoot during reorientation
+    assert abs(tr.delta[-1]) < 0.02 and abs(tr.gamma[-1]) < 0.02
+
+
+@pytest.mark.parametrize("name", ["evasion-case1", "evasion-case2"])
+def test_paper_evasion_cases_keep_margin(name):
+    s = get_scenario(name)
+    tr = simulate(s)
+    assert tr.status == "time_limit" and not tr.safety_violated
+    assert np.all(tr.rho > s.rho_min)
+    assert tr.t[-1] == pytest.approx(s.t_final)
+
+
+def test_evasion_case2_spinaway():
+    """After the pursuer stops turning (t > 40 s), delta -> 0 and gamma -> pi."""
+    s = get_scenario("evasion-case2")
+    tr = simulate(s)
+    late = tr.t > 60
+    err = np.hypot(tr.delta, tr.gamma - np.pi)[late]
+    assert np.all(np.diff(err) < 1e-9)  # monotone decay
+    assert err[-1] < 0.25 and err[-1] < 0.3 * err[0]
+    # Case 1 keeps turning: no such convergence is claimed; the range grows.
+    tr1 = simulate(get_scenario("evasion-case1"))
+    assert tr1.rho[-1] > 3 * tr1.rho[0]
+
+
+def test_capture_radius_override_changes_capture():
+    a = simulate(get_scenario("pursuit-case1"))
+    b = simulate(get_scenario("pursuit-case1", {"capture_radius": 0.05}))
+    assert b.rho[-1] == pytest.approx(0.05, abs=1e-9)
+    assert b.capture_time < a.capture_time
+
+
+def test_event_location_accuracy():
+    """The adaptive capture time agrees with fine-step RK4 to 1e-6 relative."""
+    s = get_scenario("pursuit-case1")
+    tr = simulate(s)
+    b = simulate_batch(s, [s.pursuer.as_tuple()], [s.evader.as_tuple()], dt=5e-4)
+    assert b.capture_time[0] == pytest.approx(tr.capture_time, rel=1e-6)
+
+
+def _random_poses(rng, n, rho_range):
+    rho0 = rng.uniform(*rho_range, n)
+    lam = rng.uniform(-np.pi, np.pi, n)
+    evader = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n)], axis=1)
+    pursuer = np.stack(
+        [rho0 * np.cos(lam), rho0 * np.sin(lam), rng.uniform(-np.pi, np.pi, n)], axis=1
+    )
+    return pursuer, evader
+
+
+def test_batch_agrees_with_adaptive():
+    s = get_scenario("pursuit-case2")
+    rng = np.random.default_rng(1)
+    P, E = _random_poses(rng, 6, (5, 15))
+    b = simulate_batch(s, P, E, dt=1e-3)
+    for i in range(6):
+        ov = {"pursuer.x": P[i, 0], "pursuer.y": P[i, 1], "pursuer.theta": P[i, 2],
+              "evader.x": E[i, 0], "evader.y": E[i, 1], "evader.theta": E[i, 2]}  # fmt: skip
+        tr = simulate(get_scenario("pursuit-case2", ov))
+        assert b.captured[i] and tr.captured
+        assert b.capture_time[i] == pytest.approx(tr.capture_time, rel=1e-3)
+        assert b.max_range[i] == pytest.approx(tr.rho.max(), rel=1e-3)
+
+
+def test_theorem2_guarantees_over_the_whole_circle():
+    """Gains satisfying Theorem 2: capture, T <= T2 and max rho <= bound, from 40 seeded
+    initial conditions with delta0, gamma0 anywhere on the circle."""
+    g = conservative_pursuit_gains(epsilon=0.5, evader_speed=1.0, omega_max=1.0)
+    base = {"law.epsilon": g.epsilon, "law.c0": g.c0, "law.c": g.c, "law.k": g.k,
+            "omega_max": 1.0, "opponent.kind": "random", "opponent.max_frequency": 1.0,
+            "t_final": 80.0}  # fmt: skip
+    s = get_scenario("pursuit-case1", base)
+    rng = np.random.default_rng(2026)
+    P, E = _random_poses(rng, 40, (1.0, 10.0))
+    b = simulate_batch(s, P, E, dt=1e-3)
+    assert b.captured.all()
+    for i in range(40):
+        ov = dict(base, **{"pursuer.x": P[i, 0], "pursuer.y": P[i, 1], "pursuer.theta": P[i, 2],
+                          "evader.x": 0.0, "evader.y": 0.0, "evader.theta": E[i, 2]})  # fmt: skip
+        si = get_scenario("pursuit-case1", ov)
+        assert si.conditions().all_hold
+        rho0, d0, g0 = si.initial_errors
+        bd = pursuit_bounds(rho0, d0, g0, si.pursuit_gains(), 1.0, 1.0)
+        assert b.capture_time[i] <= bd.T2
+        assert b.max_range[i] <= bd.max_range + 1e-9
+
+
+def test_theorem3_safety_bound_over_the_whole_circle():
+    """Gains satisfying Theorem 3: rho(t) >= rho_lower(t) from 12 seeded starts, against a
+    random pursuer and a tanh(gamma) pursuer."""
+    ge = conservative_evasion_gains(0.2, 1.0, 1.0, rho_min=2.0)
+    rng = np.random.default_rng(7)
+    P, E = _random_poses(rng, 12, (2.5, 6.0))
+    for i in range(12):
+        for opp in ({"opponent.kind": "random"}, {"opponent.kind": "tanh-los"}):
+            ov = {"law.c0": ge.c0, "law.c": ge.c, "law.k": ge.k, "rho_min": 2.0,
+                  "t_final": 20.0, "seed": i, "pursuer.x": P[i, 0], "pursuer.y": P[i, 1],
+                  "pursuer.theta": P[i, 2], "evader.x": 0.0, "evader.y": 0.0,
+                  "evader.theta": E[i, 2], **opp}  # fmt: skip
+            s = get_scenario("evasion-case1", ov)
+            assert s.conditions().all_hold
+            tr = simulate(s)
+            rho0, d0, g0 = s.initial_errors
+            lo = evasion_bounds(rho0, d0, g0, s.evasion_gains(), 1.0, 1.0).rho_lower(tr.t)
+            assert np.all(tr.rho >= lo - 1e-6)
+            assert not tr.safety_violated
+
+
+@pytest.mark.parametrize("name", ["pursuit-case1", "pursuit-case2"])
+def test_half_global_baseline_fails_or_leaves_domain(name):
+    """From the paper's unfavourable starts the half-global law is outside (or on the edge of)
+    its domain cos(gamma) > 0, and in case 2 it does not capture, while the global law does."""
+    glob = simulate(get_scenario(name))
+    half = simulate(get_scenario(name, {"law.kind": "half-global"}))
+    assert glob.captured
+    assert np.cos(half.gamma[0]) < 1e-9  # starts outside or on the boundary
+    if name == "pursuit-case2":
+        assert not half.captured
+        assert np.mean(np.cos(half.gamma) <= 0) > 0.5
+
+
+def test_pure_pursuit_baseline_runs():
+    tr = simulate(get_scenario("pursuit-case1", {"law.kind": "pure-pursuit", "law.gain": 2.0}))
+    assert np.allclose(tr.cmd_pursuer[:, 0], 1.2)
+
+
+def test_same_seed_same_numbers():
+    ov = {"opponent.kind": "random", "seed": 5}
+    a = simulate(get_scenario("pursuit-case1", ov))
+    b = simulate(get_scenario("pursuit-case1", ov))
+    c = simulate(get_scenario("pursuit-case1", dict(ov, seed=6)))
+    assert np.array_equal(a.rho, b.rho) and a.capture_time == b.capture_time
+    assert a.capture_time != c.capture_time
