@@ -185,9 +185,14 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from experiments import bench  # type: ignore[import-not-found]
+    import runpy
 
-    return int(bench.main(args.bench_args) or 0)
+    script = Path(__file__).resolve().parents[1] / "experiments" / "bench.py"
+    if not script.is_file():
+        raise CliError(f"benchmark script {script} not found (run from a source checkout)")
+    sys.argv = [str(script), *args.bench_args]
+    runpy.run_path(str(script), run_name="__main__")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:

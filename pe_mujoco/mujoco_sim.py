@@ -81,6 +81,10 @@ class MujocoConfig:
         stop_on_contact: end the run with status "contact" when the chassis touch.
         measured_opponent_speed: True: the agent's law uses the opponent's measured planar
             speed instead of the nominal constant one.
+        hold_compensation: True: each wheel layer holds the command extrapolated to the
+            middle of the hold interval, u_k + (u_k - u_{k-1})/2, cancelling the half-period
+            delay of the zero-order hold (the largest error source against the continuous
+            kinematic reference; models/README.md). False: plain zero-order hold of u_k.
     """
 
     control_rate_hz: float = 100.0
@@ -101,6 +105,7 @@ class MujocoConfig:
     pass_through: bool = False
     stop_on_contact: bool = True
     measured_opponent_speed: bool = False
+    hold_compensation: bool = True
 
     def __post_init__(self) -> None:
         def check(name, ok, allowed):
@@ -160,6 +165,7 @@ class MujocoConfig:
             policy=self.saturation_policy,
             linear=lin,
             angular=ang,
+            hold_compensation=self.hold_compensation,
         )
 
 

@@ -33,6 +33,12 @@ class WheelLayerConfig:
         policy: saturation policy, "clip", "scale" or "steer-first".
         linear: rate limits of v (m/s, m/s^2, m/s^3); None = unlimited.
         angular: rate limits of omega (rad/s, rad/s^2, rad/s^3); None = unlimited.
+        hold_compensation: True: hold u_k + (u_k - u_{k-1}) / 2 instead of u_k, the linear
+            extrapolation of the command to the middle of the hold interval. The held value
+            is then the interval's mean of the continuous-time command up to O(dt^2), which
+            removes the half-period delay of a plain zero-order hold (see models/README.md).
+            It doubles the sampled law's instability radius near capture (c dt instead of
+            c dt / 2 for the c/rho gain).
     """
 
     control_dt: float = 0.01
@@ -42,6 +48,7 @@ class WheelLayerConfig:
     policy: str = "scale"
     linear: AxisLimits | None = None
     angular: AxisLimits | None = None
+    hold_compensation: bool = False
 
     @property
     def geometry(self) -> WheelGeometry:
@@ -64,13 +71,24 @@ class WheelLayer:
             angular=self.config.angular,
         )
         self._dt = float(self.config.control_dt)
+        self._compensate = bool(self.config.hold_compensation)
+        self._v_prev = 0.0
+        self._w_prev = 0.0
 
     def reset(self, v0: float = 0.0, omega0: float = 0.0) -> None:
-        """Start the rate limiters from a steady command (v0 m/s, omega0 rad/s)."""
+        """Start from a steady command (v0 m/s, omega0 rad/s): limiters and extrapolation."""
         self._mapper.reset(v0, omega0)
+        self._v_prev = float(v0)
+        self._w_prev = float(omega0)
 
     def __call__(self, v: float, omega: float) -> WheelCommand:
         """Wheel set points and applied command for the law's (v m/s, omega rad/s)."""
+        if self._compensate:
+            v_hold = 1.5 * v - 0.5 * self._v_prev
+            w_hold = 1.5 * omega - 0.5 * self._w_prev
+            self._v_prev = v
+            self._w_prev = omega
+            return self._mapper(v_hold, w_hold, self._dt)
         return self._mapper(v, omega, self._dt)
 
     def wheels_for(self, v: float, omega: float) -> tuple[float, float]:
