@@ -153,3 +153,47 @@ def test_same_seed_same_numbers():
     c = simulate(get_scenario("pursuit-case1", dict(ov, seed=6)))
     assert np.array_equal(a.rho, b.rho) and a.capture_time == b.capture_time
     assert a.capture_time != c.capture_time
+
+
+@pytest.mark.parametrize(
+    "name", ["pursuit-case1", "pursuit-case2", "evasion-case1", "evasion-case2"]
+)
+def test_pose_integration_matches_polar_error_dynamics(name):
+    """Independent check: integrating the error dynamics eq. (3) in (rho, delta, gamma)
+    directly gives the same run as the two-unicycle pose integration."""
+    from scipy.integrate import solve_ivp
+
+    s = get_scenario(name)
+    tr = simulate(s)
+    agent, opp = s.make_agent(), s.make_opponent()
+
+    def rhs(t, x):
+        rho, d, g = x
+        a, o = agent.command(t, rho, d, g), opp.command(t, rho, d, g)
+        (vp, wp), (ve, we) = (a, o) if s.role == "pursuit" else (o, a)
+        common = (vp * np.sin(g) - ve * np.sin(d)) / rho
+        return [ve * np.cos(d) - vp * np.cos(g), common - we, common - wp]
+
+    def cap(t, x):
+        return x[0] - s.capture_radius
+
+    cap.terminal, cap.direction = True, -1
+    edges = [0.0, *s.breakpoints(), s.t_final]
+    x, sols = list(s.initial_errors), []
+    for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
+        sol = solve_ivp(rhs, (t0, t1), x, method="DOP853", rtol=1e-10, atol=1e-10,
+                        events=cap, dense_output=True)  # fmt: skip
+        sols.append(sol)
+        x = sol.y[:, -1]
+        if sol.status == 1:
+            break
+    if s.role == "pursuit":
+        assert sol.status == 1
+        assert sol.t[-1] == pytest.approx(tr.capture_time, rel=1e-7)
+    else:
+        for sol in sols:
+            m = (tr.t >= sol.t[0]) & (tr.t <= sol.t[-1])
+            ref = sol.sol(tr.t[m])
+            assert ref[0] == pytest.approx(tr.rho[m], rel=1e-6)
+            assert ref[1] == pytest.approx(tr.delta[m], abs=1e-6)
+            assert ref[2] == pytest.approx(tr.gamma[m], abs=1e-6)
