@@ -86,5 +86,7 @@ CONTACT_DISTANCE_M = 2.0 * (0.21**2 + 0.155**2) ** 0.5
 def scoped(role: str, name: str) -> str:
     """Full MJCF name of element ``name`` of the robot attached as ``role``."""
     return f"{role}/{name}"
+
+
 #: Axle height (m) of a robot at rest on the floor (sinkage of the stiff wheel contact).
 SETTLED_AXLE_HEIGHT_M = 0.09998

@@ -40,6 +40,7 @@ import numpy as np
 from dm_control import mjcf
 
 from controllers.angles import wrap_to_pi
+from controllers.strategies import BangBang, ConstantTurn, RandomSmooth, Sinusoids
 from controllers.wheels import SATURATION_POLICIES, AxisLimits
 from pe_mujoco import constants as C
 from pe_mujoco.arena import FrictionPatch, build_scene
@@ -48,6 +49,8 @@ from pe_mujoco.trajectory import Trajectory
 from pe_mujoco.wheel_layer import WheelLayer, WheelLayerConfig
 
 TWO_PI = 2.0 * math.pi
+#: Opponent strategies whose command depends on time only (evaluated ahead, vectorised).
+OPEN_LOOP_STRATEGIES = (Sinusoids, ConstantTurn, BangBang, RandomSmooth)
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,7 @@ class MujocoConfig:
     stop_on_contact: bool = True
     measured_opponent_speed: bool = False
     hold_compensation: bool = True
+    servo_lag_s: float = 0.0
 
     def __post_init__(self) -> None:
         def check(name, ok, allowed):
@@ -117,8 +121,11 @@ class MujocoConfig:
         check("wheel_speed_limit_rad_s", self.wheel_speed_limit_rad_s > 0, "> 0 (rad/s)")
         check("torque_limit_nm", self.torque_limit_nm > 0, "> 0 (N m)")
         check("motor_kv", self.motor_kv > 0, "> 0 (N m s/rad)")
-        check("saturation_policy", self.saturation_policy in SATURATION_POLICIES,
-              f"one of {SATURATION_POLICIES}")
+        check(
+            "saturation_policy",
+            self.saturation_policy in SATURATION_POLICIES,
+            f"one of {SATURATION_POLICIES}",
+        )
         check("ik_radius_scale", self.ik_radius_scale > 0, "> 0")
         check("ik_track_scale", self.ik_track_scale > 0, "> 0")
         patches = tuple(_as_patch(p) for p in self.low_friction_patches)
@@ -151,12 +158,14 @@ class MujocoConfig:
         radius = C.ROLLING_RADIUS_M if self.calibrated_radius else C.WHEEL_RADIUS_M
         lin = None
         if self.max_linear_acceleration is not None or self.max_linear_jerk is not None:
-            lin = AxisLimits(max_acceleration=self.max_linear_acceleration,
-                             max_jerk=self.max_linear_jerk)
+            lin = AxisLimits(
+                max_acceleration=self.max_linear_acceleration, max_jerk=self.max_linear_jerk
+            )
         ang = None
         if self.max_angular_acceleration is not None or self.max_angular_jerk is not None:
-            ang = AxisLimits(max_acceleration=self.max_angular_acceleration,
-                             max_jerk=self.max_angular_jerk)
+            ang = AxisLimits(
+                max_acceleration=self.max_angular_acceleration, max_jerk=self.max_angular_jerk
+            )
         return WheelLayerConfig(
             control_dt=self.control_dt,
             radius=radius * self.ik_radius_scale,
@@ -166,6 +175,7 @@ class MujocoConfig:
             linear=lin,
             angular=ang,
             hold_compensation=self.hold_compensation,
+            servo_lag_s=self.servo_lag_s,
         )
 
 
@@ -256,8 +266,9 @@ class Episode:
     be passed to reuse a compiled model; it must have been built from the same config.
     """
 
-    def __init__(self, scenario, config: MujocoConfig | None = None, seed: int = 0,
-                 physics=None) -> None:
+    def __init__(
+        self, scenario, config: MujocoConfig | None = None, seed: int = 0, physics=None
+    ) -> None:
         self.scenario = scenario
         self.config = mujoco_config(scenario) if config is None else config
         self.seed = int(seed)
@@ -285,6 +296,31 @@ class Episode:
             self.layers[role].reset(v0, w0)
         sp.forward()
 
+    def _open_loop_opponent(self, n: int, dt_c: float):
+        """Opponent commands and wheel set points on the control grid, or None.
+
+        A time-only strategy (its command ignores the polar errors) is evaluated once,
+        vectorised, by the strategy itself; its wheel layer is stateful but sees the same
+        input sequence, so its set points are precomputed too. This takes ~15 us per control
+        step out of the loop (a quarter of the physics time at 100 Hz).
+        """
+        if (
+            not isinstance(self.opponent, OPEN_LOOP_STRATEGIES)
+            or self.config.measured_opponent_speed
+        ):
+            return None
+        t = np.arange(n) * dt_c
+        zeros = np.zeros(n)
+        v, w = self.opponent.command(t, zeros + 1.0, zeros, zeros)
+        v = np.broadcast_to(np.asarray(v, dtype=float), t.shape)
+        w = np.broadcast_to(np.asarray(w, dtype=float), t.shape)
+        layer = self.layers[C.EVADER if self.scenario.role == "pursuit" else C.PURSUER]
+        out = np.empty((n, 5))  # v, omega, w_left, w_right, saturated
+        for k in range(n):
+            c = layer(float(v[k]), float(w[k]))
+            out[k] = (v[k], w[k], c.w_left, c.w_right, c.saturated)
+        return out.tolist()
+
     def run(self) -> Trajectory:
         self.reset()
         sc, sp, cfg = self.scenario, self.sp, self.config
@@ -299,95 +335,91 @@ class Episode:
         measured = cfg.measured_opponent_speed
 
         # logs, preallocated
-        T = np.empty(n_max)
         POL = np.empty((n_max, 3))
         QPOS = np.empty((n_max, m.nq))
         QVEL = np.empty((n_max, m.nv))
-        CMD = np.empty((n_max, 4))  # v_p, w_p, v_e, w_e (law outputs)
+        CMD = np.empty((n_max, 4))  # agent v, omega; opponent v, omega (law outputs)
         CTRL = np.empty((n_max, m.nu))
-        SAT = np.zeros((n_max, 2))
+        SAT = np.zeros((n_max, 2))  # agent, opponent
 
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-        P, E = sp.pursuer, sp.evader
-        pa, ea = P.qpos, E.qpos
-        p_ctrl, e_ctrl = P.ctrl_slice.start, E.ctrl_slice.start
-        p_v, e_v = P.qvel, E.qvel
-        layer_p, layer_e = self.layers[C.PURSUER], self.layers[C.EVADER]
+        agent_role = C.PURSUER if is_pursuit else C.EVADER
+        opp_role = C.EVADER if is_pursuit else C.PURSUER
+        A, O = sp.robots[agent_role], sp.robots[opp_role]
+        pa, ea = sp.pursuer.qpos, sp.evader.qpos
+        a_ctrl, o_ctrl = A.ctrl_slice.start, O.ctrl_slice.start
+        o_v, o_v1 = O.qvel, O.qvel + 1
+        layer_a, layer_o = self.layers[agent_role], self.layers[opp_role]
         agent_cmd, opp_cmd = self.agent.command, self.opponent.command
+        opp_table = self._open_loop_opponent(n_max, dt_c)
         polar = FastPolar()
         atan2, hypot = math.atan2, math.hypot
         step = mujoco.mj_step
-        chassis_p, chassis_e = P.chassis_geom, E.chassis_geom
+        chassis_p, chassis_e = sp.pursuer.chassis_geom, sp.evader.chassis_geom
 
-        status, t_event = "time_limit", None
-        rho_prev = t_prev = None
+        status, t_event = None, None
+        rho_prev = 0.0
         k = 0
         while True:
-            t = d.time
-            w, x, y, z = qpos[pa + 3], qpos[pa + 4], qpos[pa + 5], qpos[pa + 6]
+            t = k * dt_c
+            q = qpos.tolist()
+            w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
             thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            w, x, y, z = qpos[ea + 3], qpos[ea + 4], qpos[ea + 5], qpos[ea + 6]
+            w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
             the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            rho, delta, gamma = polar(qpos[pa], qpos[pa + 1], thp, qpos[ea], qpos[ea + 1], the)
-            T[k] = t
+            rho, delta, gamma = polar(q[pa], q[pa + 1], thp, q[ea], q[ea + 1], the)
             QPOS[k] = qpos
             QVEL[k] = qvel
-            POL[k, 0] = rho
-            POL[k, 1] = delta
-            POL[k, 2] = gamma
+            POL[k] = (rho, delta, gamma)
             # --- termination, checked on the sampled state
-            if rho <= rc and is_pursuit:
+            if rho <= rc:
                 status = "captured"
-                t_event = t if rho_prev is None else _interp_time(t_prev, rho_prev, t, rho, rc)
+                t_event = _interp_time(t - dt_c, rho_prev, t, rho, rc) if k else t
             elif rho <= rmin:
                 status = "safety_breach"
-                t_event = t if rho_prev is None else _interp_time(t_prev, rho_prev, t, rho, rmin)
+                t_event = _interp_time(t - dt_c, rho_prev, t, rho, rmin) if k else t
             elif stop_on_contact and d.ncon and _chassis_touch(d, chassis_p, chassis_e):
                 status, t_event = "contact", t
             elif k == n_max - 1:
                 status = "time_limit"
-            else:
-                status = None
-            if status is not None and rho <= rc and not is_pursuit:
-                status = "captured"  # evasion failed completely
             # --- laws
             if measured:
-                if is_pursuit:
-                    va, wa = agent_cmd(t, rho, delta, gamma,
-                                       opponent_speed=hypot(qvel[e_v], qvel[e_v + 1]))
-                else:
-                    va, wa = agent_cmd(t, rho, delta, gamma,
-                                       opponent_speed=hypot(qvel[p_v], qvel[p_v + 1]))
+                va, wa = agent_cmd(
+                    t, rho, delta, gamma, opponent_speed=hypot(qvel[o_v], qvel[o_v1])
+                )
             else:
                 va, wa = agent_cmd(t, rho, delta, gamma)
-            vo, wo = opp_cmd(t, rho, delta, gamma)
-            if is_pursuit:
-                vp, wp, ve, we = va, wa, vo, wo
+            if opp_table is None:
+                vo, wo = opp_cmd(t, rho, delta, gamma)
+                co = layer_o(float(vo), float(wo))
+                wl_o, wr_o, sat_o = co.w_left, co.w_right, co.saturated
             else:
-                vp, wp, ve, we = vo, wo, va, wa
-            CMD[k, 0] = vp
-            CMD[k, 1] = wp
-            CMD[k, 2] = ve
-            CMD[k, 3] = we
+                vo, wo, wl_o, wr_o, sat_o = opp_table[k]
+            CMD[k] = (va, wa, vo, wo)
             if status is not None:
                 CTRL[k] = ctrl
                 k += 1
                 break
-            cp = layer_p(float(vp), float(wp))
-            ce = layer_e(float(ve), float(we))
-            ctrl[p_ctrl] = cp.w_left
-            ctrl[p_ctrl + 1] = cp.w_right
-            ctrl[e_ctrl] = ce.w_left
-            ctrl[e_ctrl + 1] = ce.w_right
+            ca = layer_a(float(va), float(wa))
+            ctrl[a_ctrl] = ca.w_left
+            ctrl[a_ctrl + 1] = ca.w_right
+            ctrl[o_ctrl] = wl_o
+            ctrl[o_ctrl + 1] = wr_o
             CTRL[k] = ctrl
-            if cp.saturated:
+            if ca.saturated:
                 SAT[k, 0] = 1.0
-            if ce.saturated:
+            if sat_o:
                 SAT[k, 1] = 1.0
             step(m, d, nsub)
-            rho_prev, t_prev = rho, t
+            rho_prev = rho
             k += 1
 
+        T = np.arange(k) * dt_c
+        if is_pursuit:
+            SAT = SAT[:, [0, 1]]
+        else:
+            CMD = CMD[:, [2, 3, 0, 1]]
+            SAT = SAT[:, [1, 0]]
         return self._trajectory(k, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event)
 
     def _trajectory(self, n, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event):
@@ -403,10 +435,16 @@ class Episode:
             yaw = np.unwrap(np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
             poses[role] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
             vx, vy, vz = QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]
-            fwd = ((1 - 2 * (qy * qy + qz * qz)) * vx + 2 * (qx * qy + qw * qz) * vy
-                   + 2 * (qx * qz - qw * qy) * vz)
-            lat = ((2 * (qx * qy - qw * qz)) * vx + (1 - 2 * (qx * qx + qz * qz)) * vy
-                   + 2 * (qy * qz + qw * qx) * vz)
+            fwd = (
+                (1 - 2 * (qy * qy + qz * qz)) * vx
+                + 2 * (qx * qy + qw * qz) * vy
+                + 2 * (qx * qz - qw * qy) * vz
+            )
+            lat = (
+                (2 * (qx * qy - qw * qz)) * vx
+                + (1 - 2 * (qx * qx + qz * qz)) * vy
+                + 2 * (qy * qz + qw * qx) * vz
+            )
             roll = np.arctan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
             pitch = np.arcsin(np.clip(2 * (qw * qy - qz * qx), -1, 1))
             wheel = QVEL[:, r.wheel_qvel]

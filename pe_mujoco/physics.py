@@ -101,7 +101,11 @@ class ScenePhysics:
         a = self.robots[role].qpos
         q = self._qpos
         w, x, y, z = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
-        return (float(q[a]), float(q[a + 1]), math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        return (
+            float(q[a]),
+            float(q[a + 1]),
+            math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
+        )
 
     def pursuer_pose(self) -> tuple[float, float, float]:
         """Pursuer (x m, y m, yaw rad), world frame."""

@@ -49,6 +49,7 @@ class WheelLayerConfig:
     linear: AxisLimits | None = None
     angular: AxisLimits | None = None
     hold_compensation: bool = False
+    servo_lag_s: float = 0.0
 
     @property
     def geometry(self) -> WheelGeometry:
@@ -72,6 +73,8 @@ class WheelLayer:
         )
         self._dt = float(self.config.control_dt)
         self._compensate = bool(self.config.hold_compensation)
+        # extrapolation gain: lead time (half the hold period + servo lag) over the period
+        self._lead = (0.5 * self._dt + float(self.config.servo_lag_s)) / self._dt
         self._v_prev = 0.0
         self._w_prev = 0.0
 
@@ -84,8 +87,9 @@ class WheelLayer:
     def __call__(self, v: float, omega: float) -> WheelCommand:
         """Wheel set points and applied command for the law's (v m/s, omega rad/s)."""
         if self._compensate:
-            v_hold = 1.5 * v - 0.5 * self._v_prev
-            w_hold = 1.5 * omega - 0.5 * self._w_prev
+            lead = self._lead
+            v_hold = v + lead * (v - self._v_prev)
+            w_hold = omega + lead * (omega - self._w_prev)
             self._v_prev = v
             self._w_prev = omega
             return self._mapper(v_hold, w_hold, self._dt)

@@ -1,0 +1,129 @@
+"""The MJCF models compile, step without MuJoCo warnings and match pe_mujoco.constants."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from dm_control import mjcf
+
+from pe_mujoco import constants as C
+from pe_mujoco.arena import FrictionPatch, build_scene
+from pe_mujoco.mujoco_sim import MujocoConfig, build_physics
+from pe_mujoco.physics import ScenePhysics
+
+
+def _step_scene(sp: ScenePhysics, seconds: float, seed: int = 0) -> None:
+    """Random in-range wheel commands, changed every 0.1 s (Menagerie model_test style)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = sp.model.actuator_ctrlrange.T
+    n = int(round(seconds / sp.timestep))
+    for i in range(n):
+        if i % 50 == 0:
+            sp.data.ctrl[:] = rng.uniform(0.3 * lo, 0.3 * hi)
+        sp.step()
+
+
+SCENES = {
+    "default": MujocoConfig(),
+    "pass_through": MujocoConfig(pass_through=True),
+    "low_friction": MujocoConfig(floor_friction=0.05),
+    "patches": MujocoConfig(low_friction_patches=(FrictionPatch((1.0, 0.0), (2.0, 2.0), 0.05),)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_scene_steps_without_warnings(name):
+    _, sp = build_physics(SCENES[name])
+    sp.set_planar_state(C.PURSUER, (0.0, 0.0, 0.0), 1.0, 0.0)
+    sp.set_planar_state(C.EVADER, (0.0, 3.0, 0.0), 1.0, 0.5)
+    sp.forward()
+    _step_scene(sp, 2.0)
+    assert sp.warnings() == {}
+    assert np.all(np.isfinite(sp.data.qpos))
+
+
+def test_robot_file_alone_compiles_and_steps():
+    model = mujoco.MjModel.from_xml_path(str(C.ROBOT_XML))
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, 100)
+    assert not any(w.number for w in data.warning)
+
+
+def test_model_numbers_match_constants():
+    _, sp = build_physics(MujocoConfig())
+    m = sp.model
+    assert m.opt.timestep == C.TIMESTEP_S
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    for role in C.ROLES:
+        r = sp.robots[role]
+        assert np.allclose(m.geom_size[r.wheel_geoms, 0], C.WHEEL_RADIUS_M)
+        left, right = (
+            m.body(C.scoped(role, n)).pos for n in (C.LEFT_WHEEL_BODY, C.RIGHT_WHEEL_BODY)
+        )
+        assert math.isclose(left[1] - right[1], C.TRACK_M)
+        mass = m.body_subtreemass[r.frame_body]
+        assert math.isclose(mass, C.ROBOT_MASS_KG, rel_tol=1e-9)
+        assert np.allclose(m.actuator_ctrlrange[r.actuators], [-25, 25])
+        assert np.allclose(m.actuator_forcerange[r.actuators], [-20, 20])
+        assert np.allclose(m.actuator_gainprm[r.actuators, 0], C.MOTOR_KV)
+        # casters frictionless, wheels sliding friction only
+        assert np.all(m.geom_condim[r.caster_geoms] == 1)
+        assert np.all(m.geom_condim[r.wheel_geoms] == 3)
+        assert m.geom_type[r.wheel_geoms[0]] == mujoco.mjtGeom.mjGEOM_SPHERE
+    top_speed = C.WHEEL_SPEED_LIMIT_RAD_S * C.WHEEL_RADIUS_M
+    assert top_speed >= 2.0  # the laws command up to 1.2 sqrt(2) = 1.70 m/s
+
+
+def test_every_robot_element_is_named():
+    root = mjcf.from_path(str(C.ROBOT_XML))
+    for tag in ("body", "geom", "joint", "site", "actuator", "sensor", "material"):
+        for el in root.find_all(tag):
+            assert el.name, f"unnamed {tag}"
+
+
+def test_robot_colours_are_the_papers():
+    arena, robots = build_scene()
+    for role, robot in robots.items():
+        paint = robot.mjcf_model.find("material", C.BODY_MATERIAL)
+        assert tuple(paint.rgba) == C.ROLE_RGBA[role]
+
+
+def test_pass_through_removes_robot_contact():
+    for pass_through, expect_contact in ((False, True), (True, False)):
+        _, sp = build_physics(MujocoConfig(pass_through=pass_through))
+        sp.set_planar_state(C.PURSUER, (0.0, 0.0, 0.0))
+        sp.set_planar_state(C.EVADER, (0.35, 0.0, 0.0))  # chassis overlap by 7 cm
+        sp.forward()
+        assert sp.robots_in_contact() is expect_contact
+
+
+def test_accessors_agree_with_sensors():
+    physics, sp = build_physics(MujocoConfig(pass_through=True))
+    sp.set_planar_state(C.PURSUER, (1.0, 2.0, 0.7), 1.2, 0.4)
+    sp.set_planar_state(C.EVADER, (5.0, -1.0, -2.0), 1.0, 0.0)
+    sp.forward()
+    _step_scene(sp, 0.2)
+    mujoco.mj_forward(sp.model, sp.data)
+    named = physics.named.data.sensordata
+    for role in C.ROLES:
+        x, y, yaw = sp.pose_world(role)
+        pos = named[C.scoped(role, C.POSITION_WORLD_SENSOR)]
+        quat = named[C.scoped(role, C.ORIENTATION_WORLD_SENSOR)]
+        assert np.allclose((x, y), pos[:2])
+        assert math.isclose(
+            yaw,
+            math.atan2(
+                2 * (quat[0] * quat[3] + quat[1] * quat[2]), 1 - 2 * (quat[2] ** 2 + quat[3] ** 2)
+            ),
+        )
+        fwd, lat, wz = sp.velocity_body(role)
+        vel = named[C.scoped(role, C.LINVEL_BODY_SENSOR)]
+        assert np.allclose((fwd, lat), vel[:2], atol=1e-9)
+        gyro = named[C.scoped(role, C.ANGVEL_BODY_SENSOR)]
+        assert math.isclose(wz, gyro[2], abs_tol=1e-9)
+        speeds = [named[C.scoped(role, n)][0] for n in C.WHEEL_SPEED_SENSORS]
+        assert np.allclose(sp.wheel_speed_rad_s(role), speeds)
