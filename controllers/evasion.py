@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from controllers.pursuit import a_gain
@@ -91,6 +93,21 @@ def evasion_law(rho, delta, phi, v_p: float, gains: EvasionGains):
     return v_e, omega_e
 
 
+def evasion_law_scalar(
+    rho: float, delta: float, phi: float, v_p: float, gains: EvasionGains
+) -> tuple[float, float]:
+    """:func:`evasion_law` for Python floats (the simulation hot loop)."""
+    th = math.tanh(gains.c0 * phi)
+    th2 = th * th
+    v_e = (1.0 + gains.epsilon) * v_p * math.sqrt(1.0 + th2)
+    a = gains.c0 * (1.0 - th2) / (1.0 + th2)
+    dt_ = delta - math.atan(th)
+    omega_e = (a - 1.0) * (v_p * math.sin(phi) + v_e * math.sin(delta)) / rho + (
+        gains.k + gains.c / (rho - gains.rho_min)
+    ) * dt_
+    return v_e, omega_e
+
+
 def Psi_rho(phi, v_p: float, gains: EvasionGains):
     """Psi_rho(phi) = v_p (1 + eps + cos phi) (m/s)."""
     return v_p * (1.0 + gains.epsilon + np.cos(phi))
@@ -121,6 +138,11 @@ class EvasionLaw:
         """(v_e m/s, omega_e rad/s). ``opponent_speed`` (m/s) overrides the nominal v_p."""
         v_p = self.pursuer_speed if opponent_speed is None else opponent_speed
         return evasion_law(rho, delta, np.asarray(gamma) - np.pi, v_p, self.gains)
+
+    def command_scalar(self, t, rho, delta, gamma, opponent_speed=None) -> tuple[float, float]:
+        """:meth:`command` for Python floats (the simulation hot loop)."""
+        v_p = self.pursuer_speed if opponent_speed is None else opponent_speed
+        return evasion_law_scalar(rho, delta, gamma - math.pi, v_p, self.gains)
 
     def reorientation_error(self, rho, delta, gamma):
         """delta_tilde (rad), eq. (98b)."""

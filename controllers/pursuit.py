@@ -32,6 +32,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from controllers.validation import require as _require
@@ -98,6 +100,24 @@ def pursuit_law(rho, delta, gamma, v_e: float, gains: PursuitGains):
     return v_p, omega_p
 
 
+def pursuit_law_scalar(
+    rho: float, delta: float, gamma: float, v_e: float, gains: PursuitGains
+) -> tuple[float, float]:
+    """:func:`pursuit_law` for Python floats (math module, ~5x faster than numpy scalars).
+
+    Used in the simulation hot loop; a test checks it equals the array version.
+    """
+    th = math.tanh(gains.c0 * delta)
+    th2 = th * th
+    v_p = (1.0 + gains.epsilon) * v_e * math.sqrt(1.0 + th2)
+    a = gains.c0 * (1.0 - th2) / (1.0 + th2)
+    gt = gamma + math.atan(th)
+    omega_p = (1.0 + a) * (v_p * math.sin(gamma) - v_e * math.sin(delta)) / rho + (
+        gains.k + gains.c / rho
+    ) * gt
+    return v_p, omega_p
+
+
 # Closed-loop functions of the proof, eq. (func); used to verify (26a)-(26c).
 def f_rho(delta, v_e: float, gains: PursuitGains):
     """f_rho(delta) = -v_e (1 + eps - cos delta) (m/s), eq. (f_rho)."""
@@ -145,6 +165,11 @@ class PursuitLaw:
         """(v_p m/s, omega_p rad/s). ``opponent_speed`` (m/s) overrides the nominal v_e."""
         v_e = self.evader_speed if opponent_speed is None else opponent_speed
         return pursuit_law(rho, delta, gamma, v_e, self.gains)
+
+    def command_scalar(self, t, rho, delta, gamma, opponent_speed=None) -> tuple[float, float]:
+        """:meth:`command` for Python floats (the simulation hot loop)."""
+        v_e = self.evader_speed if opponent_speed is None else opponent_speed
+        return pursuit_law_scalar(rho, delta, gamma, v_e, self.gains)
 
     def reorientation_error(self, rho, delta, gamma):
         """gamma_tilde (rad), eq. (5b)."""

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from controllers.validation import require
@@ -83,6 +85,12 @@ class TanhLOS:
             w = np.where(np.asarray(t) <= self.switch_off_time, w, 0.0)
         w = w if np.ndim(w) else float(w)
         return _const_like(rho, self.speed), w
+
+    def command_scalar(self, t, rho, delta, gamma) -> tuple[float, float]:
+        """:meth:`command` for Python floats (the simulation hot loop)."""
+        if self.switch_off_time is not None and t > self.switch_off_time:
+            return self.speed, 0.0
+        return self.speed, self.gain * math.tanh(gamma)
 
 
 @dataclass(frozen=True)

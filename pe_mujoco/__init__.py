@@ -7,6 +7,12 @@ scenario, like ``dm_control.suite.load``; the kinematic reference is
 
 from __future__ import annotations
 
+import os
+
+# Headless by default: offscreen rendering through EGL (Mesa's llvmpipe on a CPU machine).
+# Set before any submodule imports mujoco or dm_control, which read it once at import.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 __version__ = "0.1.0"
 
 

@@ -54,6 +54,14 @@ def _note_conditions(scenario: Scenario) -> None:
         )
 
 
+def _mujoco_sim():
+    try:
+        from pe_mujoco import mujoco_sim
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise CliError(f"--model mujoco is unavailable: {e}") from None
+    return mujoco_sim
+
+
 def run_model(scenario: Scenario, model: str, seed: int = 0):
     """Simulate ``scenario`` in 'kinematic' or 'mujoco'; returns (Trajectory, summary dict)."""
     from pe_mujoco.summary import summarize
@@ -63,13 +71,12 @@ def run_model(scenario: Scenario, model: str, seed: int = 0):
 
         traj = simulate(scenario)
         return traj, summarize(scenario, traj, "kinematic")
-    try:
-        from pe_mujoco import mujoco_sim
-    except ImportError as e:  # pragma: no cover - depends on the install
-        raise CliError(f"--model mujoco is unavailable: {e}") from None
+    mujoco_sim = _mujoco_sim()
+    scenario = mujoco_sim.effective_scenario(scenario)
     traj = mujoco_sim.simulate_mujoco(scenario, seed=seed)
     summary = summarize(scenario, traj, "mujoco")
-    summary.update(mujoco_sim.physical_summary(scenario, traj))
+    summary.update(mujoco_sim.physical_summary(traj))
+    summary["warnings"] = traj.meta.get("warnings", {})
     return traj, summary
 
 
@@ -83,8 +90,14 @@ def run_to_dir(
     quiet: bool = False,
 ) -> dict[str, Any]:
     """Run one scenario and write summary.json, trajectory.npz (and comparison.json for
-    ``both``) under ``out``. Returns {model: summary} (+ 'comparison')."""
+    ``both``) under ``out``. Returns {model: summary} (+ 'comparison').
+
+    MuJoCo runs capture at max(capture_radius, mujoco.min_capture_radius); with ``both`` the
+    kinematic reference uses that same radius so the two are compared like for like.
+    """
     models = ("kinematic", "mujoco") if model == "both" else (model,)
+    if model != "kinematic":
+        scenario = _mujoco_sim().effective_scenario(scenario)
     results: dict[str, Any] = {}
     trajs = {}
     for m in models:
@@ -127,7 +140,7 @@ def run_to_dir(
     if video is not None:
         from pe_mujoco.video import render_video
 
-        render_video(scenario, video)
+        render_video(scenario, trajs.get("mujoco", trajs.get("kinematic")), video)
         if not quiet:
             print(f"video -> {video}")
     return results

@@ -84,6 +84,11 @@ class MujocoConfig:
         stop_on_contact: end the run with status "contact" when the chassis touch.
         measured_opponent_speed: True: the agent's law uses the opponent's measured planar
             speed instead of the nominal constant one.
+        min_capture_radius: floor on the capture radius of MuJoCo runs (m): they capture at
+            max(scenario capture_radius, min_capture_radius). The sampled c/rho gain goes
+            unstable below rho ~ c dt (5 cm at 100 Hz with hold compensation, c = 5 m/s), so
+            the 0.01 m default of the kinematic reference is out of reach at 100 Hz; 0.1 m
+            keeps a factor 2. ``--model both`` runs its kinematic reference at the same radius.
         hold_compensation: True: each wheel layer holds the command extrapolated to the
             middle of the hold interval, u_k + (u_k - u_{k-1})/2, cancelling the half-period
             delay of the zero-order hold (the largest error source against the continuous
@@ -110,6 +115,7 @@ class MujocoConfig:
     measured_opponent_speed: bool = False
     hold_compensation: bool = True
     servo_lag_s: float = 0.0
+    min_capture_radius: float = 0.1
 
     def __post_init__(self) -> None:
         def check(name, ok, allowed):
@@ -128,6 +134,7 @@ class MujocoConfig:
         )
         check("ik_radius_scale", self.ik_radius_scale > 0, "> 0")
         check("ik_track_scale", self.ik_track_scale > 0, "> 0")
+        check("min_capture_radius", self.min_capture_radius >= 0, ">= 0 (m)")
         patches = tuple(_as_patch(p) for p in self.low_friction_patches)
         object.__setattr__(self, "low_friction_patches", patches)
 
@@ -200,6 +207,16 @@ def mujoco_config(scenario) -> MujocoConfig:
     return MujocoConfig.from_dict(mj)
 
 
+def effective_scenario(scenario, config: MujocoConfig | None = None):
+    """``scenario`` with the capture radius MuJoCo runs use: max(capture_radius,
+    mujoco.min_capture_radius). The kinematic reference of a comparison uses it too."""
+    cfg = mujoco_config(scenario) if config is None else config
+    rc = max(float(scenario.capture_radius), cfg.min_capture_radius)
+    if rc == scenario.capture_radius:
+        return scenario
+    return dataclasses.replace(scenario, capture_radius=rc)
+
+
 def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
     """Compile the scene of ``config``; returns (dm_control Physics, ScenePhysics)."""
     arena, _ = build_scene(
@@ -269,8 +286,8 @@ class Episode:
     def __init__(
         self, scenario, config: MujocoConfig | None = None, seed: int = 0, physics=None
     ) -> None:
-        self.scenario = scenario
         self.config = mujoco_config(scenario) if config is None else config
+        self.scenario = effective_scenario(scenario, self.config)
         self.seed = int(seed)
         self.dm_physics, self.sp = build_physics(self.config) if physics is None else physics
         self.nsub = self.config.substeps(self.sp.timestep)
@@ -297,12 +314,12 @@ class Episode:
         sp.forward()
 
     def _open_loop_opponent(self, n: int, dt_c: float):
-        """Opponent commands and wheel set points on the control grid, or None.
+        """Opponent commands (v, omega) on the control grid, or None.
 
         A time-only strategy (its command ignores the polar errors) is evaluated once,
-        vectorised, by the strategy itself; its wheel layer is stateful but sees the same
-        input sequence, so its set points are precomputed too. This takes ~15 us per control
-        step out of the loop (a quarter of the physics time at 100 Hz).
+        vectorised, by the strategy itself (numpy over the whole grid costs less than a
+        tenth of a millisecond); its wheel layer still runs in the loop, since an episode
+        usually ends long before t_final.
         """
         if (
             not isinstance(self.opponent, OPEN_LOOP_STRATEGIES)
@@ -314,12 +331,7 @@ class Episode:
         v, w = self.opponent.command(t, zeros + 1.0, zeros, zeros)
         v = np.broadcast_to(np.asarray(v, dtype=float), t.shape)
         w = np.broadcast_to(np.asarray(w, dtype=float), t.shape)
-        layer = self.layers[C.EVADER if self.scenario.role == "pursuit" else C.PURSUER]
-        out = np.empty((n, 5))  # v, omega, w_left, w_right, saturated
-        for k in range(n):
-            c = layer(float(v[k]), float(w[k]))
-            out[k] = (v[k], w[k], c.w_left, c.w_right, c.saturated)
-        return out.tolist()
+        return np.stack([v, w], axis=1).tolist()
 
     def run(self) -> Trajectory:
         self.reset()
@@ -350,7 +362,9 @@ class Episode:
         a_ctrl, o_ctrl = A.ctrl_slice.start, O.ctrl_slice.start
         o_v, o_v1 = O.qvel, O.qvel + 1
         layer_a, layer_o = self.layers[agent_role], self.layers[opp_role]
-        agent_cmd, opp_cmd = self.agent.command, self.opponent.command
+        # Plain-float versions of the laws where they exist (numpy scalars cost ~5 us a call).
+        agent_cmd = getattr(self.agent, "command_scalar", self.agent.command)
+        opp_cmd = getattr(self.opponent, "command_scalar", self.opponent.command)
         opp_table = self._open_loop_opponent(n_max, dt_c)
         polar = FastPolar()
         atan2, hypot = math.atan2, math.hypot
@@ -391,16 +405,16 @@ class Episode:
                 va, wa = agent_cmd(t, rho, delta, gamma)
             if opp_table is None:
                 vo, wo = opp_cmd(t, rho, delta, gamma)
-                co = layer_o(float(vo), float(wo))
-                wl_o, wr_o, sat_o = co.w_left, co.w_right, co.saturated
             else:
-                vo, wo, wl_o, wr_o, sat_o = opp_table[k]
+                vo, wo = opp_table[k]
             CMD[k] = (va, wa, vo, wo)
             if status is not None:
                 CTRL[k] = ctrl
                 k += 1
                 break
             ca = layer_a(float(va), float(wa))
+            co = layer_o(float(vo), float(wo))
+            wl_o, wr_o, sat_o = co.w_left, co.w_right, co.saturated
             ctrl[a_ctrl] = ca.w_left
             ctrl[a_ctrl + 1] = ca.w_right
             ctrl[o_ctrl] = wl_o
@@ -459,8 +473,9 @@ class Episode:
             extra[f"{role}_roll_pitch_rad"] = np.stack([roll, pitch], axis=1)
         rho, delta, gamma = POL[:, 0].copy(), POL[:, 1].copy(), POL[:, 2].copy()
         reo = np.asarray(self.agent.reorientation_error(rho, delta, gamma), dtype=float)
-        captured = status == "captured"
-        breached = status == "safety_breach"
+        # Chassis contact ends a pursuit as a (physical) capture, an evasion as a breach.
+        captured = status == "captured" or (status == "contact" and sc.role == "pursuit")
+        breached = status == "safety_breach" or (status == "contact" and sc.role == "evasion")
         if sc.role == "evasion" and sc.rho_min is not None:
             breached = breached or bool(np.any(rho <= sc.rho_min))
         return Trajectory(

@@ -32,7 +32,7 @@ from dm_env import specs
 
 from pe_mujoco import constants as C
 from pe_mujoco.arena import build_scene
-from pe_mujoco.mujoco_sim import FastPolar, MujocoConfig, mujoco_config
+from pe_mujoco.mujoco_sim import effective_scenario, FastPolar, MujocoConfig, mujoco_config
 from pe_mujoco.physics import ScenePhysics
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.wheel_layer import WheelLayer
@@ -49,8 +49,8 @@ class _PursuitEvasionTask(composer.Task):
     agent_role: str = C.PURSUER
 
     def __init__(self, scenario, config: MujocoConfig | None = None) -> None:
-        self._scenario = scenario
         self._config = mujoco_config(scenario) if config is None else config
+        self._scenario = effective_scenario(scenario, self._config)
         cfg = self._config
         self._arena, self._robots = build_scene(
             floor_friction=cfg.floor_friction,

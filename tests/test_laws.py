@@ -296,3 +296,22 @@ def test_random_strategy_is_seeded_and_bounded():
     assert np.array_equal(a.omega(t), b.omega(t))
     assert not np.array_equal(a.omega(t), RandomSmooth(1.0, 2.0, seed=4).omega(t))
     assert np.max(np.abs(a.omega(t))) <= 2.0 + 1e-12
+
+
+def test_scalar_fast_paths_equal_array_laws():
+    """The plain-float versions used in the MuJoCo loop equal the numpy laws."""
+    from controllers.evasion import EvasionLaw
+    from controllers.pursuit import PursuitLaw
+    from controllers.strategies import TanhLOS
+
+    rng = np.random.default_rng(0)
+    pl = PursuitLaw(PursuitGains(epsilon=0.3, c0=1.5, c=4.0, k=2.0), 1.1)
+    el = EvasionLaw(EvasionGains(c=4.0, k=2.0, rho_min=1.0), 0.9)
+    tl = TanhLOS(1.0, 0.8, switch_off_time=5.0)
+    for _ in range(200):
+        t = float(rng.uniform(0, 10))
+        rho, d, g = float(rng.uniform(1.5, 20)), *rng.uniform(-12, 12, 2).tolist()
+        for law in (pl, el, tl):
+            assert law.command_scalar(t, rho, d, g) == pytest.approx(
+                tuple(float(x) for x in law.command(t, rho, d, g)), rel=1e-12, abs=1e-12
+            )
