@@ -25,9 +25,8 @@ rho_dot = Psi_rho(phi) + Delta_rho(phi, delta_tilde) (eq. (rho_evader)).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 

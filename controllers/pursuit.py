@@ -30,9 +30,8 @@ All functions accept floats or numpy arrays (broadcasting).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -17,9 +17,8 @@ Strategies (section 5 of the paper first):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 

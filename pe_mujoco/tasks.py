@@ -32,7 +32,7 @@ from dm_env import specs
 
 from pe_mujoco import constants as C
 from pe_mujoco.arena import build_scene
-from pe_mujoco.mujoco_sim import effective_scenario, FastPolar, MujocoConfig, mujoco_config
+from pe_mujoco.mujoco_sim import FastPolar, MujocoConfig, effective_scenario, mujoco_config
 from pe_mujoco.physics import ScenePhysics
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.wheel_layer import WheelLayer
