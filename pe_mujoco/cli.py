@@ -282,6 +282,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("file", help="the .rrd file")
     sp.set_defaults(func=cmd_view)
 
+    try:  # sweep / report sub-commands (pe_mujoco.sweep_cli), when present
+        from pe_mujoco.sweep_cli import register
+    except ImportError:
+        pass
+    else:
+        register(sub)
+
     sp = sub.add_parser("bench", help="throughput of our episode loop against a bare mj_step loop")
     sp.add_argument(
         "bench_args", nargs=argparse.REMAINDER, help="arguments for experiments/bench.py"
