@@ -140,12 +140,27 @@ class MujocoConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> MujocoConfig:
-        """From a scenario's ``[mujoco]`` table; unknown keys raise ValueError."""
+        """From a scenario's ``[mujoco]`` table; unknown keys or wrong types raise ValueError."""
         data = dict(data or {})
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
+        fields = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - set(fields))
         if unknown:
-            raise ValueError(f"unknown mujoco keys {unknown}: allowed {sorted(names)}")
+            raise ValueError(f"unknown mujoco keys {unknown}: allowed {sorted(fields)}")
+        for key, value in data.items():
+            ftype, name = fields[key], f"mujoco.{key}"
+            if ftype == "bool":
+                if not isinstance(value, bool):
+                    raise ValueError(f"{name}={value!r}: expected true or false")
+            elif ftype.startswith("float"):
+                if value is None and "None" in ftype:
+                    continue
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise ValueError(f"{name}={value!r}: expected a number (SI units)")
+                if not math.isfinite(value):
+                    raise ValueError(f"{name}={value!r}: expected a finite number")
+                data[key] = float(value)
+            elif ftype == "str" and not isinstance(value, str):
+                raise ValueError(f"{name}={value!r}: expected a string")
         return cls(**data)
 
     @property
@@ -156,8 +171,11 @@ class MujocoConfig:
         """Physics steps per control step."""
         n = round(self.control_dt / timestep)
         if n < 1 or abs(n * timestep - self.control_dt) > 1e-9:
+            rate = 1.0 / timestep
             raise ValueError(
-                f"control period {self.control_dt} s is not a multiple of the {timestep} s step"
+                f"mujoco.control_rate_hz={self.control_rate_hz:g}: the control period must be "
+                f"a whole multiple of the {timestep:g} s physics step: allowed {rate:g}/n Hz "
+                f"({', '.join(f'{rate / n:g}' for n in range(1, 6))}, ...)"
             )
         return n
 

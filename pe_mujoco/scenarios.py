@@ -270,6 +270,10 @@ class Scenario:
             self.make_agent()
             opp = self.make_opponent()
             self.conditions()
+            if self.mujoco:  # lazy: only scenarios with a [mujoco] table pay the import
+                from pe_mujoco.mujoco_sim import MujocoConfig
+
+                MujocoConfig.from_dict(self.mujoco)
         except ScenarioError:
             raise
         except ValueError as e:  # from controllers: already names the field

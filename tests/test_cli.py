@@ -89,6 +89,13 @@ period = 4.0
         (["run", "pursuit-case1", "--set", "omega_max=0"], "omega_max"),
         (["run", "pursuit-case1", "--set", "capture_radius=-0.1"], "capture_radius"),
         (["run", "pursuit-case1", "--set", "noequals"], "key=value"),
+        (["run", "pursuit-case1", "--set", "mujoco.foo=1"], "unknown mujoco keys"),
+        (["run", "pursuit-case1", "--set", "mujoco.pass_through=yes"], "true or false"),
+        (["run", "pursuit-case1", "--set", "mujoco.saturation_policy=x"], "steer-first"),
+        (
+            ["run", "pursuit-case1", "--model", "mujoco", "--set", "mujoco.control_rate_hz=300"],
+            "whole multiple",
+        ),  # fmt: skip
     ],
 )
 def test_bad_input_one_line_exit_2(args, needle, tmp_path):
@@ -98,7 +105,7 @@ def test_bad_input_one_line_exit_2(args, needle, tmp_path):
         text=True,
     )
     assert p.returncode == 2
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith("note:")]
     assert len(lines) == 1 and lines[0].startswith("pe-mujoco: error:"), p.stderr
     assert needle in lines[0]
     assert "Traceback" not in p.stderr
