@@ -8,8 +8,9 @@ are fixed at t = 0 so that delta0 and gamma0 lie in (-pi, pi].
 
 :func:`simulate` integrates adaptively (scipy DOP853, rtol 1e-10) with event location for
 capture (rho <= capture_radius) and, in evasion, a safety breach (rho <= rho_min), and
-resamples on a uniform grid. :func:`simulate_batch` is a vectorised fixed-step RK4 for many
-initial conditions at once (Monte Carlo), locating capture by cubic Hermite interpolation.
+resamples on a uniform grid. :func:`simulate_batch` is a vectorised RK4 for many initial
+conditions at once (Monte Carlo, sweeps), with a per-episode step set by the closed loop's
+stiffness, locating capture by cubic Hermite interpolation.
 numpy/scipy only.
 """
 
@@ -183,22 +184,58 @@ class BatchResult:
 
 
 def simulate_batch(
-    scenario: Scenario, pursuer_poses, evader_poses, dt: float = 1e-3
+    scenario: Scenario,
+    pursuer_poses,
+    evader_poses,
+    dt: float | None = None,
+    *,
+    max_dt: float = 0.02,
+    rk_limit: float = 0.3,
+    jump_dt: float = 1e-3,
 ) -> BatchResult:
-    """Fixed-step RK4 of ``scenario``'s closed loop for N initial pose pairs at once.
+    """RK4 of ``scenario``'s closed loop for N initial pose pairs at once.
 
-    ``pursuer_poses`` and ``evader_poses`` are (N, 3) arrays (m, m, rad). The step ``dt`` (s)
-    must resolve the c/rho gain near capture (dt * c / capture_radius < 2.7 for RK4); the
-    default 1 ms gives capture times within 0.1% of :func:`simulate` on the paper's cases.
+    ``pursuer_poses`` and ``evader_poses`` are (N, 3) arrays (m, m, rad).
+
+    Step size, per episode (each episode carries its own time):
+
+    - ``dt`` given (s): fixed step ``dt``. It must resolve the c/rho gain near capture
+      (dt * c / capture_radius < 2.7 for RK4); 1 ms gives capture times within 0.1% of
+      :func:`simulate` on the paper's cases.
+    - ``dt=None`` (default): adaptive, h = min(max_dt, rk_limit / lambda) with lambda the
+      local stiffness of the closed loop: |d omega / d angle| of the agent's law (finite
+      difference on gamma in pursuit, delta in evasion: the c/rho, c/(rho - rho_min) and k
+      terms and any clipping) plus (v_p + v_e)/rho. RK4 is stable for h lambda < 2.78;
+      rk_limit = 0.3 keeps a factor 9 and gives capture times within 1e-5 relative of
+      :func:`simulate` (tests/test_kinematic.py, tests/test_sweep.py). The step is cut so that no step straddles
+      a switching time of the opponent's strategy, nor t_final. Where the agent's law is
+      discontinuous (the half-global law outside its domain, where it can chatter) the
+      step is ``rk_limit * jump_dt`` rather than resolving the jump.
+
+    Finished episodes (capture, breach) leave the arrays, so the cost follows the episodes
+    still running. Crossings are located by cubic Hermite interpolation of rho.
     """
-    if not dt > 0:
-        raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0 (s)")
-    y, off_d, off_g = _initial_state(pursuer_poses, evader_poses)
-    y = np.atleast_2d(y).astype(float)
-    f = _ClosedLoop(scenario, np.atleast_1d(off_d), np.atleast_1d(off_g))
-    N = y.shape[0]
+    if dt is not None and not dt > 0:
+        raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0 (s) or None (adaptive)")
+    if not max_dt > 0:
+        raise ValueError(f"max_dt={max_dt!r} is out of range: allowed max_dt > 0 (s)")
+    if not jump_dt > 0:
+        raise ValueError(f"jump_dt={jump_dt!r} is out of range: allowed jump_dt > 0 (s)")
+    if not 0 < rk_limit <= 2.5:
+        raise ValueError(f"rk_limit={rk_limit!r} is out of range: allowed 0 < rk_limit <= 2.5")
+    y0, off_d, off_g = _initial_state(pursuer_poses, evader_poses)
+    y0 = np.atleast_2d(y0).astype(float)
+    N = y0.shape[0]
+    OD = np.broadcast_to(np.atleast_1d(off_d), (N,)).astype(float)
+    OG = np.broadcast_to(np.atleast_1d(off_g), (N,)).astype(float)
+    f = _ClosedLoop(scenario, OD, OG)
+    agent = f.agent
+    is_pursuit = scenario.role == "pursuit"
     rc = scenario.capture_radius
     rmin = scenario.rho_min if scenario.role == "evasion" else -np.inf
+    r_off = 0.0 if is_pursuit else scenario.rho_min
+    t_final = float(scenario.t_final)
+    breaks = np.array([*scenario.breakpoints(), t_final, np.inf])
 
     def rhs(t, Y):
         (vp, wp), (ve, we) = f.commands(t, Y)
@@ -207,58 +244,93 @@ def simulate_batch(
         dxp, dyp, dxe, dye = vp * cp, vp * sp, ve * ce, ve * se
         dx, dy = Y[:, 0] - Y[:, 3], Y[:, 1] - Y[:, 4]
         lam_dot = (dx * (dyp - dye) - dy * (dxp - dxe)) / (dx * dx + dy * dy)
-        return np.stack([dxp, dyp, wp, dxe, dye, we, lam_dot], axis=1)
+        out = np.empty_like(Y)
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3] = dxp, dyp, wp, dxe
+        out[:, 4], out[:, 5], out[:, 6] = dye, we, lam_dot
+        return out, vp, ve
 
     def rho_and_rate(Y, dY):
         dx, dy = Y[:, 0] - Y[:, 3], Y[:, 1] - Y[:, 4]
         r = np.hypot(dx, dy)
         return r, (dx * (dY[:, 0] - dY[:, 3]) + dy * (dY[:, 1] - dY[:, 4])) / r
 
-    OD, OG = f.off_d, f.off_g
-    active = np.ones(N, dtype=bool)
+    def stiffness(t, Y, vp, ve, r):
+        """Local stiffness (1/s); a law discontinuous at the state (the two finite
+        differences disagree) is not resolved below ``jump_dt``."""
+        rho_, d_, g_ = f.errors(Y)
+        fd = 1e-6
+        w0 = np.asarray(agent.command(t, rho_, d_, g_)[1])
+        if is_pursuit:
+            w1 = np.asarray(agent.command(t, rho_, d_, g_ + fd)[1])
+            w2 = np.asarray(agent.command(t, rho_, d_, g_ + 2 * fd)[1])
+        else:
+            w1 = np.asarray(agent.command(t, rho_, d_ + fd, g_)[1])
+            w2 = np.asarray(agent.command(t, rho_, d_ + 2 * fd, g_)[1])
+        lam1 = np.abs(w1 - w0) / fd
+        lam2 = np.abs(w2 - w0) / (2 * fd)
+        jump = np.abs(lam1 - lam2) > 0.25 * np.maximum(lam1, lam2) + 1.0
+        lam = np.where(jump, 1.0 / jump_dt, np.maximum(lam1, lam2))
+        return lam + (np.abs(vp) + np.abs(ve)) / np.maximum(r - r_off, 1e-12)
+
+    # Compacted arrays of the running episodes; `idx` maps them to the caller's order.
     t_cap = np.full(N, np.nan)
     breached = np.zeros(N, dtype=bool)
-    final = np.zeros((N, 3))
-    k1 = rhs(0.0, y)
+    y_end = y0.copy()
+    rmin_seen = np.empty(N)
+    rmax_seen = np.empty(N)
+    idx = np.arange(N)
+    y = y0
+    t = np.zeros(N)
+    k1, vp, ve = rhs(t, y)
     rho, rdot = rho_and_rate(y, k1)
-    rmin_seen, rmax_seen = rho.copy(), rho.copy()
-    n_steps = int(math.ceil(scenario.t_final / dt - 1e-9))
-    t = 0.0
-    ids = np.arange(N)
-    for _ in range(n_steps):
-        h = min(dt, scenario.t_final - t)
-        f.off_d, f.off_g = OD[ids], OG[ids]
-        ya, k1a = y[ids], k1[ids]
-        k2 = rhs(t + h / 2, ya + h / 2 * k1a)
-        k3 = rhs(t + h / 2, ya + h / 2 * k2)
-        k4 = rhs(t + h, ya + h * k3)
-        yn = ya + h / 6 * (k1a + 2 * k2 + 2 * k3 + k4)
-        k1n = rhs(t + h, yn)
-        r0, rd0 = rho[ids], rdot[ids]
+    rmin_run, rmax_run = rho.copy(), rho.copy()
+    fixed = dt is not None
+    while idx.size:
+        f.off_d, f.off_g = OD[idx], OG[idx]
+        nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
+        if fixed:
+            h = np.full(idx.size, dt)
+        else:
+            h = np.minimum(max_dt, rk_limit / stiffness(t, y, vp, ve, rho))
+        on_break = t + h >= nb - 1e-9  # snap onto a switching time or t_final
+        h = np.maximum(np.where(on_break, nb - t, h), 1e-12)
+        h2 = (0.5 * h)[:, None]
+        hc = h[:, None]
+        tn = np.where(on_break, nb, t + h)
+        k2 = rhs(t + 0.5 * h, y + h2 * k1)[0]
+        k3 = rhs(t + 0.5 * h, y + h2 * k2)[0]
+        # a step ending on a switching time sees the strategy from the left there
+        k4 = rhs(np.where(on_break, nb - 1e-9, tn), y + hc * k3)[0]
+        yn = y + hc / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        k1n, vpn, ven = rhs(np.where(on_break, nb + 1e-9, tn), yn)
         r1, rd1 = rho_and_rate(yn, k1n)
-        y[ids], k1[ids], rho[ids], rdot[ids] = yn, k1n, r1, rd1
-        rmin_seen[ids] = np.minimum(rmin_seen[ids], r1)
-        rmax_seen[ids] = np.maximum(rmax_seen[ids], r1)
-        t += h
+        np.minimum(rmin_run, r1, out=rmin_run)
+        np.maximum(rmax_run, r1, out=rmax_run)
         hit = r1 <= rc
-        brk = r1 <= rmin
-        done = hit | brk
-        if done.any():
-            for j in np.flatnonzero(done):
-                i = ids[j]
-                level = rc if hit[j] else rmin
-                s_frac = _hermite_root(r0[j], rd0[j], r1[j], rd1[j], h, level)
-                if hit[j]:
-                    t_cap[i] = t - h + h * s_frac
-                    rmin_seen[i] = rc
-                else:
-                    breached[i] = True
-            active[ids[done]] = False
-            ids = np.flatnonzero(active)
-        if ids.size == 0:
-            break
+        brk = (r1 <= rmin) & ~hit
+        out = hit | brk | (tn >= t_final - 1e-12)
+        if out.any():
+            j = np.flatnonzero(hit | brk)
+            if j.size:
+                level = np.where(hit[j], rc, rmin)
+                s = _hermite_roots(rho[j], rdot[j], r1[j], rd1[j], h[j], level)
+                jc = j[hit[j]]
+                t_cap[idx[jc]] = t[jc] + h[jc] * s[hit[j]]
+                rmin_run[jc] = rc
+                breached[idx[j[brk[j]]]] = True
+            o = np.flatnonzero(out)
+            y_end[idx[o]] = yn[o]
+            rmin_seen[idx[o]] = rmin_run[o]
+            rmax_seen[idx[o]] = rmax_run[o]
+            keep = ~out
+            idx = idx[keep]
+            y, k1, t, rho, rdot = yn[keep], k1n[keep], tn[keep], r1[keep], rd1[keep]
+            vp, ve = _take(vpn, keep), _take(ven, keep)
+            rmin_run, rmax_run = rmin_run[keep], rmax_run[keep]
+        else:
+            y, k1, t, rho, rdot, vp, ve = yn, k1n, tn, r1, rd1, vpn, ven
     f.off_d, f.off_g = OD, OG
-    rho_f, delta_f, gamma_f = f.errors(y)
+    rho_f, delta_f, gamma_f = f.errors(y_end)
     final = np.stack([rho_f, delta_f, gamma_f], axis=1)
     return BatchResult(
         captured=~np.isnan(t_cap),
@@ -270,23 +342,31 @@ def simulate_batch(
     )
 
 
-def _hermite_root(r0: float, d0: float, r1: float, d1: float, h: float, level: float) -> float:
-    """Fraction s in [0, 1] where the cubic Hermite interpolant of rho crosses ``level``."""
+def _take(a, keep):
+    a = np.asarray(a)
+    return a[keep] if a.ndim else a
+
+
+def _hermite_roots(r0, d0, r1, d1, h, level):
+    """Fractions s in [0, 1] where the cubic Hermite interpolants of rho cross ``level``
+    (vectorised bisection, 50 halvings)."""
 
     def p(s):
-        h00 = 2 * s**3 - 3 * s**2 + 1
-        h10 = s**3 - 2 * s**2 + s
-        h01 = -2 * s**3 + 3 * s**2
-        h11 = s**3 - s**2
-        return h00 * r0 + h10 * h * d0 + h01 * r1 + h11 * h * d1 - level
+        s2, s3 = s * s, s * s * s
+        return (
+            (2 * s3 - 3 * s2 + 1) * r0
+            + (s3 - 2 * s2 + s) * h * d0
+            + (-2 * s3 + 3 * s2) * r1
+            + (s3 - s2) * h * d1
+            - level
+        )
 
-    lo, hi = 0.0, 1.0
-    if p(lo) <= 0:
-        return 0.0
+    lo = np.zeros_like(r0)
+    hi = np.ones_like(r0)
     for _ in range(50):
         mid = 0.5 * (lo + hi)
-        if p(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+        pos = p(mid) > 0
+        lo = np.where(pos, mid, lo)
+        hi = np.where(pos, hi, mid)
+    s = 0.5 * (lo + hi)
+    return np.where(p(np.zeros_like(r0)) <= 0, 0.0, s)
