@@ -1,0 +1,181 @@
+"""Cost of the instrumentation: rerun logging against the simulation, and video frames/s.
+
+(a) Rerun: wall time of ``simulate_mujoco(scenario)`` alone against ``simulate_mujoco`` +
+    ``record_run`` (the median of ``--repeats`` runs each, after one warm-up run that pays
+    the imports and rerun's start-up); prints both and the overhead ratio
+    record / simulate. Target: <= 10 %.
+(b) Video: frames/s of :func:`pe_mujoco.video.render_frames` at the chosen resolution
+    (steady state, after the first frame), of a whole :func:`render_video` (scene build,
+    rendering and H.264 encoding), and, with ``--quality``, of rendering with the model's
+    shadows and 4x multisampling for comparison. Target: >= 60 frames/s at 640x480.
+
+Usage::
+
+    python experiments/overhead.py                 # pursuit-case1, 5 repeats, 640x480
+    python experiments/overhead.py --all-cases --quality   # rerun on the 4 paper cases
+    python experiments/overhead.py --smoke         # a few seconds (the test runs this)
+
+Prints one ``key: value`` line per figure; ``--json FILE`` also writes them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+if str(REPO) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(REPO))
+
+from pe_mujoco.scenarios import PAPER_CASES  # noqa: E402
+
+
+def measure_rerun(case: str, repeats: int, t_final: float | None = None) -> dict[str, float]:
+    """Median wall times (s) of simulate_mujoco and of record_run, and their ratio."""
+    from pe_mujoco.mujoco_sim import simulate_mujoco
+    from pe_mujoco.recording import record_run
+    from pe_mujoco.scenarios import get_scenario
+
+    overrides: dict[str, Any] = {} if t_final is None else {"t_final": t_final}
+    scenario = get_scenario(case, overrides)
+    with tempfile.TemporaryDirectory() as tmp:
+        rrd = Path(tmp) / "overhead.rrd"
+        t0 = time.perf_counter()
+        traj = simulate_mujoco(scenario)
+        t1 = time.perf_counter()
+        record_run(scenario, {"mujoco": traj}, rrd)  # warm-up: imports, rerun start-up
+        t2 = time.perf_counter()
+        sims, recs = [], []
+        for _ in range(repeats):
+            a = time.perf_counter()
+            traj = simulate_mujoco(scenario)
+            b = time.perf_counter()
+            record_run(scenario, {"mujoco": traj}, rrd)
+            c = time.perf_counter()
+            sims.append(b - a)
+            recs.append(c - b)
+        size = rrd.stat().st_size
+    sim, rec = statistics.median(sims), statistics.median(recs)
+    return {
+        "rerun_samples": float(len(traj.t)),
+        "rerun_sim_s": sim,
+        "rerun_record_s": rec,
+        "rerun_overhead_ratio": rec / sim,
+        "rerun_sim_plus_record_over_sim": (sim + rec) / sim,
+        "rerun_first_sim_s": t1 - t0,
+        "rerun_first_record_s": t2 - t1,
+        "rerun_file_bytes": float(size),
+    }
+
+
+def measure_video(
+    case: str, n_frames: int, width: int, height: int, camera: str, quality: bool
+) -> dict[str, float]:
+    """Frames/s of rendering (steady state), of a whole video, and optionally high quality."""
+    import numpy as np
+
+    from pe_mujoco.mujoco_sim import simulate_mujoco
+    from pe_mujoco.scenarios import get_scenario
+    from pe_mujoco.video import (
+        HIGH_QUALITY,
+        RenderSettings,
+        frame_times,
+        render_frames,
+        render_video,
+    )
+
+    fps = 30.0
+    t_final = max(n_frames / fps, 0.1)
+    scenario = get_scenario(case, {"t_final": t_final})
+    traj = simulate_mujoco(scenario)
+    times = np.arange(n_frames) / fps
+
+    def steady(settings: RenderSettings) -> float:
+        it = render_frames(scenario, traj, times, width, height, camera, settings)
+        next(it)  # scene build and GL context
+        t0 = time.perf_counter()
+        n = sum(1 for _ in it)
+        return n / (time.perf_counter() - t0)
+
+    out = {"video_width": float(width), "video_height": float(height)}
+    out["video_render_fps"] = steady(RenderSettings())
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        path = render_video(scenario, traj, Path(tmp) / "overhead.mp4", fps, width, height, camera)
+        dt = time.perf_counter() - t0
+        n_video = len(frame_times(traj, fps))
+        out["video_frames"] = float(n_video)
+        out["video_end_to_end_fps"] = n_video / dt
+        out["video_file_bytes"] = float(path.stat().st_size)
+    if quality:
+        out["video_render_fps_shadows_msaa4"] = steady(HIGH_QUALITY)
+    return out
+
+
+def run(argv: list[str] | None = None) -> dict[str, float]:
+    """Parse ``argv``, measure, print the figures; returns them ({name: value})."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--case", default="pursuit-case1", help="scenario (default pursuit-case1)")
+    p.add_argument("--all-cases", action="store_true", help="rerun figures for the 4 cases")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs for the median")
+    p.add_argument("--frames", type=int, default=300, help="video frames to render")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--camera", default="top", help="top, chase or a model camera")
+    p.add_argument("--quality", action="store_true", help="also time shadows + 4x MSAA")
+    p.add_argument("--no-video", action="store_true", help="skip the video figures")
+    p.add_argument("--smoke", action="store_true", help="tiny run (a few seconds)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
+    args = p.parse_args(argv)
+
+    t_final = None
+    if args.smoke:
+        args.repeats, args.frames, t_final = 1, 15, 2.0
+    results: dict[str, float] = {}
+    cases = [args.case] if not args.all_cases else list(PAPER_CASES)
+    worst = 0.0
+    for case in cases:
+        r = measure_rerun(case, args.repeats, t_final)
+        if case == cases[0]:
+            results.update(r)
+        else:
+            results.update({f"{k}[{case}]": v for k, v in r.items()})
+        worst = max(worst, r["rerun_overhead_ratio"])
+        print(f"rerun, {case}" + (" (smoke)" if args.smoke else "") + ": simulate "
+              f"{r['rerun_sim_s'] * 1e3:.1f} ms, record {r['rerun_record_s'] * 1e3:.1f} ms "
+              f"for {r['rerun_samples']:.0f} samples -> overhead "
+              f"{100 * r['rerun_overhead_ratio']:.1f} % (target <= 10 %)")  # fmt: skip
+    results["rerun_overhead_ratio_worst"] = worst
+    if not args.no_video:
+        results.update(
+            measure_video(
+                args.case, args.frames, args.width, args.height, args.camera, args.quality
+            )  # fmt: skip
+        )
+        print(f"video {args.width}x{args.height} ({args.camera}): render "
+              f"{results['video_render_fps']:.0f} frames/s, whole video with encoding "
+              f"{results['video_end_to_end_fps']:.0f} frames/s (target >= 60)")  # fmt: skip
+        if "video_render_fps_shadows_msaa4" in results:
+            print(f"video with shadows + 4x MSAA: "
+                  f"{results['video_render_fps_shadows_msaa4']:.0f} frames/s")  # fmt: skip
+    for k, v in results.items():
+        print(f"{k}: {v:.6g}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    run(argv)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,244 @@
+"""Rerun recordings: read back with rerun's own reader and compared with the trajectories."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+from scipy.spatial.transform import Rotation
+
+from pe_mujoco.kinematic import simulate
+from pe_mujoco.recording import (
+    APP_ID,
+    TIMELINE,
+    _Batch,
+    read_recording,
+    record_run,
+    yaw_to_quaternion_xyzw,
+)
+from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.trajectory import Trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """pursuit-case1 cut to 3 s: kinematic reference and MuJoCo run."""
+    from pe_mujoco.mujoco_sim import simulate_mujoco
+
+    scenario = get_scenario("pursuit-case1", {"t_final": 3.0})
+    return scenario, {"kinematic": simulate(scenario), "mujoco": simulate_mujoco(scenario)}
+
+
+@pytest.fixture(scope="module")
+def recording(runs, tmp_path_factory):
+    scenario, trajs = runs
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    assert record_run(scenario, trajs, path) == path
+    return path, read_recording(path)
+
+
+def _yaw_of_xyzw(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q.T
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def test_file_holds_one_recording_and_a_blueprint(recording):
+    path, _ = recording
+    reader = RrdReader(path)
+    recs = reader.recordings()
+    assert len(recs) == 1 and recs[0].application_id == APP_ID
+    assert len(reader.blueprints()) == 1
+
+
+def _series(data, entity: str) -> np.ndarray:
+    return data[entity]["Scalars:scalars"]
+
+
+@pytest.mark.parametrize("model", ["kinematic", "mujoco"])
+def test_polar_errors_and_commands_match_the_trajectory(runs, recording, model):
+    _, trajs = runs
+    _, data = recording
+    tr: Trajectory = trajs[model]
+    rho = data[f"/plots/range/{model}"]
+    np.testing.assert_allclose(rho[TIMELINE], tr.t, atol=1e-9)
+    np.testing.assert_array_equal(rho["Scalars:scalars"][:, 0], tr.rho)
+    # delta, gamma, gamma_tilde
+    want = np.column_stack([tr.delta, tr.gamma, tr.reorientation_error])
+    np.testing.assert_array_equal(_series(data, f"/plots/angles/{model}"), want)
+    speed = _series(data, f"/plots/speed/{model}")
+    turn = _series(data, f"/plots/turn_rate/{model}")
+    np.testing.assert_array_equal(
+        speed[:, :2], np.column_stack([tr.cmd_pursuer[:, 0], tr.cmd_evader[:, 0]])
+    )
+    np.testing.assert_array_equal(
+        turn[:, :2], np.column_stack([tr.cmd_pursuer[:, 1], tr.cmd_evader[:, 1]])
+    )
+
+
+@pytest.mark.parametrize("model", ["kinematic", "mujoco"])
+def test_poses_and_trails_match_the_trajectory(runs, recording, model):
+    _, trajs = runs
+    _, data = recording
+    tr = trajs[model]
+    for role, pose in (("pursuer", tr.pursuer_pose), ("evader", tr.evader_pose)):
+        tf = data[f"/world/{model}/{role}"]
+        np.testing.assert_allclose(tf[TIMELINE], tr.t, atol=1e-9)
+        # rerun stores float32: ~1e-6 relative
+        np.testing.assert_allclose(tf["Transform3D:translation"][:, :2], pose[:, :2], atol=1e-5)
+        yaw = _yaw_of_xyzw(tf["Transform3D:quaternion"])
+        np.testing.assert_allclose(_wrap(yaw - pose[:, 2]), 0.0, atol=1e-5)
+        trail = data[f"/world/{model}/{role}_trail"]["Points3D:positions"]
+        np.testing.assert_allclose(trail[:, :2], pose[:, :2], atol=1e-5)
+
+
+def test_mujoco_extra_series_are_logged(runs, recording):
+    _, trajs = runs
+    _, data = recording
+    ex = trajs["mujoco"].extra
+    p, e = "pursuer", "evader"
+    panels = {
+        "wheel_speed": [ex[f"{p}_wheel_speed_rad_s"], ex[f"{p}_wheel_cmd_rad_s"],
+                        ex[f"{e}_wheel_speed_rad_s"], ex[f"{e}_wheel_cmd_rad_s"]],
+        "wheel_torque": [ex[f"{p}_wheel_torque_nm"], ex[f"{e}_wheel_torque_nm"]],
+        "saturation": [ex[f"{p}_saturated"], ex[f"{e}_saturated"]],
+        "lateral_slip": [ex[f"{p}_lateral_slip_m_s"], ex[f"{e}_lateral_slip_m_s"]],
+        "tilt": [ex[f"{p}_roll_pitch_rad"], ex[f"{e}_roll_pitch_rad"]],
+    }  # fmt: skip
+    n = len(trajs["mujoco"].t)
+    for panel, parts in panels.items():
+        want = np.column_stack([np.asarray(a, dtype=float).reshape(n, -1) for a in parts])
+        np.testing.assert_array_equal(_series(data, f"/plots/{panel}/mujoco"), want)
+    # measured speeds follow the commanded ones in the speed panel
+    speed = _series(data, "/plots/speed/mujoco")
+    np.testing.assert_array_equal(speed[:, 2], ex[f"{p}_forward_speed_m_s"])
+    # the kinematic run has no wheels
+    assert "/plots/wheel_speed/kinematic" not in data
+
+
+def test_series_are_named(recording):
+    path, _ = recording
+    names = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if chunk.is_static and "SeriesLines:names" in batch.column_names:
+            names[chunk.entity_path] = batch.column("SeriesLines:names").to_pylist()[0]
+    assert names["/plots/angles/mujoco"] == ["δ (mujoco)", "γ (mujoco)", "γ̃ (mujoco)"]
+    assert names["/plots/speed/kinematic"] == ["v pursuer (kinematic)", "v evader (kinematic)"]
+    assert "pursuer left cmd (mujoco)" in names["/plots/wheel_speed/mujoco"]
+
+
+def test_bounds_and_events(runs, recording):
+    scenario, trajs = runs
+    _, data = recording
+    levels = _series(data, "/plots/range/bounds/levels")
+    assert levels.shape == (2, 2)  # max-range bound and capture radius, at t0 and t_end
+    assert levels[0, 0] == levels[1, 0] > 15.0
+    np.testing.assert_array_equal(levels[:, 1], scenario.capture_radius)
+    for model, tr in trajs.items():
+        ev = data[f"/events/{model}"]
+        assert ev[TIMELINE][0] == pytest.approx(tr.t[0])
+        assert ev[TIMELINE][-1] == pytest.approx(tr.t[-1])
+        assert "start" in str(ev["TextLog:text"][0])
+
+
+def test_a_bare_trajectory_and_bad_keys(runs, tmp_path):
+    scenario, trajs = runs
+    path = record_run(scenario, trajs["kinematic"], tmp_path / "one.rrd")
+    assert "/plots/range/kinematic" in read_recording(path, prefix="/plots/range")
+    with pytest.raises(ValueError, match="at least one"):
+        record_run(scenario, {}, tmp_path / "none.rrd")
+    with pytest.raises(ValueError, match="without '/'"):
+        record_run(scenario, {"a/b": trajs["kinematic"]}, tmp_path / "bad.rrd")
+
+
+def test_evasion_logs_phi_and_delta_tilde(tmp_path):
+    scenario = get_scenario("evasion-case1", {"t_final": 2.0})
+    tr = simulate(scenario)
+    data = read_recording(record_run(scenario, {"kinematic": tr}, tmp_path / "e.rrd"))
+    angles = _series(data, "/plots/angles/kinematic")  # delta, gamma, delta_tilde, phi
+    np.testing.assert_array_equal(angles[:, 2], tr.reorientation_error)
+    np.testing.assert_allclose(angles[:, 3], tr.gamma - np.pi)
+    levels = _series(data, "/plots/range/bounds/levels")  # rho_min, capture radius
+    np.testing.assert_array_equal(levels[:, 0], scenario.rho_min)
+
+
+def _component_schemas(path: Path, entity: str) -> dict[str, tuple[str, dict]]:
+    out: dict[str, tuple[str, dict]] = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        if chunk.entity_path != entity:
+            continue
+        for f in chunk.to_record_batch().schema:
+            meta = dict(f.metadata or {})
+            if meta.get(b"rerun:kind") == b"data":
+                out[f.name] = (str(f.type), meta)
+    return out
+
+
+def test_batched_columns_match_rerun_archetype_api(tmp_path):
+    """The record-batch path writes the same component columns as log / send_columns."""
+    t = np.linspace(0.0, 1.0, 11)
+    v = np.column_stack([np.sin(t), np.cos(t)])
+    pos = np.column_stack([t, 2 * t, 0 * t])
+    quat = yaw_to_quaternion_xyzw(t)
+    colors = [(10, 20, 30), (40, 50, 60)]
+
+    fast_path, slow_path = tmp_path / "fast.rrd", tmp_path / "slow.rrd"
+    rec = rr.RecordingStream("t", recording_id="fast")
+    rec.save(fast_path)
+    b = _Batch()
+    b.scalars("s", t, v, ["a", "b"], colors, width=1.0)
+    b.columns("p", t, rr.Transform3D.columns(translation=pos, quaternion=quat))
+    b.static("p/box", rr.Boxes3D(half_sizes=[(1, 2, 3)], colors=[(1, 2, 3)]))
+    b.send(rec)
+    rec.disconnect()
+
+    rec = rr.RecordingStream("t", recording_id="slow")
+    rec.save(slow_path)
+    idx = [rr.TimeColumn(TIMELINE, duration=t)]
+    rec.log("s", rr.SeriesLines(colors=colors, names=["a", "b"], widths=[1.0, 1.0]), static=True)
+    rec.send_columns("s", indexes=idx, columns=rr.Scalars.columns(scalars=v))
+    rec.send_columns(
+        "p", indexes=idx, columns=rr.Transform3D.columns(translation=pos, quaternion=quat)
+    )
+    rec.log("p/box", rr.Boxes3D(half_sizes=[(1, 2, 3)], colors=[(1, 2, 3)]), static=True)
+    rec.disconnect()
+
+    for entity in ("/s", "/p", "/p/box"):
+        fast, slow = _component_schemas(fast_path, entity), _component_schemas(slow_path, entity)
+        assert fast and fast == slow, entity
+    f, s = read_recording(fast_path), read_recording(slow_path)
+    for entity in ("/s", "/p"):
+        for col in s[entity]:
+            np.testing.assert_array_equal(f[entity][col], s[entity][col])
+
+
+def test_quaternion_convention_matches_scipy():
+    rng = np.random.default_rng(0)
+    yaw = rng.uniform(-4, 4, 20)
+    rp = rng.uniform(-0.3, 0.3, (20, 2))
+    want = Rotation.from_euler("ZYX", np.column_stack([yaw, rp[:, 1], rp[:, 0]])).as_quat()
+    got = yaw_to_quaternion_xyzw(yaw, rp)
+    # q and -q are the same rotation
+    sign = np.sign(np.sum(got * want, axis=1, keepdims=True))
+    np.testing.assert_allclose(got * sign, want, atol=1e-12)
+
+
+def test_overhead_experiment_smoke_rerun(capsys):
+    spec = importlib.util.spec_from_file_location(
+        "pe_overhead", ROOT / "experiments" / "overhead.py"
+    )
+    overhead = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(overhead)
+    out = overhead.run(["--smoke", "--no-video"])
+    assert out["rerun_overhead_ratio"] > 0.0 and out["rerun_samples"] > 100
+    assert "overhead" in capsys.readouterr().out

@@ -1,0 +1,94 @@
+"""``reproduce``: the report folder, its table, and the kinematic fallback."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from pe_mujoco import reproduce as R
+from pe_mujoco.reproduce import CSV_COLUMNS, reproduce
+
+
+def _csv(path):
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.slow
+def test_one_case_both_models(tmp_path):
+    rows = reproduce(tmp_path, ["pursuit-case1"], models="both", videos=False, progress=False)
+    case = tmp_path / "pursuit-case1"
+    for f in (
+        "figure.png",
+        "recording.rrd",
+        "comparison.json",
+        "kinematic/summary.json",
+        "kinematic/trajectory.npz",
+        "mujoco/summary.json",
+        "mujoco/trajectory.npz",
+    ):
+        assert (case / f).is_file(), f
+    assert not (case / "mujoco.mp4").exists()
+
+    kin = json.loads((case / "kinematic" / "summary.json").read_text())
+    mj = json.loads((case / "mujoco" / "summary.json").read_text())
+    comp = json.loads((case / "comparison.json").read_text())
+    (row,) = rows
+    assert row["capture_time_kinematic_s"] == kin["capture_time"]
+    assert row["capture_time_mujoco_s"] == mj["capture_time"]
+    assert row["capture_time_ratio"] == comp["capture_time_ratio"]
+    assert row["max_path_error_m"] == max(comp["pursuer_path_max_m"], comp["evader_path_max_m"])
+    assert row["max_range_mujoco_m"] == mj["max_range"]
+    assert row["gamma_end_kinematic_rad"] == kin["final"]["gamma"]
+    # the paper's gains violate Theorem 2's k condition: no guaranteed T2 / max-range bound
+    assert row["conditions_hold"] is False and row["T2_s"] is None
+    assert row["max_range_bound_m"] is None and row["max_range_bound_evaluated_m"] > 15.0
+    assert row["video"] is None and row["recording"] == "pursuit-case1/recording.rrd"
+
+    (csv_row,) = _csv(tmp_path / "summary.csv")
+    assert list(csv_row) == list(CSV_COLUMNS)
+    assert float(csv_row["capture_time_mujoco_s"]) == pytest.approx(mj["capture_time"])
+    assert csv_row["T2_s"] == ""
+    md = (tmp_path / "summary.md").read_text()
+    assert "| pursuit-case1 | pursuit | no |" in md
+    assert "captured / captured" in md
+    assert f"({kin['bounds_evaluated']['max_range_bound']:.4g})" in md
+    assert "[figure](pursuit-case1/figure.png)" in md
+
+
+def test_kinematic_report_when_mujoco_is_unavailable(tmp_path, monkeypatch):
+    monkeypatch.setattr(R, "_mujoco_available", lambda: (False, "ImportError: test"))
+    rows = reproduce(tmp_path, ["pursuit-case2"], models="both", progress=False)
+    case = tmp_path / "pursuit-case2"
+    assert (case / "kinematic" / "summary.json").is_file()
+    assert (case / "figure.png").is_file() and (case / "recording.rrd").is_file()
+    assert not (case / "mujoco").exists() and not list(case.glob("*.mp4"))
+    (row,) = rows
+    assert row["status_kinematic"] == "captured" and row["status_mujoco"] is None
+    assert "MuJoCo unavailable" in row["notes"]
+    md = (tmp_path / "summary.md").read_text()
+    assert "Fidelity" not in md and "MuJoCo unavailable" in md
+
+
+def test_failed_mujoco_run_falls_back_to_kinematic(tmp_path, monkeypatch):
+    from pe_mujoco import mujoco_sim
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("simulated failure")
+
+    monkeypatch.setattr(mujoco_sim, "simulate_mujoco", boom)
+    rows = reproduce(
+        tmp_path, ["evasion-case1"], models="both", videos=False, recordings=False, progress=False
+    )
+    (row,) = rows
+    assert row["status_kinematic"] == "time_limit" and row["status_mujoco"] is None
+    assert "simulated failure" in row["notes"]
+    assert (tmp_path / "evasion-case1" / "figure.png").is_file()
+    assert _csv(tmp_path / "summary.csv")[0]["case"] == "evasion-case1"
+
+
+def test_bad_models_value(tmp_path):
+    with pytest.raises(ValueError, match="models"):
+        reproduce(tmp_path, ["pursuit-case1"], models="ideal", progress=False)

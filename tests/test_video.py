@@ -1,0 +1,162 @@
+"""Videos: offscreen replay of a run, decoded back with mediapy."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pe_mujoco.kinematic import simulate
+from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.video import (
+    RenderSettings,
+    Replay,
+    configure_mediapy,
+    frame_times,
+    render_frames,
+    render_video,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+NO_TRAILS = RenderSettings(trails=False)
+
+
+@pytest.fixture(scope="module")
+def run():
+    """pursuit-case1 cut to 2 s on the MuJoCo robots."""
+    from pe_mujoco.mujoco_sim import simulate_mujoco
+
+    scenario = get_scenario("pursuit-case1", {"t_final": 2.0})
+    return scenario, simulate_mujoco(scenario)
+
+
+def _blue(img: np.ndarray) -> np.ndarray:
+    """Mask of the pursuer's paint (0, 0.32, 0.7) as lit in the scene."""
+    r, g, b = (img[..., i].astype(int) for i in range(3))
+    return (b > 120) & (r < 90) & (b - g > 50)
+
+
+def _red(img: np.ndarray) -> np.ndarray:
+    """Mask of the evader's paint (0.7, 0.1, 0.16)."""
+    r, g, b = (img[..., i].astype(int) for i in range(3))
+    return (r > 120) & (g < 90) & (r - b > 50)
+
+
+def _centroid(mask: np.ndarray) -> np.ndarray:
+    rows, cols = np.nonzero(mask)
+    return np.array([cols.mean(), rows.mean()])
+
+
+def test_frame_times():
+    tr = simulate(get_scenario("pursuit-case1", {"t_final": 1.0}))
+    t = frame_times(tr, 30)
+    assert len(t) == 31 and t[0] == 0.0 and t[-1] == pytest.approx(1.0)
+    assert len(frame_times(tr, 7)) == 8  # 0, 1/7, ..., 1
+    with pytest.raises(ValueError, match="fps"):
+        frame_times(tr, 0)
+
+
+def test_replay_interpolates_poses_and_integrates_wheels(run):
+    _, tr = run
+    rp = Replay(tr)
+    mid = 0.5 * (tr.t[10] + tr.t[11])
+    st = rp.at(np.array([tr.t[10], mid]))
+    np.testing.assert_allclose(st["pursuer"]["pose"][0], tr.pursuer_pose[10])
+    np.testing.assert_allclose(
+        st["pursuer"]["pose"][1], 0.5 * (tr.pursuer_pose[10] + tr.pursuer_pose[11])
+    )
+    q = st["evader"]["quat"]
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0)
+    # wheel angle = integral of the wheel speed: mean speed over the run times the duration
+    ws = tr.extra["pursuer_wheel_speed_rad_s"]
+    end = rp.at(np.array([tr.t[-1]]))["pursuer"]["wheels"][0]
+    np.testing.assert_allclose(end, np.trapezoid(ws, tr.t, axis=0), rtol=1e-9)
+
+
+def test_bad_size_is_rejected(run, tmp_path):
+    scenario, tr = run
+    with pytest.raises(ValueError, match="even"):
+        render_video(scenario, tr, tmp_path / "v.mp4", width=321)
+
+
+@pytest.mark.rendering
+def test_video_decodes_with_expected_frames_and_moving_robots(run, tmp_path):
+    import mediapy
+
+    scenario, tr = run
+    path = render_video(scenario, tr, tmp_path / "v.mp4", fps=10, width=320, height=240)
+    configure_mediapy()
+    video = mediapy.read_video(path)
+    n = len(frame_times(tr, 10))
+    assert n == int(np.floor(tr.t[-1] * 10 + 1e-9)) + 1
+    assert video.shape == (n, 240, 320, 3)
+    assert video.metadata.fps == pytest.approx(10.0)
+    diff = np.abs(video[-1].astype(int) - video[0].astype(int)).mean()
+    assert diff > 0.5  # the scene changes between the first and the last frame
+
+
+@pytest.mark.rendering
+@pytest.mark.parametrize("camera", ["top", "chase"])
+def test_both_robots_stay_in_view_and_move(run, camera):
+    scenario, tr = run
+    times = np.linspace(0.0, tr.t[-1], 5)
+    frames = [f.copy() for f in render_frames(scenario, tr, times, 320, 240, camera, NO_TRAILS)]
+    for f in frames:
+        assert _blue(f).sum() >= 4 and _red(f).sum() >= 4
+    # the pursuer moves in the image (the camera follows the midpoint, not the pursuer)
+    assert np.hypot(*(_centroid(_blue(frames[-1])) - _centroid(_blue(frames[0])))) > 3.0
+
+
+@pytest.mark.rendering
+def test_top_view_projection_matches_the_rendered_robot(run):
+    from pe_mujoco import constants as C
+    from pe_mujoco.video import OffscreenRenderer, _scene_physics
+
+    scenario, tr = run
+    _, sp = _scene_physics(scenario)
+    sp.set_planar_state(C.PURSUER, (2.0, 1.0, 0.0))
+    sp.set_planar_state(C.EVADER, (6.0, -1.0, 1.0))
+    sp.forward()
+    with OffscreenRenderer(sp.model, sp.data, 320, 240, NO_TRAILS, "top") as r:
+        r.set_free_camera((4.0, 0.0, 0.0), 10.0, 90.0, -90.0)
+        img = r.render().copy()
+        uv = r.project(np.array([[2.0, 1.0, 0.1], [6.0, -1.0, 0.1]]))
+    np.testing.assert_allclose(_centroid(_blue(img)), uv[0], atol=3.0)
+    np.testing.assert_allclose(_centroid(_red(img)), uv[1], atol=3.0)
+    # top view: x to the right, y up
+    assert uv[1, 0] > uv[0, 0] and uv[1, 1] > uv[0, 1]
+
+
+@pytest.mark.rendering
+def test_kinematic_trajectory_replays_too(tmp_path):
+    import mediapy
+
+    scenario = get_scenario("evasion-case1", {"t_final": 0.5})
+    tr = simulate(scenario)
+    path = render_video(scenario, tr, tmp_path / "k.mp4", fps=10, width=160, height=120)
+    configure_mediapy()
+    assert mediapy.read_video(path).shape == (6, 120, 160, 3)
+
+
+@pytest.mark.rendering
+def test_overhead_experiment_smoke(capsys):
+    spec = importlib.util.spec_from_file_location(
+        "pe_overhead", ROOT / "experiments" / "overhead.py"
+    )
+    overhead = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(overhead)
+    out = overhead.run(["--smoke"])
+    assert out["video_render_fps"] > 0 and out["video_end_to_end_fps"] > 0
+    assert out["rerun_overhead_ratio"] > 0
+    assert "frames/s" in capsys.readouterr().out
+
+
+@pytest.mark.rendering
+def test_unknown_camera_is_rejected_and_leaves_no_file(tmp_path):
+    scenario = get_scenario("pursuit-case1", {"t_final": 0.2})
+    path = tmp_path / "v.mp4"
+    with pytest.raises(ValueError, match="overview"):
+        render_video(scenario, simulate(scenario), path, camera="nope")
+    assert not path.exists()
