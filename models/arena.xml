@@ -48,7 +48,8 @@
     <light name="sun" pos="0 0 30" dir="0 0 -1" directional="true" diffuse="0.7 0.7 0.7"
       castshadow="false"/>
     <light name="spot" pos="0 -10 20" dir="0 0.5 -1" diffuse="0.3 0.3 0.3"/>
-    <geom name="floor" class="ground" size="100 100 0.05" material="grid"/>
+    <!-- A plane collides everywhere; size only sets what is drawn (evasion runs end ~220 m apart). -->
+    <geom name="floor" class="ground" size="300 300 0.05" material="grid"/>
     <!-- Overview camera on a mocap body that pe_mujoco.arena moves to the robots' midpoint;
          the camera offset is rescaled with their separation so both stay in view. -->
     <body name="camera_target" mocap="true" pos="0 0 0">
