@@ -88,6 +88,7 @@ def run_to_dir(
     rrd: Path | None = None,
     video: Path | None = None,
     quiet: bool = False,
+    video_options: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run one scenario and write summary.json, trajectory.npz (and comparison.json for
     ``both``) under ``out``. Returns {model: summary} (+ 'comparison').
@@ -140,7 +141,9 @@ def run_to_dir(
     if video is not None:
         from pe_mujoco.video import render_video
 
-        render_video(scenario, trajs.get("mujoco", trajs.get("kinematic")), video)
+        render_video(
+            scenario, trajs.get("mujoco", trajs.get("kinematic")), video, **(video_options or {})
+        )
         if not quiet:
             print(f"video -> {video}")
     return results
@@ -168,8 +171,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     s = build_scenario(args.scenario, args.set, args.seed)
     _note_conditions(s)
     out = Path(args.out) if args.out else Path("out") / s.name
-    run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video)
+    width, height = _parse_size(args.size)
+    if args.fps <= 0:
+        raise CliError(f"--fps={args.fps}: allowed > 0 (frames per second)")
+    opts = {"fps": args.fps, "width": width, "height": height, "camera": args.camera}
+    run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video,
+               video_options=opts)  # fmt: skip
     return 0
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise CliError(f"--size={text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
+    if w < 16 or h < 16 or w % 2 or h % 2:
+        raise CliError(f"--size={text!r}: width and height must be even and >= 16 pixels")
+    return w, h
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -263,7 +281,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", metavar="DIR", help="output folder (default out/SCENARIO)")
     sp.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper layout)")
     sp.add_argument("--rrd", type=Path, metavar="FILE", help="write a rerun recording (.rrd)")
-    sp.add_argument("--video", type=Path, metavar="FILE", help="render an .mp4 of the MuJoCo run")
+    sp.add_argument(
+        "--video",
+        type=Path,
+        metavar="FILE",
+        help="render an .mp4 (of the MuJoCo run if any, else the kinematic one)",
+    )
+    sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
+    sp.add_argument(
+        "--size", default="640x480", help="video WIDTHxHEIGHT in pixels (default 640x480)"
+    )
+    sp.add_argument("--camera", default="top",
+                    help="video camera: top (tracking, top-down), chase (behind the pursuer), "
+                    "or a model camera name (default top)")  # fmt: skip
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser(
