@@ -192,6 +192,7 @@ def simulate_batch(
     max_dt: float = 0.02,
     rk_limit: float = 0.3,
     jump_dt: float = 1e-3,
+    min_dt: float = 1e-3,
 ) -> BatchResult:
     """RK4 of ``scenario``'s closed loop for N initial pose pairs at once.
 
@@ -202,15 +203,18 @@ def simulate_batch(
     - ``dt`` given (s): fixed step ``dt``. It must resolve the c/rho gain near capture
       (dt * c / capture_radius < 2.7 for RK4); 1 ms gives capture times within 0.1% of
       :func:`simulate` on the paper's cases.
-    - ``dt=None`` (default): adaptive, h = min(max_dt, rk_limit / lambda) with lambda the
+    - ``dt=None`` (default): adaptive, h = clip(rk_limit / lambda, min_dt, max_dt), lambda the
       local stiffness of the closed loop: |d omega / d angle| of the agent's law (finite
       difference on gamma in pursuit, delta in evasion: the c/rho, c/(rho - rho_min) and k
       terms and any clipping) plus (v_p + v_e)/rho. RK4 is stable for h lambda < 2.78;
       rk_limit = 0.3 keeps a factor 9 and gives capture times within 1e-5 relative of
-      :func:`simulate` (tests/test_kinematic.py, tests/test_sweep.py). The step is cut so that no step straddles
-      a switching time of the opponent's strategy, nor t_final. Where the agent's law is
-      discontinuous (the half-global law outside its domain, where it can chatter) the
-      step is ``rk_limit * jump_dt`` rather than resolving the jump.
+      :func:`simulate` (tests/test_kinematic.py, tests/test_sweep.py). The step is cut so
+      that no step straddles a switching time of the opponent's strategy, nor t_final.
+      Where the agent's law is discontinuous (the half-global law outside its domain,
+      where it can chatter) the step is ``rk_limit * jump_dt`` rather than resolving the
+      jump. The step never goes below ``min_dt`` (1 ms, RK4-stable up to a stiffness of
+      2800 1/s): a stiff loop that does not capture (the half-global law sliding outside
+      its domain) then costs no more than the fixed 1 ms step.
 
     Finished episodes (capture, breach) leave the arrays, so the cost follows the episodes
     still running. Crossings are located by cubic Hermite interpolation of rho.
@@ -291,7 +295,7 @@ def simulate_batch(
         if fixed:
             h = np.full(idx.size, dt)
         else:
-            h = np.minimum(max_dt, rk_limit / stiffness(t, y, vp, ve, rho))
+            h = np.clip(rk_limit / stiffness(t, y, vp, ve, rho), min(min_dt, max_dt), max_dt)
         on_break = t + h >= nb - 1e-9  # snap onto a switching time or t_final
         h = np.maximum(np.where(on_break, nb - t, h), 1e-12)
         h2 = (0.5 * h)[:, None]

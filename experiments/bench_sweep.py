@@ -1,0 +1,118 @@
+"""Sweep throughput: batched MuJoCo against serial episodes, 10,000 kinematic episodes, and
+the share of the sweep's time spent writing results.
+
+    python experiments/bench_sweep.py [--mujoco-episodes 32] [--kinematic-episodes 10000]
+                                      [--workers N] [--smoke]
+
+Prints, each with its target:
+    mujoco batched / serial throughput   (simulated seconds per wall second)  >= 1.5
+    kinematic 10,000 episodes wall time (s)                                   <= 60
+    kinematic capture times vs simulate(): largest relative difference        <= 1e-3
+    results writing / sweep wall time                                         <= 0.02
+``--smoke`` runs a few short episodes (used by the tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+import numpy as np
+
+from pe_mujoco.kinematic import simulate
+from pe_mujoco.mujoco_sim import Episode
+from pe_mujoco.sweep import parse_spec, read_results, resolve, run_sweep
+
+
+def _spec(model: str, n: int, t_final: float, base: str = "pursuit-case2"):
+    return parse_spec(
+        {
+            "name": f"bench-{model}",
+            "base": base,
+            "models": [model],
+            "set": {"capture_radius": 0.1, "t_final": t_final},
+            "random": {
+                "n": n,
+                "seed": 7,
+                "ic.rho0": {"uniform": [2.0, 12.0]},
+                "ic.delta0": {"uniform": ["-pi", "pi"]},
+                "ic.gamma0": {"uniform": ["-pi", "pi"]},
+            },
+        }
+    )
+
+
+def bench_mujoco(n: int, t_final: float, workers: int) -> dict:
+    spec = _spec("mujoco", n, t_final)
+    tasks = [t for _, t in resolve(spec)]
+    t0 = time.perf_counter()
+    sim_serial = 0.0
+    for t in tasks:
+        tr = Episode(t.scenario, t.config, seed=t.seed).run()
+        sim_serial += float(tr.t[-1])
+    wall_serial = time.perf_counter() - t0
+    out = {"serial_sim_s_per_s": sim_serial / wall_serial}
+    for label, w in (("batched_1proc", 1), ("batched_pool", workers)):
+        with tempfile.TemporaryDirectory() as d:
+            rep = run_sweep(spec, d, workers=w, progress=False)
+            cols = read_results(d)
+        sim = float(np.sum(cols["end_time"]))
+        out[f"{label}_sim_s_per_s"] = sim / rep.wall_s
+        out[f"{label}_write_share"] = rep.write_s / rep.wall_s
+    return out
+
+
+def bench_kinematic(n: int, workers: int, t_final: float = 100.0, check: int = 10) -> dict:
+    spec = _spec("kinematic", n, t_final, base="pursuit-case1")
+    with tempfile.TemporaryDirectory() as d:
+        rep = run_sweep(spec, d, workers=workers, progress=False)
+        cols = read_results(d)
+    tasks = resolve(spec)
+    errs = []
+    for _, t in tasks[:check]:
+        ref = simulate(t.scenario)
+        j = int(np.flatnonzero(cols["episode_id"] == t.episode_id)[0])
+        if ref.captured:
+            errs.append(abs(cols["capture_time"][j] / ref.capture_time - 1.0))
+    return {
+        "wall_s": rep.wall_s,
+        "episodes": rep.n_run,
+        "captured": float(np.mean(cols["captured"])),
+        "max_rel_err": max(errs) if errs else float("nan"),
+        "write_share": rep.write_s / rep.wall_s,
+    }
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mujoco-episodes", type=int, default=32)
+    ap.add_argument("--mujoco-t-final", type=float, default=10.0)
+    ap.add_argument("--kinematic-episodes", type=int, default=10_000)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--smoke", action="store_true")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.mujoco_episodes, args.mujoco_t_final, args.kinematic_episodes = 4, 1.0, 20
+    print(f"{os.cpu_count()} cores, {args.workers} workers")
+    m = bench_mujoco(args.mujoco_episodes, args.mujoco_t_final, args.workers)
+    r1 = m["batched_1proc_sim_s_per_s"] / m["serial_sim_s_per_s"]
+    rp = m["batched_pool_sim_s_per_s"] / m["serial_sim_s_per_s"]
+    print(f"mujoco, {args.mujoco_episodes} episodes of <= {args.mujoco_t_final:g} s:")
+    print(f"  serial Episode loop     : {m['serial_sim_s_per_s']:8.1f} simulated s / s")
+    print(f"  batched, 1 process      : {m['batched_1proc_sim_s_per_s']:8.1f}  ratio {r1:.2f}")
+    print(f"  batched, {args.workers} processes    : {m['batched_pool_sim_s_per_s']:8.1f}  "
+          f"ratio {rp:.2f}  (target >= 1.5)")  # fmt: skip
+    k = bench_kinematic(args.kinematic_episodes, args.workers, 5.0 if args.smoke else 100.0)
+    print(f"kinematic, {k['episodes']} pursuit episodes: {k['wall_s']:.1f} s (target <= 60), "
+          f"captured {100 * k['captured']:.1f}%, capture time vs simulate() max rel. diff "
+          f"{k['max_rel_err']:.1e} (target <= 1e-3)")  # fmt: skip
+    share = max(k["write_share"], m["batched_pool_write_share"])
+    print(f"results writing: {100 * share:.2f}% of sweep time (target <= 2%)")
+    out = {"mujoco": m, "mujoco_ratio": rp, "kinematic": k, "write_share": share}
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,597 @@
+"""Batched MuJoCo episodes: N scenarios on one compiled scene, stepped with mujoco.batch.
+
+:func:`run_batch` runs a list of :class:`BatchEpisode` (scenario, MujocoConfig, options,
+seed) that share a compiled model (same :func:`model_key`: pass-through, patch geometry and
+control sub-steps) as one :class:`mujoco.batch.Batch`. Everything else may differ per
+episode:
+
+* model fields given per simulation through ``Batch.expand``: floor and patch friction
+  (``geom_friction``), torque limit (``actuator_forcerange``), wheel-speed limit
+  (``actuator_ctrlrange``), servo gain kv (``actuator_gainprm`` / ``actuator_biasprm``);
+* the controller, vectorised over the batch: polar errors with unwrapping (eq. (2)), the
+  agent's law and the opponent's strategy (grouped by equal law objects, each group one numpy
+  call), the wheel layer (hold compensation, ROS-style acceleration/jerk limits, inverse
+  kinematics with the IK radius/track scales, the three saturation policies with
+  anti-windup) written for arrays. It reproduces :class:`pe_mujoco.mujoco_sim.Episode` (a
+  test compares them).
+
+Two episode options that :class:`pe_mujoco.mujoco_sim.MujocoConfig` does not have
+(:class:`EpisodeOptions`, sweep keys ``episode.*``):
+
+* ``latency_steps`` (int >= 0): actuation latency in control steps. The wheel set points
+  computed at step k reach the motors at step k + latency_steps (a FIFO per episode, filled
+  at t = 0 with the initial rolling set points). 1 step = 10 ms at 100 Hz.
+* ``pose_noise_m`` (m) and ``heading_noise_rad`` (rad): standard deviations of independent
+  Gaussian noise added to both robots' measured (x, y) and yaw at every control step, drawn
+  from ``np.random.default_rng(seed)`` of the episode (so an episode's noise does not depend
+  on which batch it ran in). Both laws see the noisy poses; termination and all metrics use
+  the true ones.
+
+Per episode :func:`run_batch` returns a dict of metrics (see :data:`METRIC_KEYS`): status
+("captured", "safety_breach", "contact", "time_limit", "diverged", "error"), capture or
+breach time (interpolated between control samples as in mujoco_sim), min/max range, the
+final (rho, delta, gamma), peak lateral slip of either axle (m/s), the fraction of control
+steps with a saturated wheel command on either robot, the peak wheel torque (kv times the
+speed error at the start of each hold interval, clipped to the torque limit, as
+mujoco_sim's ``*_wheel_torque_nm``), the MuJoCo warnings and the episode's share of the
+batch's wall time. A simulation whose state goes non-finite, or whose MuJoCo
+``mjWARN_BADQPOS/QVEL/QACC/CTRL`` counter rises (MuJoCo then resets it), ends with status
+"diverged"; one whose step raises ends with status "error" and the message; the others go
+on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch, SimulationError
+
+from controllers.angles import wrap_to_pi
+from pe_mujoco import constants as C
+from pe_mujoco.mujoco_sim import MujocoConfig, build_physics, effective_scenario
+from pe_mujoco.physics import ScenePhysics
+
+TWO_PI = 2.0 * math.pi
+_POLICY_CODES = {"clip": 0, "scale": 1, "steer-first": 2}
+_W = mujoco.mjtWarning
+_BAD = [
+    int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC, _W.mjWARN_BADCTRL)
+]
+
+#: Keys of each episode's metrics dict.
+METRIC_KEYS = (
+    "status",
+    "message",
+    "captured",
+    "event_time",
+    "end_time",
+    "min_range",
+    "max_range",
+    "final_rho",
+    "final_delta",
+    "final_gamma",
+    "peak_lateral_slip_m_s",
+    "saturated_fraction",
+    "peak_wheel_torque_nm",
+    "warnings",
+    "wall_time_s",
+)
+
+
+@dataclass(frozen=True)
+class EpisodeOptions:
+    """Options of a batched episode beyond MujocoConfig (see module docstring).
+
+    Attributes:
+        latency_steps: actuation latency in control steps, >= 0.
+        pose_noise_m: std of the Gaussian noise on measured x and y (m), >= 0.
+        heading_noise_rad: std of the Gaussian noise on measured yaw (rad), >= 0.
+    """
+
+    latency_steps: int = 0
+    pose_noise_m: float = 0.0
+    heading_noise_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.latency_steps, bool) or int(self.latency_steps) != self.latency_steps:
+            raise ValueError(
+                f"episode.latency_steps={self.latency_steps!r}: allowed an integer >= 0 "
+                "(control steps)"
+            )
+        if not 0 <= self.latency_steps <= 1000:
+            raise ValueError(
+                f"episode.latency_steps={self.latency_steps!r} is out of range: allowed "
+                "0..1000 (control steps)"
+            )
+        for name in ("pose_noise_m", "heading_noise_rad"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                unit = "m" if name.endswith("_m") else "rad"
+                raise ValueError(f"episode.{name}={v!r} is out of range: allowed >= 0 ({unit})")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.latency_steps or self.pose_noise_m or self.heading_noise_rad)
+
+
+@dataclass
+class BatchEpisode:
+    """One episode for :func:`run_batch`: the scenario (its own capture radius; the MuJoCo
+    floor mujoco.min_capture_radius is applied here), its MujocoConfig, options and seed."""
+
+    scenario: object
+    config: MujocoConfig
+    options: EpisodeOptions = field(default_factory=EpisodeOptions)
+    seed: int = 0
+
+
+def model_key(config: MujocoConfig) -> tuple:
+    """Episodes with equal keys share one compiled model (and one Batch)."""
+    patches = tuple((p.center_xy, p.half_size_xy) for p in config.low_friction_patches)
+    return (bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
+
+
+class _VecLimiter:
+    """controllers.wheels.SpeedLimiter for arrays (per-episode bounds, +-inf = none)."""
+
+    def __init__(self, acc, jerk) -> None:
+        self.a_hi = np.array([math.inf if a is None else float(a) for a in acc])
+        self.j_hi = np.array([math.inf if j is None else float(j) for j in jerk])
+        self.a_lo, self.j_lo = -self.a_hi, -self.j_hi
+        self.has_jerk = bool(np.isfinite(self.j_hi).any())
+        self.x0 = np.zeros(len(self.a_hi))
+        self.x1 = np.zeros(len(self.a_hi))
+
+    def reset(self, value) -> None:
+        self.x0 = np.array(value, dtype=float)
+        self.x1 = self.x0.copy()
+
+    def limit(self, x, dt):
+        x0 = self.x0
+        if self.has_jerk:
+            dx0 = x0 - self.x1
+            dda = (x - x0) - dx0
+            speeding = dda * (x - x0) > 0.0
+            dt2 = dt * dt
+            hi, lo = self.j_hi * dt2, self.j_lo * dt2
+            x = np.where(speeding & (dda > hi), x0 + dx0 + hi, x)
+            x = np.where(speeding & (dda < lo), x0 + dx0 + lo, x)
+        dx = x - x0
+        hi, lo = self.a_hi * dt, self.a_lo * dt
+        x = np.where(dx > hi, x0 + hi, np.where(dx < lo, x0 + lo, x))
+        self.x1 = x0
+        self.x0 = x
+        return x
+
+
+class _VecWheelLayer:
+    """pe_mujoco.wheel_layer.WheelLayer for arrays: one robot in each of n episodes."""
+
+    def __init__(self, configs: list[MujocoConfig]) -> None:
+        wl = [c.wheel_layer_config() for c in configs]
+        self.dt = np.array([w.control_dt for w in wl])
+        self.r = np.array([w.radius for w in wl])
+        self.half_track = 0.5 * np.array([w.track for w in wl])
+        self.w_max = np.array([math.inf if w.w_max is None else float(w.w_max) for w in wl])
+        self.policy = np.array([_POLICY_CODES[w.policy] for w in wl])
+        self.compensate = np.array([w.hold_compensation for w in wl])
+        self.lead = np.array([(0.5 * w.control_dt + w.servo_lag_s) / w.control_dt for w in wl])
+        self.lin = _VecLimiter(
+            [c.max_linear_acceleration for c in configs], [c.max_linear_jerk for c in configs]
+        )
+        self.ang = _VecLimiter(
+            [c.max_angular_acceleration for c in configs], [c.max_angular_jerk for c in configs]
+        )
+        self.v_prev = np.zeros(len(wl))
+        self.w_prev = np.zeros(len(wl))
+
+    def reset(self, v0, w0) -> None:
+        self.lin.reset(v0)
+        self.ang.reset(w0)
+        self.v_prev = np.array(v0, dtype=float)
+        self.w_prev = np.array(w0, dtype=float)
+
+    def __call__(self, v, w):
+        """(w_left, w_right, saturated) arrays for the laws' (v m/s, omega rad/s) arrays."""
+        v_hold = np.where(self.compensate, v + self.lead * (v - self.v_prev), v)
+        w_hold = np.where(self.compensate, w + self.lead * (w - self.w_prev), w)
+        self.v_prev, self.w_prev = v, w
+        v_lim = self.lin.limit(v_hold, self.dt)
+        om_lim = self.ang.limit(w_hold, self.dt)
+        half = self.half_track * om_lim
+        wl = (v_lim - half) / self.r
+        wr = (v_lim + half) / self.r
+        wl, wr, sat = saturate_wheels_batch(wl, wr, self.w_max, self.policy)
+        if sat.any():
+            v_app = 0.5 * self.r * (wr + wl)
+            om_app = self.r * (wr - wl) / (2.0 * self.half_track)
+            self.lin.x0 = np.where(sat, v_app, self.lin.x0)
+            self.ang.x0 = np.where(sat, om_app, self.ang.x0)
+        return wl, wr, sat
+
+
+def saturate_wheels_batch(wl, wr, w_max, policy):
+    """:func:`controllers.wheels.saturate_wheels` for arrays.
+
+    ``policy`` is an int array (0 clip, 1 scale, 2 steer-first) or one code; ``w_max``
+    (rad/s) an array or a float. Returns (w_left, w_right, saturated).
+    """
+    wl = np.asarray(wl, dtype=float)
+    wr = np.asarray(wr, dtype=float)
+    w_max = np.broadcast_to(np.asarray(w_max, dtype=float), wl.shape)
+    policy = np.broadcast_to(np.asarray(policy), wl.shape)
+    sat = (np.abs(wl) > w_max) | (np.abs(wr) > w_max)
+    if not sat.any():
+        return wl, wr, sat
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # scale: the larger wheel lands on the limit, the other keeps the ratio
+        left_big = np.abs(wl) >= np.abs(wr)
+        sl = np.where(
+            left_big, np.copysign(w_max, wl), np.clip(wl * (w_max / np.abs(wr)), -w_max, w_max)
+        )
+        sr = np.where(
+            left_big, np.clip(wr * (w_max / np.abs(wl)), -w_max, w_max), np.copysign(w_max, wr)
+        )
+        # steer-first: keep the difference, shift the mean toward zero
+        half_diff = 0.5 * (wr - wl)
+        room = w_max - np.abs(half_diff)
+        mean = np.clip(0.5 * (wr + wl), -np.maximum(room, 0.0), np.maximum(room, 0.0))
+        fl = np.clip(mean - half_diff, -w_max, w_max)
+        fr = np.clip(mean + half_diff, -w_max, w_max)
+        steer_ok = room >= 0.0
+        out_l = np.where(
+            policy == 0,
+            np.clip(wl, -w_max, w_max),
+            np.where((policy == 2) & steer_ok, fl, sl),
+        )
+        out_r = np.where(
+            policy == 0,
+            np.clip(wr, -w_max, w_max),
+            np.where((policy == 2) & steer_ok, fr, sr),
+        )
+    return np.where(sat, out_l, wl), np.where(sat, out_r, wr), sat
+
+
+def _yaw(q, a):
+    w, x, y, z = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _lateral(q, v, a, dv):
+    w, x, y, z = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
+    vx, vy, vz = v[:, dv], v[:, dv + 1], v[:, dv + 2]
+    return 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
+
+
+class _Polar:
+    """(rho, delta, gamma) of eq. (2) for arrays, unwrapped like mujoco_sim.FastPolar."""
+
+    def __init__(self) -> None:
+        self.delta = None
+        self.gamma = None
+
+    def __call__(self, xp, yp, thp, xe, ye, the):
+        dx, dy = xp - xe, yp - ye
+        rho = np.hypot(dx, dy)
+        d_raw = np.arctan2(dy, dx) + math.pi - the
+        g_raw = d_raw + the - thp
+        if self.delta is None:
+            d, g = wrap_to_pi(d_raw), wrap_to_pi(g_raw)
+        else:
+            d0, g0 = self.delta, self.gamma
+            d = d0 + ((d_raw - d0 + math.pi) % TWO_PI - math.pi)
+            g = g0 + ((g_raw - g0 + math.pi) % TWO_PI - math.pi)
+        self.delta, self.gamma = d, g
+        return rho, d, g
+
+
+def _groups(objs) -> list[tuple[object, np.ndarray]]:
+    """[(obj, indices)] of equal objects (laws are frozen dataclasses: hashable)."""
+    out: dict = {}
+    for i, o in enumerate(objs):
+        out.setdefault(o, []).append(i)
+    return [(o, np.array(ix, dtype=np.intp)) for o, ix in out.items()]
+
+
+def _eval(groups, n, t, rho, delta, gamma, opp_speed=None):
+    v, w = np.empty(n), np.empty(n)
+    for obj, ix in groups:
+        if opp_speed is not None:
+            vi, wi = obj.command(t, rho[ix], delta[ix], gamma[ix], opponent_speed=opp_speed[ix])
+        else:
+            vi, wi = obj.command(t, rho[ix], delta[ix], gamma[ix])
+        v[ix], w[ix] = vi, wi
+    return v, w
+
+
+def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoConfig]) -> None:
+    m = sp.model
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
+    fr = batch.expand("geom_friction")
+    fr[:, floor, 0] = [c.floor_friction for c in configs]
+    for j in range(len(configs[0].low_friction_patches)):
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{C.PATCH_PREFIX}{j}")
+        fr[:, g, 0] = [c.low_friction_patches[j].friction for c in configs]
+    acts = np.concatenate([r.actuators for r in sp.robots.values()])
+    tau = np.array([c.torque_limit_nm for c in configs])
+    wmax = np.array([c.wheel_speed_limit_rad_s for c in configs])
+    kv = np.array([c.motor_kv for c in configs])
+    force = batch.expand("actuator_forcerange")
+    ctrl = batch.expand("actuator_ctrlrange")
+    gain = batch.expand("actuator_gainprm")
+    bias = batch.expand("actuator_biasprm")
+    for a in acts:
+        force[:, a, 0], force[:, a, 1] = -tau, tau
+        ctrl[:, a, 0], ctrl[:, a, 1] = -wmax, wmax
+        gain[:, a, 0] = kv
+        bias[:, a, 2] = -kv
+
+
+def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
+    """Run episodes sharing a :func:`model_key` together; one metrics dict each."""
+    if not episodes:
+        return []
+    keys = {model_key(e.config) for e in episodes}
+    if len(keys) != 1:
+        raise ValueError(f"run_batch: episodes need one model_key, got {len(keys)}")
+    t_wall0 = time.perf_counter()
+    n = len(episodes)
+    cfgs = [e.config for e in episodes]
+    scen = [effective_scenario(e.scenario, e.config) for e in episodes]
+    dm_physics, sp = build_physics(cfgs[0])
+    m = sp.model
+    nsub = cfgs[0].substeps(sp.timestep)
+    dt_c = nsub * sp.timestep
+    batch = Batch(m, n, nthread=nthread, persistent=True)
+    _expand_model_fields(batch, sp, cfgs)
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    warning = batch.warning
+
+    P, E = sp.pursuer, sp.evader
+    is_pursuit = np.array([s.role == "pursuit" for s in scen])
+    rc = np.array([float(s.capture_radius) for s in scen])
+    rmin = np.array(
+        [float(s.rho_min) if s.role == "evasion" and s.rho_min is not None else -1.0 for s in scen]
+    )
+    n_max = np.array([int(math.floor(s.t_final / dt_c + 1e-9)) + 1 for s in scen])
+    stop_contact = np.array([c.stop_on_contact and not c.pass_through for c in cfgs])
+    measured = np.array([c.measured_opponent_speed for c in cfgs])
+    agents = [e.scenario.make_agent() for e in episodes]
+    opps = [e.scenario.make_opponent() for e in episodes]
+    agent_groups = _groups([(a, bool(mz)) for a, mz in zip(agents, measured, strict=True)])
+    agent_groups = [(key[0], ix) for key, ix in agent_groups]
+    meas_ix = np.flatnonzero(measured)
+    opp_groups = _groups(opps)
+    kv = np.array([c.motor_kv for c in cfgs])
+    tau_max = np.array([c.torque_limit_nm for c in cfgs])
+
+    # --- reset: both robots at their poses, at speed (or at rest), steady wheel layers
+    batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    r_roll, track = C.ROLLING_RADIUS_M, C.TRACK_M
+    v0 = np.zeros((n, 2))  # pursuer, evader
+    w0 = np.zeros((n, 2))
+    for i, (s, ag, op, cfg) in enumerate(zip(scen, agents, opps, cfgs, strict=True)):
+        rho0, d0, g0 = s.initial_errors
+        ca = ag.command(0.0, rho0, d0, g0)
+        co = op.command(0.0, rho0, d0, g0)
+        cp, ce = (ca, co) if s.role == "pursuit" else (co, ca)
+        if cfg.start_at_speed:
+            v0[i] = float(cp[0]), float(ce[0])
+            w0[i] = float(cp[1]), float(ce[1])
+    for j, (rob, pose_of) in enumerate(((P, "pursuer"), (E, "evader"))):
+        poses = np.array([getattr(s, pose_of).as_tuple() for s in scen])
+        a, dv = rob.qpos, rob.qvel
+        yaw = poses[:, 2]
+        qpos[:, a] = poses[:, 0]
+        qpos[:, a + 1] = poses[:, 1]
+        qpos[:, a + 2] = C.SETTLED_AXLE_HEIGHT_M
+        qpos[:, a + 3] = np.cos(yaw / 2)
+        qpos[:, a + 4] = 0.0
+        qpos[:, a + 5] = 0.0
+        qpos[:, a + 6] = np.sin(yaw / 2)
+        qvel[:, dv] = v0[:, j] * np.cos(yaw)
+        qvel[:, dv + 1] = v0[:, j] * np.sin(yaw)
+        qvel[:, dv + 2 : dv + 5] = 0.0
+        qvel[:, dv + 5] = w0[:, j]
+        half = 0.5 * track * w0[:, j]
+        qvel[:, rob.wheel_qvel[0]] = (v0[:, j] - half) / r_roll
+        qvel[:, rob.wheel_qvel[1]] = (v0[:, j] + half) / r_roll
+        qpos[:, rob.wheel_qpos] = 0.0
+        ctrl[:, rob.actuators[0]] = (v0[:, j] - half) / r_roll
+        ctrl[:, rob.actuators[1]] = (v0[:, j] + half) / r_roll
+    batch.forward()
+    layer_p, layer_e = _VecWheelLayer(cfgs), _VecWheelLayer(cfgs)
+    layer_p.reset(v0[:, 0], w0[:, 0])
+    layer_e.reset(v0[:, 1], w0[:, 1])
+
+    # --- latency FIFO and measurement noise
+    lat = np.array([e.options.latency_steps for e in episodes], dtype=np.intp)
+    depth = int(lat.max()) + 1
+    acts_p, acts_e = P.actuators, E.actuators
+    act_cols = np.concatenate([acts_p, acts_e])
+    fifo = np.repeat(ctrl[:, act_cols][None], depth, axis=0)  # (depth, n, 4)
+    noisy = [e.options.pose_noise_m > 0 or e.options.heading_noise_rad > 0 for e in episodes]
+    noise = None
+    if any(noisy):
+        noise = np.zeros((int(n_max.max()), n, 6))
+        for i, e in enumerate(episodes):
+            if noisy[i]:
+                std = np.array([e.options.pose_noise_m] * 2 + [e.options.heading_noise_rad])
+                z = np.random.default_rng(e.seed).normal(size=(int(n_max[i]), 6))
+                noise[: n_max[i], i] = z * np.tile(std, 2)
+
+    # --- metrics accumulated online
+    status = np.array([""] * n, dtype=object)
+    message = [""] * n
+    t_event = np.full(n, np.nan)
+    end_time = np.zeros(n)
+    rho_min_seen = np.full(n, np.inf)
+    rho_max_seen = np.full(n, -np.inf)
+    final = np.full((n, 3), np.nan)
+    peak_slip = np.zeros(n)
+    peak_tau = np.zeros(n)
+    sat_count = np.zeros(n)
+    n_samples = np.zeros(n, dtype=np.intp)
+    active = np.ones(n, dtype=bool)
+    rho_prev = np.zeros(n)
+    polar_true, polar_meas = _Polar(), _Polar()
+    wq_p = np.concatenate([P.wheel_qvel, E.wheel_qvel])
+    contact_range = C.CONTACT_DISTANCE_M + 0.05
+    chassis = (P.chassis_geom, E.chassis_geom)
+
+    k = 0
+    while active.any():
+        t = k * dt_c
+        q, v = qpos, qvel
+        xp, yp, thp = q[:, P.qpos], q[:, P.qpos + 1], _yaw(q, P.qpos)
+        xe, ye, the = q[:, E.qpos], q[:, E.qpos + 1], _yaw(q, E.qpos)
+        with np.errstate(invalid="ignore"):
+            rho, delta, gamma = polar_true(xp, yp, thp, xe, ye, the)
+        if noise is not None:
+            z = noise[min(k, noise.shape[0] - 1)]
+            rho_m, delta_m, gamma_m = polar_meas(
+                xp + z[:, 0], yp + z[:, 1], thp + z[:, 2], xe + z[:, 3], ye + z[:, 4], the + z[:, 5]
+            )
+        else:
+            rho_m, delta_m, gamma_m = rho, delta, gamma
+        act_ix = np.flatnonzero(active)
+        # --- divergence (non-finite state, MuJoCo instability warning)
+        finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+        unstable = (warning[:, _BAD, 1] > 0).any(axis=1)
+        bad = active & (~finite | unstable)
+        for i in np.flatnonzero(bad):
+            status[i] = "diverged"
+            names = [mujoco.mjtWarning(w).name for w in _BAD if warning[i, w, 1] > 0]
+            message[i] = "MuJoCo " + ", ".join(names) if names else "non-finite state"
+            end_time[i] = t
+            active[i] = False
+        act_ix = np.flatnonzero(active)
+        if act_ix.size == 0:
+            break
+        # --- sampled metrics
+        ai = act_ix
+        n_samples[ai] += 1
+        np.minimum.at(rho_min_seen, ai, rho[ai])
+        np.maximum.at(rho_max_seen, ai, rho[ai])
+        slip = np.maximum(
+            np.abs(_lateral(q, v, P.qpos, P.qvel)), np.abs(_lateral(q, v, E.qpos, E.qvel))
+        )
+        peak_slip[ai] = np.maximum(peak_slip[ai], slip[ai])
+        final[ai] = np.stack([rho[ai], delta[ai], gamma[ai]], axis=1)
+        # --- termination, on the sampled (true) state
+        done = np.zeros(n, dtype=bool)
+        cap = active & (rho <= rc)
+        brk = active & ~cap & (rho <= rmin)
+        for i in np.flatnonzero(cap | brk):
+            level = rc[i] if cap[i] else rmin[i]
+            status[i] = "captured" if cap[i] else "safety_breach"
+            t_event[i] = _interp(t - dt_c, rho_prev[i], t, rho[i], level) if k else t
+        done |= cap | brk
+        near = active & ~done & stop_contact & (rho < contact_range)
+        for i in np.flatnonzero(near):
+            if _chassis_touch(batch.get_data(int(i)), *chassis):
+                status[i], t_event[i] = "contact", t
+                done[i] = True
+        tl = active & ~done & (k >= n_max - 1)
+        status[tl] = "time_limit"
+        done |= tl
+        # --- laws (on measured errors) and wheel layers
+        meas_speed = None
+        if meas_ix.size:
+            # the opponent's measured planar speed (agent pursuer: evader's speed)
+            ve = np.hypot(v[:, E.qvel], v[:, E.qvel + 1])
+            vp = np.hypot(v[:, P.qvel], v[:, P.qvel + 1])
+            meas_speed = np.where(is_pursuit, ve, vp)
+        with np.errstate(all="ignore"):
+            va, wa = _eval(agent_groups, n, t, rho_m, delta_m, gamma_m, meas_speed)
+            vo, wo = _eval(opp_groups, n, t, rho_m, delta_m, gamma_m)
+            vp_cmd = np.where(is_pursuit, va, vo)
+            wp_cmd = np.where(is_pursuit, wa, wo)
+            ve_cmd = np.where(is_pursuit, vo, va)
+            we_cmd = np.where(is_pursuit, wo, wa)
+        running = active & ~done
+        wheel = v[:, wq_p]
+        if running.any():
+            with np.errstate(all="ignore"):
+                lpl, lpr, sat_p = layer_p(vp_cmd, wp_cmd)
+                lel, ler, sat_e = layer_e(ve_cmd, we_cmd)
+            slot = k % depth
+            fifo[slot] = np.stack([lpl, lpr, lel, ler], axis=1)
+            applied = fifo[(k - lat) % depth, np.arange(n)]
+            ri = np.flatnonzero(running)
+            c = ctrl[ri]
+            c[:, act_cols] = applied[ri]
+            ctrl[ri] = c
+            sat_count[ri] += (sat_p | sat_e)[ri]
+        tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - wheel), -tau_max[:, None],
+                             tau_max[:, None]))  # fmt: skip
+        peak_tau[ai] = np.maximum(peak_tau[ai], tau[ai].max(axis=1))
+        for i in np.flatnonzero(done):
+            end_time[i] = t
+            active[i] = False
+        ri = np.flatnonzero(active)
+        if ri.size == 0:
+            break
+        try:
+            batch.step(ids=ri, nstep=nsub)
+        except SimulationError as err:
+            for i in err.ids:
+                status[i] = "error"
+                message[i] = batch.error(int(i)) or str(err)
+                end_time[i] = t
+                active[i] = False
+        rho_prev = rho
+        k += 1
+
+    wall = time.perf_counter() - t_wall0
+    share = n_samples / max(1, int(n_samples.sum()))
+    out = []
+    for i in range(n):
+        warn = {
+            mujoco.mjtWarning(j).name: int(warning[i, j, 1])
+            for j in range(warning.shape[1])
+            if warning[i, j, 1]
+        }
+        st = status[i]
+        captured = st == "captured" or (st == "contact" and scen[i].role == "pursuit")
+        out.append(
+            {
+                "status": st,
+                "message": message[i],
+                "captured": bool(captured),
+                "event_time": float(t_event[i]),
+                "end_time": float(end_time[i]),
+                "min_range": float(rho_min_seen[i]) if n_samples[i] else math.nan,
+                "max_range": float(rho_max_seen[i]) if n_samples[i] else math.nan,
+                "final_rho": float(final[i, 0]),
+                "final_delta": float(final[i, 1]),
+                "final_gamma": float(final[i, 2]),
+                "peak_lateral_slip_m_s": float(peak_slip[i]),
+                "saturated_fraction": float(sat_count[i] / max(1, n_samples[i])),
+                "peak_wheel_torque_nm": float(peak_tau[i]),
+                "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
+                "wall_time_s": float(wall * share[i]),
+            }
+        )
+    del dm_physics
+    return out
+
+
+def _interp(t0, r0, t1, r1, level) -> float:
+    if r0 == r1:
+        return t1
+    s = (r0 - level) / (r0 - r1)
+    return t0 + min(1.0, max(0.0, s)) * (t1 - t0)
+
+
+def _chassis_touch(d: mujoco.MjData, g_p: int, g_e: int) -> bool:
+    nc = d.ncon
+    if nc == 0:
+        return False
+    g1 = d.contact.geom1[:nc]
+    g2 = d.contact.geom2[:nc]
+    return bool(np.any(((g1 == g_p) & (g2 == g_e)) | ((g1 == g_e) & (g2 == g_p))))
