@@ -49,6 +49,8 @@ from pe_mujoco.trajectory import Trajectory
 from pe_mujoco.wheel_layer import WheelLayer, WheelLayerConfig
 
 TWO_PI = 2.0 * math.pi
+#: Warnings after which MuJoCo has reset the simulation: the run is reported "diverged".
+DIVERGENCE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
 #: Opponent strategies whose command depends on time only (evaluated ahead, vectorised).
 OPEN_LOOP_STRATEGIES = (Sinusoids, ConstantTurn, BangBang, RandomSmooth)
 
@@ -390,6 +392,7 @@ class Episode:
         chassis_p, chassis_e = sp.pursuer.chassis_geom, sp.evader.chassis_geom
 
         status, t_event = None, None
+        half_step = 0.5 * sp.timestep
         rho_prev = 0.0
         k = 0
         while True:
@@ -445,6 +448,11 @@ class Episode:
             step(m, d, nsub)
             rho_prev = rho
             k += 1
+            if d.time < k * dt_c - half_step:
+                # MuJoCo reset the simulation after a NaN / huge acceleration (time went back):
+                # the state is now the model default, not this run's.
+                status, t_event = "diverged", None
+                break
 
         T = np.arange(k) * dt_c
         if is_pursuit:
@@ -456,6 +464,11 @@ class Episode:
 
     def _trajectory(self, n, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event):
         sc, sp, cfg = self.scenario, self.sp, self.config
+        warnings = sp.warnings()
+        if any(w in warnings for w in DIVERGENCE_WARNINGS):
+            # MuJoCo resets a diverged simulation to the model's default pose (both robots at
+            # the origin, rho = 0), which would otherwise read as a capture.
+            status, t_event = "diverged", None
         T, POL, QPOS, QVEL, CMD, CTRL, SAT = (a[:n] for a in (T, POL, QPOS, QVEL, CMD, CTRL, SAT))
         extra: dict[str, np.ndarray] = {}
         poses = {}
@@ -523,7 +536,7 @@ class Episode:
                 "end_time": float(T[-1]),
                 "event_time": None if t_event is None else float(t_event),
                 "mujoco_config": _config_meta(cfg),
-                "warnings": sp.warnings(),
+                "warnings": warnings,
             },
         )
 

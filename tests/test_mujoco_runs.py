@@ -1,0 +1,47 @@
+"""MuJoCo runner edge cases: divergence, contact, the capture-radius floor."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pe_mujoco.cli import main
+from pe_mujoco.mujoco_sim import effective_scenario, simulate_mujoco
+from pe_mujoco.scenarios import get_scenario
+
+
+def test_divergence_is_reported_not_a_capture():
+    """An absurd servo makes MuJoCo reset the state (both robots at the origin, rho = 0):
+    the run must end 'diverged', not 'captured'."""
+    s = get_scenario(
+        "pursuit-case1",
+        {"mujoco.motor_kv": 1e12, "mujoco.torque_limit_nm": 1e12, "t_final": 3.0},
+    )
+    tr = simulate_mujoco(s)
+    assert tr.status == "diverged"
+    assert not tr.captured and tr.capture_time is None
+    assert "mjWARN_BADQACC" in tr.meta["warnings"]
+
+
+def test_contact_ends_pursuit_as_capture():
+    s = get_scenario("pursuit-case1", {"mujoco.pass_through": False})
+    tr = simulate_mujoco(s)
+    assert tr.status == "contact" and tr.captured
+    assert 0.25 < tr.rho[-1] < 0.6  # chassis boxes touch at 0.31-0.52 m
+
+
+def test_capture_radius_floor_and_both_use_it(tmp_path):
+    s = get_scenario("pursuit-case2")
+    assert s.capture_radius == 0.01
+    assert effective_scenario(s).capture_radius == pytest.approx(0.1)
+    ov = get_scenario("pursuit-case2", {"mujoco.min_capture_radius": 0.05})
+    assert effective_scenario(ov).capture_radius == pytest.approx(0.05)
+    assert main(["run", "pursuit-case2", "--model", "both", "--out", str(tmp_path)]) == 0
+    kin = json.loads((tmp_path / "kinematic" / "summary.json").read_text())
+    phy = json.loads((tmp_path / "mujoco" / "summary.json").read_text())
+    comp = json.loads((tmp_path / "comparison.json").read_text())
+    assert kin["capture_radius"] == phy["capture_radius"] == pytest.approx(0.1)
+    for key in ("peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm"):
+        assert key in phy
+    assert abs(comp["capture_time_ratio"] - 1) < 0.01
