@@ -237,9 +237,9 @@ def effective_scenario(scenario, config: MujocoConfig | None = None):
     return dataclasses.replace(scenario, capture_radius=rc)
 
 
-def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
-    """Compile the scene of ``config``; returns (dm_control Physics, ScenePhysics)."""
-    arena, _ = build_scene(
+def scene_for(config: MujocoConfig):
+    """(arena, robots) of :func:`pe_mujoco.arena.build_scene` for ``config``."""
+    return build_scene(
         floor_friction=config.floor_friction,
         patches=config.low_friction_patches,
         pass_through=config.pass_through,
@@ -247,6 +247,11 @@ def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
         torque_limit_nm=config.torque_limit_nm,
         wheel_speed_limit_rad_s=config.wheel_speed_limit_rad_s,
     )
+
+
+def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
+    """Compile the scene of ``config``; returns (dm_control Physics, ScenePhysics)."""
+    arena, _ = scene_for(config)
     physics = mjcf.Physics.from_mjcf_model(arena.mjcf_model)
     return physics, ScenePhysics(physics.model.ptr, physics.data.ptr)
 

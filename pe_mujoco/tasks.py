@@ -31,8 +31,13 @@ from dm_control.composer.observation import observable
 from dm_env import specs
 
 from pe_mujoco import constants as C
-from pe_mujoco.arena import build_scene
-from pe_mujoco.mujoco_sim import FastPolar, MujocoConfig, effective_scenario, mujoco_config
+from pe_mujoco.mujoco_sim import (
+    FastPolar,
+    MujocoConfig,
+    effective_scenario,
+    mujoco_config,
+    scene_for,
+)
 from pe_mujoco.physics import ScenePhysics
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.wheel_layer import WheelLayer
@@ -52,14 +57,7 @@ class _PursuitEvasionTask(composer.Task):
         self._config = mujoco_config(scenario) if config is None else config
         self._scenario = effective_scenario(scenario, self._config)
         cfg = self._config
-        self._arena, self._robots = build_scene(
-            floor_friction=cfg.floor_friction,
-            patches=cfg.low_friction_patches,
-            pass_through=cfg.pass_through,
-            motor_kv=cfg.motor_kv,
-            torque_limit_nm=cfg.torque_limit_nm,
-            wheel_speed_limit_rad_s=cfg.wheel_speed_limit_rad_s,
-        )
+        self._arena, self._robots = scene_for(cfg)
         self.set_timesteps(control_timestep=cfg.control_dt, physics_timestep=C.TIMESTEP_S)
         self.opponent_role = C.EVADER if self.agent_role == C.PURSUER else C.PURSUER
         self._agent_law = scenario.make_agent()
