@@ -837,27 +837,34 @@ def _ray_results(tasks, address: str | None, workers: int):
             yield ray.get(ref)
 
 
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _local_results(tasks, workers: int):
+    """Run ``tasks`` on a local process pool, yielding each result as it finishes.
+
+    Workers ignore SIGINT: on Ctrl-C (or any error) the parent terminates them at once, so an
+    interrupted sweep stops promptly; every finished row is already in the table.
+    """
     if workers <= 1 or len(tasks) <= 1:
         for t in tasks:
             yield run_task(t)
         return
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    ctx = mp.get_context("fork") if hasattr(os, "fork") else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(run_task, t) for t in tasks}
-        try:
-            while futures:
-                done, futures = wait(futures, return_when=FIRST_COMPLETED)
-                for f in done:
-                    yield f.result()
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
+    ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
+    pool = ctx.Pool(processes=workers, initializer=_ignore_sigint)
+    try:
+        yield from pool.imap_unordered(run_task, tasks)
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
 
 
 def run_sweep(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,6 +39,9 @@ seed = 4
 "ic.delta0" = { uniform = ["-pi", "pi"] }
 "ic.gamma0" = { uniform = ["-pi", "pi"] }
 """
+
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _spec(tmp_path, text=SPEC, name="t.toml"):
@@ -226,3 +230,40 @@ def test_shipped_studies_smoke(tmp_path, study):
     assert not np.isin(cols["status"], ["error", "diverged"]).any()
     assert parse_spec  # the full spec parses too
     assert len(expand_params(load_spec(path))) > rep.n_total
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_promptly_and_resume_completes(tmp_path):
+    """A real SIGINT to a running `pe-mujoco sweep` (2 workers): it exits within seconds, the
+    rows written so far are intact, and the same command then finishes the sweep with every
+    episode exactly once."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    text = (REPO / "experiments" / "studies" / "globality.toml").read_text()
+    text = text.replace('models = ["kinematic", "mujoco"]', 'models = ["mujoco"]')
+    text = text.replace('"law.kind" = ["global", "half-global"]', '"law.kind" = ["global"]')
+    spec = tmp_path / "globality_mujoco.toml"
+    spec.write_text(text)
+    out = tmp_path / "sw"
+    cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec), "--out", str(out),
+           "--workers", "2"]  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    csv_path = out / "results.csv"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if csv_path.exists() and len(csv_path.read_text().splitlines()) > 1:
+            break
+        time.sleep(0.1)
+    p.send_signal(signal.SIGINT)
+    t0 = time.time()
+    p.wait(timeout=20)
+    assert time.time() - t0 < 10
+    assert "interrupted" in p.stderr.read()
+    n_first = len(read_results(out)["episode_id"])
+    assert n_first >= 1
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+    ids = read_results(out)["episode_id"]
+    assert len(ids) == len(set(ids)) == 144 > n_first
