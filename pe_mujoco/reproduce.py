@@ -53,6 +53,8 @@ CSV_COLUMNS = (
     "gamma_end_kinematic_rad", "gamma_end_mujoco_rad",
     "capture_time_ratio", "max_path_error_m", "range_max_diff_m",
     "peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm",
+    "ideal_capture_radius_m", "ideal_status", "ideal_capture_time_s",
+    "ideal_min_range_m", "ideal_max_range_m", "ideal_delta_end_rad", "ideal_gamma_end_rad",
     "figure", "recording", "video", "notes",
 )  # fmt: skip
 
@@ -69,6 +71,9 @@ class CaseResult:
     recording: Path | None = None
     video: Path | None = None
     notes: list[str] = field(default_factory=list)
+    #: The kinematic reference at the scenario's own capture radius (the paper's 0.01 m),
+    #: when the runs above used MuJoCo's larger floor.
+    ideal: dict[str, Any] | None = None
 
 
 def _mujoco_available() -> tuple[bool, str]:
@@ -134,8 +139,13 @@ def _run_case(
     case_dir.mkdir(parents=True, exist_ok=True)
     progress.set_postfix_str(f"{scenario.name}: simulate")
     ran = _simulate(scenario, models, case_dir, res)
-    progress.update(1)
     eff = _effective(scenario, ran)
+    if eff.capture_radius != scenario.capture_radius:
+        from pe_mujoco.cli import run_to_dir
+
+        out = run_to_dir(scenario, "kinematic", case_dir / "ideal", quiet=True)
+        res.ideal = out["kinematic"]
+    progress.update(1)
     trajs = _load(case_dir, ran) if (videos or recordings) else {}
     if recordings:
         progress.set_postfix_str(f"{scenario.name}: recording")
@@ -217,6 +227,13 @@ def case_row(res: CaseResult, out: Path) -> dict[str, Any]:
         "peak_lateral_slip_m_s": _get(mj, "peak_lateral_slip_m_s"),
         "saturated_fraction": _get(mj, "saturated_fraction"),
         "peak_wheel_torque_nm": _get(mj, "peak_wheel_torque_nm"),
+        "ideal_capture_radius_m": _get(res.ideal, "capture_radius"),
+        "ideal_status": _get(res.ideal, "status"),
+        "ideal_capture_time_s": _get(res.ideal, "capture_time"),
+        "ideal_min_range_m": _get(res.ideal, "min_range"),
+        "ideal_max_range_m": _get(res.ideal, "max_range"),
+        "ideal_delta_end_rad": _get(res.ideal, "final", "delta"),
+        "ideal_gamma_end_rad": _get(res.ideal, "final", "gamma"),
         "figure": rel(res.figure),
         "recording": rel(res.recording),
         "video": rel(res.video),
@@ -321,6 +338,28 @@ def summary_markdown(rows: Sequence[dict[str, Any]], models: Sequence[str], seed
                  _fmt(r["range_max_diff_m"]), _fmt(r["peak_lateral_slip_m_s"]),
                  _fmt(r["saturated_fraction"]), _fmt(r["peak_wheel_torque_nm"])]
                 for r in rows
+            ],
+        )  # fmt: skip
+    ideal = [r for r in rows if r["ideal_status"] is not None]
+    if ideal:
+        lines += [
+            "",
+            "## The ideal closed loop at the scenario's own capture radius",
+            "",
+            "The tables above use MuJoCo's capture-radius floor (mujoco.min_capture_radius) "
+            "for both models; this is the kinematic reference at the scenario's radius "
+            "(`CASE/ideal/summary.json`).",
+            "",
+        ]
+        lines += _md_table(
+            ["case", "capture radius (m)", "status", "capture time (s)", "min range (m)",
+             "max range (m)", "δ end (rad)", "γ end (rad)"],
+            [
+                [r["case"], _fmt(r["ideal_capture_radius_m"]), r["ideal_status"],
+                 _fmt(r["ideal_capture_time_s"], 6), _fmt(r["ideal_min_range_m"]),
+                 _fmt(r["ideal_max_range_m"]), _fmt(r["ideal_delta_end_rad"]),
+                 _fmt(r["ideal_gamma_end_rad"])]
+                for r in ideal
             ],
         )  # fmt: skip
     lines += ["", "## Files", ""]
