@@ -46,6 +46,10 @@ def test_one_case_both_models(tmp_path):
     assert row["conditions_hold"] is False and row["T2_s"] is None
     assert row["max_range_bound_m"] is None and row["max_range_bound_evaluated_m"] > 15.0
     assert row["video"] is None and row["recording"] == "pursuit-case1/recording.rrd"
+    # the ideal run at the scenario's own 0.01 m radius captures later than at MuJoCo's 0.1 m
+    ideal = json.loads((case / "ideal" / "summary.json").read_text())
+    assert row["ideal_capture_radius_m"] == ideal["capture_radius"] == 0.01
+    assert row["ideal_capture_time_s"] == ideal["capture_time"] > kin["capture_time"]
 
     (csv_row,) = _csv(tmp_path / "summary.csv")
     assert list(csv_row) == list(CSV_COLUMNS)
