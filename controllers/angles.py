@@ -16,6 +16,7 @@ the opponent accumulates its turns in delta and gamma. For evasion phi = gamma -
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,20 +98,32 @@ class PolarTracker:
         self._gamma = None
 
     def __call__(self, pursuer_pose, evader_pose) -> PolarErrors:
+        """PolarErrors of poses (x m, y m, theta rad), continuing the previous call's branch."""
         xp, yp, thp = (float(v) for v in pursuer_pose)
         xe, ye, the = (float(v) for v in evader_pose)
-        dx, dy = xp - xe, yp - ye
-        rho = float(np.hypot(dx, dy))
-        delta_raw = float(np.arctan2(dy, dx)) + np.pi - the
+        return PolarErrors(*self.update(xp, yp, thp, xe, ye, the))
+
+    def update(
+        self, xp: float, yp: float, thp: float, xe: float, ye: float, the: float
+    ) -> tuple[float, float, float]:
+        """(rho, delta, gamma) from plain floats: the form used in the simulation hot loop
+        (no numpy scalars, no allocation beyond the tuple)."""
+        dx = xp - xe
+        dy = yp - ye
+        rho = math.hypot(dx, dy)
+        delta_raw = math.atan2(dy, dx) + math.pi - the
         gamma_raw = delta_raw + the - thp
         if self._delta is None:
-            delta = wrap_to_pi(delta_raw)
-            gamma = wrap_to_pi(gamma_raw)
+            d = wrap_to_pi(delta_raw)
+            g = wrap_to_pi(gamma_raw)
         else:
-            delta = nearest_representative(delta_raw, self._delta)
-            gamma = nearest_representative(gamma_raw, self._gamma)
-        self._delta, self._gamma = delta, gamma
-        return PolarErrors(rho, delta, gamma)
+            # Python's float % has numpy.mod's sign convention: nearest_representative.
+            d0, g0 = self._delta, self._gamma
+            d = d0 + ((delta_raw - d0 + math.pi) % TWO_PI - math.pi)
+            g = g0 + ((gamma_raw - g0 + math.pi) % TWO_PI - math.pi)
+        self._delta = d
+        self._gamma = g
+        return rho, d, g
 
 
 def unwrap_series(angles) -> np.ndarray:

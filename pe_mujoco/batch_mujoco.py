@@ -268,7 +268,7 @@ def _lateral(q, v, a, dv):
 
 
 class _Polar:
-    """(rho, delta, gamma) of eq. (2) for arrays, unwrapped like mujoco_sim.FastPolar."""
+    """(rho, delta, gamma) of eq. (2) for arrays, unwrapped like controllers.angles.PolarTracker."""
 
     def __init__(self) -> None:
         self.delta = None

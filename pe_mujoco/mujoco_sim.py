@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from controllers.angles import wrap_to_pi
+from controllers.angles import PolarTracker
 from controllers.strategies import BangBang, ConstantTurn, RandomSmooth, Sinusoids
 from controllers.wheels import SATURATION_POLICIES, AxisLimits
 from pe_mujoco import constants as C
@@ -256,43 +256,6 @@ def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
     return physics, ScenePhysics(physics.model.ptr, physics.data.ptr)
 
 
-class FastPolar:
-    """(rho, delta, gamma) of eq. (2) with unwrapping, in plain floats.
-
-    Same convention as :class:`controllers.angles.PolarTracker` (first call wrapped to
-    (-pi, pi], later calls the representative nearest the previous one); a test checks they
-    agree. It exists because the tracker's numpy scalar calls cost ~8 us per control step,
-    a sixth of the physics time.
-    """
-
-    __slots__ = ("delta", "gamma")
-
-    def __init__(self) -> None:
-        self.delta: float | None = None
-        self.gamma: float | None = None
-
-    def reset(self) -> None:
-        self.delta = None
-        self.gamma = None
-
-    def __call__(self, xp, yp, thp, xe, ye, the) -> tuple[float, float, float]:
-        dx = xp - xe
-        dy = yp - ye
-        rho = math.hypot(dx, dy)
-        delta_raw = math.atan2(dy, dx) + math.pi - the
-        gamma_raw = delta_raw + the - thp
-        if self.delta is None:
-            d = float(wrap_to_pi(delta_raw))
-            g = float(wrap_to_pi(gamma_raw))
-        else:
-            d0, g0 = self.delta, self.gamma
-            d = d0 + ((delta_raw - d0 + math.pi) % TWO_PI - math.pi)
-            g = g0 + ((gamma_raw - g0 + math.pi) % TWO_PI - math.pi)
-        self.delta = d
-        self.gamma = g
-        return rho, d, g
-
-
 def _interp_time(t0, r0, t1, r1, level) -> float:
     """Time (s) where rho crosses ``level`` between samples (t0, r0) and (t1, r1)."""
     if r0 == r1:
@@ -391,7 +354,7 @@ class Episode:
         agent_cmd = getattr(self.agent, "command_scalar", self.agent.command)
         opp_cmd = getattr(self.opponent, "command_scalar", self.opponent.command)
         opp_table = self._open_loop_opponent(n_max, dt_c)
-        polar = FastPolar()
+        polar = PolarTracker().update
         atan2, hypot = math.atan2, math.hypot
         step = mujoco.mj_step
         chassis_p, chassis_e = sp.pursuer.chassis_geom, sp.evader.chassis_geom

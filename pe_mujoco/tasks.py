@@ -30,9 +30,9 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
+from controllers.angles import PolarTracker
 from pe_mujoco import constants as C
 from pe_mujoco.mujoco_sim import (
-    FastPolar,
     MujocoConfig,
     effective_scenario,
     mujoco_config,
@@ -67,7 +67,7 @@ class _PursuitEvasionTask(composer.Task):
         r = wl.radius
         self._v_max = r * cfg.wheel_speed_limit_rad_s
         self._omega_max = 2.0 * r * cfg.wheel_speed_limit_rad_s / wl.track
-        self._polar = FastPolar()
+        self._polar = PolarTracker()
         self._errors = np.zeros(3)
         self._rho_prev = 0.0
         self._sp: ScenePhysics | None = None
@@ -187,7 +187,7 @@ class _PursuitEvasionTask(composer.Task):
     def _update_errors(self):
         xp, yp, thp = self._sp.pose_world(C.PURSUER)
         xe, ye, the = self._sp.pose_world(C.EVADER)
-        self._errors[:] = self._polar(xp, yp, thp, xe, ye, the)
+        self._errors[:] = self._polar.update(xp, yp, thp, xe, ye, the)
 
 
 class PursuitTask(_PursuitEvasionTask):

@@ -10,7 +10,7 @@ import pytest
 from controllers.angles import PolarTracker
 from controllers.wheels import wheels_to_unicycle
 from pe_mujoco.compare import compare
-from pe_mujoco.mujoco_sim import FastPolar, MujocoConfig, physical_summary, simulate_mujoco
+from pe_mujoco.mujoco_sim import MujocoConfig, physical_summary, simulate_mujoco
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.tasks import EvasionTask, PursuitTask, law_policy, load
 from pe_mujoco.wheel_layer import WheelLayer, WheelLayerConfig
@@ -107,17 +107,26 @@ def test_wheel_layer_saturates_and_compensates_hold():
     assert out.omega_applied == pytest.approx(0.3)
 
 
-def test_fast_polar_matches_polar_tracker():
+def test_polar_tracker_update_matches_wrap_and_unwrap():
+    """The hot-loop form (plain floats) equals eq. (2) wrapped, then numpy-unwrapped."""
+    from controllers.angles import polar_errors_wrapped
+
     rng = np.random.default_rng(1)
-    fast, ref = FastPolar(), PolarTracker()
+    tracker = PolarTracker()
     p = np.array([0.0, 0.0, math.pi / 2])
     e = np.array([15.0, 0.0, 0.0])
+    got, P, E = [], [], []
     for _ in range(500):
         p += rng.normal(0, 0.05, 3)
         e += rng.normal(0, 0.05, 3)
-        r = ref(p, e)
-        f = fast(*p, *e)
-        assert f == pytest.approx((r.rho, r.delta, r.gamma), abs=1e-12)
+        P.append(p.copy())
+        E.append(e.copy())
+        got.append(tracker.update(*p, *e))
+    rho, d, g = polar_errors_wrapped(np.array(P), np.array(E))
+    got = np.array(got)
+    assert got[:, 0] == pytest.approx(rho, abs=1e-12)
+    assert got[:, 1] == pytest.approx(np.unwrap(d), abs=1e-9)
+    assert got[:, 2] == pytest.approx(np.unwrap(g), abs=1e-9)
 
 
 def test_mujoco_config_from_dict():
