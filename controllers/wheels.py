@@ -239,6 +239,12 @@ class SpeedLimiter:
         """The last output (unit of the axis)."""
         return self._x0
 
+    @property
+    def unlimited(self) -> bool:
+        """True when no bound is finite: :meth:`limit` is then the identity."""
+        bounds = (self._v_lo, self._v_hi, self._a_lo, self._a_hi, self._j_lo, self._j_hi)
+        return not any(math.isfinite(b) for b in bounds)
+
     def reset(self, value: float = 0.0, previous: float | None = None) -> None:
         """Set the last output to ``value`` and the one before to ``previous``.
 
@@ -336,6 +342,8 @@ class WheelCommandMapper:
         self._inv_r = 1.0 / geom.radius
         self._half_track = 0.5 * geom.track
         self._w_max = math.inf if w_max is None else float(w_max)
+        # Without any rate limit the limiters are the identity: skip them in the hot loop.
+        self._unlimited = self.linear.unlimited and self.angular.unlimited
 
     def reset(self, v0: float = 0.0, omega0: float = 0.0) -> None:
         """Start from a steady command v0 (m/s), omega0 (rad/s), e.g. a robot at speed."""
@@ -346,9 +354,14 @@ class WheelCommandMapper:
         """Wheel commands for target v (m/s), omega (rad/s) after a step of dt (s)."""
         if not (math.isfinite(v) and math.isfinite(omega)):
             raise ValueError(f"v and omega must be finite, got v={v!r}, omega={omega!r}")
-        v_lim = self.linear.limit(v, dt)
-        om_lim = self.angular.limit(omega, dt)
-        rate_limited = v_lim != v or om_lim != omega
+        if self._unlimited:
+            if not dt > 0.0:
+                raise ValueError(f"dt must be in (0, inf) s, got {dt!r}")
+            v_lim, om_lim, rate_limited = v, omega, False
+        else:
+            v_lim = self.linear.limit(v, dt)
+            om_lim = self.angular.limit(omega, dt)
+            rate_limited = v_lim != v or om_lim != omega
         half = self._half_track * om_lim
         wl = (v_lim - half) * self._inv_r
         wr = (v_lim + half) * self._inv_r

@@ -401,8 +401,8 @@ class Episode:
                 CTRL[k] = ctrl
                 k += 1
                 break
-            ca = layer_a(float(va), float(wa))
-            co = layer_o(float(vo), float(wo))
+            ca = layer_a(va, wa)  # plain floats already (command_scalar, opp_table)
+            co = layer_o(vo, wo)
             wl_o, wr_o, sat_o = co.w_left, co.w_right, co.saturated
             ctrl[a_ctrl] = ca.w_left
             ctrl[a_ctrl + 1] = ca.w_right
