@@ -15,8 +15,10 @@ episode:
   anti-windup) written for arrays. It reproduces :class:`pe_mujoco.mujoco_sim.Episode` (a
   test compares them).
 
-Two episode options that :class:`pe_mujoco.mujoco_sim.MujocoConfig` does not have
-(:class:`EpisodeOptions`, sweep keys ``episode.*``):
+Two episode options, the same as :class:`pe_mujoco.mujoco_sim.MujocoConfig`'s
+``latency_steps``, ``pose_noise_m``, ``heading_noise_rad`` (which the serial runner uses), carried
+here as :class:`EpisodeOptions` (sweep keys ``episode.*``, which take precedence over the
+``mujoco.*`` ones); a test checks both runners give the same run:
 
 * ``latency_steps`` (int >= 0): actuation latency in control steps. The wheel set points
   computed at step k reach the motors at step k + latency_steps (a FIFO per episode, filled
@@ -127,6 +129,14 @@ class BatchEpisode:
     config: MujocoConfig
     options: EpisodeOptions = field(default_factory=EpisodeOptions)
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        # The same options as MujocoConfig's latency_steps / pose_noise_m /
+        # heading_noise_rad (what `pe-mujoco run --set mujoco.latency_steps=2` uses); the
+        # sweep's episode.* keys take precedence when given.
+        c = self.config
+        if not self.options.active and (c.latency_steps or c.pose_noise_m or c.heading_noise_rad):
+            self.options = EpisodeOptions(c.latency_steps, c.pose_noise_m, c.heading_noise_rad)
 
 
 def model_key(config: MujocoConfig) -> tuple:

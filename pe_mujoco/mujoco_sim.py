@@ -86,6 +86,13 @@ class MujocoConfig:
         stop_on_contact: end the run with status "contact" when the chassis touch.
         measured_opponent_speed: True: the agent's law uses the opponent's measured planar
             speed instead of the nominal constant one.
+        latency_steps: actuation latency in control steps (int, 0..1000): the wheel set
+            points computed at step k reach the motors at step k + latency_steps (a FIFO
+            filled at t = 0 with the initial rolling set points); 1 step = 10 ms at 100 Hz.
+        pose_noise_m, heading_noise_rad: standard deviations of independent Gaussian noise
+            (m, rad) on both robots' measured x, y and yaw at every control step, drawn from
+            ``np.random.default_rng(seed)`` of the run. The laws see the noisy poses;
+            termination and every logged series use the true ones.
         min_capture_radius: floor on the capture radius of MuJoCo runs (m): they capture at
             max(scenario capture_radius, min_capture_radius). The sampled c/rho gain goes
             unstable below rho ~ c dt (5 cm at 100 Hz with hold compensation, c = 5 m/s), so
@@ -118,6 +125,9 @@ class MujocoConfig:
     hold_compensation: bool = True
     servo_lag_s: float = 0.0
     min_capture_radius: float = 0.1
+    latency_steps: int = 0
+    pose_noise_m: float = 0.0
+    heading_noise_rad: float = 0.0
 
     def __post_init__(self) -> None:
         def check(name, ok, allowed):
@@ -137,6 +147,15 @@ class MujocoConfig:
         check("ik_radius_scale", self.ik_radius_scale > 0, "> 0")
         check("ik_track_scale", self.ik_track_scale > 0, "> 0")
         check("min_capture_radius", self.min_capture_radius >= 0, ">= 0 (m)")
+        check(
+            "latency_steps",
+            isinstance(self.latency_steps, int)
+            and not isinstance(self.latency_steps, bool)
+            and 0 <= self.latency_steps <= 1000,
+            "an integer 0..1000 (control steps)",
+        )
+        check("pose_noise_m", self.pose_noise_m >= 0, ">= 0 (m)")
+        check("heading_noise_rad", self.heading_noise_rad >= 0, ">= 0 (rad)")
         patches = tuple(_as_patch(p) for p in self.low_friction_patches)
         object.__setattr__(self, "low_friction_patches", patches)
 
@@ -161,6 +180,12 @@ class MujocoConfig:
                 if not math.isfinite(value):
                     raise ValueError(f"{name}={value!r}: expected a finite number")
                 data[key] = float(value)
+            elif ftype == "int":
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise ValueError(f"{name}={value!r}: expected an integer")
+                if value != int(value):
+                    raise ValueError(f"{name}={value!r}: expected an integer")
+                data[key] = int(value)
             elif ftype == "str" and not isinstance(value, str):
                 raise ValueError(f"{name}={value!r}: expected a string")
         return cls(**data)
@@ -359,6 +384,17 @@ class Episode:
         step = mujoco.mj_step
         chassis_p, chassis_e = sp.pursuer.chassis_geom, sp.evader.chassis_geom
 
+        # actuation latency: a ring of set points, filled with the initial rolling ones
+        lat = cfg.latency_steps
+        depth = lat + 1
+        fifo = [(ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])] * depth
+        # measurement noise on (x_p, y_p, yaw_p, x_e, y_e, yaw_e), seeded by the run's seed
+        noisy = cfg.pose_noise_m > 0 or cfg.heading_noise_rad > 0
+        if noisy:
+            std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], 2)
+            NOISE = (np.random.default_rng(self.seed).normal(size=(n_max, 6)) * std).tolist()
+            polar_meas = PolarTracker().update
+
         status, t_event = None, None
         half_step = 0.5 * sp.timestep
         rho_prev = 0.0
@@ -385,15 +421,23 @@ class Episode:
                 status, t_event = "contact", t
             elif k == n_max - 1:
                 status = "time_limit"
-            # --- laws
+            # --- laws, on the measured errors
+            if noisy:
+                z = NOISE[k]
+                rho_m, delta_m, gamma_m = polar_meas(
+                    q[pa] + z[0], q[pa + 1] + z[1], thp + z[2],
+                    q[ea] + z[3], q[ea + 1] + z[4], the + z[5],
+                )  # fmt: skip
+            else:
+                rho_m, delta_m, gamma_m = rho, delta, gamma
             if measured:
                 va, wa = agent_cmd(
-                    t, rho, delta, gamma, opponent_speed=hypot(qvel[o_v], qvel[o_v1])
+                    t, rho_m, delta_m, gamma_m, opponent_speed=hypot(qvel[o_v], qvel[o_v1])
                 )
             else:
-                va, wa = agent_cmd(t, rho, delta, gamma)
+                va, wa = agent_cmd(t, rho_m, delta_m, gamma_m)
             if opp_table is None:
-                vo, wo = opp_cmd(t, rho, delta, gamma)
+                vo, wo = opp_cmd(t, rho_m, delta_m, gamma_m)
             else:
                 vo, wo = opp_table[k]
             CMD[k] = (va, wa, vo, wo)
@@ -403,9 +447,14 @@ class Episode:
                 break
             ca = layer_a(va, wa)  # plain floats already (command_scalar, opp_table)
             co = layer_o(vo, wo)
-            wl_o, wr_o, sat_o = co.w_left, co.w_right, co.saturated
-            ctrl[a_ctrl] = ca.w_left
-            ctrl[a_ctrl + 1] = ca.w_right
+            sat_o = co.saturated
+            if lat:
+                fifo[k % depth] = (ca.w_left, ca.w_right, co.w_left, co.w_right)
+                wl_a, wr_a, wl_o, wr_o = fifo[(k - lat) % depth]
+            else:
+                wl_a, wr_a, wl_o, wr_o = ca.w_left, ca.w_right, co.w_left, co.w_right
+            ctrl[a_ctrl] = wl_a
+            ctrl[a_ctrl + 1] = wr_a
             ctrl[o_ctrl] = wl_o
             ctrl[o_ctrl + 1] = wr_o
             CTRL[k] = ctrl

@@ -97,3 +97,24 @@ def test_divergence_is_recorded_not_raised():
     r = run_batch(eps)
     assert r[0]["status"] in ("diverged", "error")
     assert r[1]["status"] == "time_limit"
+
+
+@pytest.mark.parametrize(
+    "ov",
+    [{"mujoco.latency_steps": 3}, {"mujoco.pose_noise_m": 0.03, "mujoco.heading_noise_rad": 0.02}],
+)
+def test_serial_latency_and_noise_match_batch(ov):
+    """`pe-mujoco run --set mujoco.latency_steps=...` (serial Episode) and the batched sweep
+    runner implement the same latency FIFO and the same seeded noise."""
+    s = get_scenario(
+        "pursuit-case2", {"capture_radius": 0.1, "t_final": 8.0, "evader.y": -3.0, **ov}
+    )
+    cfg = mujoco_config(s)
+    (r,) = run_batch([BatchEpisode(s, cfg, seed=4)])
+    tr = Episode(s, seed=4).run()
+    nominal = Episode(get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 8.0,
+                                                     "evader.y": -3.0}), seed=4).run()  # fmt: skip
+    assert r["status"] == tr.status
+    assert r["final_delta"] == pytest.approx(tr.delta[-1], abs=1e-9)
+    assert r["min_range"] == pytest.approx(tr.rho.min(), abs=1e-9)
+    assert abs(tr.delta[-1] - nominal.delta[-1]) > 1e-6  # the option changes the run
