@@ -37,21 +37,6 @@ def wrap_to_pi(angle):
     return w if w.ndim else float(w)
 
 
-def nearest_representative(angle, reference):
-    """The representative angle + 2 pi n (rad) closest to ``reference`` (rad)."""
-    a = np.asarray(angle, dtype=float)
-    r = np.asarray(reference, dtype=float)
-    out = r + (np.mod(a - r + np.pi, TWO_PI) - np.pi)
-    return out if out.ndim else float(out)
-
-
-def los_angle(pursuer_xy, evader_xy):
-    """Angle (rad) of the vector from evader to pursuer, atan2(y_p - y_e, x_p - x_e)."""
-    p = np.asarray(pursuer_xy, dtype=float)
-    e = np.asarray(evader_xy, dtype=float)
-    return np.arctan2(p[..., 1] - e[..., 1], p[..., 0] - e[..., 0])
-
-
 def polar_errors_wrapped(pursuer_pose, evader_pose):
     """(rho, delta, gamma) of eq. (2) with delta and gamma each wrapped to (-pi, pi].
 
@@ -117,15 +102,11 @@ class PolarTracker:
             d = wrap_to_pi(delta_raw)
             g = wrap_to_pi(gamma_raw)
         else:
-            # Python's float % has numpy.mod's sign convention: nearest_representative.
+            # The representative nearest the previous value (Python's float % keeps the
+            # divisor's sign, like numpy.mod).
             d0, g0 = self._delta, self._gamma
             d = d0 + ((delta_raw - d0 + math.pi) % TWO_PI - math.pi)
             g = g0 + ((gamma_raw - g0 + math.pi) % TWO_PI - math.pi)
         self._delta = d
         self._gamma = g
         return rho, d, g
-
-
-def unwrap_series(angles) -> np.ndarray:
-    """Unwrap a sampled angle series (rad) keeping its first value, like numpy.unwrap."""
-    return np.unwrap(np.asarray(angles, dtype=float))

@@ -94,9 +94,3 @@ class WheelLayer:
             self._w_prev = omega
             return self._mapper(v_hold, w_hold, self._dt)
         return self._mapper(v, omega, self._dt)
-
-    def wheels_for(self, v: float, omega: float) -> tuple[float, float]:
-        """Plain IK (no limits): wheel speeds (rad/s) for (v m/s, omega rad/s)."""
-        half = 0.5 * self.geometry.track * omega
-        r = self.geometry.radius
-        return (v - half) / r, (v + half) / r

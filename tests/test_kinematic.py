@@ -197,3 +197,16 @@ def test_pose_integration_matches_polar_error_dynamics(name):
             assert ref[0] == pytest.approx(tr.rho[m], rel=1e-6)
             assert ref[1] == pytest.approx(tr.delta[m], abs=1e-6)
             assert ref[2] == pytest.approx(tr.gamma[m], abs=1e-6)
+
+
+def test_gamma_tilde_stays_under_its_majorant():
+    """Theorem 2's Step-1 majorant e^{-kt}|gt0| + c0 omega_M/k (1 - e^{-kt}) bounds |gamma_tilde|
+    (eq. tilde_gamma_bound) along a run with gains satisfying the theorem."""
+    g = conservative_pursuit_gains(epsilon=0.5, evader_speed=1.0, omega_max=1.0)
+    s = get_scenario("pursuit-case2", {"law.epsilon": g.epsilon, "law.c0": g.c0, "law.c": g.c,
+                                       "law.k": g.k, "omega_max": 1.0})  # fmt: skip
+    tr = simulate(s)
+    rho0, d0, g0 = s.initial_errors
+    b = pursuit_bounds(rho0, d0, g0, s.pursuit_gains(), 1.0, 1.0)
+    assert np.all(np.abs(tr.reorientation_error) <= b.gamma_tilde_majorant(tr.t) + 1e-9)
+    assert np.max(np.abs(tr.reorientation_error)) <= b.max_gamma_tilde + 1e-9
