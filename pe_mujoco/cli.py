@@ -312,8 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("file", help="the .rrd file")
     sp.set_defaults(func=cmd_view)
 
-    try:  # sweep / report sub-commands (pe_mujoco.sweep_cli), when present
-        from pe_mujoco.sweep_cli import register
+    try:  # sweep / report sub-commands (pe_mujoco.sweep.cli), when present
+        from pe_mujoco.sweep.cli import register
     except ImportError:
         pass
     else:

@@ -164,7 +164,7 @@ def test_interrupted_sweep_resumes_without_loss_or_repeat(tmp_path):
 
 
 def test_failed_episode_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
-    from pe_mujoco import sweep as sw
+    from pe_mujoco.sweep import execute as sw
 
     real = sw._run_kinematic
 

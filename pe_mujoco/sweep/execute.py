@@ -1,0 +1,120 @@
+"""Executing episodes: grouping those that batch together into tasks, and running one
+task (kinematic batch integrator or batched MuJoCo) in a worker."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from pe_mujoco.sweep.resolution import EpisodeTask
+from pe_mujoco.sweep.spec import _json_default
+
+
+def _error_result(e: BaseException) -> dict[str, Any]:
+    msg = f"{type(e).__name__}: {e}".replace("\n", " ")
+    return {"status": "error", "message": msg[:500], "captured": False}
+
+
+def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
+    from pe_mujoco.kinematic import simulate_batch
+
+    t0 = time.perf_counter()
+    sc = tasks[0].scenario
+    P = np.array([t.scenario.pursuer.as_tuple() for t in tasks])
+    E = np.array([t.scenario.evader.as_tuple() for t in tasks])
+    with np.errstate(all="ignore"):
+        b = simulate_batch(sc, P, E)
+    wall = (time.perf_counter() - t0) / len(tasks)
+    out = []
+    for i in range(len(tasks)):
+        finite = np.isfinite(b.final_errors[i]).all()
+        if b.captured[i]:
+            status = "captured"
+        elif b.breached[i]:
+            status = "safety_breach"
+        elif not finite:
+            status = "diverged"
+        else:
+            status = "time_limit"
+        end = b.capture_time[i] if b.captured[i] else sc.t_final
+        out.append(
+            {
+                "status": status,
+                "message": "non-finite state" if status == "diverged" else "",
+                "captured": bool(b.captured[i]),
+                "event_time": float(b.capture_time[i]),
+                "end_time": float(end),
+                "min_range": float(b.min_range[i]),
+                "max_range": float(b.max_range[i]),
+                "final_rho": float(b.final_errors[i, 0]),
+                "final_delta": float(b.final_errors[i, 1]),
+                "final_gamma": float(b.final_errors[i, 2]),
+                "wall_time_s": wall,
+            }
+        )
+    return out
+
+
+def _run_mujoco(tasks: list[EpisodeTask], nthread: int) -> list[dict[str, Any]]:
+    from pe_mujoco.batch_mujoco import BatchEpisode, run_batch
+
+    eps = [BatchEpisode(t.scenario, t.config, t.options, t.seed) for t in tasks]
+    return run_batch(eps, nthread=nthread)
+
+
+def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]:
+    """Run one task (model, episodes that batch together, threads); [(episode_id, raw)].
+
+    A batch that raises is retried one episode at a time so that only the episode at fault
+    is recorded as an error."""
+    model, eps, nthread = task
+
+    def run(group):
+        if model == "kinematic":
+            return _run_kinematic(group)
+        return _run_mujoco(group, nthread)
+
+    try:
+        res = run(eps)
+    except Exception:  # noqa: BLE001 - isolate the failing episode below
+        res = []
+        for t in eps:
+            try:
+                res.extend(run([t]))
+            except Exception as e:  # noqa: BLE001 - recorded in the table
+                res.append(_error_result(e))
+    return [(t.episode_id, r) for t, r in zip(eps, res, strict=True)]
+
+
+def make_tasks(
+    episodes: list[EpisodeTask], workers: int, mujoco_chunk: int = 64, kinematic_chunk: int = 2000
+) -> list[tuple[str, list[EpisodeTask], int]]:
+    """Group episodes that can batch together, then cut the groups into tasks."""
+    from pe_mujoco.batch_mujoco import model_key
+
+    groups: dict[Any, list[EpisodeTask]] = {}
+    for t in episodes:
+        if t.model == "kinematic":
+            d = t.scenario.to_dict()
+            for k in ("pursuer", "evader", "name", "description", "mujoco"):
+                d.pop(k)
+            key = ("kinematic", json.dumps(d, sort_keys=True, default=_json_default))
+        else:
+            key = ("mujoco", model_key(t.config))
+        groups.setdefault(key, []).append(t)
+    tasks = []
+    n_total = len(episodes)
+    for key, group in groups.items():
+        if key[0] == "mujoco":
+            # episodes with the same laws next to each other: fewer law groups per step
+            group = sorted(group, key=lambda t: (repr(t.scenario.make_agent()), t.episode_id))
+            per = max(1, min(mujoco_chunk, math.ceil(n_total / max(1, workers) / 2)))
+        else:
+            per = kinematic_chunk
+        for i in range(0, len(group), per):
+            tasks.append((key[0], group[i : i + per], 1))
+    return tasks

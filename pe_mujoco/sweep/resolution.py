@@ -1,0 +1,161 @@
+"""Resolving one episode: swept parameters -> a validated scenario, its MuJoCo options
+and its stable identity."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+from pe_mujoco.scenarios import (
+    ScenarioError,
+    apply_overrides,
+    load_scenario_dict,
+    scenario_from_dict,
+    to_float,
+)
+from pe_mujoco.sweep.spec import (
+    EPISODE_KEYS,
+    GAIN_PRESETS,
+    IC_KEYS,
+    MODELS,
+    SweepSpec,
+    _json_default,
+    expand_params,
+)
+
+
+@dataclass
+class EpisodeTask:
+    """One resolved episode: what a worker needs (picklable)."""
+
+    episode_id: str
+    model: str
+    scenario: Any  # pe_mujoco.scenarios.Scenario
+    seed: int
+    options: Any  # pe_mujoco.batch_mujoco.EpisodeOptions (mujoco) or None
+    config: Any = None  # MujocoConfig (mujoco)
+    theta_e: float = 0.0
+
+
+def episode_id(scenario_dict: dict, model: str, options: dict, seed: int) -> str:
+    """Stable identity of an episode: hash of its resolved parameters and seed."""
+    d = dict(scenario_dict)
+    d.pop("name", None)
+    d.pop("description", None)
+    payload = json.dumps(
+        {"scenario": d, "model": model, "episode": options, "seed": seed},
+        sort_keys=True,
+        default=_json_default,
+        separators=(",", ":"),
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+class Resolver:
+    """Turns swept parameters into :class:`EpisodeTask` (caches the base scenario dict)."""
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self.spec = spec
+        self.base = load_scenario_dict(spec.base)
+        self.base["name"] = spec.name
+
+    def __call__(self, params: dict[str, Any]) -> EpisodeTask:
+        spec = self.spec
+        merged = {**spec.fixed, **params}
+        model = merged.pop("model")
+        seed = merged.pop("seed")
+        if model not in MODELS:
+            raise ScenarioError(f"model={model!r}: allowed {', '.join(MODELS)}")
+        ic = {k: merged.pop(k) for k in IC_KEYS if k in merged}
+        ep = {k.split(".")[1]: merged.pop(k) for k in EPISODE_KEYS if k in merged}
+        preset = merged.pop("gains.preset", "as-is")
+        margin = merged.pop("gains.margin", 1.5)
+        overrides = dict(merged)
+        overrides["seed"] = seed
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data = apply_overrides(self.base, overrides)
+            sc = scenario_from_dict(data, spec.name)
+            theta_e = sc.evader.theta
+            if ic:
+                rho0, d0, g0 = sc.initial_errors
+                rho0 = to_float("ic.rho0", ic.get("ic.rho0", rho0))
+                d0 = to_float("ic.delta0", ic.get("ic.delta0", d0))
+                g0 = to_float("ic.gamma0", ic.get("ic.gamma0", g0))
+                theta_e = to_float("ic.theta_e", ic.get("ic.theta_e", theta_e))
+                if not rho0 > 0:
+                    raise ScenarioError(f"ic.rho0={rho0!r} is out of range: allowed rho0 > 0 (m)")
+                lam = d0 - math.pi + theta_e
+                data["evader"] = {"x": 0.0, "y": 0.0, "theta": theta_e}
+                data["pursuer"] = {
+                    "x": rho0 * math.cos(lam),
+                    "y": rho0 * math.sin(lam),
+                    "theta": d0 + theta_e - g0,
+                }
+            if preset not in GAIN_PRESETS:
+                raise ScenarioError(f"gains.preset={preset!r}: allowed {', '.join(GAIN_PRESETS)}")
+            if preset == "conservative":
+                data["law"] = {
+                    **data.get("law", {}),
+                    **_conservative(sc, to_float("gains.margin", margin)),
+                }
+            sc = scenario_from_dict(data, spec.name)
+        options = None
+        config = None
+        if model == "mujoco":
+            from pe_mujoco.batch_mujoco import EpisodeOptions
+            from pe_mujoco.mujoco_sim import MujocoConfig
+
+            try:
+                options = EpisodeOptions(**ep)
+                config = MujocoConfig.from_dict(sc.mujoco)
+                config.substeps()
+            except TypeError as e:
+                raise ScenarioError(f"episode options: {e}") from None
+        elif any(v for v in ep.values()):
+            raise ScenarioError(
+                f"episode.{next(k for k, v in ep.items() if v)}: latency and pose noise apply "
+                "to model 'mujoco' only: allowed 0 for model 'kinematic'"
+            )
+        opt_dict = dataclasses.asdict(options) if options is not None else {}
+        eid = episode_id(sc.to_dict(), model, opt_dict, seed)
+        return EpisodeTask(eid, model, sc, seed, options, config, float(theta_e))
+
+
+def _conservative(sc, margin: float) -> dict[str, float]:
+    from controllers.conditions import (
+        conservative_evasion_gains,
+        conservative_pursuit_gains,
+        eta_conservative,
+    )
+
+    eps = sc.law.epsilon
+    try:
+        if sc.role == "pursuit":
+            g = conservative_pursuit_gains(eps, sc.opponent.speed, sc.omega_max, margin)
+        else:
+            g = conservative_evasion_gains(eps, sc.opponent.speed, sc.omega_max, sc.rho_min, margin)
+    except ValueError as e:
+        raise ScenarioError(f"gains.preset='conservative': {e}") from None
+    return {"c0": g.c0, "c": g.c, "k": g.k, "eta": eta_conservative(eps)}
+
+
+def resolve(spec: SweepSpec) -> list[EpisodeTask]:
+    """All episodes of ``spec``, resolved and validated (the first bad one raises)."""
+    r = Resolver(spec)
+    tasks, seen = [], set()
+    for p in expand_params(spec):
+        try:
+            t = r(p)
+        except ValueError as e:
+            shown = {k: v for k, v in p.items() if k in spec.axes or k == "model"}
+            raise ScenarioError(f"sweep {spec.name!r}, episode {shown}: {e}") from None
+        if t.episode_id not in seen:  # identical episodes (e.g. a repeated grid value) once
+            seen.add(t.episode_id)
+            tasks.append((p, t))
+    return tasks

@@ -1,0 +1,160 @@
+"""The results table ``DIR/results.csv``: appended row by row, resumable, read back as
+columns, converted to Parquet."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pe_mujoco.scenarios import ScenarioError
+from pe_mujoco.sweep.rows import _BOOL_COLUMNS, _INT_COLUMNS, _STR_COLUMNS
+
+
+class ResultsTable:
+    """``DIR/results.csv``: appended row by row, resumable (see module docstring)."""
+
+    def __init__(self, path: Path, columns: list[str]) -> None:
+        self.path = Path(path)
+        self.columns = columns
+        self.done: set[str] = set()
+        self.write_seconds = 0.0
+        # pyarrow formats the rows (see _csv_rows); its one-off import (~0.1-0.2 s) is paid
+        # here, once per sweep, not counted in write_seconds, which measures per-row cost.
+        import pyarrow.csv  # noqa: F401
+
+        if self.path.exists():
+            self._recover()
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with open(self.path, "w", newline="") as f:
+                csv.writer(f).writerow(columns)
+
+    def _recover(self) -> None:
+        raw = self.path.read_bytes()
+        if raw and not raw.endswith(b"\n"):  # torn last line of a killed run
+            raw = raw[: raw.rfind(b"\n") + 1]
+            with open(self.path, "wb") as f:
+                f.write(raw)
+        reader = csv.reader(io.StringIO(raw.decode()))
+        header = next(reader, None)
+        if header != self.columns:
+            raise ScenarioError(
+                f"{self.path}: written by a different sweep specification (its columns "
+                "differ): allowed the same spec to resume, or another --out directory"
+            )
+        i = self.columns.index("episode_id")
+        for row in reader:
+            if len(row) == len(self.columns):
+                self.done.add(row[i])
+
+    def append(self, rows: Iterable[dict[str, Any]]) -> None:
+        t0 = time.perf_counter()
+        rows = list(rows)
+        text = _csv_rows(rows, self.columns)
+        self.done.update(r["episode_id"] for r in rows)
+        with open(self.path, "a", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        self.write_seconds += time.perf_counter() - t0
+
+
+def _csv_rows(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """CSV text (no header) of ``rows``, column by column.
+
+    Typed columns (all floats, all bools, all ints) go through pyarrow's vectorised CSV
+    writer, NaN as an empty cell, bools as true/false; anything else is formatted by
+    :func:`_cell`. Formatting row by row in Python cost ~3 % of a 10,000-episode kinematic
+    sweep; this keeps writing under 1 %.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    arrays = []
+    for c in columns:
+        vals = [r.get(c, "") for r in rows]
+        kinds = {type(v) for v in vals}
+        if kinds == {float}:
+            arrays.append(pa.array(vals, type=pa.float64(), from_pandas=True))
+        elif kinds == {bool}:
+            arrays.append(pa.array(vals, type=pa.bool_()))
+        elif kinds == {int}:
+            arrays.append(pa.array(vals, type=pa.int64()))
+        else:
+            arrays.append(pa.array(_column_cells(vals), type=pa.string()))
+    buf = io.BytesIO()
+    table = pa.Table.from_arrays(arrays, names=columns)
+    pacsv.write_csv(table, buf, pacsv.WriteOptions(include_header=False))
+    return buf.getvalue().decode()
+
+
+def _column_cells(vals: list) -> list[str]:
+    if all(type(v) is float for v in vals):
+        return [repr(v) if v == v else "" for v in vals]
+    if all(type(v) is str for v in vals):
+        return vals
+    return [_cell(v) for v in vals]
+
+
+def _cell(v) -> str:
+    t = type(v)
+    if t is float:
+        return repr(v) if v == v else ""
+    if t is str:
+        return v
+    if t is bool:
+        return "true" if v else "false"
+    if isinstance(v, float | np.floating):
+        return repr(float(v)) if v == v else ""
+    return str(v)
+
+
+def read_results(path: str | Path) -> dict[str, np.ndarray]:
+    """A results table (``DIR`` or its ``results.csv``) as {column: numpy array}: floats
+    (NaN for empty), bools, ints, strings."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "results.csv"
+    if not p.is_file():
+        raise ScenarioError(f"no results table at {str(p)!r}: run 'pe-mujoco sweep' first")
+    with open(p, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None) or []
+        rows = [r for r in reader if len(r) == len(header)]
+    cols: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        vals = [r[j] for r in rows]
+        if name in _STR_COLUMNS:
+            cols[name] = np.array(vals, dtype=object)
+        elif name in _BOOL_COLUMNS:
+            cols[name] = np.array([v == "true" for v in vals], dtype=bool)
+        elif name in _INT_COLUMNS:
+            cols[name] = np.array([int(v) if v else -1 for v in vals], dtype=int)
+        else:
+            try:
+                cols[name] = np.array([float(v) if v else math.nan for v in vals])
+            except ValueError:
+                cols[name] = np.array(vals, dtype=object)
+    return cols
+
+
+def write_parquet(directory: str | Path) -> Path | None:
+    """``DIR/results.parquet`` from ``DIR/results.csv`` (None without pyarrow)."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    cols = read_results(directory)
+    table = pa.table({k: (v.astype(str) if v.dtype == object else v) for k, v in cols.items()})
+    out = Path(directory) / "results.parquet"
+    pq.write_table(table, out)
+    return out
