@@ -12,38 +12,16 @@ the patch's friction is the contact's (the floor and patches have priority over 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from dm_control import composer
 
 from pe_mujoco import constants as C
+from pe_mujoco.config import FrictionPatch  # noqa: F401 - re-exported: arena.FrictionPatch
 from pe_mujoco.robot import DiffDriveRobot
 
 #: Height (m) of a patch's top surface above the floor.
 PATCH_TOP_M = 0.002
 PATCH_HALF_THICKNESS_M = 0.002
-
-
-@dataclass(frozen=True)
-class FrictionPatch:
-    """A rectangular floor patch of different (usually low) sliding friction.
-
-    Attributes:
-        center_xy: patch centre (m), world frame.
-        half_size_xy: half extents along x and y (m), > 0.
-        friction: sliding friction coefficient (dimensionless), >= 0.
-    """
-
-    center_xy: tuple[float, float]
-    half_size_xy: tuple[float, float]
-    friction: float = 0.05
-
-    def __post_init__(self) -> None:
-        if not (min(self.half_size_xy) > 0.0):
-            raise ValueError(f"half_size_xy must be > 0 m, got {self.half_size_xy!r}")
-        if not self.friction >= 0.0:
-            raise ValueError(f"friction must be >= 0, got {self.friction!r}")
 
 
 class PursuitEvasionArena(composer.Arena):

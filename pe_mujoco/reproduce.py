@@ -1,6 +1,6 @@
 """``pe-mujoco reproduce``: the paper's cases, ideal and physical, in one report folder.
 
-:func:`reproduce` runs each case with :func:`pe_mujoco.cli.run_to_dir` (kinematic reference
+:func:`reproduce` runs each case with :func:`pe_mujoco.runs.run_to_dir` (kinematic reference
 and MuJoCo robots, or one of them) and writes, under ``out``::
 
     summary.md, summary.csv          the table below, one row per case
@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pe_mujoco.config import effective_scenario
+from pe_mujoco.runs import run_to_dir
 from pe_mujoco.scenarios import PAPER_CASES, Scenario, get_scenario
 from pe_mujoco.trajectory import Trajectory
 
@@ -86,12 +88,7 @@ def _mujoco_available() -> tuple[bool, str]:
 
 def _effective(scenario: Scenario, models: Sequence[str]) -> Scenario:
     """The scenario as run_to_dir runs it (MuJoCo's capture-radius floor when MuJoCo runs)."""
-    if "mujoco" not in models:
-        return scenario
-    from pe_mujoco import mujoco_sim
-
-    eff = getattr(mujoco_sim, "effective_scenario", None)
-    return eff(scenario) if eff is not None else scenario
+    return effective_scenario(scenario) if "mujoco" in models else scenario
 
 
 def _load(case_dir: Path, models: Sequence[str]) -> dict[str, Trajectory]:
@@ -102,8 +99,6 @@ def _simulate(
     scenario: Scenario, models: tuple[str, ...], case_dir: Path, res: CaseResult
 ) -> tuple[str, ...]:
     """Run the case's models into case_dir/<model>/ with the figure; returns the models run."""
-    from pe_mujoco.cli import run_to_dir
-
     try:
         if len(models) == 2:
             out = run_to_dir(scenario, "both", case_dir, plot=True, quiet=True)
@@ -141,8 +136,6 @@ def _run_case(
     ran = _simulate(scenario, models, case_dir, res)
     eff = _effective(scenario, ran)
     if eff.capture_radius != scenario.capture_radius:
-        from pe_mujoco.cli import run_to_dir
-
         out = run_to_dir(scenario, "kinematic", case_dir / "ideal", quiet=True)
         res.ideal = out["kinematic"]
     progress.update(1)

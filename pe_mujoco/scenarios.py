@@ -17,7 +17,8 @@ A scenario file is TOML (see ``pe_mujoco/scenarios/*.toml`` and the README)::
                      for pure-pursuit
     [opponent]       kind = "sinusoids" | "tanh-los" | "constant" | "bang-bang" | "random";
                      speed (m/s) and the kind's parameters (see controllers.strategies)
-    [mujoco]         options of the MuJoCo model (see pe_mujoco.mujoco_sim.MujocoConfig)
+    [mujoco]         options of the MuJoCo model, parsed once into ``Scenario.mujoco``
+                     (a pe_mujoco.config.MujocoConfig)
 
 Numbers may be written as strings with pi ("pi/2", "-3*pi/4"). ``--set key=value`` on the
 command line takes dotted keys (``law.k=0.5``, ``capture_radius=0.05``, ``evader.x=10``).
@@ -43,13 +44,15 @@ from controllers.conditions import ConditionReport, check_evasion, check_pursuit
 from controllers.evasion import EvasionGains, EvasionLaw
 from controllers.pursuit import PursuitGains, PursuitLaw
 from controllers.strategies import BangBang, ConstantTurn, RandomSmooth, Sinusoids, TanhLOS
+from pe_mujoco.config import MujocoConfig
+from pe_mujoco.errors import UserError
 
 ROLES = ("pursuit", "evasion")
 LAW_KINDS = {"pursuit": ("global", "half-global", "pure-pursuit"), "evasion": ("global",)}
 OPPONENT_KINDS = ("sinusoids", "tanh-los", "constant", "bang-bang", "random")
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError):
     """A scenario, file or override is invalid; the message names the field and the range."""
 
 
@@ -160,7 +163,11 @@ class Scenario:
     sample_dt: float = 0.01
     seed: int = 0
     description: str = ""
-    mujoco: dict[str, Any] = field(default_factory=dict)
+    mujoco: MujocoConfig = field(default_factory=MujocoConfig)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.mujoco, MujocoConfig):  # a plain [mujoco] table
+            object.__setattr__(self, "mujoco", MujocoConfig.from_dict(self.mujoco))
 
     # -- derived --------------------------------------------------------------------
     @property
@@ -236,7 +243,10 @@ class Scenario:
         return [p for p in pts if 0.0 < p < self.t_final]
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The scenario as nested plain data; ``mujoco`` holds only the non-default options."""
+        out = dataclasses.asdict(dataclasses.replace(self, mujoco=MujocoConfig()))
+        out["mujoco"] = self.mujoco.overrides()
+        return out
 
     # -- validation -----------------------------------------------------------------
     def validate(self) -> Scenario:
@@ -270,10 +280,6 @@ class Scenario:
             self.make_agent()
             opp = self.make_opponent()
             self.conditions()
-            if self.mujoco:  # lazy: only scenarios with a [mujoco] table pay the import
-                from pe_mujoco.mujoco_sim import MujocoConfig
-
-                MujocoConfig.from_dict(self.mujoco)
         except ScenarioError:
             raise
         except ValueError as e:  # from controllers: already names the field
@@ -351,7 +357,10 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
     mj = data.get("mujoco", {})
     if not isinstance(mj, dict):
         raise ScenarioError(f"[mujoco] must be a table, got {mj!r}")
-    kw["mujoco"] = dict(mj)
+    try:
+        kw["mujoco"] = MujocoConfig.from_dict(mj)
+    except UserError as e:
+        raise ScenarioError(str(e)) from None
     return Scenario(**kw).validate()
 
 

@@ -53,6 +53,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from pe_mujoco import constants as C  # noqa: E402
+from pe_mujoco.errors import UserError  # noqa: E402
 from pe_mujoco.trajectory import Trajectory  # noqa: E402
 
 CAMERAS = ("top", "chase")
@@ -360,7 +361,7 @@ class OffscreenRenderer:
         if cam_id < 0:
             names = [self.model.camera(i).name for i in range(self.model.ncam)]
             allowed = CAMERAS + tuple(n for n in names if n not in CAMERAS)
-            raise ValueError(f"camera={name!r}: allowed {allowed}")
+            raise UserError(f"camera={name!r}: allowed {allowed}")
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self.camera.fixedcamid = cam_id
 

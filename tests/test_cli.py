@@ -124,3 +124,23 @@ def test_help(cmd):
     p = subprocess.run([sys.executable, "-m", "pe_mujoco.cli", *cmd, "--help"],
                        capture_output=True, text=True)  # fmt: skip
     assert p.returncode == 0 and "usage" in p.stdout
+
+
+def test_only_user_errors_exit_2(monkeypatch, capsys):
+    """A UserError is bad input (exit 2, one line); any other exception, even a ValueError,
+    is a bug and propagates with its traceback."""
+    import pe_mujoco.cli as cli
+    from pe_mujoco.errors import UserError
+
+    def boom(exc):
+        def cmd(args):
+            raise exc
+
+        return cmd
+
+    monkeypatch.setattr(cli, "cmd_list", boom(UserError("law.k=-1: allowed k > 0")))
+    assert cli.main(["list"]) == 2
+    assert capsys.readouterr().err.strip() == "pe-mujoco: error: law.k=-1: allowed k > 0"
+    monkeypatch.setattr(cli, "cmd_list", boom(ValueError("a bug")))
+    with pytest.raises(ValueError, match="a bug"):
+        cli.main(["list"])

@@ -33,3 +33,55 @@ def test_importing_controllers_loads_no_simulation_package():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _package_import_graph(package: str = "pe_mujoco") -> dict[str, set[str]]:
+    """{module: modules of ``package`` it imports}, at top level or inside functions (a lazy
+    import is still a dependency). ``from pe_mujoco import x`` counts as pe_mujoco.x; the
+    package's own ``__init__`` is left out (every submodule import passes through it)."""
+    root = ROOT / package
+    mods = {}
+    for f in sorted(root.rglob("*.py")):
+        parts = f.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        mods[name] = f
+    graph: dict[str, set[str]] = {}
+    for name, f in mods.items():
+        pkg = name if f.name == "__init__.py" else name.rsplit(".", 1)[0]
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names if a.name in mods}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                for a in node.names:
+                    sub = f"{base}.{a.name}"
+                    deps.add(sub if sub in mods else base)
+        graph[name] = {d for d in deps if d in mods and d != package and d != name}
+    return graph
+
+
+def test_no_import_cycle_inside_pe_mujoco():
+    """Modules form a DAG: a lower layer never reaches back to a higher one (e.g. the CLI
+    and the report both call the run service; neither imports the other)."""
+    graph = _package_import_graph()
+    assert "pe_mujoco.cli" in graph and "pe_mujoco.scenarios" in graph  # the walk found them
+    state: dict[str, int] = {}  # 1 on the stack, 2 done
+    cycles = []
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for d in sorted(graph[m]):
+            if state.get(d) == 1:
+                cycles.append(" -> ".join(path[path.index(d) :] + [m, d]) if d in path else d)
+            elif d not in state:
+                visit(d, path + [m])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [])
+    assert not cycles, cycles

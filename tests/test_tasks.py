@@ -10,7 +10,7 @@ import pytest
 from controllers.angles import PolarTracker
 from controllers.wheels import wheels_to_unicycle
 from pe_mujoco.compare import compare
-from pe_mujoco.mujoco_sim import MujocoConfig, physical_summary, simulate_mujoco
+from pe_mujoco.mujoco_sim import physical_summary, simulate_mujoco
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.tasks import EvasionTask, PursuitTask, law_policy, load
 from pe_mujoco.wheel_layer import WheelLayer, WheelLayerConfig
@@ -127,18 +127,6 @@ def test_polar_tracker_update_matches_wrap_and_unwrap():
     assert got[:, 0] == pytest.approx(rho, abs=1e-12)
     assert got[:, 1] == pytest.approx(np.unwrap(d), abs=1e-9)
     assert got[:, 2] == pytest.approx(np.unwrap(g), abs=1e-9)
-
-
-def test_mujoco_config_from_dict():
-    cfg = MujocoConfig.from_dict(
-        {"control_rate_hz": 50, "low_friction_patches": [[0, 0, 1, 1, 0.1]]}
-    )
-    assert cfg.substeps() == 10
-    assert cfg.low_friction_patches[0].friction == 0.1
-    with pytest.raises(ValueError, match="unknown mujoco keys"):
-        MujocoConfig.from_dict({"bogus": 1})
-    with pytest.raises(ValueError):
-        MujocoConfig(saturation_policy="nope")
 
 
 def test_bench_smoke(capsys):

@@ -109,12 +109,10 @@ class Resolver:
         config = None
         if model == "mujoco":
             from pe_mujoco.batch_mujoco import EpisodeOptions
-            from pe_mujoco.mujoco_sim import MujocoConfig
 
             try:
                 options = EpisodeOptions(**ep)
-                config = MujocoConfig.from_dict(sc.mujoco)
-                config.substeps()
+                config = sc.mujoco  # validated when the scenario was built
             except TypeError as e:
                 raise ScenarioError(f"episode options: {e}") from None
         elif any(v for v in ep.values()):

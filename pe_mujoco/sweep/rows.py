@@ -47,16 +47,8 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
     """The resolved-parameter part of a row."""
     sc = t.scenario
     rho0, d0, g0 = sc.initial_errors
-    mj = sc.mujoco or {}
-    if t.config is not None:
-        cfg = dataclasses.asdict(t.config)
-        patches = t.config.low_friction_patches
-    else:
-        from pe_mujoco.mujoco_sim import MujocoConfig
-
-        cfg = {f.name: f.default for f in dataclasses.fields(MujocoConfig)}
-        cfg.update({k: v for k, v in mj.items() if k in cfg})
-        patches = ()
+    cfg = dataclasses.asdict(sc.mujoco)  # Scenario.mujoco: a MujocoConfig
+    patches = sc.mujoco.low_friction_patches if t.model == "mujoco" else ()
     rc = sc.capture_radius
     if t.model == "mujoco":
         rc = max(rc, t.config.min_capture_radius)

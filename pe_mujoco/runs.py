@@ -1,0 +1,117 @@
+"""The run service: simulate one scenario in one or both models and write its files.
+
+:func:`run_model` runs 'kinematic' or 'mujoco' and returns (Trajectory, summary dict);
+:func:`run_to_dir` writes ``summary.json``, ``trajectory.npz`` (and ``comparison.json``,
+figure, recording, video on request) under a folder. The command line (pe_mujoco.cli) and
+the report (pe_mujoco.reproduce) both call it; it imports neither.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from pe_mujoco.config import effective_scenario
+from pe_mujoco.errors import UserError
+from pe_mujoco.scenarios import Scenario
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def _mujoco_sim():
+    try:
+        from pe_mujoco import mujoco_sim
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise UserError(f"--model mujoco is unavailable: {e}") from None
+    return mujoco_sim
+
+
+def run_model(scenario: Scenario, model: str, seed: int = 0):
+    """Simulate ``scenario`` in 'kinematic' or 'mujoco'; returns (Trajectory, summary dict)."""
+    from pe_mujoco.summary import summarize
+
+    if model == "kinematic":
+        from pe_mujoco.kinematic import simulate
+
+        traj = simulate(scenario)
+        return traj, summarize(scenario, traj, "kinematic")
+    mujoco_sim = _mujoco_sim()
+    scenario = effective_scenario(scenario)  # the same object when already in effect
+    traj = mujoco_sim.simulate_mujoco(scenario, seed=seed)
+    summary = summarize(scenario, traj, "mujoco")
+    summary.update(mujoco_sim.physical_summary(traj))
+    summary["warnings"] = traj.meta.get("warnings", {})
+    return traj, summary
+
+
+def run_to_dir(
+    scenario: Scenario,
+    model: str,
+    out: Path,
+    plot: bool = False,
+    rrd: Path | None = None,
+    video: Path | None = None,
+    quiet: bool = False,
+    video_options: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Run one scenario and write summary.json, trajectory.npz (and comparison.json for
+    ``both``) under ``out``. Returns {model: summary} (+ 'comparison').
+
+    MuJoCo runs capture at max(capture_radius, mujoco.min_capture_radius); with ``both`` the
+    kinematic reference uses that same radius so the two are compared like for like.
+    """
+    models = ("kinematic", "mujoco") if model == "both" else (model,)
+    if model != "kinematic":
+        scenario = effective_scenario(scenario)
+    results: dict[str, Any] = {}
+    trajs = {}
+    for m in models:
+        d = out / m if model == "both" else out
+        traj, summary = run_model(scenario, m, seed=scenario.seed)
+        d.mkdir(parents=True, exist_ok=True)
+        traj.save(d / "trajectory.npz")
+        write_json(d / "summary.json", summary)
+        results[m], trajs[m] = summary, traj
+        if not quiet:
+            ct = summary["capture_time"]
+            print(
+                f"{scenario.name} [{m}]: {summary['status']}"
+                + (f" at {ct:.4f} s" if ct is not None else "")
+                + f", range {summary['min_range']:.4f}..{summary['max_range']:.4f} m"
+                + f" -> {d / 'summary.json'}"
+            )
+    if model == "both":
+        from pe_mujoco.compare import compare
+
+        comp = compare(trajs["kinematic"], trajs["mujoco"])
+        write_json(out / "comparison.json", comp)
+        results["comparison"] = comp
+    if plot:
+        from pe_mujoco.plots import plot_run
+        from pe_mujoco.summary import bound_curves
+
+        first = next(iter(trajs.values()))
+        png = plot_run(
+            trajs, bound_curves(scenario, first.t), out / "figure.png", title=scenario.name
+        )
+        if not quiet:
+            print(f"figure -> {png}")
+    if rrd is not None:
+        from pe_mujoco.recording import record_run
+
+        record_run(scenario, trajs, rrd)
+        if not quiet:
+            print(f"recording -> {rrd}")
+    if video is not None:
+        from pe_mujoco.video import render_video
+
+        render_video(
+            scenario, trajs.get("mujoco", trajs.get("kinematic")), video, **(video_options or {})
+        )
+        if not quiet:
+            print(f"video -> {video}")
+    return results
