@@ -38,17 +38,6 @@ def build_scenario(name: str, sets: list[str] | None, seed: int | None) -> Scena
     return get_scenario(name, overrides)
 
 
-def _note_conditions(scenario: Scenario) -> None:
-    report = scenario.conditions()
-    if report is not None and not report.all_hold:
-        bad = ", ".join(c.name for c in report.violated())
-        print(
-            f"note: {scenario.name}: {report.theorem} sufficient conditions not met ({bad}); "
-            "running anyway, bounds reported as null",
-            file=sys.stderr,
-        )
-
-
 # --- sub-commands ----------------------------------------------------------------------
 def cmd_list(args: argparse.Namespace) -> int:
     for name in list_scenarios():
@@ -68,8 +57,10 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    s = build_scenario(args.scenario, args.set, args.seed)
-    _note_conditions(s)
+    with warnings.catch_warnings():
+        # the run's own hypothesis line (below) says it, measured on the run
+        warnings.filterwarnings("ignore", message="opponent's turn rate can reach")
+        s = build_scenario(args.scenario, args.set, args.seed)
     out = Path(args.out) if args.out else Path("out") / s.name
     width, height = _parse_size(args.size)
     if args.fps <= 0:
@@ -227,12 +218,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+_WARNED: set[str] = set()
+
+
+def _plain_warning_once(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one plain line ``warning: ...`` on stderr, each message once per process
+    (no source line: a failed hypothesis is a fact about the run, not about our code)."""
+    text = str(message)
+    if text in _WARNED:
+        return
+    _WARNED.add(text)
+    print(f"warning: {text}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*sufficient conditions violated.*")
+            warnings.showwarning = _plain_warning_once
             return int(args.func(args) or 0)
     except UserError as e:  # anything else is a bug and shows its traceback
         print(f"pe-mujoco: error: {e}", file=sys.stderr)

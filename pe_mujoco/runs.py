@@ -9,6 +9,7 @@ the report (pe_mujoco.reproduce) both call it; it imports neither.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,24 @@ from pe_mujoco.scenarios import Scenario
 def write_json(path: Path, data: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def _print_verdicts(model: str, summary: dict[str, Any]) -> None:
+    """The run's guarantee verdicts: one line per broken guarantee (pe_mujoco.guarantees)."""
+    from pe_mujoco.guarantees import verdict_lines
+
+    for line in verdict_lines(model, summary.get("guarantees") or {}):
+        print(line)
+
+
+def _print_hypotheses(name: str, results: dict[str, Any]) -> None:
+    """One plain warning line when the theorem does not apply to the runs (all models)."""
+    from pe_mujoco.guarantees import hypothesis_line
+
+    blocks = {m: r.get("guarantees") for m, r in results.items() if m != "comparison"}
+    line = hypothesis_line(name, blocks)
+    if line is not None:
+        print(line, file=sys.stderr)
 
 
 def _mujoco_sim():
@@ -84,6 +103,9 @@ def run_to_dir(
                 + f", range {summary['min_range']:.4f}..{summary['max_range']:.4f} m"
                 + f" -> {d / 'summary.json'}"
             )
+            _print_verdicts(m, summary)
+    if not quiet:
+        _print_hypotheses(scenario.name, results)
     if model == "both":
         from pe_mujoco.compare import compare
 

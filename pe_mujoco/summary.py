@@ -141,4 +141,7 @@ def summarize(scenario: Scenario, traj: Trajectory, model: str) -> dict[str, Any
         "min_safety_margin": min_margin,
         "seed": scenario.seed,
     }
+    from pe_mujoco.guarantees import guarantees_block
+
+    out["guarantees"] = guarantees_block(scenario, traj)
     return out

@@ -1,0 +1,460 @@
+"""Did the guarantee survive? The theorem's hypotheses and verdicts on one run, and causes.
+
+:func:`guarantees_block` is the ``guarantees`` block of ``summary.json`` (schema in the
+README, section "summary.json"):
+
+    theorem      "Theorem 2 (pursuit)" | "Theorem 3 (evasion)" | null (baseline laws)
+    applies      true when the sufficient conditions hold on the gains AND the run meets the
+                 theorem's assumptions (:func:`theorem_applies`); null for baselines
+    reasons      one line per failed hypothesis (empty when the theorem applies)
+    hypotheses   {name: {holds, value, limit, margin, unit, detail}}
+    verdicts     {guarantee: {kind, holds, within, margin, unit, worst_time,
+                  first_violation_time, value, bound, relation, label, note}} (see
+                  controllers.verdicts): ``holds`` is null where the theorem does not apply
+                  (kind "comparison": the evaluated formula, not a guarantee)
+    broken       names of the guarantees that did not hold (holds == false)
+    exceeded     names of the comparisons whose evaluated bound was exceeded
+    realisability  the law's peak demanded v and |omega| against the robot's envelope
+    causes       {guarantee: {window: [t0, t1], effects: [{effect, value, unit, detail}]}} for
+                 every verdict not within its bound: the physical effects measured in that
+                 run between t = 0 and the first violation
+
+Hypotheses checked on the run (both models): each sufficient condition of the theorem on
+the gains (controllers.conditions); rho0 > rho_min (evasion, on the run's first sample); the
+opponent's commanded |omega| <= omega_M and its commanded speed equal to the constant the law
+assumes (exact up to ``COMMAND_TOL``); in MuJoCo also the opponent robot's realised yaw rate
+and chassis speed, within ``REALISED_TOL`` (relative) of those limits, since a physical robot
+tracks its command only approximately.
+
+Effects named as causes (MuJoCo, measured in the window): wheel saturation of either robot
+(fraction of control steps), the motor torque limit (fraction of steps at the limit), lateral
+slip (peak sideways axle speed, named above ``SLIP_NAMED_M_S``) and the lateral demand
+|v omega| of the law against mu g, unloaded wheels (where the trajectory holds a plausibility
+series), actuation latency and pose noise (as configured), a failed opponent hypothesis.
+Nothing else is guessed: with none of these measured, the cause list says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.verdicts import (
+    Hypothesis,
+    Verdict,
+    evasion_verdicts,
+    opponent_hypotheses,
+    pursuit_verdicts,
+)
+from pe_mujoco import constants as C
+from pe_mujoco.scenarios import Scenario
+from pe_mujoco.trajectory import Trajectory
+
+#: Relative tolerance of the opponent-command hypotheses (floating-point resolution).
+COMMAND_TOL = 1e-9
+#: Relative tolerance of the opponent robot's realised yaw rate and speed (MuJoCo).
+REALISED_TOL = 0.05
+#: Peak sideways axle speed (m/s) above which lateral slip is named as a cause; soft-contact
+#: creep in turns is 2-6.5 mm/s (README), so this is ~10x the contact model's floor.
+SLIP_NAMED_M_S = 0.05
+G = 9.81  # m/s^2
+
+
+# --- the robot's envelope ------------------------------------------------------------------
+@dataclass(frozen=True)
+class Envelope:
+    """What the default differential-drive robot can do (SI).
+
+    top_speed = w_max r (m/s); turn_rate_limit = 2 w_max r / b (rad/s, on the spot); a
+    command (v, omega) is inside iff (|v| + |omega| b/2)/r <= w_max (both wheels within the
+    wheel-speed limit w_max, rad/s), with r the wheel radius and b the track (m).
+    """
+
+    wheel_speed_limit: float  # rad/s
+    radius: float  # m
+    track: float  # m
+    torque_limit: float  # N m
+    friction: float  # floor mu
+
+    @property
+    def top_speed(self) -> float:
+        return self.wheel_speed_limit * self.radius
+
+    @property
+    def turn_rate_limit(self) -> float:
+        return 2.0 * self.wheel_speed_limit * self.radius / self.track
+
+    def wheel_demand(self, v, omega) -> np.ndarray:
+        """Largest wheel speed (rad/s) that (v, omega) asks for."""
+        return (np.abs(v) + 0.5 * self.track * np.abs(omega)) / self.radius
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "top_speed": self.top_speed,
+            "turn_rate_limit": self.turn_rate_limit,
+            "wheel_speed_limit": self.wheel_speed_limit,
+            "wheel_radius": self.radius,
+            "track": self.track,
+            "torque_limit": self.torque_limit,
+            "friction": self.friction,
+        }
+
+
+def _mujoco_option(scenario: Scenario, name: str, default):
+    mj = scenario.mujoco
+    if isinstance(mj, dict):
+        return mj.get(name, default)
+    return getattr(mj, name, default)
+
+
+def robot_envelope(scenario: Scenario) -> Envelope:
+    """The envelope of the scenario's robots (its ``mujoco`` options, else the defaults)."""
+    return Envelope(
+        wheel_speed_limit=float(
+            _mujoco_option(scenario, "wheel_speed_limit_rad_s", C.WHEEL_SPEED_LIMIT_RAD_S)
+        ),
+        radius=C.WHEEL_RADIUS_M,
+        track=C.TRACK_M,
+        torque_limit=float(_mujoco_option(scenario, "torque_limit_nm", C.MOTOR_TORQUE_LIMIT_NM)),
+        friction=float(_mujoco_option(scenario, "floor_friction", C.FLOOR_FRICTION)),
+    )
+
+
+# --- hypotheses ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Applicability:
+    """Whether the theorem applies to a run, and why not."""
+
+    theorem: str | None
+    applies: bool | None
+    hypotheses: tuple[Hypothesis, ...]
+
+    @property
+    def reasons(self) -> list[str]:
+        return [h.detail for h in self.hypotheses if not h.holds]
+
+
+def _roles(scenario: Scenario) -> tuple[str, str]:
+    """(agent role, opponent role)."""
+    if scenario.role == "pursuit":
+        return C.PURSUER, C.EVADER
+    return C.EVADER, C.PURSUER
+
+
+def _cmd(traj: Trajectory, role: str) -> np.ndarray:
+    return traj.cmd_pursuer if role == C.PURSUER else traj.cmd_evader
+
+
+def _is_mujoco(traj: Trajectory) -> bool:
+    return traj.meta.get("model") == "mujoco" or f"{C.PURSUER}_saturated" in traj.extra
+
+
+def theorem_applies(scenario: Scenario, traj: Trajectory) -> Applicability:
+    """The theorem's hypotheses on the gains and on the realised run (module docstring)."""
+    report = scenario.conditions()
+    if report is None:
+        return Applicability(None, None, ())
+    hyps: list[Hypothesis] = [
+        Hypothesis(c.name, bool(c.holds), None, None, None, "", f"{c.name}: {c.detail}")
+        for c in report.conditions
+        if c.name != "rho0 > rho_min"
+    ]
+    if scenario.role == "evasion":
+        r0 = float(traj.rho[0])
+        hyps.append(
+            Hypothesis(
+                "rho0 > rho_min",
+                r0 > scenario.rho_min,
+                r0,
+                scenario.rho_min,
+                r0 - scenario.rho_min,
+                "m",
+                f"rho0 = {r0:.4g} m vs rho_min = {scenario.rho_min:g} m",
+            )
+        )
+    _, opp = _roles(scenario)
+    oc = _cmd(traj, opp)
+    n = _samples_until_end(traj)
+    hyps += opponent_hypotheses(
+        oc[:n, 0], oc[:n, 1], scenario.opponent.speed, scenario.omega_max, COMMAND_TOL, "commanded"
+    )
+    if _is_mujoco(traj) and f"{opp}_yaw_rate_rad_s" in traj.extra:
+        ex = traj.extra
+        for h in opponent_hypotheses(
+            ex[f"{opp}_forward_speed_m_s"][:n],
+            ex[f"{opp}_yaw_rate_rad_s"][:n],
+            scenario.opponent.speed,
+            scenario.omega_max,
+            REALISED_TOL,
+            "realised",
+        ):
+            hyps.append(dataclasses.replace(h, name=h.name + "_realised"))
+    applies = all(h.holds for h in hyps)
+    return Applicability(report.theorem, applies, tuple(hyps))
+
+
+def _samples_until_end(traj: Trajectory) -> int:
+    """Samples of the run proper: all of them (the last one is the capture/breach sample)."""
+    return len(traj.t)
+
+
+# --- verdicts ------------------------------------------------------------------------------
+def verdicts(scenario: Scenario, traj: Trajectory, applies: bool) -> dict[str, Verdict]:
+    """Each guarantee of the theorem on the run (controllers.verdicts)."""
+    from pe_mujoco.summary import theorem_bounds
+
+    b = theorem_bounds(scenario)
+    if b is None:
+        return {}
+    agent, _ = _roles(scenario)
+    v = _cmd(traj, agent)[:, 0]
+    if scenario.role == "pursuit":
+        return pursuit_verdicts(
+            b,
+            traj.t,
+            traj.rho,
+            traj.reorientation_error,
+            v,
+            traj.capture_time if traj.captured else None,
+            applies,
+        )
+    return evasion_verdicts(b, traj.t, traj.rho, v, applies)
+
+
+# --- realisability -------------------------------------------------------------------------
+def realisability(scenario: Scenario, traj: Trajectory) -> dict[str, Any]:
+    """Peak demanded (v, |omega|) of both robots against the envelope, time saturated."""
+    env = robot_envelope(scenario)
+    out: dict[str, Any] = {"envelope": env.as_dict()}
+    agent, _ = _roles(scenario)
+    for role in C.ROLES:
+        cmd = _cmd(traj, role)
+        wd = env.wheel_demand(cmd[:, 0], cmd[:, 1])
+        i = int(np.argmax(np.abs(cmd[:, 1])))
+        d = {
+            "agent": role == agent,
+            "peak_demanded_speed": float(np.max(np.abs(cmd[:, 0]))),
+            "peak_demanded_turn_rate": float(np.abs(cmd[i, 1])),
+            "peak_turn_rate_time": float(traj.t[i]),
+            "peak_wheel_speed_demand": float(np.max(wd)),
+            "outside_envelope_fraction": float(np.mean(wd > env.wheel_speed_limit * (1 + 1e-9))),
+            "saturated_fraction": None,
+        }
+        sat = traj.extra.get(f"{role}_saturated")
+        if sat is not None:
+            d["saturated_fraction"] = float(np.mean(np.asarray(sat) > 0))
+        out[role] = d
+    return out
+
+
+# --- causes --------------------------------------------------------------------------------
+def _effect(effect: str, value: float, unit: str, detail: str) -> dict[str, Any]:
+    return {"effect": effect, "value": float(value), "unit": unit, "detail": detail}
+
+
+def causes(
+    scenario: Scenario, traj: Trajectory, t_break: float, app: Applicability
+) -> dict[str, Any]:
+    """The physical effects measured in [0, t_break] of a MuJoCo run (module docstring)."""
+    ex = traj.extra
+    win = traj.t <= t_break + 1e-12
+    if not win.any():
+        win[0] = True
+    effects: list[dict[str, Any]] = []
+    agent, opp = _roles(scenario)
+    env = robot_envelope(scenario)
+    cfg = traj.meta.get("mujoco_config", {}) or {}
+    for role in (agent, opp):
+        sat = ex.get(f"{role}_saturated")
+        if sat is not None:
+            f = float(np.mean(np.asarray(sat)[win] > 0))
+            if f > 0:
+                effects.append(
+                    _effect(
+                        f"{role} saturated",
+                        100 * f,
+                        "%",
+                        f"{role} wheel commands saturated in {100 * f:.1f} % of the control steps",
+                    )
+                )
+        tau = ex.get(f"{role}_wheel_torque_nm")
+        if tau is not None:
+            lim = float(cfg.get("torque_limit_nm", env.torque_limit))
+            at = np.any(np.abs(np.asarray(tau)[win]) >= lim * (1 - 1e-6), axis=-1)
+            f = float(np.mean(at))
+            if f > 0:
+                effects.append(
+                    _effect(
+                        f"{role} torque limit",
+                        100 * f,
+                        "%",
+                        f"{role} motor at its {lim:g} N m limit in {100 * f:.1f} % of the steps",
+                    )
+                )
+    for role in (agent, opp):
+        lat = ex.get(f"{role}_lateral_slip_m_s")
+        if lat is None:
+            continue
+        peak = float(np.max(np.abs(np.asarray(lat)[win])))
+        cmd = _cmd(traj, role)[win]
+        demand = np.abs(cmd[:, 0] * cmd[:, 1])
+        mu = float(cfg.get("floor_friction", env.friction))
+        over = float(np.mean(demand > mu * G))
+        if peak > SLIP_NAMED_M_S:
+            effects.append(
+                _effect(
+                    f"{role} lateral slip",
+                    peak,
+                    "m/s",
+                    f"{role} sideways axle speed up to {peak:.3g} m/s; the law "
+                    f"asked for |v omega| > mu g = {mu * G:.3g} m/s^2 in "
+                    f"{100 * over:.1f} % of the steps",
+                )
+            )
+        elif over > 0:
+            effects.append(
+                _effect(
+                    f"{role} lateral demand above mu g",
+                    100 * over,
+                    "%",
+                    f"|v omega| of the command above mu g = {mu * G:.3g} m/s^2 "
+                    f"in {100 * over:.1f} % of the steps (slip peak "
+                    f"{peak:.3g} m/s)",
+                )
+            )
+        for key, arr in ex.items():
+            if key.startswith(role) and "unloaded" in key:
+                f = float(np.mean(np.any(np.atleast_2d(np.asarray(arr)[win] > 0), axis=-1)))
+                if f > 0:
+                    effects.append(
+                        _effect(
+                            f"{role} unloaded wheel",
+                            100 * f,
+                            "%",
+                            f"{key} in {100 * f:.1f} % of the steps",
+                        )
+                    )
+    lat_steps = int(cfg.get("latency_steps", 0) or 0)
+    if lat_steps:
+        ms = 1000.0 * lat_steps / float(cfg.get("control_rate_hz", 100.0))
+        effects.append(
+            _effect(
+                "latency",
+                ms,
+                "ms",
+                f"actuation latency {lat_steps} control steps ({ms:g} ms), configured",
+            )
+        )
+    for key, unit in (("pose_noise_m", "m"), ("heading_noise_rad", "rad")):
+        s = float(cfg.get(key, 0.0) or 0.0)
+        if s > 0:
+            effects.append(_effect("noise", s, unit, f"{key} = {s:g} {unit} (std), configured"))
+    for h in app.hypotheses:
+        if h.name.startswith("opponent") and not h.holds:
+            effects.append(_effect(f"hypothesis {h.name} fails", h.value or 0.0, h.unit, h.detail))
+    return {
+        "window": [0.0, float(t_break)],
+        "effects": effects,
+        "note": None if effects else "no measured physical effect in the window",
+    }
+
+
+# --- the block -----------------------------------------------------------------------------
+def guarantees_block(scenario: Scenario, traj: Trajectory) -> dict[str, Any]:
+    """The ``guarantees`` block of summary.json (module docstring)."""
+    app = theorem_applies(scenario, traj)
+    vs = verdicts(scenario, traj, bool(app.applies))
+    block: dict[str, Any] = {
+        "theorem": app.theorem,
+        "applies": app.applies,
+        "reasons": app.reasons,
+        "hypotheses": {h.name: h.as_dict() for h in app.hypotheses},
+        "verdicts": {k: v.as_dict() for k, v in vs.items()},
+        "broken": [k for k, v in vs.items() if v.holds is False],
+        "exceeded": [k for k, v in vs.items() if v.kind == "comparison" and v.within is False],
+        "realisability": realisability(scenario, traj),
+        "causes": {},
+    }
+    if _is_mujoco(traj):
+        for k, v in vs.items():
+            if v.within is False and v.first_violation_time is not None:
+                block["causes"][k] = causes(scenario, traj, v.first_violation_time, app)
+    return block
+
+
+# --- where it shows: console lines ---------------------------------------------------------
+def _num(x: float | None, unit: str) -> str:
+    if x is None:
+        return "n/a"
+    d = 3 if unit in ("m", "m/s", "rad") else 2
+    return f"{x:.{d}f}"
+
+
+def verdict_lines(model: str, block: dict[str, Any]) -> list[str]:
+    """One console line per broken guarantee (and per exceeded comparison when the theorem
+    does not apply), e.g. "mujoco: max-range bound broken: 10.278 > 9.981 m at t = 4.10 s;
+    pursuer saturated 5.7 %, lateral slip 1.63 m/s". An intact theorem gives one line."""
+    if not block or block.get("theorem") is None:
+        return []
+    vs = block["verdicts"]
+    lines = []
+    for name in block["broken"] + block["exceeded"]:
+        v = vs[name]
+        rel = ">" if v["relation"] == "<=" else "<"
+        what = "broken" if v["kind"] == "guarantee" else "exceeded (comparison, not a guarantee)"
+        t = v["first_violation_time"] if v["worst_time"] is None else v["worst_time"]
+        if v["value"] is None:
+            line = f"{model}: {v['label']} {what}: {v.get('note') or ''}"
+        else:
+            line = (
+                f"{model}: {v['label']} {what}: {_num(v['value'], v['unit'])} {rel} "
+                f"{_num(v['bound'], v['unit'])} {v['unit']} at t = {t:.2f} s"
+            )
+        c = block["causes"].get(name)
+        if c is not None:
+            parts = [_effect_text(e) for e in c["effects"]]
+            line += "; " + (", ".join(parts) if parts else c["note"])
+        lines.append(line)
+    if block["applies"] and not block["broken"]:
+        kept = [k for k, v in vs.items() if v["holds"] is True]
+        if kept:
+            m = min(
+                (v for v in vs.values() if v["holds"] is True and v["margin"] is not None),
+                key=lambda v: v["margin"] / max(abs(v["bound"] or 1.0), 1e-12),
+            )
+            lines.append(
+                f"{model}: {block['theorem']}: all {len(kept)} decided guarantees held "
+                f"(tightest: {m['label']}, margin {_num(m['margin'], m['unit'])} {m['unit']})"
+            )
+    return lines
+
+
+def _effect_text(e: dict[str, Any]) -> str:
+    if e["unit"] == "%":
+        return f"{e['effect']} {e['value']:.1f} %"
+    if e["effect"].endswith("lateral slip"):
+        return f"{e['effect']} {e['value']:.2f} m/s"
+    if e["effect"].startswith("hypothesis"):
+        return e["effect"]
+    return f"{e['effect']} {e['value']:g} {e['unit']}"
+
+
+def hypothesis_line(name: str, blocks: dict[str, dict[str, Any] | None]) -> str | None:
+    """One plain line when the theorem does not apply to the runs ``{model: block}``, with
+    every reason once (the models it holds for in brackets when they differ); else None."""
+    bad = {m: b for m, b in blocks.items() if b and b.get("theorem") and b["applies"] is False}
+    if not bad:
+        return None
+    theorem = next(iter(bad.values()))["theorem"]
+    reasons: dict[str, list[str]] = {}
+    for m, b in bad.items():
+        for r in b["reasons"]:
+            reasons.setdefault(r, []).append(m)
+    parts = [r if len(ms) == len(bad) else f"{r} [{', '.join(ms)}]" for r, ms in reasons.items()]
+    return (
+        f"warning: {name} ({', '.join(bad)}): {theorem} does not apply, its bounds are "
+        f"comparisons, not guarantees: " + "; ".join(parts)
+    )

@@ -1,0 +1,179 @@
+"""Verdicts of the theorems' guarantees: the pure comparisons, the hypotheses on the run, the
+summary block, the console lines, and each kind of break (issue 9)."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers.verdicts import capture_verdict, signal_verdict, speed_verdict
+from pe_mujoco.guarantees import guarantees_block, hypothesis_line, verdict_lines
+from pe_mujoco.kinematic import simulate
+from pe_mujoco.scenarios import get_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+PURSUIT_T2 = str(ROOT / "experiments" / "examples" / "pursuit-theorem2-random.toml")
+EVASION_T3 = str(ROOT / "experiments" / "examples" / "evasion-theorem3.toml")
+
+
+# --- the pure comparisons against closed forms ------------------------------------------------
+def test_signal_verdict_margin_worst_and_first_violation():
+    t = np.linspace(0.0, 10.0, 1001)
+    x = np.sin(t)  # max 1 at t = pi/2; above 0.5 first at t = pi/6
+    v = signal_verdict("x", "x bound", t, x, 0.5, "<=", "m", applies=True)
+    assert v.kind == "guarantee" and v.holds is False and v.within is False
+    assert v.margin == pytest.approx(-0.5, abs=1e-4)
+    assert v.worst_time == pytest.approx(math.pi / 2, abs=0.01)
+    assert v.first_violation_time == pytest.approx(math.pi / 6, abs=0.01)
+    assert v.value == pytest.approx(1.0, abs=1e-4) and v.bound == 0.5
+    ok = signal_verdict("x", "x bound", t, x, 1.5, "<=", "m", applies=False)
+    assert ok.kind == "comparison" and ok.holds is None and ok.within is True
+    assert ok.first_violation_time is None and ok.margin == pytest.approx(0.5, abs=1e-4)
+    lo = signal_verdict("x", "x floor", t, x, -1.0 - 1e-12, ">=", "m", applies=True)
+    assert lo.holds is True  # within floating-point resolution of a tight bound
+
+
+def test_capture_and_speed_verdicts():
+    assert capture_verdict(10.0, 4.0, 4.0, True).margin == 6.0
+    late = capture_verdict(10.0, None, 12.0, True)
+    assert late.holds is False and late.first_violation_time == 10.0
+    early = capture_verdict(10.0, None, 5.0, True)
+    assert early.holds is None and "undecided" in early.note
+    assert capture_verdict(None, 4.0, 4.0, True).kind == "unavailable"
+    t = np.arange(5.0)
+    v = speed_verdict(t, np.array([1.2, 1.3, 1.7, 1.4, 1.2]), 1.2, 1.2 * math.sqrt(2), True, "p")
+    assert v.holds is False and v.first_violation_time == 2.0 and v.relation == "<="
+    assert v.margin == pytest.approx(1.2 * math.sqrt(2) - 1.7)
+
+
+# --- hypotheses and the summary block ----------------------------------------------------------
+def test_paper_case_bounds_are_comparisons_with_reasons():
+    s = get_scenario("pursuit-case1", {"t_final": 3.0})
+    g = guarantees_block(s, simulate(s))
+    assert g["theorem"] == "Theorem 2 (pursuit)" and g["applies"] is False
+    assert any("k > c0*omega_M/eta" in r for r in g["reasons"])
+    assert g["broken"] == []
+    for v in g["verdicts"].values():
+        assert v["holds"] is None and v["kind"] in ("comparison", "unavailable")
+    assert g["verdicts"]["max_range"]["kind"] == "comparison"
+    assert g["verdicts"]["capture_by_T2"]["kind"] == "unavailable"  # eta <= c0 omega_M/k
+    json.dumps(g)  # serialisable
+
+
+def test_theorem2_example_kinematic_every_guarantee_holds():
+    s = get_scenario(PURSUIT_T2)
+    traj = simulate(s)
+    g = guarantees_block(s, traj)
+    assert g["applies"] is True and g["reasons"] == []
+    assert set(g["verdicts"]) == {
+        "capture_by_T2",
+        "max_range",
+        "range_majorant",
+        "gamma_tilde_majorant",
+        "gamma_tilde_bound",
+        "speed_bounds",
+    }
+    for name, v in g["verdicts"].items():
+        assert v["holds"] is True, (name, v)
+        assert v["margin"] >= -1e-9
+    assert g["verdicts"]["capture_by_T2"]["margin"] == pytest.approx(
+        g["verdicts"]["capture_by_T2"]["bound"] - traj.capture_time
+    )
+    env = g["realisability"]["envelope"]
+    assert env["top_speed"] == pytest.approx(2.5) and env["turn_rate_limit"] == pytest.approx(12.5)
+    # the law asks for far more turn rate than the robot has: stated, not hidden
+    assert g["realisability"]["pursuer"]["peak_demanded_turn_rate"] > env["turn_rate_limit"]
+    lines = verdict_lines("kinematic", g)
+    assert len(lines) == 1 and "all 6 decided guarantees held" in lines[0]
+
+
+def test_opponent_faster_than_omega_max_is_no_guarantee():
+    over = {"opponent.kind": "bang-bang", "opponent.amplitude": 1.5, "t_final": 3.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = get_scenario(PURSUIT_T2, over)
+    g = guarantees_block(s, simulate(s))
+    assert g["applies"] is False
+    h = g["hypotheses"]["opponent_turn_rate"]
+    assert h["holds"] is False and h["value"] == pytest.approx(1.5) and h["limit"] == 1.0
+    assert all(c for n, c in g["hypotheses"].items() if n.startswith(("c", "eta", "k")))
+    assert all(v["holds"] is None for v in g["verdicts"].values())
+    line = hypothesis_line("x", {"kinematic": g})
+    assert line.startswith("warning: x (kinematic): Theorem 2 (pursuit) does not apply")
+    assert "1.5 rad/s vs omega_M = 1 rad/s" in line and "\n" not in line
+
+
+def test_opponent_speed_not_the_assumed_constant_is_no_guarantee():
+    s = get_scenario(PURSUIT_T2, {"t_final": 1.0})
+    traj = simulate(s)
+    traj.cmd_evader[5:, 0] = 1.2  # the evader speeds up: the law's v_e is wrong
+    g = guarantees_block(s, traj)
+    assert g["applies"] is False
+    assert g["hypotheses"]["opponent_speed_constant"]["holds"] is False
+
+
+def test_too_fast_opponent_exceeds_an_evaluated_bound_as_a_comparison():
+    # |omega_e| = 3 > omega_M = 1: the gamma_tilde majorant (its floor c0 omega_M/k) is exceeded,
+    # and that is reported as a comparison, never as a broken guarantee
+    over = {"opponent.kind": "bang-bang", "opponent.amplitude": 3.0, "opponent.period": 2.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = get_scenario(PURSUIT_T2, over)
+    g = guarantees_block(s, simulate(s))
+    v = g["verdicts"]["gamma_tilde_majorant"]
+    assert v["kind"] == "comparison" and v["within"] is False and v["holds"] is None
+    assert v["margin"] < -0.05 and v["first_violation_time"] is not None
+    assert g["exceeded"] == ["gamma_tilde_majorant"] and g["broken"] == []
+    line = verdict_lines("kinematic", g)[0]
+    assert line.startswith("kinematic: gamma_tilde majorant exceeded (comparison, not a guarantee)")
+
+
+@pytest.mark.slow
+def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
+    from pe_mujoco.cli import main
+
+    rc = main(
+        ["run", EVASION_T3, "--model", "mujoco", "--set", "t_final=2.0", "--out", str(tmp_path)]
+    )
+    assert rc == 0
+    g = json.loads((tmp_path / "summary.json").read_text())["guarantees"]
+    assert g["applies"] is True, g["reasons"]
+    assert "safety_margin" in g["broken"]
+    v = g["verdicts"]["safety_margin"]
+    assert v["holds"] is False and v["first_violation_time"] is not None and v["margin"] < 0
+    effects = {e["effect"]: e for e in g["causes"]["safety_margin"]["effects"]}
+    assert effects["evader saturated"]["value"] > 50.0
+    assert g["realisability"]["evader"]["saturated_fraction"] > 0.5
+    assert g["realisability"]["evader"]["peak_demanded_turn_rate"] > 12.5
+    lines = verdict_lines("mujoco", g)
+    brk = [ln for ln in lines if ln.startswith("mujoco: safety margin rho > rho_min broken: ")]
+    assert len(brk) == 1 and "evader saturated" in brk[0] and " m at t = " in brk[0]
+
+
+def test_cli_prints_verdicts_and_one_hypothesis_line(tmp_path, capsys):
+    from pe_mujoco.cli import main
+
+    rc = main(
+        [
+            "run",
+            "pursuit-case1",
+            "--set",
+            "t_final=2.0",
+            "--set",
+            "opponent.kind=bang-bang",
+            "--set",
+            "opponent.amplitude=3",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert rc == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("warning: pursuit-case1 (kinematic): ")
+    assert "opponent's max |omega| (commanded) 3 rad/s" in err[0]
+    assert "UserWarning" not in err[0]
