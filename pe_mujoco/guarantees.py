@@ -202,26 +202,17 @@ def _samples_until_end(traj: Trajectory) -> int:
 
 
 # --- verdicts ------------------------------------------------------------------------------
-def verdicts(scenario: Scenario, traj: Trajectory, applies: bool) -> dict[str, Verdict]:
-    """Each guarantee of the theorem on the run (controllers.verdicts)."""
-    from pe_mujoco.summary import theorem_bounds
-
-    b = theorem_bounds(scenario)
-    if b is None:
+def verdicts(scenario: Scenario, traj: Trajectory, bounds, applies: bool) -> dict[str, Verdict]:
+    """Each guarantee of the theorem on the run (controllers.verdicts); ``bounds`` is the
+    scenario's PursuitBounds / EvasionBounds (pe_mujoco.summary.theorem_bounds) or None."""
+    if bounds is None:
         return {}
     agent, _ = _roles(scenario)
     v = _cmd(traj, agent)[:, 0]
     if scenario.role == "pursuit":
-        return pursuit_verdicts(
-            b,
-            traj.t,
-            traj.rho,
-            traj.reorientation_error,
-            v,
-            traj.capture_time if traj.captured else None,
-            applies,
-        )
-    return evasion_verdicts(b, traj.t, traj.rho, v, applies)
+        cap = traj.capture_time if traj.captured else None
+        return pursuit_verdicts(bounds, traj.t, traj.rho, traj.reorientation_error, v, cap, applies)
+    return evasion_verdicts(bounds, traj.t, traj.rho, v, applies)
 
 
 # --- realisability -------------------------------------------------------------------------
@@ -363,10 +354,11 @@ def causes(
 
 
 # --- the block -----------------------------------------------------------------------------
-def guarantees_block(scenario: Scenario, traj: Trajectory) -> dict[str, Any]:
-    """The ``guarantees`` block of summary.json (module docstring)."""
+def guarantees_block(scenario: Scenario, traj: Trajectory, bounds) -> dict[str, Any]:
+    """The ``guarantees`` block of summary.json (module docstring); ``bounds`` as in
+    :func:`verdicts`."""
     app = theorem_applies(scenario, traj)
-    vs = verdicts(scenario, traj, bool(app.applies))
+    vs = verdicts(scenario, traj, bounds, bool(app.applies))
     block: dict[str, Any] = {
         "theorem": app.theorem,
         "applies": app.applies,

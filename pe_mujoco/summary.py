@@ -143,5 +143,5 @@ def summarize(scenario: Scenario, traj: Trajectory, model: str) -> dict[str, Any
     }
     from pe_mujoco.guarantees import guarantees_block
 
-    out["guarantees"] = guarantees_block(scenario, traj)
+    out["guarantees"] = guarantees_block(scenario, traj, b)
     return out

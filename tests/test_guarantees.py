@@ -15,6 +15,7 @@ from controllers.verdicts import capture_verdict, signal_verdict, speed_verdict
 from pe_mujoco.guarantees import guarantees_block, hypothesis_line, verdict_lines
 from pe_mujoco.kinematic import simulate
 from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.summary import theorem_bounds
 
 ROOT = Path(__file__).resolve().parents[1]
 PURSUIT_T2 = str(ROOT / "experiments" / "examples" / "pursuit-theorem2-random.toml")
@@ -54,7 +55,7 @@ def test_capture_and_speed_verdicts():
 # --- hypotheses and the summary block ----------------------------------------------------------
 def test_paper_case_bounds_are_comparisons_with_reasons():
     s = get_scenario("pursuit-case1", {"t_final": 3.0})
-    g = guarantees_block(s, simulate(s))
+    g = guarantees_block(s, simulate(s), theorem_bounds(s))
     assert g["theorem"] == "Theorem 2 (pursuit)" and g["applies"] is False
     assert any("k > c0*omega_M/eta" in r for r in g["reasons"])
     assert g["broken"] == []
@@ -68,7 +69,7 @@ def test_paper_case_bounds_are_comparisons_with_reasons():
 def test_theorem2_example_kinematic_every_guarantee_holds():
     s = get_scenario(PURSUIT_T2)
     traj = simulate(s)
-    g = guarantees_block(s, traj)
+    g = guarantees_block(s, traj, theorem_bounds(s))
     assert g["applies"] is True and g["reasons"] == []
     assert set(g["verdicts"]) == {
         "capture_by_T2",
@@ -97,7 +98,7 @@ def test_opponent_faster_than_omega_max_is_no_guarantee():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         s = get_scenario(PURSUIT_T2, over)
-    g = guarantees_block(s, simulate(s))
+    g = guarantees_block(s, simulate(s), theorem_bounds(s))
     assert g["applies"] is False
     h = g["hypotheses"]["opponent_turn_rate"]
     assert h["holds"] is False and h["value"] == pytest.approx(1.5) and h["limit"] == 1.0
@@ -112,7 +113,7 @@ def test_opponent_speed_not_the_assumed_constant_is_no_guarantee():
     s = get_scenario(PURSUIT_T2, {"t_final": 1.0})
     traj = simulate(s)
     traj.cmd_evader[5:, 0] = 1.2  # the evader speeds up: the law's v_e is wrong
-    g = guarantees_block(s, traj)
+    g = guarantees_block(s, traj, theorem_bounds(s))
     assert g["applies"] is False
     assert g["hypotheses"]["opponent_speed_constant"]["holds"] is False
 
@@ -124,7 +125,7 @@ def test_too_fast_opponent_exceeds_an_evaluated_bound_as_a_comparison():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         s = get_scenario(PURSUIT_T2, over)
-    g = guarantees_block(s, simulate(s))
+    g = guarantees_block(s, simulate(s), theorem_bounds(s))
     v = g["verdicts"]["gamma_tilde_majorant"]
     assert v["kind"] == "comparison" and v["within"] is False and v["holds"] is None
     assert v["margin"] < -0.05 and v["first_violation_time"] is not None
