@@ -193,6 +193,7 @@ def simulate_batch(
     rk_limit: float = 0.3,
     jump_dt: float = 1e-3,
     min_dt: float = 1e-3,
+    observer=None,
 ) -> BatchResult:
     """RK4 of ``scenario``'s closed loop for N initial pose pairs at once.
 
@@ -218,6 +219,11 @@ def simulate_batch(
 
     Finished episodes (capture, breach) leave the arrays, so the cost follows the episodes
     still running. Crossings are located by cubic Hermite interpolation of rho.
+
+    ``observer(idx, t, rho, delta, gamma, (v_p, w_p), (v_e, w_e))``, if given, sees every
+    accepted step of the running episodes (``idx``: their indices in the caller's order;
+    arrays over them), including t = 0 and the step that ends each episode: the time series
+    for per-sample checks (pe_mujoco.guarantees) without a Trajectory per episode.
     """
     if dt is not None and not dt > 0:
         raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0 (s) or None (adaptive)")
@@ -289,6 +295,13 @@ def simulate_batch(
     rho, rdot = rho_and_rate(y, k1)
     rmin_run, rmax_run = rho.copy(), rho.copy()
     fixed = dt is not None
+
+    def observe(idx, t, y):
+        cp, ce = f.commands(t, y)
+        observer(idx, t, *f.errors(y), cp, ce)
+
+    if observer is not None:
+        observe(idx, t, y)
     while idx.size:
         f.off_d, f.off_g = OD[idx], OG[idx]
         nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
@@ -308,6 +321,8 @@ def simulate_batch(
         yn = y + hc / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         k1n, vpn, ven = rhs(np.where(on_break, nb + 1e-9, tn), yn)
         r1, rd1 = rho_and_rate(yn, k1n)
+        if observer is not None:
+            observe(idx, tn, yn)
         np.minimum(rmin_run, r1, out=rmin_run)
         np.maximum(rmax_run, r1, out=rmax_run)
         hit = r1 <= rc
