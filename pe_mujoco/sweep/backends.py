@@ -3,7 +3,12 @@ tasks' results as they finish."""
 
 from __future__ import annotations
 
+import itertools
 import os
+import signal
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass
 
 from pe_mujoco.scenarios import ScenarioError
 from pe_mujoco.sweep.execute import run_task
@@ -29,31 +34,199 @@ def _ray_results(tasks, address: str | None, workers: int):
             yield ray.get(ref)
 
 
-def _ignore_sigint() -> None:
-    import signal
+# --- the local process pool -------------------------------------------------------------------
+#: How many times a task whose worker process died is run again (whole) before its episodes
+#: are run one by one, each once more; an episode whose worker still dies is recorded as an
+#: error with the reason.
+TASK_RETRIES = 2
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+#: File descriptors a worker closes after the fork (the output folder's lock), so that a worker
+#: orphaned by a killed parent never holds what the parent held.
+INHERITED_FDS: set[int] = set()
 
 
-def _local_results(tasks, workers: int):
-    """Run ``tasks`` on a local process pool, yielding each result as it finishes.
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux); a worker orphaned
+    by ``kill -9`` of the sweep then stops at once instead of finishing its task into a broken
+    pipe. Elsewhere the worker notices at its next send and exits silently."""
+    try:
+        import ctypes
 
-    Workers ignore SIGINT: on Ctrl-C (or any error) the parent terminates them at once, so an
-    interrupted sweep stops promptly; every finished row is already in the table.
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(0)
+
+
+def _worker_main(conn, close: list, parent: int) -> None:
+    """A worker: receive (key, task), send (key, run_task(task)); exit on None or EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    _die_with_parent(parent)
+    for c in close:  # the other workers' pipe ends, inherited through fork
+        c.close()
+    for fd in INHERITED_FDS:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    try:
+        while True:
+            msg = conn.recv()
+            if msg is None:
+                break
+            key, task = msg
+            conn.send((key, run_task(task)))
+    except (EOFError, OSError):  # parent gone (BrokenPipe, reset): nothing to report to
+        pass
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+@dataclass
+class _Job:
+    key: int
+    task: tuple  # (model, [EpisodeTask, ...], nthread)
+    attempt: int = 0  # how many times it was started before
+    alone: bool = False  # split out of a task that kept killing its worker
+
+
+class _Worker:
+    def __init__(self, ctx, others: list) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(
+            target=_worker_main, args=(child, [w.conn for w in others], os.getpid()), daemon=True
+        )
+        self.proc.start()
+        child.close()
+        self.job: _Job | None = None
+
+    def stop(self, kill: bool) -> None:
+        if kill:
+            self.proc.kill()
+        else:
+            try:
+                self.conn.send(None)
+            except OSError:
+                self.proc.kill()
+        self.proc.join(timeout=5)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join()
+        self.conn.close()
+
+
+def _lost(job: _Job, reason: str, retries: int) -> list[tuple[str, dict]]:
+    """Rows for the episodes of a job whose worker kept dying."""
+    eps = job.task[1]
+    tries = job.attempt + 1
+    msg = (
+        f"worker process {reason} running this episode alone, after the worker of its batch "
+        f"died {retries + 1} times"
+        if job.alone
+        else f"worker process {reason} on each of {tries} attempts"
+    )
+    return [(t.episode_id, {"status": "error", "message": msg, "captured": False}) for t in eps]
+
+
+def _local_results(tasks: Iterable, workers: int, retries: int = TASK_RETRIES):
+    """Run ``tasks`` on ``workers`` local processes, yielding each result as it finishes.
+
+    Each worker holds one task at a time, so the parent knows which task a dead worker held
+    (SIGKILL, out-of-memory kill, a crash inside MuJoCo): that task is started again on a fresh
+    worker up to ``retries`` times; then its episodes are run one by one, and an episode whose
+    worker still dies is recorded as an error naming the signal. Tasks are pulled from the
+    iterable as workers free up (bounded memory). Workers ignore SIGINT: on Ctrl-C (or any
+    error) the parent kills them at once, so an interrupted sweep stops promptly; every
+    finished row is already in the table.
     """
-    if workers <= 1 or len(tasks) <= 1:
-        for t in tasks:
+    if isinstance(tasks, list) and len(tasks) <= 1:
+        workers = 1  # one task: run it here, no process to start
+    it = iter(tasks)
+    if workers <= 1:
+        for t in it:
             yield run_task(t)
         return
     import multiprocessing as mp
+    from multiprocessing.connection import wait
 
-    ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
-    pool = ctx.Pool(processes=workers, initializer=_ignore_sigint)
+    ctx = mp.get_context("fork")
+    queue: deque[_Job] = deque()  # jobs to (re)start before pulling new tasks
+    keys = itertools.count()
+    pool: list[_Worker] = []
+    more = True
+
+    def next_job() -> _Job | None:
+        nonlocal more
+        if queue:
+            return queue.popleft()
+        if more:
+            t = next(it, None)
+            if t is not None:
+                return _Job(next(keys), t)
+            more = False
+        return None
+
+    def feed(w: _Worker) -> None:
+        w.job = next_job()
+        if w.job is not None:
+            w.conn.send((w.job.key, w.job.task))
+
+    failed = False
     try:
-        yield from pool.imap_unordered(run_task, tasks)
-        pool.close()
+        for _ in range(workers):
+            w = _Worker(ctx, pool)
+            pool.append(w)
+            feed(w)
+            if w.job is None:
+                break
+        while True:
+            busy = [w for w in pool if w.job is not None]
+            if not busy:
+                break
+            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
+            for i, w in enumerate(pool):
+                if w.job is None or not (w.conn in ready or w.proc.sentinel in ready):
+                    continue
+                res = None
+                if w.conn.poll():
+                    try:
+                        key, res = w.conn.recv()
+                    except (EOFError, OSError):
+                        res = None
+                if res is not None:
+                    feed(w)  # keep the worker busy while the caller writes the rows
+                    yield res
+                    continue
+                # the worker died holding its job
+                job = w.job
+                w.job = None
+                w.proc.join()
+                reason = _describe_exit(w.proc.exitcode)
+                w.conn.close()
+                pool[i] = _Worker(ctx, [x for x in pool if x is not w])
+                if job.attempt < retries and not job.alone:
+                    queue.appendleft(_Job(job.key, job.task, job.attempt + 1))
+                elif len(job.task[1]) > 1:
+                    model, eps, nthread = job.task
+                    for t in reversed(eps):
+                        queue.appendleft(_Job(next(keys), (model, [t], nthread), 0, True))
+                else:
+                    lost = _lost(job, reason, retries)
+                    feed(pool[i])
+                    yield lost
+                    continue
+                feed(pool[i])
     except BaseException:
-        pool.terminate()
+        failed = True
         raise
     finally:
-        pool.join()
+        for w in pool:
+            w.stop(kill=failed or w.job is not None)

@@ -1,0 +1,122 @@
+"""The local backend survives dead workers (pe_mujoco.sweep.backends)."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import textwrap
+
+import numpy as np
+
+from pe_mujoco.sweep import load_spec, read_results, run_sweep
+
+# 6 kinematic groups (one per gain) x 4 starts: several tasks for 2 workers
+SPEC = """
+name = "w"
+base = "pursuit-case2"
+[set]
+capture_radius = 0.1
+t_final = 4.0
+[grid]
+"law.k" = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+[random]
+n = 4
+seed = 1
+"ic.rho0" = { uniform = [1.0, 3.0] }
+"ic.gamma0" = { uniform = ["-pi", "pi"] }
+"""
+
+
+def _spec(tmp_path):
+    p = tmp_path / "w.toml"
+    p.write_text(textwrap.dedent(SPEC))
+    return load_spec(p)
+
+
+def _table(path):
+    cols = read_results(path)
+    order = np.argsort(cols["episode_id"])
+    return {k: v[order] for k, v in cols.items() if k != "wall_time_s"}
+
+
+def test_sigkill_of_a_worker_mid_sweep_completes_every_episode_once(tmp_path):
+    spec = _spec(tmp_path)
+    run_sweep(spec, tmp_path / "ref", workers=1, progress=False)
+    killed = []
+
+    def kill_one(n_done):
+        if not killed:
+            victim = mp.active_children()[0]
+            os.kill(victim.pid, signal.SIGKILL)
+            killed.append(victim.pid)
+
+    rep = run_sweep(spec, tmp_path / "o", workers=2, progress=False, on_rows=kill_one)
+    assert killed and rep.n_run == rep.n_total == 24
+    ref, got = _table(tmp_path / "ref"), _table(tmp_path / "o")
+    assert len(set(got["episode_id"])) == len(got["episode_id"]) == 24
+    assert (got["status"] == "captured").all() == (ref["status"] == "captured").all()
+    for k in ref:
+        if ref[k].dtype.kind == "f":
+            np.testing.assert_array_equal(ref[k], got[k], err_msg=k)
+        else:
+            assert list(ref[k]) == list(got[k]), k
+    assert not mp.active_children()  # no worker left behind
+
+
+def test_an_episode_that_always_kills_its_worker_is_recorded_with_the_reason(tmp_path, monkeypatch):
+    from pe_mujoco.sweep import execute
+
+    real = execute._run_kinematic
+
+    def crash(tasks):  # like a segfault inside the simulator, for one start only
+        if any(t.scenario.law.k == 0.3 and t.scenario.initial_errors[0] > 2.0 for t in tasks):
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(tasks)
+
+    monkeypatch.setattr(execute, "_run_kinematic", crash)
+    spec = _spec(tmp_path)
+    rep = run_sweep(spec, tmp_path / "o", workers=2, progress=False)
+    cols = read_results(tmp_path / "o")
+    assert rep.n_run == 24 and len(set(cols["episode_id"])) == 24
+    bad = cols["status"] == "error"
+    k3 = (cols["k"] == 0.3) & (cols["rho0"] > 2.0)
+    assert bad.any() and list(bad) == list(k3)  # the crashing episodes, not their batch-mates
+    assert all("killed by SIGKILL" in m for m in cols["message"][bad])
+    assert (cols["status"][~bad] != "error").all()
+    assert not mp.active_children()
+
+
+def test_workers_orphaned_by_a_killed_parent_stop_silently(tmp_path):
+    """kill -9 of the sweep: its workers stop at once (no task finished into a broken pipe,
+    no traceback), and the same command then completes the sweep."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    spec = tmp_path / "w.toml"
+    spec.write_text(textwrap.dedent(SPEC).replace("t_final = 4.0", "t_final = 30.0"))
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec), "--out", str(out),
+           "--workers", "2", "--no-progress"]  # fmt: skip
+    err = open(tmp_path / "err.txt", "w")
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+    children: list[int] = []
+    deadline = time.time() + 60
+    while time.time() < deadline and len(children) < 2:
+        kids = Path(f"/proc/{p.pid}/task/{p.pid}/children")
+        children = [int(c) for c in kids.read_text().split()] if kids.exists() else []
+        time.sleep(0.05)
+    assert len(children) == 2
+    p.kill()
+    p.wait()
+    time.sleep(1.0)
+    alive = [c for c in children if Path(f"/proc/{c}").exists() and
+             Path(f"/proc/{c}/stat").read_text().split()[2] != "Z"]  # fmt: skip
+    assert not alive
+    err.close()
+    assert "Traceback" not in (tmp_path / "err.txt").read_text()
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    ids = read_results(out)["episode_id"]
+    assert len(ids) == len(set(ids)) == 24
