@@ -74,7 +74,8 @@ table), :mod:`~pe_mujoco.sweep.execute` (grouping into tasks, running a task),
 """
 
 from pe_mujoco.sweep.execute import make_tasks, run_task
-from pe_mujoco.sweep.resolution import EpisodeTask, Resolver, episode_id, resolve
+from pe_mujoco.sweep.folder import SweepFolder
+from pe_mujoco.sweep.resolution import EpisodeTask, Resolver, episode_id, iter_resolved, resolve
 from pe_mujoco.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS, metric_row, param_row
 from pe_mujoco.sweep.runner import SweepReport, run_sweep
 from pe_mujoco.sweep.spec import (
@@ -87,7 +88,9 @@ from pe_mujoco.sweep.spec import (
     SPEC_KEYS,
     SWEEP_SECTIONS,
     SweepSpec,
+    count_episodes,
     expand_params,
+    iter_params,
     load_spec,
     parse_spec,
 )
@@ -107,10 +110,14 @@ __all__ = [
     "EpisodeTask",
     "Resolver",
     "ResultsTable",
+    "SweepFolder",
     "SweepReport",
     "SweepSpec",
+    "count_episodes",
     "episode_id",
     "expand_params",
+    "iter_params",
+    "iter_resolved",
     "load_spec",
     "make_tasks",
     "metric_row",

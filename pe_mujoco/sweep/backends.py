@@ -13,25 +13,74 @@ from dataclasses import dataclass
 from pe_mujoco.scenarios import ScenarioError
 from pe_mujoco.sweep.execute import run_task
 
+#: Seconds to wait for a Ray cluster's address to answer before giving up.
+RAY_CONNECT_TIMEOUT_S = 5.0
 
-def _ray_results(tasks, address: str | None, workers: int):
+
+def start_ray(address: str | None, workers: int) -> None:
+    """Ray is installed and, if ``address`` names a host and port (``HOST:PORT`` or
+    ``ray://HOST:PORT``), something answers there within :data:`RAY_CONNECT_TIMEOUT_S`
+    (``ray.init`` itself waits minutes on a wrong address), then joins that cluster or
+    starts a local one with ``workers`` CPUs; a failure is one line."""
     try:
         import ray
     except ImportError:
         raise ScenarioError(
             "--backend ray needs Ray: pip install 'pe-mujoco[ray]' (or ray[default])"
         ) from None
+    if address and address != "auto":
+        _check_address(address)
     if not ray.is_initialized():
         if address:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            try:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            except (ConnectionError, RuntimeError) as e:
+                raise ScenarioError(
+                    f"--address {address!r}: cannot join a Ray cluster there "
+                    f"({str(e).splitlines()[0][:120]}): allowed the address of a running "
+                    "cluster ('ray start --head' prints it), or no --address for a local one"
+                ) from None
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+
+
+def _check_address(address: str) -> None:
+    import socket
+
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ScenarioError(f"--address {address!r}: allowed HOST:PORT, ray://HOST:PORT or auto")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        reason = "timed out" if isinstance(e, TimeoutError) else (e.strerror or str(e))
+        raise ScenarioError(
+            f"--address {address!r}: no Ray cluster answers there ({reason} within "
+            f"{RAY_CONNECT_TIMEOUT_S:g} s): allowed the address of a running cluster "
+            "('ray start --head' prints it), or no --address for a local one"
+        ) from None
+
+
+def _ray_results(tasks: Iterable, address: str | None, workers: int):
+    """Run ``tasks`` as Ray tasks (Ray retries a task whose worker dies), at most
+    ``2 * workers`` in flight, yielding each result as it finishes (:func:`start_ray`
+    first)."""
+    import ray
+
+    if not ray.is_initialized():
+        start_ray(address, workers)
+
     remote = ray.remote(run_task)
-    pending = [remote.remote(t) for t in tasks]
+    pending = []
+    for t in tasks:
+        pending.append(remote.remote(t))
+        while len(pending) >= 2 * workers:
+            ready, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(ready[0])
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
-        for ref in ready:
-            yield ray.get(ref)
+        yield ray.get(ready[0])
 
 
 # --- the local process pool -------------------------------------------------------------------

@@ -25,7 +25,7 @@ from pe_mujoco.sweep.spec import (
     MODELS,
     SweepSpec,
     _json_default,
-    expand_params,
+    iter_params,
 )
 
 
@@ -143,17 +143,46 @@ def _conservative(sc, margin: float) -> dict[str, float]:
     return {"c0": g.c0, "c": g.c, "k": g.k, "eta": eta_conservative(eps)}
 
 
-def resolve(spec: SweepSpec) -> list[EpisodeTask]:
-    """All episodes of ``spec``, resolved and validated (the first bad one raises)."""
-    r = Resolver(spec)
-    tasks, seen = [], set()
-    for p in expand_params(spec):
-        try:
-            t = r(p)
-        except ValueError as e:
-            shown = {k: v for k, v in p.items() if k in spec.axes or k == "model"}
-            raise ScenarioError(f"sweep {spec.name!r}, episode {shown}: {e}") from None
-        if t.episode_id not in seen:  # identical episodes (e.g. a repeated grid value) once
+def resolve_one(r: Resolver, params: dict[str, Any]) -> EpisodeTask:
+    """``r(params)``, a bad value raised as one line naming the episode."""
+    try:
+        return r(params)
+    except ValueError as e:
+        spec = r.spec
+        shown = {k: v for k, v in params.items() if k in spec.axes or k == "model"}
+        raise ScenarioError(f"sweep {spec.name!r}, episode {shown}: {e}") from None
+
+
+def iter_resolved(spec: SweepSpec, r: Resolver | None = None):
+    """(params, task) of every distinct episode of ``spec``, one at a time (identical episodes,
+    e.g. a repeated grid value, once; the set of ids seen is all that is held)."""
+    r = r or Resolver(spec)
+    seen: set[str] = set()
+    for p in iter_params(spec):
+        t = resolve_one(r, p)
+        if t.episode_id not in seen:
             seen.add(t.episode_id)
-            tasks.append((p, t))
-    return tasks
+            yield p, t
+
+
+def check_values(spec: SweepSpec, r: Resolver | None = None) -> None:
+    """Resolve each model, each grid value and the first random samples once, so that a bad
+    value in any of them is reported before anything is computed (a streamed sweep meets
+    its episodes one chunk at a time)."""
+    r = r or Resolver(spec)
+    first = next(iter_params(spec))
+    probes = [{**first, "model": m} for m in spec.models]
+    for key, values in spec.grid.items():
+        probes += [{**first, key: v} for v in values]
+    for i, p in enumerate(iter_params(spec)):
+        if i >= 64:
+            break
+        probes.append(p)
+    for p in probes:
+        resolve_one(r, p)
+
+
+def resolve(spec: SweepSpec) -> list[tuple[dict[str, Any], EpisodeTask]]:
+    """All episodes of ``spec`` as (params, task), resolved and validated (the first bad one
+    raises); :func:`iter_resolved` as a list."""
+    return list(iter_resolved(spec))

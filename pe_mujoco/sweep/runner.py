@@ -3,8 +3,6 @@ skipping the episodes already done."""
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import os
 import time
 from collections.abc import Callable
@@ -12,17 +10,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pe_mujoco.scenarios import ScenarioError
-from pe_mujoco.sweep.backends import _local_results, _ray_results
+from pe_mujoco.sweep.backends import _local_results, _ray_results, start_ray
 from pe_mujoco.sweep.execute import make_tasks
-from pe_mujoco.sweep.resolution import resolve
+from pe_mujoco.sweep.folder import SweepFolder
+from pe_mujoco.sweep.resolution import Resolver, check_values, iter_resolved
 from pe_mujoco.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS, metric_row, param_row
-from pe_mujoco.sweep.spec import SweepSpec, _json_default
+from pe_mujoco.sweep.spec import SweepSpec, count_episodes
 from pe_mujoco.sweep.table import ResultsTable, read_results, write_parquet
+
+#: Above this many episodes a sweep needs an explicit ``max_episodes`` (``--max-episodes``).
+DEFAULT_MAX_EPISODES = 100_000
+#: Episodes resolved and grouped at a time: the tasks of one chunk are formed together.
+CHUNK = 20_000
 
 
 @dataclass
 class SweepReport:
-    """What :func:`run_sweep` did."""
+    """What :func:`run_sweep` did: ``n_total`` distinct episodes in the spec, ``n_skipped``
+    already in the table, ``n_run`` run now, ``n_deferred`` left for later by ``limit``."""
 
     n_total: int
     n_skipped: int
@@ -30,6 +35,16 @@ class SweepReport:
     wall_s: float
     write_s: float
     out: Path
+    n_deferred: int = 0
+
+
+def check_workers(workers: int | None) -> int:
+    """``workers`` processes: None or 0 for all cores, else an integer >= 1."""
+    if workers is None or workers == 0:
+        return int(os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ScenarioError(f"--workers {workers}: allowed N >= 1, or 0 for all cores")
+    return workers
 
 
 def run_sweep(
@@ -42,67 +57,113 @@ def run_sweep(
     limit: int | None = None,
     retry_failed: bool = False,
     on_rows: Callable[[int], None] | None = None,
+    extend: bool = False,
+    max_episodes: int | None = DEFAULT_MAX_EPISODES,
 ) -> SweepReport:
     """Expand, resolve and run ``spec`` into ``out``/results.csv, skipping finished episodes.
 
+    Everything that can be checked is checked before anything is computed: the backend and
+    its options, the episode count against ``max_episodes`` (None: no limit), the output
+    folder (writable, not in use by another sweep, not holding another spec's results unless
+    ``extend``; see :mod:`pe_mujoco.sweep.folder`) and each swept value. Episodes are then
+    resolved, grouped and run a chunk at a time, so memory does not grow with the spec.
     ``limit`` runs at most that many new episodes (then stops, as an interruption would);
     ``retry_failed`` runs again the episodes recorded with status "error".
     """
     if backend not in ("local", "ray"):
         raise ScenarioError(f"--backend {backend!r}: allowed local, ray")
+    if address and backend != "ray":
+        raise ScenarioError(
+            f"--address {address!r} is for --backend ray: add --backend ray, or drop --address"
+        )
     t_start = time.perf_counter()
-    workers = int(workers or os.cpu_count() or 1)
-    if workers < 1:
-        raise ScenarioError(f"--workers {workers}: allowed >= 1")
-    out = Path(out)
-    resolved = resolve(spec)
-    rows_params = {t.episode_id: param_row(spec, p, t) for p, t in resolved}
+    workers = check_workers(workers)
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 0):
+        raise ScenarioError(f"--limit {limit}: allowed N >= 0 (new episodes to run)")
+    n_expanded = count_episodes(spec)
+    if max_episodes is not None and n_expanded > max_episodes:
+        raise ScenarioError(
+            f"sweep {spec.name!r} has {n_expanded:,} episodes, more than --max-episodes "
+            f"{max_episodes:,}: pass --max-episodes {n_expanded} to run it"
+        )
+    if backend == "ray":
+        start_ray(address, workers)
+    resolver = Resolver(spec)
+    check_values(spec, resolver)
     columns = list(PARAM_COLUMNS) + [f"p:{k}" for k in spec.axes] + list(METRIC_COLUMNS)
-    table = ResultsTable(out / "results.csv", columns)
-    done = set(table.done)
-    if retry_failed:
-        cols = read_results(out)
-        failed = {
-            e for e, s in zip(cols["episode_id"], cols["status"], strict=True) if s == "error"
-        }
-        done -= failed
-    todo = [t for _, t in resolved if t.episode_id not in done]
-    if limit is not None:
-        todo = todo[: max(0, int(limit))]
-    (out / "spec.json").write_text(
-        json.dumps(dataclasses.asdict(spec), indent=2, default=_json_default) + "\n"
-    )
-    by_id = {t.episode_id: t for t in todo}
-    tasks = make_tasks(todo, workers)
-    bar = None
-    if progress and todo:
-        from tqdm import tqdm
+    with SweepFolder(out, spec, extend=extend) as folder:
+        out = folder.path
+        table = ResultsTable(out / "results.csv", columns)
+        done = set(table.done)
+        if retry_failed and done:
+            cols = read_results(out)
+            failed = {
+                e for e, s in zip(cols["episode_id"], cols["status"], strict=True) if s == "error"
+            }
+            done -= failed
+        count = {"total": 0, "skipped": 0, "queued": 0, "deferred": 0}
+        pending: dict[str, tuple[dict, object]] = {}  # episode id -> (param row, task)
 
-        bar = tqdm(total=len(todo), unit="ep", desc=spec.name, smoothing=0.1)
-    n_run = 0
-    results = (
-        _ray_results(tasks, address, workers)
-        if backend == "ray"
-        else _local_results(tasks, workers)
-    )
-    try:
-        for res in results:
-            rows = [{**rows_params[eid], **metric_row(by_id[eid], m)} for eid, m in res]
-            table.append(rows)
-            n_run += len(rows)
+        def chunk_tasks(chunk):
+            for p, t in chunk:
+                pending[t.episode_id] = (param_row(spec, p, t), t)
+            yield from make_tasks([t for _, t in chunk], workers)
+
+        def task_stream():
+            chunk = []
+            for p, t in iter_resolved(spec, resolver):
+                count["total"] += 1
+                if t.episode_id in done:
+                    count["skipped"] += 1
+                elif limit is not None and count["queued"] >= limit:
+                    count["deferred"] += 1
+                else:
+                    count["queued"] += 1
+                    chunk.append((p, t))
+                    if len(chunk) >= CHUNK:
+                        yield from chunk_tasks(chunk)
+                        chunk = []
+            yield from chunk_tasks(chunk)
+
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            todo = max(0, n_expanded - len(done))
+            todo = todo if limit is None else min(todo, limit)
+            if todo:
+                bar = tqdm(total=todo, unit="ep", desc=spec.name, smoothing=0.1)
+        n_run = 0
+        results = (
+            _ray_results(task_stream(), address, workers)
+            if backend == "ray"
+            else _local_results(task_stream(), workers)
+        )
+        try:
+            for res in results:
+                rows = []
+                for eid, m in res:
+                    prow, t = pending.pop(eid)
+                    rows.append({**prow, **metric_row(t, m)})
+                table.append(rows)
+                n_run += len(rows)
+                if bar is not None:
+                    bar.update(len(rows))
+                if on_rows is not None:
+                    on_rows(n_run)
+        finally:
             if bar is not None:
-                bar.update(len(rows))
-            if on_rows is not None:
-                on_rows(n_run)
-    finally:
-        if bar is not None:
-            bar.close()
-    write_parquet(out)
+                if bar.n == n_run and n_run == count["queued"]:
+                    bar.total = n_run  # duplicates removed: the bar ends full
+                    bar.refresh()
+                bar.close()
+        write_parquet(out)
     return SweepReport(
-        n_total=len(resolved),
-        n_skipped=len(resolved) - len(todo),
+        n_total=count["total"],
+        n_skipped=count["skipped"],
         n_run=n_run,
         wall_s=time.perf_counter() - t_start,
         write_s=table.write_seconds,
         out=out,
+        n_deferred=count["deferred"],
     )

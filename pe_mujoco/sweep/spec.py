@@ -102,14 +102,17 @@ def parse_spec(data: dict[str, Any], name: str = "sweep", source: str = "", smok
     models = data.get("models", ["kinematic"])
     if isinstance(models, str):
         models = [models]
-    if not models or any(m not in MODELS for m in models):
+    if not isinstance(models, list) or not models or any(m not in MODELS for m in models):
         raise ScenarioError(f"sweep spec: models={models!r}: allowed a list of {', '.join(MODELS)}")
+    for label in ("set", "grid", "random"):
+        if not isinstance(data.get(label, {}), dict):
+            raise ScenarioError(
+                f"sweep spec: {label} = {data[label]!r}: allowed a table ([{label}] with "
+                "dotted keys)"
+            )
     fixed = dict(data.get("set", {}))
     grid = dict(data.get("grid", {}))
     rnd = dict(data.get("random", {}))
-    for tbl, label in ((fixed, "set"), (grid, "grid"), (rnd, "random")):
-        if not isinstance(tbl, dict):
-            raise ScenarioError(f"sweep spec: [{label}] must be a table")
     for key, values in grid.items():
         _check_key(key, "grid")
         if not isinstance(values, list) or not values:
@@ -131,6 +134,11 @@ def parse_spec(data: dict[str, Any], name: str = "sweep", source: str = "", smok
             )
     if rnd and n == 0:
         raise ScenarioError("random: distributions given but random.n = 0: allowed n >= 1")
+    if n and not rnd:
+        raise ScenarioError(
+            f"random.n = {n} but [random] has no distributions: add one, e.g. "
+            '"ic.gamma0" = { uniform = ["-pi", "pi"] }, or drop n'
+        )
     base = str(data["base"])
     if source and (base.endswith(".toml") or os.sep in base):
         p = Path(base)
@@ -183,25 +191,42 @@ def _sample(key: str, dist: dict, rng: np.random.Generator):
     return float(rng.normal(a, b))
 
 
-def expand_params(spec: SweepSpec) -> list[dict[str, Any]]:
-    """Every episode's swept parameters {key: value} (grid x random samples x seeds x
-    models), in a stable order."""
+def count_episodes(spec: SweepSpec) -> int:
+    """How many parameter sets :func:`iter_params` yields (models x grid points x random
+    samples x seeds), computed without expanding anything. Identical episodes (a repeated
+    grid value) are counted each time here and run once."""
+    n = len(spec.models) * max(1, spec.random_n) * len(spec.seeds)
+    for values in spec.grid.values():
+        n *= len(values)
+    return n
+
+
+def _samples(spec: SweepSpec):
+    """The random samples, drawn in order from the spec's seeded generator (drawn again for
+    each grid point, so nothing is held: the sequence is the same every time)."""
+    if not spec.random_n:
+        yield {}
+        return
     rng = np.random.default_rng(spec.random_seed)
-    samples = [
-        {k: _sample(k, d, rng) for k, d in spec.random.items()} for _ in range(spec.random_n)
-    ] or [{}]
+    for _ in range(spec.random_n):
+        yield {k: _sample(k, d, rng) for k, d in spec.random.items()}
+
+
+def iter_params(spec: SweepSpec):
+    """Every episode's swept parameters {key: value} (models x grid x random samples x
+    seeds), in a stable order, one at a time (bounded memory for any spec size)."""
     keys = list(spec.grid)
-    grid_points = [
-        dict(zip(keys, vals, strict=True)) for vals in itertools.product(*spec.grid.values())
-    ]
-    out = []
     for model in spec.models:
-        for gp in grid_points:
-            for smp in samples:
+        for vals in itertools.product(*spec.grid.values()):
+            gp = dict(zip(keys, vals, strict=True))
+            for smp in _samples(spec):
                 for seed in spec.seeds:
-                    p = {"model": model, **gp, **smp, "seed": seed}
-                    out.append(p)
-    return out
+                    yield {"model": model, **gp, **smp, "seed": seed}
+
+
+def expand_params(spec: SweepSpec) -> list[dict[str, Any]]:
+    """:func:`iter_params` as a list (small specs, tests)."""
+    return list(iter_params(spec))
 
 
 def _json_default(o):

@@ -30,30 +30,44 @@ class ResultsTable:
         # here, once per sweep, not counted in write_seconds, which measures per-row cost.
         import pyarrow.csv  # noqa: F401
 
-        if self.path.exists():
-            self._recover()
-        else:
+        if self.path.exists() and not os.access(self.path, os.W_OK):
+            raise ScenarioError(
+                f"{self.path} is not writable: allowed a writable results table "
+                "(chmod u+w it), or another --out folder"
+            )
+        if not (self.path.exists() and self._recover()):
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with open(self.path, "w", newline="") as f:
                 csv.writer(f).writerow(columns)
 
-    def _recover(self) -> None:
+    def _recover(self) -> bool:
+        """Read the finished episodes of an existing table; False if it holds no complete
+        header (empty, or torn while the header was written), so it is started afresh.
+        A table whose columns are this spec's in another order (grid keys reordered) is
+        continued in its own order."""
         raw = self.path.read_bytes()
-        if raw and not raw.endswith(b"\n"):  # torn last line of a killed run
+        if b"\n" not in raw:
+            return False
+        if not raw.endswith(b"\n"):  # torn last line of a killed run
             raw = raw[: raw.rfind(b"\n") + 1]
             with open(self.path, "wb") as f:
                 f.write(raw)
         reader = csv.reader(io.StringIO(raw.decode()))
         header = next(reader, None)
-        if header != self.columns:
+        if header is None or sorted(header) != sorted(self.columns):
+            extra = sorted(set(header or []) - set(self.columns))
+            missing = sorted(set(self.columns) - set(header or []))
             raise ScenarioError(
-                f"{self.path}: written by a different sweep specification (its columns "
-                "differ): allowed the same spec to resume, or another --out directory"
+                f"{self.path}: its columns differ from this spec's (only in the table: "
+                f"{', '.join(extra) or '-'}; only in the spec: {', '.join(missing) or '-'}): "
+                "allowed the same swept keys to resume or extend, or another --out folder"
             )
+        self.columns = header
         i = self.columns.index("episode_id")
         for row in reader:
             if len(row) == len(self.columns):
                 self.done.add(row[i])
+        return True
 
     def append(self, rows: Iterable[dict[str, Any]]) -> None:
         t0 = time.perf_counter()

@@ -1,0 +1,145 @@
+"""An output folder belongs to one spec, one sweep at a time; every mistake is one line, exit
+2, before anything is computed (pe_mujoco.sweep.folder, pe_mujoco.sweep.runner)."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from pe_mujoco.cli import main
+from pe_mujoco.sweep import SweepFolder, load_spec, read_results
+
+SPEC = """name = "f"
+base = "pursuit-case2"
+[set]
+capture_radius = 0.1
+t_final = 2.0
+[grid]
+"law.k" = [0.1, 0.2]
+"ic.rho0" = [1.0, 2.0]
+[smoke]
+grid = { "law.k" = [0.1] }
+"""
+
+
+def _run(tmp_path, text, *extra, name="f.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return main(["sweep", str(p), "--workers", "1", "--no-progress", *extra])
+
+
+def _one_line_error(capsys, *words):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pe-mujoco: error:"), err
+    for w in words:
+        assert w in err[0], err[0]
+    return err[0]
+
+
+def test_changed_spec_refused_reordered_accepted_extend_allowed(tmp_path, capsys):
+    out = str(tmp_path / "o")
+    assert _run(tmp_path, SPEC, "--out", out) == 0
+    capsys.readouterr()
+    assert len(read_results(out)["episode_id"]) == 4
+    # reordered keys (and grid values): the same episodes, resumed with nothing to run
+    reordered = SPEC.replace('"law.k" = [0.1, 0.2]\n"ic.rho0" = [1.0, 2.0]',
+                             '"ic.rho0" = [2.0, 1.0]\n"law.k" = [0.1, 0.2]')  # fmt: skip
+    reordered = reordered.replace("capture_radius = 0.1\nt_final = 2.0",
+                                  "t_final = 2.0\ncapture_radius = 0.1")  # fmt: skip
+    assert _run(tmp_path, reordered, "--out", out) == 0
+    assert "4 already done, 0 run" in capsys.readouterr().err
+    # a changed value: refused, naming the key and both ways on
+    changed = SPEC.replace("t_final = 2.0", "t_final = 3.0")
+    assert _run(tmp_path, changed, "--out", out) == 2
+    _one_line_error(capsys, "set.t_final: 2.0 -> 3.0", "new --out", "--extend")
+    assert len(read_results(out)["episode_id"]) == 4  # nothing touched
+    assert _run(tmp_path, changed, "--out", out, "--extend") == 0
+    capsys.readouterr()
+    assert len(read_results(out)["episode_id"]) == 8
+    assert _run(tmp_path, SPEC, "--out", out) == 0  # either spec now resumes
+    assert "4 already done, 0 run" in capsys.readouterr().err
+
+
+def test_smoke_runs_go_to_their_own_table(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert _run(tmp_path, SPEC, "--out", str(out), "--smoke") == 0
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 0
+    assert len(read_results(out / "smoke")["episode_id"]) == 2
+    assert len(read_results(out)["episode_id"]) == 4
+
+
+def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path, capsys):
+    spec_path = tmp_path / "f.toml"
+    spec_path.write_text(SPEC)
+    out = tmp_path / "o"
+    with SweepFolder(out, load_spec(spec_path)):  # as a running sweep holds it
+        assert _run(tmp_path, SPEC, "--out", str(out)) == 2
+        _one_line_error(capsys, "another sweep", f"pid {os.getpid()}")
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 0  # released
+
+
+def test_two_concurrent_sweep_processes_one_refused(tmp_path):
+    import subprocess
+    import sys
+
+    spec_path = tmp_path / "f.toml"
+    spec_path.write_text(SPEC.replace("t_final = 2.0", "t_final = 20.0"))
+    cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec_path), "--out",
+           str(tmp_path / "o"), "--workers", "1", "--no-progress"]  # fmt: skip
+    a = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 30
+    while time.time() < deadline and not (tmp_path / "o" / "results.csv").exists():
+        time.sleep(0.05)
+    b = subprocess.run(cmd, stderr=subprocess.PIPE, text=True, timeout=60)
+    a.wait(timeout=120)
+    assert sorted([a.returncode, b.returncode]) == [0, 2]
+    assert "another sweep" in b.stderr
+    ids = read_results(tmp_path / "o")["episode_id"]
+    assert len(ids) == len(set(ids)) == 4
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["under_a_file", "unwritable", "readonly_table", "proc"],
+)
+def test_output_folder_mistakes_are_one_line_before_computing(tmp_path, capsys, case):
+    if case == "under_a_file":
+        (tmp_path / "file").write_text("x")
+        out, word = tmp_path / "file" / "o", "cannot create"
+    elif case == "unwritable":
+        if os.geteuid() == 0:
+            pytest.skip("root writes anywhere")
+        out = tmp_path / "ro"
+        out.mkdir()
+        out.chmod(0o500)
+        word = "not writable"
+    elif case == "readonly_table":
+        out = tmp_path / "o"
+        assert _run(tmp_path, SPEC, "--out", str(out)) == 0
+        capsys.readouterr()
+        lines = (out / "results.csv").read_text().splitlines()
+        (out / "results.csv").write_text("\n".join(lines[:2]) + "\n")  # 1 of 4 rows left
+        (out / "results.csv").chmod(0o444)
+        word = "not writable"
+        if os.access(out / "results.csv", os.W_OK):
+            pytest.skip("root writes anywhere")
+    else:
+        out, word = "/proc/x", "cannot create"
+    t0 = time.perf_counter()
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 2
+    assert time.perf_counter() - t0 < 5.0
+    _one_line_error(capsys, word)
+    if case == "readonly_table":
+        assert len(read_results(out)["episode_id"]) == 1
+
+
+def test_empty_or_header_torn_table_starts_afresh(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    for content in ("", "episode_id,swe"):
+        (out / "results.csv").write_text(content)
+        assert _run(tmp_path, SPEC, "--out", str(out)) == 0
+        assert len(read_results(out)["episode_id"]) == 4
+        (out / "results.csv").unlink()

@@ -1,0 +1,103 @@
+"""Spec and option mistakes: one line, exit 2, found before anything is computed; the
+episode count is known before expansion (pe_mujoco.sweep.spec, pe_mujoco.sweep.runner)."""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+
+import pytest
+
+from pe_mujoco.cli import main
+from pe_mujoco.sweep import count_episodes, expand_params, iter_params, parse_spec
+
+BASE = 'base = "pursuit-case2"\n'
+
+
+def _sweep(tmp_path, text, *extra):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return main(["sweep", str(p), "--out", str(tmp_path / "o"), "--no-progress", *extra])
+
+
+def _one_line(capsys, *words):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pe-mujoco: error:"), err
+    for w in words:
+        assert w in err[0], err[0]
+
+
+@pytest.mark.parametrize(
+    "text, word",
+    [
+        (BASE + "models = 3", "models"),
+        ("set = 3\n" + BASE, "set = 3"),
+        ("grid = [1, 2]\n" + BASE, "grid"),
+        ('random = "x"\n' + BASE, "random"),
+        (BASE + "[smoke]\nset = 3", "set = 3"),
+        (BASE + "[random]\nn = 5", "no distributions"),
+        (BASE + "[grid]\n\"law.k\" = [0.1, -1.0]", "k"),
+    ],
+)
+def test_bad_spec_is_one_line_exit_2(tmp_path, capsys, text, word):
+    extra = ["--smoke"] if "[smoke]" in text else []
+    assert _sweep(tmp_path, text, *extra) == 2
+    _one_line(capsys, word)
+    assert not (tmp_path / "o" / "results.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "extra, word",
+    [
+        (["--limit", "-1"], "--limit"),
+        (["--workers", "-1"], "0 for all cores"),
+        (["--address", "127.0.0.1:1"], "--backend ray"),
+    ],
+)
+def test_bad_options_are_one_line_exit_2(tmp_path, capsys, extra, word):
+    assert _sweep(tmp_path, BASE, *extra) == 2
+    _one_line(capsys, word)
+
+
+def test_bad_ray_address_is_refused_in_seconds(tmp_path, capsys):
+    pytest.importorskip("ray")
+    t0 = time.perf_counter()
+    assert _sweep(tmp_path, BASE, "--backend", "ray", "--address", "127.0.0.1:1") == 2
+    assert time.perf_counter() - t0 < 10
+    _one_line(capsys, "no Ray cluster answers")
+
+
+def test_limit_reports_what_is_left_for_later(tmp_path, capsys):
+    text = BASE + '[set]\nt_final = 1.0\ncapture_radius = 0.1\n[grid]\n"law.k" = [0.1, 0.2, 0.3]'
+    assert _sweep(tmp_path, text, "--workers", "1", "--limit", "1") == 0
+    err = capsys.readouterr().err
+    assert "0 already done, 1 run" in err and "2 left for later" in err
+    assert _sweep(tmp_path, text, "--workers", "1") == 0
+    assert "1 already done, 2 run" in capsys.readouterr().err
+
+
+def test_huge_spec_refused_in_well_under_a_second(tmp_path, capsys):
+    text = BASE + '[grid]\n"law.k" = [' + ", ".join(str(0.1 + i) for i in range(1000)) + "]\n"
+    text += '"ic.rho0" = [' + ", ".join(str(1.0 + i) for i in range(100)) + "]\n"
+    text += "[random]\nn = 100\n\"ic.gamma0\" = { uniform = [-3, 3] }\n"  # 10^7 episodes
+    t0 = time.perf_counter()
+    assert _sweep(tmp_path, text) == 2
+    assert time.perf_counter() - t0 < 0.5
+    _one_line(capsys, "10,000,000 episodes", "--max-episodes 10000000")
+
+
+def test_count_is_exact_and_expansion_streams():
+    spec = parse_spec({"base": "pursuit-case2", "models": ["kinematic", "mujoco"], "seeds": 3,
+                       "grid": {"law.k": [0.1, 0.2]},
+                       "random": {"n": 4, "ic.gamma0": {"uniform": [-3, 3]}}})  # fmt: skip
+    assert count_episodes(spec) == len(expand_params(spec)) == 2 * 2 * 4 * 3
+    big = parse_spec({"base": "pursuit-case2", "grid": {"law.k": list(range(1, 1001))},
+                      "random": {"n": 10_000, "ic.gamma0": {"uniform": [-3, 3]}}})  # fmt: skip
+    assert count_episodes(big) == 10_000_000
+    tracemalloc.start()
+    it = iter_params(big)
+    for _ in range(50_000):
+        next(it)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 5e6  # bytes: nothing held but the current sample
