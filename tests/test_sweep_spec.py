@@ -36,7 +36,7 @@ def _one_line(capsys, *words):
         ('random = "x"\n' + BASE, "random"),
         (BASE + "[smoke]\nset = 3", "set = 3"),
         (BASE + "[random]\nn = 5", "no distributions"),
-        (BASE + "[grid]\n\"law.k\" = [0.1, -1.0]", "k"),
+        (BASE + '[grid]\n"law.k" = [0.1, -1.0]', "k"),
     ],
 )
 def test_bad_spec_is_one_line_exit_2(tmp_path, capsys, text, word):
@@ -79,7 +79,7 @@ def test_limit_reports_what_is_left_for_later(tmp_path, capsys):
 def test_huge_spec_refused_in_well_under_a_second(tmp_path, capsys):
     text = BASE + '[grid]\n"law.k" = [' + ", ".join(str(0.1 + i) for i in range(1000)) + "]\n"
     text += '"ic.rho0" = [' + ", ".join(str(1.0 + i) for i in range(100)) + "]\n"
-    text += "[random]\nn = 100\n\"ic.gamma0\" = { uniform = [-3, 3] }\n"  # 10^7 episodes
+    text += '[random]\nn = 100\n"ic.gamma0" = { uniform = [-3, 3] }\n'  # 10^7 episodes
     t0 = time.perf_counter()
     assert _sweep(tmp_path, text) == 2
     assert time.perf_counter() - t0 < 0.5
