@@ -1,9 +1,23 @@
 """Paper-style figures of a run (layout of Figures 2 and 3 of Wang & Krstić).
 
-One row of four panels: the x-y paths (m), the range rho(t) (m) with the safety margin and
-the theorems' bounds, and the angles delta(t), gamma(t) (rad, continuous representatives).
-Several trajectories of one scenario (e.g. the kinematic reference and the MuJoCo model)
-overlay: the first solid, the next dashed, then dotted and dash-dotted.
+Top row, four panels: the x-y paths (m), the range rho(t) (m) with rho_min and the theorem's
+bounds, and the angles delta(t), gamma(t) (rad, continuous representatives). When a MuJoCo
+run and its kinematic reference are both given, a second row shows their differences at
+equal times (MuJoCo - kinematic): the distance between the two pursuer paths and between the
+two evader paths (m), Delta rho (m), Delta delta and Delta gamma (rad).
+
+How each line is identified (on screen and in grey-scale print):
+    model   colour and width: the kinematic reference a wide grey band, MuJoCo a thin
+            vermilion line drawn over it (other keys: further colours, thin).
+    robot   line style in the x-y and path-difference panels: pursuer solid, evader dashed.
+    events  markers at the end of each run: capture (open circle), chassis contact (X),
+            safety breach (star), time limit (open square); dots at the starts.
+Legends list only what is drawn. A bound too large for the axis is not drawn: its value is
+written in the panel ("off scale"), as are the theorem's failing conditions (then no bound
+is a guarantee and T2 is not defined).
+
+The drawing of bounds and guarantee marks lives in separate helpers (``_draw_range_bounds``,
+``_mark_bound_times``, ``_bound_note``) so that verdict marks can be added there.
 
 Matplotlib is used through its Agg canvas directly (no pyplot), so importing this module
 changes no global backend and figures are not kept alive by pyplot's registry.
@@ -13,7 +27,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib import rc_context
@@ -25,14 +41,43 @@ from matplotlib.ticker import FuncFormatter, MultipleLocator
 
 from pe_mujoco.trajectory import Trajectory
 
-PURSUER_COLOR = "tab:blue"
-EVADER_COLOR = "tab:red"
-STATE_COLOR = "k"
-#: Line styles of overlaid trajectories, in the order of the mapping's keys.
-LINESTYLES = ("-", "--", ":", "-.")
-#: A bound beyond this multiple of the data's peak is drawn off scale and named in the legend.
+#: A bound beyond this multiple of the data's peak is not drawn; its value is written instead.
 OFF_SCALE_FACTOR = 3.0
+#: An angle whose range spans more than this (rad) is drawn wrapped to (-pi, pi], with its
+#: number of turns on a second axis, so that a spin (delta -> -9 pi) does not squash the panel.
+ANGLE_SPAN_MAX = 4.0 * math.pi
+#: A bound time (T1, T2) later than this multiple of the last sample extends no axis.
+TIME_EXTEND_FACTOR = 1.3
 DPI = 120
+
+ROBOT_LINESTYLE = {"pursuer": "-", "evader": "--"}
+BOUND_COLOR = {"rho_bar": "tab:green", "safety_lower": "tab:purple", "max_range": "tab:orange"}
+
+
+@dataclass(frozen=True)
+class ModelStyle:
+    """Line look of one model's trajectory."""
+
+    color: str
+    lw: float
+    alpha: float
+    label: str
+    zorder: float
+
+
+MODEL_STYLES = {
+    "kinematic": ModelStyle("0.35", 3.2, 0.55, "kinematic", 2.0),
+    "mujoco": ModelStyle("#D55E00", 1.2, 1.0, "MuJoCo", 3.0),
+}
+_EXTRA_COLORS = ("#0072B2", "#009E73", "#CC79A7", "#E69F00")
+
+#: Event marker (matplotlib marker, label) by trajectory status.
+EVENT_MARKERS = {
+    "captured": ("o", "capture"),
+    "contact": ("X", "chassis contact"),
+    "safety_breach": ("*", "safety breach"),
+    "time_limit": ("s", "end (time limit)"),
+}
 
 _STYLE = {
     "font.size": 9,
@@ -48,6 +93,18 @@ _STYLE = {
     "lines.linewidth": 1.3,
     "legend.framealpha": 0.85,
 }
+
+
+def model_style(key: str, index: int = 0) -> ModelStyle:
+    """The :class:`ModelStyle` of a trajectory key ("kinematic", "mujoco", or another)."""
+    if key in MODEL_STYLES:
+        return MODEL_STYLES[key]
+    return ModelStyle(_EXTRA_COLORS[index % len(_EXTRA_COLORS)], 1.2, 1.0, key, 3.0)
+
+
+def _line_kw(style: ModelStyle, **kw: Any) -> dict[str, Any]:
+    return {"color": style.color, "lw": style.lw, "alpha": style.alpha, "zorder": style.zorder,
+            "solid_capstyle": "butt", **kw}  # fmt: skip
 
 
 def _pi_label(x: float, _pos: int) -> str:
@@ -79,43 +136,6 @@ def _end_index(traj: Trajectory) -> int:
     return len(traj.t) - 1
 
 
-def _plot_paths(ax: Axes, trajectories: Mapping[str, Trajectory]) -> None:
-    for i, traj in enumerate(trajectories.values()):
-        ls = LINESTYLES[i % len(LINESTYLES)]
-        end = _end_index(traj)
-        for pose, color in ((traj.pursuer_pose, PURSUER_COLOR), (traj.evader_pose, EVADER_COLOR)):
-            pose = np.asarray(pose, dtype=float)
-            ax.plot(pose[: end + 1, 0], pose[: end + 1, 1], ls=ls, color=color)
-            ax.plot(pose[0, 0], pose[0, 1], "o", color=color, ms=4.5, zorder=4)
-            ax.plot(pose[end, 0], pose[end, 1], "o", mfc="none", mec=color, ms=8, mew=1.3, zorder=4)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel(r"$x$ (m)")
-    ax.set_ylabel(r"$y$ (m)")
-    handles = [
-        Line2D([], [], color=PURSUER_COLOR, label="pursuer"),
-        Line2D([], [], color=EVADER_COLOR, label="evader"),
-        Line2D([], [], ls="none", marker="o", color="0.3", ms=4.5, label="start"),
-        Line2D(
-            [],
-            [],
-            ls="none",
-            marker="o",
-            mfc="none",
-            mec="0.3",
-            ms=8,
-            label=_end_label(trajectories),
-        ),
-    ]
-    ax.legend(handles=handles, loc="best")
-
-
-def _end_label(trajectories: Mapping[str, Trajectory]) -> str:
-    captured = [t.captured for t in trajectories.values()]
-    if all(captured):
-        return "capture"
-    return "capture / end" if any(captured) else "end"
-
-
 def _series(traj: Trajectory, name: str) -> tuple[np.ndarray, np.ndarray]:
     """(t, y) up to the capture or final sample; angles unwrapped (rad)."""
     end = _end_index(traj) + 1
@@ -125,104 +145,307 @@ def _series(traj: Trajectory, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(traj.t, dtype=float)[:end], y
 
 
-def _plot_rho(ax: Axes, trajectories: Mapping[str, Trajectory], bounds: Mapping | None) -> None:
-    peak = 0.0
-    t_end = 0.0
-    handles = []
+def _event(traj: Trajectory) -> tuple[str, str]:
+    """(marker, label) of how the run ended."""
+    status = traj.status if traj.status in EVENT_MARKERS else "time_limit"
+    if traj.captured and status == "time_limit":
+        status = "captured"
+    return EVENT_MARKERS[status]
+
+
+def _t_end(trajectories: Mapping[str, Trajectory]) -> float:
+    return max(float(_series(tr, "rho")[0][-1]) for tr in trajectories.values())
+
+
+# --- top row ------------------------------------------------------------------------------
+def _plot_paths(ax: Axes, trajectories: Mapping[str, Trajectory]) -> None:
+    events: dict[str, str] = {}
     for i, (key, traj) in enumerate(trajectories.items()):
+        st = model_style(key, i)
+        end = _end_index(traj)
+        marker, label = _event(traj)
+        events[label] = marker
+        for robot, pose in (("pursuer", traj.pursuer_pose), ("evader", traj.evader_pose)):
+            pose = np.asarray(pose, dtype=float)
+            ax.plot(pose[: end + 1, 0], pose[: end + 1, 1], **_line_kw(st),
+                    ls=ROBOT_LINESTYLE[robot], label=f"{robot}, {st.label}")  # fmt: skip
+            ax.plot(pose[0, 0], pose[0, 1], "o", color=st.color, ms=4.5, zorder=5)
+            if i == 0:  # name each robot at its start: robots are told apart by style only
+                ax.annotate(robot, (pose[0, 0], pose[0, 1]), xytext=(4, -10),
+                            textcoords="offset points", fontsize=7, color="0.2")  # fmt: skip
+            ax.plot(pose[end, 0], pose[end, 1], marker, mfc="none", mec=st.color,
+                    ms=8, mew=1.3, zorder=5)  # fmt: skip
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(r"$x$ (m)")
+    ax.set_ylabel(r"$y$ (m)")
+    handles, _ = ax.get_legend_handles_labels()
+    handles.append(Line2D([], [], ls="none", marker="o", color="0.3", ms=4.5, label="start"))
+    for label, marker in events.items():
+        handles.append(Line2D([], [], ls="none", marker=marker, mfc="none", mec="0.3", ms=8,
+                              label=label))  # fmt: skip
+    ax.legend(handles=handles, loc="best")
+
+
+def _plot_rho(ax: Axes, trajectories: Mapping[str, Trajectory], bounds: Mapping) -> None:
+    peak = 0.0
+    for i, (key, traj) in enumerate(trajectories.items()):
+        st = model_style(key, i)
         t, rho = _series(traj, "rho")
-        label = r"$\rho$" if len(trajectories) == 1 else rf"$\rho$, {key}"
-        ls = LINESTYLES[i % len(LINESTYLES)]
-        handles.extend(ax.plot(t, rho, ls=ls, color=STATE_COLOR, label=label))
+        label = r"$\rho$" if len(trajectories) == 1 else rf"$\rho$, {st.label}"
+        ax.plot(t, rho, **_line_kw(st), label=label)
+        marker, _ = _event(traj)
+        ax.plot(t[-1], rho[-1], marker, mfc="none", mec=st.color, ms=8, mew=1.3, zorder=5)
         peak = max(peak, float(np.nanmax(rho)))
-        t_end = max(t_end, float(t[-1]))
+    t_end = _t_end(trajectories)
     ax.set_xlabel(r"$t$ (s)")
     ax.set_ylabel(r"$\rho$ (m)")
-    bounds = bounds or {}
+    top = _draw_range_bounds(ax, bounds, t_end, peak)
+    ax.set_xlim(0.0, t_end)
+    ax.set_ylim(0.0, 1.08 * top if top > 0 else 1.0)
+    ax.legend(loc="upper right")
+
+
+def _draw_range_bounds(ax: Axes, bounds: Mapping, t_end: float, peak: float) -> float:
+    """Draw rho_min, rho_bar(t), the safety lower bound rho_lower(t) and the max-range bound
+    on the rho panel; a bound beyond OFF_SCALE_FACTOR * peak is written, not drawn. Returns
+    the top of the data and drawn bounds (m)."""
     top = peak
-
-    def off_scale(label: str, value: float) -> str:
-        return f"{label} (peak {value:.3g} m, off scale)"
-
-    if "rho_min" in bounds:
+    notes = []
+    formula_only = bounds.get("conditions_hold") is False
+    suffix = " (formula; conditions fail)" if formula_only else ""
+    if bounds.get("rho_min") is not None:
         rmin = float(bounds["rho_min"])
-        ax.axhline(rmin, ls="--", color="0.35", lw=1.0)
-        handles.append(
-            Line2D([], [], ls="--", color="0.35", lw=1.0, label=rf"$\rho_{{\min}}={rmin:g}$ m")
-        )
+        ax.axhline(rmin, ls="--", color="0.35", lw=1.0, label=rf"$\rho_{{\min}}={rmin:g}$ m")
     curves = (
-        ("rho_bar", r"$\bar\rho(t)$ majorant", "tab:green", "-."),
-        ("safety_lower", r"safety lower bound", "tab:purple", "-."),
+        ("rho_bar", r"$\bar\rho(t)$ majorant", "-."),
+        ("safety_lower", r"$\underline{\rho}(t)$ safety bound", "-."),
     )
-    for key, label, color, ls in curves:
-        if key not in bounds or bounds[key] is None:
+    for key, label, ls in curves:
+        if bounds.get(key) is None:
             continue
         tb, yb = (np.asarray(a, dtype=float) for a in bounds[key])
         ok = np.isfinite(yb) & (tb <= t_end)
         if not ok.any():
             continue
-        ax.plot(tb[ok], yb[ok], ls=ls, color=color, lw=1.1)
         bmax = float(yb[ok].max())
-        if bmax > OFF_SCALE_FACTOR * peak:
-            label = off_scale(label, bmax)
+        if bmax > OFF_SCALE_FACTOR * max(peak, 1e-9):
+            notes.append(f"{label} up to {bmax:.3g} m{suffix}, off scale")
+            continue
+        ax.plot(tb[ok], yb[ok], ls=ls, color=BOUND_COLOR[key], lw=1.1, label=label + suffix)
+        top = max(top, bmax)
+    rb = bounds.get("max_range_bound")
+    if rb is not None and math.isfinite(rb):
+        rb = float(rb)
+        if rb > OFF_SCALE_FACTOR * max(peak, 1e-9):
+            notes.append(f"max-range bound {rb:.3g} m{suffix}, off scale")
         else:
-            top = max(top, bmax)
-        handles.append(Line2D([], [], ls=ls, color=color, lw=1.1, label=label))
-    if bounds.get("max_range_bound") is not None and math.isfinite(bounds["max_range_bound"]):
-        rb = float(bounds["max_range_bound"])
-        label = r"max-range bound"
-        ax.axhline(rb, ls=":", color="tab:orange", lw=1.3)
-        if rb > OFF_SCALE_FACTOR * peak:
-            label = off_scale(label, rb)
-        else:
+            ax.axhline(rb, ls=":", color=BOUND_COLOR["max_range"], lw=1.3,
+                       label="max-range bound" + suffix)  # fmt: skip
             top = max(top, rb)
-        handles.append(Line2D([], [], ls=":", color="tab:orange", lw=1.3, label=label))
-    ax.set_xlim(0.0, t_end)
-    ax.set_ylim(0.0, 1.08 * top if top > 0 else 1.0)
-    if len(handles) > 1:
-        ax.legend(handles=handles, loc="best")
+    if notes:  # written, not drawn: no legend entry for a line that is not there
+        ax.set_title("; ".join(notes), fontsize=7.5)
+    return top
+
+
+def _mark_bound_times(axes: list[Axes], bounds: Mapping, t_end: float) -> float:
+    """Vertical marks at T1 and T2 (s) on the time panels, where they are defined; a time
+    beyond TIME_EXTEND_FACTOR * t_end is written at the right edge instead. Returns the time
+    axis' end (s)."""
+    right = t_end
+    marks = [(name, float(bounds[name])) for name in ("T1", "T2")
+             if bounds.get(name) is not None and math.isfinite(bounds[name])]  # fmt: skip
+    for _, value in marks:
+        if value <= TIME_EXTEND_FACTOR * t_end:
+            right = max(right, value)
+    for ax in axes:
+        for name, value in marks:
+            if value <= right:
+                ax.axvline(value, color="tab:green", lw=0.9, ls=(0, (4, 2)), zorder=1)
+                ax.annotate(rf"${name[0]}_{name[1]}$", (value, 1.0), xycoords=("data", "axes fraction"),
+                            xytext=(2, -2), textcoords="offset points", fontsize=7,
+                            color="tab:green", va="top")  # fmt: skip
+            else:
+                ax.annotate(rf"${name[0]}_{name[1]}$ = {value:.4g} s $\rightarrow$", (1.0, 1.0),
+                            xycoords="axes fraction", xytext=(-2, -2), textcoords="offset points",
+                            fontsize=7, color="tab:green", ha="right", va="top")  # fmt: skip
+        ax.set_xlim(0.0, right)
+    return right
+
+
+def _bound_note(bounds: Mapping) -> str | None:
+    """One line on the theorem's conditions: which fail (no guarantee, T2 undefined)."""
+    theorem = bounds.get("theorem")
+    if theorem is None:
+        return None
+    failed = list(bounds.get("failed_conditions") or ())
+    if not failed:
+        return f"{theorem}: sufficient conditions hold, bounds are guarantees"
+    what = "T1, T2 and rho_bar(t) undefined" if "pursuit" in theorem else "rho_lower(t) undefined"
+    return f"{theorem}: fails {'; '.join(failed)}: no guarantee ({what})"
+
+
+def _wrap(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(y wrapped to (-pi, pi] with NaN at the jumps, turns n with y = wrapped + 2 pi n)."""
+    turns = np.round(y / (2.0 * math.pi))
+    w = y - 2.0 * math.pi * turns
+    jump = np.flatnonzero(np.diff(turns) != 0)
+    return np.insert(w, jump + 1, np.nan), np.insert(turns, jump + 1, np.nan)
 
 
 def _plot_angle(ax: Axes, trajectories: Mapping[str, Trajectory], name: str) -> None:
-    lo, hi, t_end = math.inf, -math.inf, 0.0
-    for i, traj in enumerate(trajectories.values()):
-        t, y = _series(traj, name)
-        ax.plot(t, y, ls=LINESTYLES[i % len(LINESTYLES)], color=STATE_COLOR)
-        lo, hi = min(lo, float(np.nanmin(y))), max(hi, float(np.nanmax(y)))
-        t_end = max(t_end, float(t[-1]))
+    series = {key: _series(tr, name) for key, tr in trajectories.items()}
+    lo = min(float(np.nanmin(y)) for _, y in series.values())
+    hi = max(float(np.nanmax(y)) for _, y in series.values())
+    wrapped = hi - lo > ANGLE_SPAN_MAX
+    twin = ax.twinx() if wrapped else None
+    for i, (key, (t, y)) in enumerate(series.items()):
+        st = model_style(key, i)
+        if wrapped:
+            w, turns = _wrap(y)
+            tt = np.insert(t, np.flatnonzero(np.diff(np.round(y / (2 * math.pi))) != 0) + 1,
+                           np.nan)  # fmt: skip
+            ax.plot(tt, w, **_line_kw(st))
+            twin.plot(tt, turns, color=st.color, lw=0.8, ls=":", alpha=0.9)
+        else:
+            ax.plot(t, y, **_line_kw(st))
     ax.axhline(0.0, color="0.5", lw=0.6)
-    if name == "gamma" and any(t.role == "evasion" for t in trajectories.values()):
-        ax.axhline(math.pi, color="0.5", lw=0.6)  # spinaway: gamma -> pi
-        hi = max(hi, math.pi)
-    ax.set_xlim(0.0, t_end)
+    evasion = any(t.role == "evasion" for t in trajectories.values())
+    sym = rf"\{name}"
+    if wrapped:
+        lo, hi = -math.pi, math.pi
+        ax.set_ylim(-1.05 * math.pi, 1.05 * math.pi)
+        twin.set_ylabel(rf"turns $n$ (dotted): ${sym} = {sym}_w + 2\pi n$", fontsize=7)
+        twin.grid(False)
+        twin.yaxis.get_major_locator().set_params(integer=True)
+        ax.set_title(rf"${sym}$ spans {lo_hi_text(series)}: drawn wrapped", fontsize=7.5)
+        ax.set_ylabel(rf"${sym}_w$ (rad), wrapped")
+    else:
+        if name == "gamma" and evasion:
+            ax.axhline(math.pi, color="0.5", lw=0.6)  # spinaway: gamma -> pi
+            hi = max(hi, math.pi)
+        ax.set_ylabel(rf"${sym}$ (rad)")
+    ax.set_xlim(0.0, _t_end(trajectories))
     _angle_axis(ax, lo, hi)
     ax.set_xlabel(r"$t$ (s)")
-    ax.set_ylabel(rf"$\{name}$ (rad)")
+
+
+def lo_hi_text(series: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> str:
+    """'[-9.0pi, 0.3pi]': the range of the series in multiples of pi."""
+    lo = min(float(np.nanmin(y)) for _, y in series.values()) / math.pi
+    hi = max(float(np.nanmax(y)) for _, y in series.values()) / math.pi
+    return rf"[{lo:.1f}$\pi$, {hi:.1f}$\pi$]"
+
+
+# --- bottom row: MuJoCo - kinematic -------------------------------------------------------
+def difference_pairs(trajectories: Mapping[str, Trajectory]) -> list[tuple[str, str]]:
+    """(reference, other) key pairs drawn in the difference row: each non-reference run
+    against the kinematic one (else against the first)."""
+    keys = list(trajectories)
+    if len(keys) < 2:
+        return []
+    ref = "kinematic" if "kinematic" in trajectories else keys[0]
+    return [(ref, k) for k in keys if k != ref]
+
+
+def _common(ref: Trajectory, other: Trajectory) -> np.ndarray:
+    """The other's sample times within both runs' spans (s)."""
+    end = min(float(_series(ref, "rho")[0][-1]), float(_series(other, "rho")[0][-1]))
+    t = np.asarray(other.t, dtype=float)
+    return t[t <= end + 1e-12]
+
+
+def _plot_differences(
+    axes: list[Axes], trajectories: Mapping[str, Trajectory], t_right: float
+) -> None:
+    ax_path, ax_rho, ax_delta, ax_gamma = axes
+    keys = list(trajectories)
+    for ref_key, key in difference_pairs(trajectories):
+        ref, other = trajectories[ref_key], trajectories[key]
+        st = model_style(key, keys.index(key))
+        t = _common(ref, other)
+        lbl = f"{st.label} $-$ {model_style(ref_key).label}"
+        for robot, name in (("pursuer", "pursuer_pose"), ("evader", "evader_pose")):
+            d = np.hypot(*(other.at(t, name)[:, :2] - ref.at(t, name)[:, :2]).T)
+            ax_path.plot(t, d, color=st.color, lw=1.1, ls=ROBOT_LINESTYLE[robot],
+                         label=f"{robot}, max {d.max():.3g} m")  # fmt: skip
+        for ax, name in ((ax_rho, "rho"), (ax_delta, "delta"), (ax_gamma, "gamma")):
+            a, b = other.at(t, name), ref.at(t, name)
+            if name != "rho":
+                a, b = np.unwrap(a), np.unwrap(b)
+            d = a - b
+            sym = {"rho": r"\rho", "delta": r"\delta", "gamma": r"\gamma"}[name]
+            unit = "m" if name == "rho" else "rad"
+            ax.plot(t, d, color=st.color, lw=1.1,
+                    label=rf"{lbl}, max $|\Delta{sym}|$ {np.abs(d).max():.3g} {unit}")  # fmt: skip
+        for ax in axes:
+            ax.axhline(0.0, color="0.5", lw=0.6)
+    ax_path.set_ylabel("path distance (m)")
+    ax_path.set_title("distance between the runs' robots at equal $t$", fontsize=8)
+    ax_rho.set_ylabel(r"$\Delta\rho$ (m)")
+    ax_delta.set_ylabel(r"$\Delta\delta$ (rad)")
+    ax_gamma.set_ylabel(r"$\Delta\gamma$ (rad)")
+    name = "MuJoCo $-$ kinematic" if "mujoco" in keys else "difference"
+    for ax in (ax_rho, ax_delta, ax_gamma):
+        ax.set_title(name + " at equal $t$", fontsize=8)
+    for ax in axes:
+        ax.set_xlim(0.0, t_right)
+        ax.set_xlabel(r"$t$ (s)")
+        ax.legend(loc="best")
 
 
 def make_run_figure(
     trajectories: Mapping[str, Trajectory], bounds: Mapping | None = None, title: str = ""
 ) -> Figure:
-    """The four-panel figure (x-y, rho, delta, gamma) of :func:`plot_run`, not saved.
+    """The figure of :func:`plot_run`, not saved.
 
-    ``bounds`` may hold ``"rho_min"`` (m), ``"rho_bar"`` and ``"safety_lower"`` as
-    ``(t s, values m)`` pairs (NaN where unavailable), and ``"max_range_bound"`` (m).
+    ``bounds`` (see :func:`figure_bounds`) may hold ``"rho_min"`` (m), ``"rho_bar"`` and
+    ``"safety_lower"`` as ``(t s, values m)`` pairs (NaN where unavailable),
+    ``"max_range_bound"`` (m), ``"T1"``, ``"T2"`` (s), ``"theorem"`` (str),
+    ``"conditions_hold"`` (bool) and ``"failed_conditions"`` (list of str).
     """
     if not trajectories:
         raise ValueError("trajectories must hold at least one Trajectory")
+    bounds = bounds or {}
+    pairs = difference_pairs(trajectories)
     with rc_context(_STYLE):
-        fig = Figure(figsize=(15.0, 3.5), layout="constrained")
+        rows = 2 if pairs else 1
+        fig = Figure(figsize=(15.0, 3.6 * rows + 0.3), layout="constrained")
         FigureCanvasAgg(fig)
-        ax_xy, ax_rho, ax_delta, ax_gamma = fig.subplots(
-            1, 4, gridspec_kw={"width_ratios": [1.15, 1.0, 1.0, 1.0]}
-        )
+        grid = fig.subplots(rows, 4, gridspec_kw={"width_ratios": [1.15, 1.0, 1.0, 1.0]},
+                            squeeze=False)  # fmt: skip
+        ax_xy, ax_rho, ax_delta, ax_gamma = grid[0]
         _plot_paths(ax_xy, trajectories)
         _plot_rho(ax_rho, trajectories, bounds)
         _plot_angle(ax_delta, trajectories, "delta")
         _plot_angle(ax_gamma, trajectories, "gamma")
-        if title:
-            fig.suptitle(title)
+        t_right = _mark_bound_times([ax_rho, ax_delta, ax_gamma], bounds, _t_end(trajectories))
+        if pairs:
+            _plot_differences(list(grid[1]), trajectories, t_right)
+        note = _bound_note(bounds)
+        heading = " \u2014 ".join(x for x in (title, note) if x)
+        if heading:
+            fig.suptitle(heading, fontsize=9 if note else 10)
     return fig
+
+
+def figure_bounds(scenario, trajectories: Mapping[str, Trajectory]) -> dict[str, Any]:
+    """The ``bounds`` of :func:`make_run_figure` for a scenario: the curves of
+    :func:`pe_mujoco.summary.bound_curves` on a grid over the longest run (so rho_bar(t)
+    spans the whole axis), T1 and T2 where defined, and the theorem's conditions."""
+    from pe_mujoco.summary import bound_curves, theorem_bounds
+
+    t_end = max(float(tr.t[-1]) for tr in trajectories.values())
+    t = np.linspace(0.0, t_end, 2001)
+    out: dict[str, Any] = dict(bound_curves(scenario, t))
+    b = theorem_bounds(scenario)
+    if b is not None and scenario.role == "pursuit":
+        out["T1"], out["T2"] = b.T1, b.T2
+    report = scenario.conditions()
+    if report is not None:
+        out["theorem"] = report.theorem
+        out["conditions_hold"] = bool(report.all_hold)
+        out["failed_conditions"] = [c.name for c in report.violated()]
+    return out
 
 
 def plot_run(
@@ -231,12 +454,10 @@ def plot_run(
     out_path: str | Path,
     title: str = "",
 ) -> Path:
-    """Save the paper-style four-panel figure of one or several trajectories as a PNG.
+    """Save the paper-style figure of one or several trajectories as a PNG; returns the path.
 
-    Panels: x-y paths (pursuer blue, evader red; dots at the starts, circles at capture or
-    final positions; equal aspect), rho(t) (m) with ``bounds`` (see
-    :func:`make_run_figure`), delta(t) and gamma(t) (rad, unwrapped). Keys of
-    ``trajectories`` label the overlaid runs (first solid, next dashed). Returns the path.
+    Keys of ``trajectories`` name the models ("kinematic", "mujoco"); see the module
+    docstring for the panels and styles and :func:`make_run_figure` for ``bounds``.
     """
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)

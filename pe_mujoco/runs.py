@@ -113,12 +113,10 @@ def run_to_dir(
         write_json(out / "comparison.json", comp)
         results["comparison"] = comp
     if plot:
-        from pe_mujoco.plots import plot_run
-        from pe_mujoco.summary import bound_curves
+        from pe_mujoco.plots import figure_bounds, plot_run
 
-        first = next(iter(trajs.values()))
         png = plot_run(
-            trajs, bound_curves(scenario, first.t), out / "figure.png", title=scenario.name
+            trajs, figure_bounds(scenario, trajs), out / "figure.png", title=scenario.name
         )
         if not quiet:
             print(f"figure -> {png}")
