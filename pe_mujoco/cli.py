@@ -65,7 +65,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     width, height = _parse_size(args.size)
     if args.fps <= 0:
         raise CliError(f"--fps={args.fps}: allowed > 0 (frames per second)")
-    opts = {"fps": args.fps, "width": width, "height": height, "camera": args.camera}
+    if args.speed is not None and not args.speed > 0:
+        raise CliError(f"--speed={args.speed}: allowed > 0 (1 = real time, 10 = 10x faster)")
+    opts = {"fps": args.fps, "width": width, "height": height, "camera": args.camera,
+            "speed": args.speed}  # fmt: skip
     run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video,
                video_options=opts)  # fmt: skip
     return 0
@@ -179,6 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="render an .mp4 (of the MuJoCo run if any, else the kinematic one)",
     )
     sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
+    sp.add_argument("--speed", type=float, default=None,
+                    help="video playback speed-up: 1 real time, 10 ten times faster (default: "
+                    "real time up to 20 s of video, else the smallest of 2, 5, 10, ... that "
+                    "keeps it that short)")  # fmt: skip
     sp.add_argument(
         "--size", default="640x480", help="video WIDTHxHEIGHT in pixels (default 640x480)"
     )

@@ -156,7 +156,8 @@ def _run_case(
         try:
             from pe_mujoco.video import render_video
 
-            res.video = render_video(eff, trajs[key], case_dir / f"{key}.mp4")
+            name = "MuJoCo" if key == "mujoco" else "kinematic"
+            res.video = render_video(eff, trajs[key], case_dir / f"{key}.mp4", model_name=name)
         except Exception as e:
             res.notes.append(f"video skipped ({type(e).__name__}: {e})")
             print(f"note: {scenario.name}: {res.notes[-1]}", file=sys.stderr)

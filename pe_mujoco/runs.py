@@ -129,9 +129,9 @@ def run_to_dir(
     if video is not None:
         from pe_mujoco.video import render_video
 
-        render_video(
-            scenario, trajs.get("mujoco", trajs.get("kinematic")), video, **(video_options or {})
-        )
+        key = "mujoco" if "mujoco" in trajs else "kinematic"
+        name = "MuJoCo" if key == "mujoco" else "kinematic"
+        render_video(scenario, trajs[key], video, model_name=name, **(video_options or {}))
         if not quiet:
             print(f"video -> {video}")
     return results

@@ -41,7 +41,7 @@ from __future__ import annotations
 import functools
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,6 +83,13 @@ TRAIL_HEIGHT_M = 0.01
 #: A robot drawn smaller than MARKER_MIN_PX pixels gets a ring of MARKER_RADIUS_PX around it.
 MARKER_MIN_PX = 12.0
 MARKER_RADIUS_PX = 9.0
+#: Default playback: real time up to this many seconds of video, else sped up by the
+#: smallest of 2, 5, 10, 20, ... that keeps the video this short (a 150 s run: 10x, 15 s).
+MAX_PLAYBACK_S = 20.0
+#: The last frame (the end state and its status) is held this long (s of video).
+END_HOLD_S = 1.0
+#: Plain floor colour of the videos (RGBA 0-1) when the grid replaces the texture.
+FLOOR_RGBA = (0.30, 0.36, 0.43, 1.0)
 
 
 @dataclass(frozen=True)
@@ -98,6 +105,10 @@ class RenderSettings:
             (not in the top-down view).
         trails: draw each robot's path so far as a line.
         markers: ring each robot in its colour where it is drawn only a few pixels long.
+        overlay: text (scenario, model, time, playback speed, rho, status, which robot is
+            which) and a scale bar (:mod:`pe_mujoco.overlay`).
+        floor_grid: replace the floor's 1 m checker texture (moire when zoomed out) by a
+            plain floor with grid lines at a spacing that follows the zoom.
     """
 
     shadows: bool = False
@@ -106,6 +117,8 @@ class RenderSettings:
     skybox: bool | None = None
     trails: bool = True
     markers: bool = True
+    overlay: bool = True
+    floor_grid: bool = True
 
 
 #: The model's own look: shadows and 4x multisampling (slow on CPU; for comparison).
@@ -179,13 +192,30 @@ def configure_mediapy() -> None:
     mediapy.set_ffmpeg(mediapy_ffmpeg())
 
 
-def frame_times(traj: Trajectory, fps: float) -> np.ndarray:
-    """Frame times (s): 0, 1/fps, ... up to the trajectory's last sample (inclusive)."""
+def auto_speed(duration_s: float, max_playback_s: float = MAX_PLAYBACK_S) -> float:
+    """Default playback speed-up: 1 for runs up to ``max_playback_s``, else the smallest of
+    2, 5, 10, 20, 50, ... that plays the run in at most ``max_playback_s`` seconds."""
+    from pe_mujoco.overlay import nice_at_least
+
+    if duration_s <= max_playback_s:
+        return 1.0
+    return nice_at_least(duration_s / max_playback_s)
+
+
+def frame_times(traj: Trajectory, fps: float, speed: float = 1.0) -> np.ndarray:
+    """Frame times (s of the run): 0, speed/fps, 2 speed/fps, ... up to the trajectory's
+    last sample, which is always the last frame (the end state: capture, breach)."""
     if not fps > 0:
         raise ValueError(f"fps={fps!r}: must be > 0 (frames/s)")
+    if not speed > 0:
+        raise ValueError(f"speed={speed!r}: must be > 0 (1 = real time, 10 = ten times faster)")
     t0, t1 = float(traj.t[0]), float(traj.t[-1])
-    n = int(math.floor((t1 - t0) * fps + 1e-9)) + 1
-    return t0 + np.arange(n) / float(fps)
+    step = float(speed) / float(fps)
+    n = int(math.floor((t1 - t0) / step + 1e-9)) + 1
+    times = t0 + np.arange(n) * step
+    if t1 - times[-1] > 1e-9 * max(1.0, t1):
+        times = np.append(times, t1)
+    return times
 
 
 def _quat_wxyz(yaw: np.ndarray, roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
@@ -369,13 +399,15 @@ class OffscreenRenderer:
         self,
         trails: list[tuple[np.ndarray, tuple[int, ...]]] = (),
         markers: list[tuple[np.ndarray, tuple[int, ...]]] = (),
+        under: Callable[[np.ndarray], None] | None = None,
     ) -> np.ndarray:
         """The current data as an RGB image (height, width, 3) uint8 (a reused buffer).
 
         ``trails``: polylines (k, 3) in world coordinates (m) with an RGB colour, drawn over
         the image after rendering (projected with the scene's camera; no occlusion test,
         so keep them on the floor). ``markers``: robot centres (3,) (m) with a colour, ringed
-        where the robot is drawn smaller than MARKER_MIN_PX.
+        where the robot is drawn smaller than MARKER_MIN_PX. ``under(img)`` paints on the
+        image before the trails and markers (the floor grid).
         """
         self._gl.make_current()
         mujoco.mjv_updateScene(
@@ -385,6 +417,8 @@ class OffscreenRenderer:
         mujoco.mjr_render(self.rect, self.scene, self.context)
         mujoco.mjr_readPixels(self._rgb, None, self.rect, self.context)
         img = self._rgb[::-1]
+        if under is not None:
+            under(img)
         for pts, rgb in trails:
             if len(pts) >= 2:
                 _draw_polyline(img, self.project(pts), rgb, TRAIL_WIDTH_PX)
@@ -445,6 +479,134 @@ def _scene_physics(scenario):
     return build_physics(mujoco_config(scenario))
 
 
+@dataclass(frozen=True)
+class OverlayInfo:
+    """What the overlay writes besides time and range: a title (scenario, model), the
+    playback speed-up, and how the run ended (``status``, ``event_time`` s)."""
+
+    title: str = ""
+    speed: float = 1.0
+    status: str = "time_limit"
+    event_time: float | None = None
+    role: str = "pursuit"
+
+
+def overlay_info(scenario, traj: Trajectory, model: str = "", speed: float = 1.0) -> OverlayInfo:
+    """The :class:`OverlayInfo` of a run of ``scenario``."""
+    status = traj.status
+    event = traj.capture_time if traj.capture_time is not None else traj.breach_time
+    if event is None and status != "time_limit":
+        event = float(traj.t[-1])
+    name = getattr(scenario, "name", "")
+    title = f"{name} \u00b7 {model}" if model else name
+    return OverlayInfo(title=title, speed=float(speed), status=status, event_time=event,
+                       role=traj.role)  # fmt: skip
+
+
+def _status_line(info: OverlayInfo, t: float, t_end: float) -> str:
+    if t < t_end - 1e-9:
+        return f"{info.role}: running"
+    at = f" at {info.event_time:.3f} s" if info.event_time is not None else ""
+    return {
+        "captured": f"captured{at}",
+        "contact": f"chassis contact{at}",
+        "safety_breach": f"SAFETY BREACH{at} (\u03c1 \u2264 \u03c1_min)",
+        "time_limit": f"time limit ({t_end:g} s)",
+    }.get(info.status, f"{info.status}{at}")
+
+
+def _px_per_m(r: OffscreenRenderer, center: np.ndarray) -> float:
+    """Pixels per metre on the floor at ``center`` (x, y) in the last rendered view."""
+    c = np.array([center[0], center[1], 0.0])
+    uv = r.project(np.stack([c, c + (1.0, 0, 0), c + (0, 1.0, 0)]))
+    if not np.isfinite(uv).all():
+        return float("nan")
+    return float(np.max(np.hypot(*(uv[1:] - uv[0]).T)))
+
+
+def _plain_floor(model: mujoco.MjModel) -> None:
+    """Give the floor a plain, matte material (before the MjrContext copies textures)."""
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
+    if gid < 0:
+        return
+    mat = int(model.geom_matid[gid])
+    if mat < 0:
+        model.geom_rgba[gid] = FLOOR_RGBA
+        return
+    model.mat_texid[mat] = -1
+    model.mat_rgba[mat] = FLOOR_RGBA
+    model.mat_specular[mat] = 0.0
+    model.mat_reflectance[mat] = 0.0
+
+
+def _decorate(
+    img: np.ndarray,
+    r: OffscreenRenderer,
+    info: OverlayInfo,
+    t: float,
+    t_end: float,
+    rho: float,
+    centers: dict[str, np.ndarray],
+    settings: RenderSettings,
+    camera_distance: float,
+) -> None:
+    """Floor grid, robot labels, text box and scale bar on a rendered frame (in place)."""
+    from pe_mujoco import overlay as ov
+
+    mid = 0.5 * (centers[C.PURSUER][:2] + centers[C.EVADER][:2])
+    ppm = _px_per_m(r, mid)
+    grid = ov.grid_spacing(ppm) if settings.floor_grid and ppm > 0 else None
+    if not settings.overlay:
+        return
+    font = ov.font_for_height(img.shape[0])
+    for role, letter in ((C.PURSUER, "P"), (C.EVADER, "E")):
+        uv = r.project(np.array([[centers[role][0], centers[role][1], 0.1]]))[0]
+        if np.isfinite(uv).all():
+            glyph = font.render(letter)
+            ov._blend(img, int(uv[1]) + 9, int(uv[0]) + 9, glyph, (0, 0, 0))  # shadow
+            ov._blend(img, int(uv[1]) + 8, int(uv[0]) + 8, glyph, _label_rgb(role))
+    speed = "real time" if info.speed == 1 else f"{info.speed:g}\u00d7 speed"
+    white = (255, 255, 255)
+    lines = [
+        (info.title, white),
+        (f"t = {t:7.2f} s  ({speed})", white),
+        (f"\u03c1 = {rho:8.3f} m", white),
+        (_status_line(info, t, t_end), (255, 120, 110) if info.status == "safety_breach"
+         and t >= t_end - 1e-9 else white),
+        ("\u25a0 P pursuer (blue)", _label_rgb(C.PURSUER)),
+        ("\u25a0 E evader (red)", _label_rgb(C.EVADER)),
+    ]  # fmt: skip
+    ov.draw_text_box(img, [ln for ln in lines if ln[0]], "top-left")
+    length = ov.draw_scale_bar(img, ppm)
+    if length is not None and grid is not None:
+        ov.draw_text_box(img, [(f"grid {ov.format_length(grid)}", white)], "bottom-right")
+
+
+def _grid_painter(r: OffscreenRenderer, centers: dict[str, np.ndarray], camera_distance: float):
+    """``under`` callback of :meth:`OffscreenRenderer.render`: the zoom-following floor grid."""
+    from pe_mujoco import overlay as ov
+
+    def paint(img: np.ndarray) -> None:
+        mid = 0.5 * (centers[C.PURSUER][:2] + centers[C.EVADER][:2])
+        ppm = _px_per_m(r, mid)
+        if not ppm > 0:
+            return
+        top_down = r.camera.type == mujoco.mjtCamera.mjCAMERA_FREE and r.camera.elevation <= -89
+        top_down = top_down and abs(r.camera.azimuth - 90.0) < 1e-6  # x along the columns
+        half = 0.8 * max(img.shape[:2]) / ppm if top_down else 3.0 * camera_distance
+        floor = tuple(int(255 * c) for c in FLOOR_RGBA[:3])
+        ov.draw_floor_grid(img, r.project, mid, min(half, 400.0), ov.grid_spacing(ppm), floor,
+                           top_down=top_down)  # fmt: skip
+
+    return paint
+
+
+def _label_rgb(role: str) -> tuple[int, ...]:
+    """The role's colour lightened for text on a dark box."""
+    rgb = np.asarray(_role_rgb(role), dtype=float)
+    return tuple(int(v) for v in (rgb + 0.45 * (255 - rgb)).round())
+
+
 def render_frames(
     scenario,
     traj: Trajectory,
@@ -453,15 +615,22 @@ def render_frames(
     height: int = 480,
     camera: str = "top",
     settings: RenderSettings = RenderSettings(),
+    info: OverlayInfo | None = None,
 ) -> Iterator[np.ndarray]:
     """Frames (height, width, 3) uint8 of ``traj`` replayed at ``times`` (s).
 
+    ``info``: what the overlay says (default :func:`overlay_info` of the run, real time).
     Each yielded frame is a view of a reused buffer: copy it to keep it.
     """
     dm_physics, sp = _scene_physics(scenario)
     model, data = sp.model, sp.data
+    if settings.floor_grid:
+        _plain_floor(model)
+    info = overlay_info(scenario, traj) if info is None else info
     replay = Replay(traj)
     states = replay.at(times)
+    rho = np.interp(times, replay.t, np.asarray(traj.rho, dtype=float))
+    t_end = float(traj.t[-1])
     tracking = camera in CAMERAS
     cams = None
     if tracking:
@@ -484,18 +653,27 @@ def render_frames(
                 data.qpos[a + 3 : a + 7] = st["quat"][i]
                 data.qpos[idx.wheel_qpos] = st["wheels"][i]
             mujoco.mj_forward(model, data)
+            distance = float(model.stat.extent)
             if cams is not None:
                 c = cams[i]
                 r.set_free_camera(c[0:3], c[3], c[4], c[5])
+                distance = float(c[3])
             trails, markers = [], []
             k = int(np.searchsorted(replay.t, t, side="right"))
+            centers = {}
             for role in C.ROLES:
                 now = states[role]["pose"][i]
+                centers[role] = now
                 if settings.trails:
                     trails.append(_trail(path_xy[role][:k], now, role))
                 if settings.markers:
                     markers.append((np.array([now[0], now[1], 0.1]), _role_rgb(role)))
-            yield r.render(trails, markers)
+            under = _grid_painter(r, centers, distance) if settings.floor_grid else None
+            img = r.render(trails, markers, under)
+            if settings.overlay or settings.floor_grid:
+                _decorate(img, r, info, float(t), t_end, float(rho[i]), centers, settings,
+                          distance)  # fmt: skip
+            yield img
     del dm_physics
 
 
@@ -551,6 +729,8 @@ def render_video(
     settings: RenderSettings | None = None,
     progress: bool = False,
     crf: float = X264_CRF,
+    speed: float | None = None,
+    model_name: str = "",
 ) -> Path:
     """Render ``traj`` of ``scenario`` to an H.264 MP4 at ``path``; returns the path.
 
@@ -558,8 +738,11 @@ def render_video(
         scenario: the scenario (its MuJoCo options build the scene: patches, colours).
         traj: the run to replay (normally the MuJoCo one; a kinematic one works too).
         path: output .mp4; its folder is created.
-        fps: frames per second of the video and of the replay (frames at t = k / fps s,
-            up to the trajectory's end: real-time playback).
+        fps: frames per second of the video (frames at t = k speed / fps s of the run, up
+            to the trajectory's end, whose frame is held END_HOLD_S seconds).
+        speed: playback speed-up (1 = real time); None: :func:`auto_speed` (real time up to
+            MAX_PLAYBACK_S seconds, a 150 s run 10x).
+        model_name: the model named in the overlay ("MuJoCo", "kinematic").
         width, height: pixels, both even (yuv420p).
         camera: "top" (tracking top-down), "chase" or a model camera name (module docstring).
         settings: :class:`RenderSettings` (default: the fast one).
@@ -574,8 +757,11 @@ def render_video(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     configure_mediapy()
-    times = frame_times(traj, fps)
-    frames = render_frames(scenario, traj, times, width, height, camera, settings)
+    speed = auto_speed(float(traj.t[-1] - traj.t[0])) if speed is None else float(speed)
+    times = frame_times(traj, fps, speed)
+    hold = int(round(END_HOLD_S * fps))
+    info = overlay_info(scenario, traj, model_name, speed)
+    frames = render_frames(scenario, traj, times, width, height, camera, settings, info)
     if progress:
         from tqdm import tqdm
 
@@ -585,7 +771,10 @@ def render_video(
     )
     try:
         with writer:
+            frame = None
             for frame in frames:
+                writer.add_image(frame)
+            for _ in range(hold if frame is not None else 0):  # hold the end state
                 writer.add_image(frame)
     except BaseException:
         path.unlink(missing_ok=True)  # no partial video

@@ -80,7 +80,10 @@ def test_figure_panels_styles_and_difference_row() -> None:
     looks = {(ln.get_color(), ln.get_linestyle(), ln.get_linewidth()) for ln in lines}
     assert len(looks) == 4
     assert _legend(ax_xy)[:4] == [
-        "pursuer, kinematic", "evader, kinematic", "pursuer, MuJoCo", "evader, MuJoCo"
+        "pursuer, kinematic",
+        "evader, kinematic",
+        "pursuer, MuJoCo",
+        "evader, MuJoCo",
     ]
     assert "capture" in _legend(ax_xy) and "start" in _legend(ax_xy)
     labels = _legend(ax_rho)

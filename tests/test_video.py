@@ -11,16 +11,19 @@ import pytest
 from pe_mujoco.kinematic import simulate
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.video import (
+    END_HOLD_S,
     RenderSettings,
     Replay,
+    auto_speed,
     configure_mediapy,
     frame_times,
+    overlay_info,
     render_frames,
     render_video,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-NO_TRAILS = RenderSettings(trails=False)
+NO_TRAILS = RenderSettings(trails=False, overlay=False, floor_grid=False)
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +61,69 @@ def test_frame_times():
         frame_times(tr, 0)
 
 
+def test_speed_and_default_playback():
+    tr = simulate(get_scenario("pursuit-case1", {"t_final": 3.0}))
+    t = frame_times(tr, 10, speed=5.0)
+    np.testing.assert_allclose(t, np.arange(7) * 0.5)
+    t = frame_times(tr, 7, speed=2.0)  # 0, 2/7, ..., 20/7, then the end itself
+    assert t[-1] == pytest.approx(3.0) and np.diff(t)[:-1] == pytest.approx(2.0 / 7.0)
+    with pytest.raises(ValueError, match="speed"):
+        frame_times(tr, 10, speed=0)
+    assert auto_speed(17.7) == 1.0 and auto_speed(29.5) == 2.0 and auto_speed(150.0) == 10.0
+    assert 150.0 / auto_speed(150.0) <= 20.0
+
+
+def test_overlay_fonts_and_nice_lengths():
+    from pe_mujoco import overlay as ov
+
+    assert [ov.nice_length(x) for x in (0.7, 1.0, 3.0, 7.0, 160 / 3.0)] == [0.5, 1, 2, 5, 50]
+    assert [ov.nice_at_least(x) for x in (0.7, 1.0, 3.0, 7.0, 13.0)] == [1, 1, 5, 10, 20]
+    font = ov.font_for_height(480)
+    a, b = font.render("t = 1.00 s"), font.render("\u03c1 = 9.99 m")
+    assert a.shape == b.shape and a.max() > 0.9 and not np.array_equal(a, b)
+
+
+def _bright(img: np.ndarray) -> np.ndarray:
+    return img.min(axis=2) >= 235
+
+
+@pytest.mark.rendering
+def test_frame_has_overlay_scale_bar_and_grid(run):
+    """Read the pixels where the overlay must be: the dark text box top left with white text,
+    its status line changing at capture, the white scale bar bottom left, grid lines."""
+    from pe_mujoco import overlay as ov
+
+    scenario, tr = run
+    tr.status, tr.captured, tr.capture_time = "captured", True, float(tr.t[-1])  # for the test
+    info = overlay_info(scenario, tr, "MuJoCo", 1.0)
+    times = np.array([0.0, tr.t[-1]])
+    plain, end = (f.copy() for f in render_frames(scenario, tr, times, 640, 480, "top", info=info))
+    bare = next(render_frames(scenario, tr, times[:1], 640, 480, "top",
+                              RenderSettings(overlay=False), info)).copy()  # fmt: skip
+    font = ov.font_for_height(480)
+    box = plain[6 : 6 + 6 * font.height + 8, 6:200]
+    assert box.mean() < 0.6 * bare[6 : 6 + 6 * font.height + 8, 6:200].mean()  # darkened
+    rows = [box[4 + k * font.height : 4 + (k + 1) * font.height] for k in range(6)]
+    assert all(_bright(r).sum() > 20 or k >= 4 for k, r in enumerate(rows))  # white text
+    status_end = end[6 + 4 + 3 * font.height : 6 + 4 + 4 * font.height, 6:200]
+    assert not np.array_equal(_bright(rows[3]), _bright(status_end))  # running -> captured
+
+    def lightblue(img):
+        return (img[..., 2].astype(int) > 180) & (img[..., 0].astype(int) < 160)
+
+    label_end = end[6 + 4 + 4 * font.height : 6 + 4 + 5 * font.height, 6:200]
+    assert lightblue(rows[4]).sum() > 10  # "pursuer (blue)" in the pursuer's colour
+    same = (lightblue(rows[4]) & lightblue(label_end)).sum()
+    assert same >= 0.9 * lightblue(rows[4]).sum()  # the same label throughout
+    # scale bar: a white run of a nice length in pixels near the bottom left
+    bar_rows = [np.flatnonzero(plain[r, :200].min(axis=1) >= 235) for r in range(440, 474)]
+    longest = max(len(c) for c in bar_rows)
+    assert longest >= 40
+    # floor grid: light lines, not the checker texture; none over the text box
+    grid = np.all(np.abs(plain.astype(int) - ov.GRID_RGB) < 12, axis=2)
+    assert 0.002 < grid.mean() < 0.1
+
+
 def test_replay_interpolates_poses_and_integrates_wheels(run):
     _, tr = run
     rp = Replay(tr)
@@ -89,8 +155,7 @@ def test_video_decodes_with_expected_frames_and_moving_robots(run, tmp_path):
     path = render_video(scenario, tr, tmp_path / "v.mp4", fps=10, width=320, height=240)
     configure_mediapy()
     video = mediapy.read_video(path)
-    n = len(frame_times(tr, 10))
-    assert n == int(np.floor(tr.t[-1] * 10 + 1e-9)) + 1
+    n = len(frame_times(tr, 10)) + round(END_HOLD_S * 10)  # the end state is held 1 s
     assert video.shape == (n, 240, 320, 3)
     assert video.metadata.fps == pytest.approx(10.0)
     diff = np.abs(video[-1].astype(int) - video[0].astype(int)).mean()
@@ -137,7 +202,7 @@ def test_kinematic_trajectory_replays_too(tmp_path):
     tr = simulate(scenario)
     path = render_video(scenario, tr, tmp_path / "k.mp4", fps=10, width=160, height=120)
     configure_mediapy()
-    assert mediapy.read_video(path).shape == (6, 120, 160, 3)
+    assert mediapy.read_video(path).shape == (6 + 10, 120, 160, 3)
 
 
 @pytest.mark.rendering
