@@ -261,9 +261,10 @@ def _mark_bound_times(axes: list[Axes], bounds: Mapping, t_end: float) -> float:
         for name, value in marks:
             if value <= right:
                 ax.axvline(value, color="tab:green", lw=0.9, ls=(0, (4, 2)), zorder=1)
-                ax.annotate(rf"${name[0]}_{name[1]}$", (value, 1.0), xycoords=("data", "axes fraction"),
-                            xytext=(2, -2), textcoords="offset points", fontsize=7,
-                            color="tab:green", va="top")  # fmt: skip
+                ax.annotate(rf"${name[0]}_{name[1]}$", (value, 1.0),
+                            xycoords=("data", "axes fraction"), xytext=(2, -2),
+                            textcoords="offset points", fontsize=7, color="tab:green",
+                            va="top")  # fmt: skip
             else:
                 ax.annotate(rf"${name[0]}_{name[1]}$ = {value:.4g} s $\rightarrow$", (1.0, 1.0),
                             xycoords="axes fraction", xytext=(-2, -2), textcoords="offset points",
