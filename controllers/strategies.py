@@ -13,6 +13,9 @@ Strategies (section 5 of the paper first):
     ConstantTurn   omega = omega0
     BangBang       omega = +amplitude / -amplitude, switching every half period
     RandomSmooth   seeded random sum of sinusoids, |omega| <= omega_max by construction
+    KnotTurnRate   omega(t) through knots omega_i at t_i = i * knot_dt, held ("hold") or linearly
+                   interpolated ("linear"), saturated at omega_bound: |omega| <= omega_bound by
+                   construction (the falsifier's parametrised admissible input)
 """
 
 from __future__ import annotations
@@ -170,3 +173,142 @@ class RandomSmooth:
 
     def command(self, t, rho, delta, gamma):
         return _const_like(rho, self.speed), self.omega(np.broadcast_to(t, np.shape(rho)))
+
+
+KNOT_INTERPOLATIONS = ("hold", "linear")
+
+
+def _knot_omega(knots: np.ndarray, knot_dt: float, bound: float, interpolation: str, t):
+    """omega(t) (rad/s) through ``knots`` (..., K) at t_i = i knot_dt, saturated at +/-bound.
+
+    ``t`` broadcasts against the leading axes of ``knots`` (one row of knots per episode).
+    "hold": omega = knots[floor(t/knot_dt)]; "linear": linear between t_i and t_{i+1}. Beyond
+    the last knot the last value is held; before 0 the first. The clip is what makes
+    |omega| <= bound hold for any knot values (a convex combination of clipped values would
+    too, but the clip also covers knots written by hand beyond the bound).
+    """
+    K = knots.shape[-1]
+    s = np.clip(np.asarray(t, dtype=float) / knot_dt, 0.0, K - 1)
+    i = np.minimum(np.floor(s).astype(np.intp), K - 1)
+    if knots.ndim == 1:
+        w0 = knots[i]
+        w1 = knots[np.minimum(i + 1, K - 1)]
+    else:
+        rows = np.arange(knots.shape[0])
+        i = np.broadcast_to(i, rows.shape)
+        w0 = knots[rows, i]
+        w1 = knots[rows, np.minimum(i + 1, K - 1)]
+    w = w0 if interpolation == "hold" else w0 + (s - np.floor(s)) * (w1 - w0)
+    return np.clip(w, -bound, bound)
+
+
+@dataclass(frozen=True)
+class KnotTurnRate:
+    """Parametrised admissible turn rate at constant speed: the falsifier's opponent input.
+
+    omega(t) = sat_{omega_bound}(interp(knots, t)) (rad/s), knots omega_i at t_i = i * knot_dt
+    (s), i = 0..K-1, held piecewise constant ("hold") or linear between knots ("linear"); the
+    last value is held after t_{K-1}. |omega(t)| <= omega_bound for every t and every knot
+    vector (by the saturation), and the speed is the constant ``speed``, so the opponent meets
+    the theorems' assumption whenever omega_bound <= omega_M.
+
+    Attributes:
+        speed: forward speed (m/s), > 0.
+        knots: (omega_0, ..., omega_{K-1}) (rad/s), K >= 1.
+        knot_dt: knot spacing (s), > 0.
+        omega_max: saturation bound (rad/s), > 0 (the scenario's omega_M by default).
+        interpolation: "hold" or "linear".
+    """
+
+    speed: float
+    knots: tuple[float, ...]
+    knot_dt: float
+    omega_max: float
+    interpolation: str = "hold"
+
+    def __post_init__(self) -> None:
+        require("speed", self.speed, self.speed > 0, "speed > 0 (m/s)")
+        require("knot_dt", self.knot_dt, self.knot_dt > 0, "knot_dt > 0 (s)")
+        require("omega_max", self.omega_max, self.omega_max > 0, "omega_max > 0 (rad/s)")
+        if len(self.knots) < 1:
+            raise ValueError("knots=(): allowed at least one knot (rad/s)")
+        if self.interpolation not in KNOT_INTERPOLATIONS:
+            raise ValueError(
+                f"interpolation={self.interpolation!r}: allowed {', '.join(KNOT_INTERPOLATIONS)}"
+            )
+        for w in self.knots:
+            require("knots", w, True, "finite turn rates (rad/s)")
+
+    @property
+    def omega_bound(self) -> float:
+        return float(min(self.omega_max, max(abs(w) for w in self.knots)))
+
+    def switch_times(self, t_final: float) -> list[float]:
+        """Times (s) in (0, t_final) where omega or its slope jumps (the knot times)."""
+        return [i * self.knot_dt for i in range(1, len(self.knots)) if i * self.knot_dt < t_final]
+
+    def omega(self, t):
+        w = _knot_omega(
+            np.asarray(self.knots, dtype=float), self.knot_dt, self.omega_max,
+            self.interpolation, t,
+        )  # fmt: skip
+        return w if np.ndim(w) else float(w)
+
+    def command(self, t, rho, delta, gamma):
+        return _const_like(rho, self.speed), self.omega(np.broadcast_to(t, np.shape(rho)))
+
+    @staticmethod
+    def stack(strategies: list[KnotTurnRate]) -> KnotTurnRateBatch:
+        """One vectorised strategy for N episodes (row i for episode i). All must share
+        speed, knot count, knot_dt and interpolation (what batches together)."""
+        first = strategies[0]
+        for s in strategies:
+            if (s.speed, len(s.knots), s.knot_dt, s.interpolation) != (
+                first.speed, len(first.knots), first.knot_dt, first.interpolation
+            ):  # fmt: skip
+                raise ValueError("KnotTurnRate.stack: speed, knots, knot_dt must agree")
+        return KnotTurnRateBatch(
+            speed=first.speed,
+            knots=np.array([s.knots for s in strategies], dtype=float),
+            knot_dt=first.knot_dt,
+            omega_max=np.array([s.omega_max for s in strategies], dtype=float),
+            interpolation=first.interpolation,
+        )
+
+
+@dataclass
+class KnotTurnRateBatch:
+    """N :class:`KnotTurnRate` inputs as arrays: knots (N, K) rad/s, omega_max (N,) rad/s.
+
+    ``command(t, rho, ...)`` takes per-episode arrays of length N; :meth:`take` selects the
+    rows of the episodes still running (the batch integrator compacts its arrays). The knots
+    are saturated once here, so that holding or interpolating them stays within omega_max
+    (a convex combination of values in [-w, w] is in [-w, w])."""
+
+    speed: float
+    knots: np.ndarray
+    knot_dt: float
+    omega_max: np.ndarray
+    interpolation: str = "hold"
+
+    def __post_init__(self) -> None:
+        self.knots = np.clip(self.knots, -self.omega_max[:, None], self.omega_max[:, None])
+        n, k = self.knots.shape
+        self._flat = self.knots.ravel()
+        self._base = np.arange(n) * k
+        self._v = np.full(n, float(self.speed))
+
+    def take(self, ix) -> KnotTurnRateBatch:
+        return KnotTurnRateBatch(
+            self.speed, self.knots[ix], self.knot_dt, self.omega_max[ix], self.interpolation
+        )
+
+    def command(self, t, rho, delta, gamma):
+        n, k = self.knots.shape
+        s = np.clip(np.asarray(t, dtype=float) / self.knot_dt, 0.0, k - 1)
+        i = s.astype(np.intp)  # floor, s >= 0
+        w = self._flat[self._base + i]
+        if self.interpolation == "linear":
+            w1 = self._flat[self._base + np.minimum(i + 1, k - 1)]
+            w = w + (s - i) * (w1 - w)
+        return self._v, w

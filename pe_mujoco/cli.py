@@ -1,6 +1,7 @@
 """``pe-mujoco``: run the paper's pursuit and evasion laws on ideal unicycles and in MuJoCo.
 
-Sub-commands: ``list``, ``show``, ``run``, ``reproduce``, ``view``, ``bench``. Every error in
+Sub-commands: ``list``, ``show``, ``run``, ``reproduce``, ``view``, ``sweep``, ``report``,
+``falsify``, ``bench``. Every error in
 the input (unknown scenario or key, a value out of range, a malformed file) prints one line
 ``pe-mujoco: error: ...`` naming the field and the allowed values, and exits with code 2.
 """
@@ -216,6 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         register(sub)
+
+    from pe_mujoco.falsify.cli import register as register_falsify
+
+    register_falsify(sub)
 
     sp = sub.add_parser("bench", help="throughput of our episode loop against a bare mj_step loop")
     sp.add_argument(

@@ -194,6 +194,7 @@ def simulate_batch(
     jump_dt: float = 1e-3,
     min_dt: float = 1e-3,
     observer=None,
+    opponent=None,
 ) -> BatchResult:
     """RK4 of ``scenario``'s closed loop for N initial pose pairs at once.
 
@@ -224,6 +225,11 @@ def simulate_batch(
     accepted step of the running episodes (``idx``: their indices in the caller's order;
     arrays over them), including t = 0 and the step that ends each episode: the time series
     for per-sample checks (pe_mujoco.guarantees) without a Trajectory per episode.
+
+    ``opponent``: a vectorised strategy with one row per episode and ``take(ix)`` (e.g.
+    :class:`controllers.strategies.KnotTurnRateBatch`) replacing the scenario's, so episodes
+    with different opponent inputs run together (the falsifier's populations); the
+    scenario's breakpoints must cover its switching times.
     """
     if dt is not None and not dt > 0:
         raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0 (s) or None (adaptive)")
@@ -239,6 +245,9 @@ def simulate_batch(
     OD = np.broadcast_to(np.atleast_1d(off_d), (N,)).astype(float)
     OG = np.broadcast_to(np.atleast_1d(off_g), (N,)).astype(float)
     f = _ClosedLoop(scenario, OD, OG)
+    opp_all = opponent
+    if opp_all is not None:
+        f.opponent = opp_all
     agent = f.agent
     is_pursuit = scenario.role == "pursuit"
     rc = scenario.capture_radius
@@ -304,6 +313,8 @@ def simulate_batch(
         observe(idx, t, y)
     while idx.size:
         f.off_d, f.off_g = OD[idx], OG[idx]
+        if opp_all is not None:
+            f.opponent = opp_all.take(idx)
         nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
         if fixed:
             h = np.full(idx.size, dt)

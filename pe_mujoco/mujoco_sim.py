@@ -38,7 +38,7 @@ import numpy as np
 from dm_control import mjcf
 
 from controllers.angles import PolarTracker
-from controllers.strategies import BangBang, ConstantTurn, RandomSmooth, Sinusoids
+from controllers.strategies import BangBang, ConstantTurn, KnotTurnRate, RandomSmooth, Sinusoids
 from pe_mujoco import constants as C
 from pe_mujoco.arena import build_scene
 from pe_mujoco.config import (  # noqa: F401 - MujocoConfig, capture_radius re-exported
@@ -55,7 +55,7 @@ TWO_PI = 2.0 * math.pi
 #: Warnings after which MuJoCo has reset the simulation: the run is reported "diverged".
 DIVERGENCE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
 #: Opponent strategies whose command depends on time only (evaluated ahead, vectorised).
-OPEN_LOOP_STRATEGIES = (Sinusoids, ConstantTurn, BangBang, RandomSmooth)
+OPEN_LOOP_STRATEGIES = (Sinusoids, ConstantTurn, BangBang, RandomSmooth, KnotTurnRate)
 
 
 def scene_for(config: MujocoConfig):

@@ -15,7 +15,9 @@ A scenario file is TOML (see ``pe_mujoco/scenarios/*.toml`` and the README)::
                      (pursuit only); epsilon, c0, c (m/s), k (1/s), eta (optional);
                      v_max (m/s), omega_cap (rad/s) for half-global; gain (1/s), speed (m/s)
                      for pure-pursuit
-    [opponent]       kind = "sinusoids" | "tanh-los" | "constant" | "bang-bang" | "random";
+    [opponent]       kind = "sinusoids" | "tanh-los" | "constant" | "bang-bang" | "random" |
+                     "knots" (knots = [omega_0, ...] rad/s every knot_dt s, interpolation
+                     "hold" | "linear", saturated at omega_bound, default omega_max);
                      speed (m/s) and the kind's parameters (see controllers.strategies)
     [mujoco]         options of the MuJoCo model, parsed once into ``Scenario.mujoco``
                      (a pe_mujoco.config.MujocoConfig)
@@ -43,13 +45,20 @@ from controllers.baselines import HalfGlobalPursuit, PurePursuit
 from controllers.conditions import ConditionReport, check_evasion, check_pursuit
 from controllers.evasion import EvasionGains, EvasionLaw
 from controllers.pursuit import PursuitGains, PursuitLaw
-from controllers.strategies import BangBang, ConstantTurn, RandomSmooth, Sinusoids, TanhLOS
+from controllers.strategies import (
+    BangBang,
+    ConstantTurn,
+    KnotTurnRate,
+    RandomSmooth,
+    Sinusoids,
+    TanhLOS,
+)
 from pe_mujoco.config import MujocoConfig
 from pe_mujoco.errors import UserError
 
 ROLES = ("pursuit", "evasion")
 LAW_KINDS = {"pursuit": ("global", "half-global", "pure-pursuit"), "evasion": ("global",)}
-OPPONENT_KINDS = ("sinusoids", "tanh-los", "constant", "bang-bang", "random")
+OPPONENT_KINDS = ("sinusoids", "tanh-los", "constant", "bang-bang", "random", "knots")
 
 
 class ScenarioError(UserError):
@@ -141,9 +150,12 @@ class OpponentConfig:
     omega0: float = 0.0  # rad/s, constant
     amplitude: float = 1.0  # rad/s, bang-bang
     period: float = 10.0  # s, bang-bang
-    omega_bound: float | None = None  # rad/s, random; None: the scenario's omega_max
+    omega_bound: float | None = None  # rad/s, random and knots; None: the scenario's omega_max
     n_terms: int = 5  # random
     max_frequency: float = 1.0  # rad/s, random
+    knots: tuple[float, ...] = ()  # rad/s, knots: omega at t = 0, knot_dt, 2 knot_dt, ...
+    knot_dt: float = 1.0  # s, knots
+    interpolation: str = "hold"  # knots: "hold" | "linear"
 
 
 @dataclass(frozen=True)
@@ -213,6 +225,8 @@ class Scenario:
         if o.kind == "bang-bang":
             return BangBang(o.speed, o.amplitude, o.period)
         bound = self.omega_max if o.omega_bound is None else o.omega_bound
+        if o.kind == "knots":
+            return KnotTurnRate(o.speed, o.knots, o.knot_dt, bound, o.interpolation)
         return RandomSmooth(o.speed, bound, self.seed, o.n_terms, o.max_frequency)
 
     def conditions(self) -> ConditionReport | None:
@@ -240,6 +254,8 @@ class Scenario:
         if o.kind == "bang-bang":
             n = int(self.t_final / (0.5 * o.period))
             pts.extend(0.5 * o.period * i for i in range(1, n + 1))
+        if o.kind == "knots" and o.knots:
+            pts.extend(self.make_opponent().switch_times(self.t_final))
         return [p for p in pts if 0.0 < p < self.t_final]
 
     def to_dict(self) -> dict[str, Any]:
@@ -307,7 +323,11 @@ def _coerce(cls, section: str, data: dict[str, Any]):
             raise ScenarioError(f"unknown key {section}.{key}: allowed {allowed}")
         name = f"{section}.{key}"
         ftype = str(fields[key].type)
-        if ftype == "str":
+        if ftype == "tuple[float, ...]":
+            if not isinstance(value, list | tuple):
+                raise ScenarioError(f"{name}={value!r}: expected a list of numbers")
+            kw[key] = tuple(to_float(name, v) for v in value)
+        elif ftype == "str":
             kw[key] = str(value)
         elif "tuple" in ftype:
             try:

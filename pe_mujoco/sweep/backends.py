@@ -7,7 +7,7 @@ import itertools
 import os
 import signal
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from pe_mujoco.scenarios import ScenarioError
@@ -62,16 +62,16 @@ def _check_address(address: str) -> None:
         ) from None
 
 
-def _ray_results(tasks: Iterable, address: str | None, workers: int):
+def _ray_results(tasks: Iterable, address: str | None, workers: int, fn: Callable = run_task):
     """Run ``tasks`` as Ray tasks (Ray retries a task whose worker dies), at most
     ``2 * workers`` in flight, yielding each result as it finishes (:func:`start_ray`
-    first)."""
+    first). ``fn`` runs one task (default :func:`run_task`; the falsifier passes its own)."""
     import ray
 
     if not ray.is_initialized():
         start_ray(address, workers)
 
-    remote = ray.remote(run_task)
+    remote = ray.remote(fn)
     pending = []
     for t in tasks:
         pending.append(remote.remote(t))
@@ -108,8 +108,8 @@ def _die_with_parent(parent: int) -> None:
         os._exit(0)
 
 
-def _worker_main(conn, close: list, parent: int) -> None:
-    """A worker: receive (key, task), send (key, run_task(task)); exit on None or EOF."""
+def _worker_main(conn, close: list, parent: int, fn: Callable = run_task) -> None:
+    """A worker: receive (key, task), send (key, fn(task)); exit on None or EOF."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
     _die_with_parent(parent)
     for c in close:  # the other workers' pipe ends, inherited through fork
@@ -125,7 +125,7 @@ def _worker_main(conn, close: list, parent: int) -> None:
             if msg is None:
                 break
             key, task = msg
-            conn.send((key, run_task(task)))
+            conn.send((key, fn(task)))
     except (EOFError, OSError):  # parent gone (BrokenPipe, reset): nothing to report to
         pass
 
@@ -148,10 +148,12 @@ class _Job:
 
 
 class _Worker:
-    def __init__(self, ctx, others: list) -> None:
+    def __init__(self, ctx, others: list, fn: Callable = run_task) -> None:
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(
-            target=_worker_main, args=(child, [w.conn for w in others], os.getpid()), daemon=True
+            target=_worker_main,
+            args=(child, [w.conn for w in others], os.getpid(), fn),
+            daemon=True,
         )
         self.proc.start()
         child.close()
@@ -185,7 +187,9 @@ def _lost(job: _Job, reason: str, retries: int) -> list[tuple[str, dict]]:
     return [(t.episode_id, {"status": "error", "message": msg, "captured": False}) for t in eps]
 
 
-def _local_results(tasks: Iterable, workers: int, retries: int = TASK_RETRIES):
+def _local_results(
+    tasks: Iterable, workers: int, retries: int = TASK_RETRIES, fn: Callable = run_task
+):
     """Run ``tasks`` on ``workers`` local processes, yielding each result as it finishes.
 
     Each worker holds one task at a time, so the parent knows which task a dead worker held
@@ -195,13 +199,17 @@ def _local_results(tasks: Iterable, workers: int, retries: int = TASK_RETRIES):
     iterable as workers free up (bounded memory). Workers ignore SIGINT: on Ctrl-C (or any
     error) the parent kills them at once, so an interrupted sweep stops promptly; every
     finished row is already in the table.
+
+    ``fn`` runs one task (default :func:`run_task`); a task is (kind, [item, ...], extra) with
+    items that have an ``episode_id`` (the falsifier passes its own evaluation function and
+    candidates, and turns the (episode_id, error) pairs of a lost task into its rows).
     """
     if isinstance(tasks, list) and len(tasks) <= 1:
         workers = 1  # one task: run it here, no process to start
     it = iter(tasks)
     if workers <= 1:
         for t in it:
-            yield run_task(t)
+            yield fn(t)
         return
     import multiprocessing as mp
     from multiprocessing.connection import wait
@@ -231,7 +239,7 @@ def _local_results(tasks: Iterable, workers: int, retries: int = TASK_RETRIES):
     failed = False
     try:
         for _ in range(workers):
-            w = _Worker(ctx, pool)
+            w = _Worker(ctx, pool, fn)
             pool.append(w)
             feed(w)
             if w.job is None:
@@ -260,7 +268,7 @@ def _local_results(tasks: Iterable, workers: int, retries: int = TASK_RETRIES):
                 w.proc.join()
                 reason = _describe_exit(w.proc.exitcode)
                 w.conn.close()
-                pool[i] = _Worker(ctx, [x for x in pool if x is not w])
+                pool[i] = _Worker(ctx, [x for x in pool if x is not w], fn)
                 if job.attempt < retries and not job.alone:
                     queue.appendleft(_Job(job.key, job.task, job.attempt + 1))
                 elif len(job.task[1]) > 1:
