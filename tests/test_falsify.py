@@ -128,6 +128,7 @@ def test_search_finds_known_optimum(tmp_path, optimizer):
 
 
 # --- 3. replay, 4. resume ---------------------------------------------------------------------
+@pytest.mark.slow
 def test_worst_case_replays_and_resume_equals_uninterrupted(tmp_path):
     spec = load_spec(_spec(tmp_path, SPEC))
     s1 = falsify(spec, tmp_path / "a", video=False, quiet=True)
