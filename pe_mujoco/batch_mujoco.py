@@ -1,33 +1,23 @@
 """Batched MuJoCo episodes: N scenarios on one compiled scene, stepped with mujoco.batch.
 
-:func:`run_batch` runs a list of :class:`BatchEpisode` (scenario, MujocoConfig, options,
-seed) that share a compiled model (same :func:`model_key`: pass-through, patch geometry and
-control sub-steps) as one :class:`mujoco.batch.Batch`. Everything else may differ per
-episode:
+:func:`run_batch` runs a list of :class:`BatchEpisode` (scenario, MujocoConfig, seed) that
+share a compiled model (same :func:`model_key`: pass-through, patch geometry and control
+sub-steps) as one :class:`mujoco.batch.Batch`. Each episode's decisions come from its
+:class:`pe_mujoco.episode.EpisodePlan` (capture radius, control grid, start state, seeded
+noise, latency, opponent table) and its end checks from :mod:`pe_mujoco.episode.rules`,
+exactly as in the serial kernel (pe_mujoco.mujoco_sim); what differs is only that the loop
+runs over arrays:
 
 * model fields given per simulation through ``Batch.expand``: floor and patch friction
   (``geom_friction``), torque limit (``actuator_forcerange``), wheel-speed limit
   (``actuator_ctrlrange``), servo gain kv (``actuator_gainprm`` / ``actuator_biasprm``);
-* the controller, vectorised over the batch: polar errors with unwrapping (eq. (2)), the
-  agent's law and the opponent's strategy (grouped by equal law objects, each group one numpy
-  call), the wheel layer (hold compensation, ROS-style acceleration/jerk limits, inverse
+* the controller, vectorised over the batch: polar errors with unwrapping
+  (``PolarTracker.update_array``), the agent's law and the opponent's strategy (grouped by
+  equal law objects, each group one numpy call; time-only opponents from the plans'
+  tables), the wheel layer (hold compensation, ROS-style acceleration/jerk limits, inverse
   kinematics with the IK radius/track scales, the three saturation policies with
-  anti-windup) written for arrays. It reproduces :class:`pe_mujoco.mujoco_sim.Episode` (a
-  test compares them).
-
-Two episode options, the same as :class:`pe_mujoco.mujoco_sim.MujocoConfig`'s
-``latency_steps``, ``pose_noise_m``, ``heading_noise_rad`` (which the serial runner uses), carried
-here as :class:`EpisodeOptions` (sweep keys ``episode.*``, which take precedence over the
-``mujoco.*`` ones); a test checks both runners give the same run:
-
-* ``latency_steps`` (int >= 0): actuation latency in control steps. The wheel set points
-  computed at step k reach the motors at step k + latency_steps (a FIFO per episode, filled
-  at t = 0 with the initial rolling set points). 1 step = 10 ms at 100 Hz.
-* ``pose_noise_m`` (m) and ``heading_noise_rad`` (rad): standard deviations of independent
-  Gaussian noise added to both robots' measured (x, y) and yaw at every control step, drawn
-  from ``np.random.default_rng(seed)`` of the episode (so an episode's noise does not depend
-  on which batch it ran in). Both laws see the noisy poses; termination and all metrics use
-  the true ones.
+  anti-windup) written for arrays, the latency FIFO per episode. Tests compare it with the
+  serial kernel and the composer task.
 
 Per episode :func:`run_batch` returns a dict of metrics (see :data:`METRIC_KEYS`): status
 ("captured", "safety_breach", "contact", "time_limit", "diverged", "error"), capture or
@@ -36,33 +26,30 @@ final (rho, delta, gamma), peak lateral slip of either axle (m/s), the fraction 
 steps with a saturated wheel command on either robot, the peak wheel torque (kv times the
 speed error at the start of each hold interval, clipped to the torque limit, as
 mujoco_sim's ``*_wheel_torque_nm``), the MuJoCo warnings and the episode's share of the
-batch's wall time. A simulation whose state goes non-finite, or whose MuJoCo
-``mjWARN_BADQPOS/QVEL/QACC/CTRL`` counter rises (MuJoCo then resets it), ends with status
-"diverged"; one whose step raises ends with status "error" and the message; the others go
-on.
+batch's wall time. A simulation that diverges (rules.DIVERGED) ends with that status and the
+warnings' names; one whose step raises ends with status "error" and the message; the others
+go on.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
-from controllers.angles import wrap_to_pi
+from controllers.angles import PolarTracker
 from pe_mujoco import constants as C
-from pe_mujoco.mujoco_sim import MujocoConfig, build_physics, effective_scenario
+from pe_mujoco.config import MujocoConfig
+from pe_mujoco.episode import rules
+from pe_mujoco.episode.plan import build_plan, write_start
+from pe_mujoco.episode.scene import build_physics
 from pe_mujoco.physics import ScenePhysics
 
-TWO_PI = 2.0 * math.pi
 _POLICY_CODES = {"clip": 0, "scale": 1, "steer-first": 2}
-_W = mujoco.mjtWarning
-_BAD = [
-    int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC, _W.mjWARN_BADCTRL)
-]
 
 #: Keys of each episode's metrics dict.
 METRIC_KEYS = (
@@ -84,59 +71,19 @@ METRIC_KEYS = (
 )
 
 
-@dataclass(frozen=True)
-class EpisodeOptions:
-    """Options of a batched episode beyond MujocoConfig (see module docstring).
-
-    Attributes:
-        latency_steps: actuation latency in control steps, >= 0.
-        pose_noise_m: std of the Gaussian noise on measured x and y (m), >= 0.
-        heading_noise_rad: std of the Gaussian noise on measured yaw (rad), >= 0.
-    """
-
-    latency_steps: int = 0
-    pose_noise_m: float = 0.0
-    heading_noise_rad: float = 0.0
-
-    def __post_init__(self) -> None:
-        if isinstance(self.latency_steps, bool) or int(self.latency_steps) != self.latency_steps:
-            raise ValueError(
-                f"episode.latency_steps={self.latency_steps!r}: allowed an integer >= 0 "
-                "(control steps)"
-            )
-        if not 0 <= self.latency_steps <= 1000:
-            raise ValueError(
-                f"episode.latency_steps={self.latency_steps!r} is out of range: allowed "
-                "0..1000 (control steps)"
-            )
-        for name in ("pose_noise_m", "heading_noise_rad"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                unit = "m" if name.endswith("_m") else "rad"
-                raise ValueError(f"episode.{name}={v!r} is out of range: allowed >= 0 ({unit})")
-
-    @property
-    def active(self) -> bool:
-        return bool(self.latency_steps or self.pose_noise_m or self.heading_noise_rad)
-
-
 @dataclass
 class BatchEpisode:
-    """One episode for :func:`run_batch`: the scenario (its own capture radius; the MuJoCo
-    floor mujoco.min_capture_radius is applied here), its MujocoConfig, options and seed."""
+    """One episode for :func:`run_batch`: the scenario, its MujocoConfig (default
+    ``scenario.mujoco``) and seed; everything else is the episode's plan
+    (pe_mujoco.episode.build_plan)."""
 
     scenario: object
-    config: MujocoConfig
-    options: EpisodeOptions = field(default_factory=EpisodeOptions)
+    config: MujocoConfig | None = None
     seed: int = 0
 
     def __post_init__(self) -> None:
-        # The same options as MujocoConfig's latency_steps / pose_noise_m /
-        # heading_noise_rad (what `pe-mujoco run --set mujoco.latency_steps=2` uses); the
-        # sweep's episode.* keys take precedence when given.
-        c = self.config
-        if not self.options.active and (c.latency_steps or c.pose_noise_m or c.heading_noise_rad):
-            self.options = EpisodeOptions(c.latency_steps, c.pose_noise_m, c.heading_noise_rad)
+        if self.config is None:
+            self.config = self.scenario.mujoco
 
 
 def model_key(config: MujocoConfig) -> tuple:
@@ -277,28 +224,6 @@ def _lateral(q, v, a, dv):
     return 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
 
 
-class _Polar:
-    """(rho, delta, gamma) of eq. (2) for arrays, unwrapped like controllers.angles.PolarTracker."""
-
-    def __init__(self) -> None:
-        self.delta = None
-        self.gamma = None
-
-    def __call__(self, xp, yp, thp, xe, ye, the):
-        dx, dy = xp - xe, yp - ye
-        rho = np.hypot(dx, dy)
-        d_raw = np.arctan2(dy, dx) + math.pi - the
-        g_raw = d_raw + the - thp
-        if self.delta is None:
-            d, g = wrap_to_pi(d_raw), wrap_to_pi(g_raw)
-        else:
-            d0, g0 = self.delta, self.gamma
-            d = d0 + ((d_raw - d0 + math.pi) % TWO_PI - math.pi)
-            g = g0 + ((g_raw - g0 + math.pi) % TWO_PI - math.pi)
-        self.delta, self.gamma = d, g
-        return rho, d, g
-
-
 def _groups(objs) -> list[tuple[object, np.ndarray]]:
     """[(obj, indices)] of equal objects (laws are frozen dataclasses: hashable)."""
     out: dict = {}
@@ -351,91 +276,56 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
     t_wall0 = time.perf_counter()
     n = len(episodes)
     cfgs = [e.config for e in episodes]
-    scen = [effective_scenario(e.scenario, e.config) for e in episodes]
     dm_physics, sp = build_physics(cfgs[0])
     m = sp.model
-    nsub = cfgs[0].substeps(sp.timestep)
-    dt_c = nsub * sp.timestep
+    plans = [build_plan(e.scenario, e.config, e.seed, sp.timestep) for e in episodes]
+    dt_c = plans[0].control_dt
+    nsub = plans[0].nsub
     batch = Batch(m, n, nthread=nthread, persistent=True)
     _expand_model_fields(batch, sp, cfgs)
     qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
     warning = batch.warning
 
     P, E = sp.pursuer, sp.evader
-    is_pursuit = np.array([s.role == "pursuit" for s in scen])
-    rc = np.array([float(s.capture_radius) for s in scen])
-    rmin = np.array(
-        [float(s.rho_min) if s.role == "evasion" and s.rho_min is not None else -1.0 for s in scen]
-    )
-    n_max = np.array([int(math.floor(s.t_final / dt_c + 1e-9)) + 1 for s in scen])
-    stop_contact = np.array([c.stop_on_contact and not c.pass_through for c in cfgs])
-    measured = np.array([c.measured_opponent_speed for c in cfgs])
-    agents = [e.scenario.make_agent() for e in episodes]
-    opps = [e.scenario.make_opponent() for e in episodes]
-    agent_groups = _groups([(a, bool(mz)) for a, mz in zip(agents, measured, strict=True)])
+    is_pursuit = np.array([p.is_pursuit for p in plans])
+    n_max = np.array([p.n_samples for p in plans])
+    measured = np.array([p.measured_opponent_speed for p in plans])
+    agent_groups = _groups([(p.agent, bool(mz)) for p, mz in zip(plans, measured, strict=True)])
     agent_groups = [(key[0], ix) for key, ix in agent_groups]
     meas_ix = np.flatnonzero(measured)
-    opp_groups = _groups(opps)
+    # the opponent: the plan's table on the control grid where it has one, else the strategy
+    table_ix = np.array([i for i, p in enumerate(plans) if p.open_loop is not None], np.intp)
+    opp_groups = _groups([p.opponent for p in plans if p.open_loop is None])
+    live_ix = np.array([i for i, p in enumerate(plans) if p.open_loop is None], np.intp)
+    opp_groups = [(o, live_ix[ix]) for o, ix in opp_groups]
+    table = np.zeros((int(n_max.max()), n, 2))
+    for i in table_ix:
+        table[: n_max[i], i] = plans[i].open_loop
     kv = np.array([c.motor_kv for c in cfgs])
     tau_max = np.array([c.torque_limit_nm for c in cfgs])
 
-    # --- reset: both robots at their poses, at speed (or at rest), steady wheel layers
+    # --- the plans' start states, steady wheel layers
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-    r_roll, track = C.ROLLING_RADIUS_M, C.TRACK_M
-    v0 = np.zeros((n, 2))  # pursuer, evader
-    w0 = np.zeros((n, 2))
-    for i, (s, ag, op, cfg) in enumerate(zip(scen, agents, opps, cfgs, strict=True)):
-        rho0, d0, g0 = s.initial_errors
-        ca = ag.command(0.0, rho0, d0, g0)
-        co = op.command(0.0, rho0, d0, g0)
-        cp, ce = (ca, co) if s.role == "pursuit" else (co, ca)
-        if cfg.start_at_speed:
-            v0[i] = float(cp[0]), float(ce[0])
-            w0[i] = float(cp[1]), float(ce[1])
-    for j, (rob, pose_of) in enumerate(((P, "pursuer"), (E, "evader"))):
-        poses = np.array([getattr(s, pose_of).as_tuple() for s in scen])
-        a, dv = rob.qpos, rob.qvel
-        yaw = poses[:, 2]
-        qpos[:, a] = poses[:, 0]
-        qpos[:, a + 1] = poses[:, 1]
-        qpos[:, a + 2] = C.SETTLED_AXLE_HEIGHT_M
-        qpos[:, a + 3] = np.cos(yaw / 2)
-        qpos[:, a + 4] = 0.0
-        qpos[:, a + 5] = 0.0
-        qpos[:, a + 6] = np.sin(yaw / 2)
-        qvel[:, dv] = v0[:, j] * np.cos(yaw)
-        qvel[:, dv + 1] = v0[:, j] * np.sin(yaw)
-        qvel[:, dv + 2 : dv + 5] = 0.0
-        qvel[:, dv + 5] = w0[:, j]
-        half = 0.5 * track * w0[:, j]
-        qvel[:, rob.wheel_qvel[0]] = (v0[:, j] - half) / r_roll
-        qvel[:, rob.wheel_qvel[1]] = (v0[:, j] + half) / r_roll
-        qpos[:, rob.wheel_qpos] = 0.0
-        ctrl[:, rob.actuators[0]] = (v0[:, j] - half) / r_roll
-        ctrl[:, rob.actuators[1]] = (v0[:, j] + half) / r_roll
+    write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
     layer_p, layer_e = _VecWheelLayer(cfgs), _VecWheelLayer(cfgs)
-    layer_p.reset(v0[:, 0], w0[:, 0])
-    layer_e.reset(v0[:, 1], w0[:, 1])
+    layer_p.reset(*np.array([p.start_commands[C.PURSUER] for p in plans]).T)
+    layer_e.reset(*np.array([p.start_commands[C.EVADER] for p in plans]).T)
 
-    # --- latency FIFO and measurement noise
-    lat = np.array([e.options.latency_steps for e in episodes], dtype=np.intp)
+    # --- latency FIFO and measurement noise (the plans')
+    lat = np.array([p.latency_steps for p in plans], dtype=np.intp)
     depth = int(lat.max()) + 1
-    acts_p, acts_e = P.actuators, E.actuators
-    act_cols = np.concatenate([acts_p, acts_e])
+    act_cols = np.concatenate([P.actuators, E.actuators])
     fifo = np.repeat(ctrl[:, act_cols][None], depth, axis=0)  # (depth, n, 4)
-    noisy = [e.options.pose_noise_m > 0 or e.options.heading_noise_rad > 0 for e in episodes]
     noise = None
-    if any(noisy):
+    if any(p.noise is not None for p in plans):
         noise = np.zeros((int(n_max.max()), n, 6))
-        for i, e in enumerate(episodes):
-            if noisy[i]:
-                std = np.array([e.options.pose_noise_m] * 2 + [e.options.heading_noise_rad])
-                z = np.random.default_rng(e.seed).normal(size=(int(n_max[i]), 6))
-                noise[: n_max[i], i] = z * np.tile(std, 2)
+        for i, p in enumerate(plans):
+            if p.noise is not None:
+                noise[: n_max[i], i] = p.noise
 
     # --- metrics accumulated online
-    status = np.array([""] * n, dtype=object)
+    status: list[str | None] = [None] * n
     message = [""] * n
     t_event = np.full(n, np.nan)
     end_time = np.zeros(n)
@@ -448,10 +338,10 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
     n_samples = np.zeros(n, dtype=np.intp)
     active = np.ones(n, dtype=bool)
     rho_prev = np.zeros(n)
-    polar_true, polar_meas = _Polar(), _Polar()
+    polar_true, polar_meas = PolarTracker().update_array, PolarTracker().update_array
     wq_p = np.concatenate([P.wheel_qvel, E.wheel_qvel])
-    contact_range = C.CONTACT_DISTANCE_M + 0.05
-    chassis = (P.chassis_geom, E.chassis_geom)
+    touch = [_BatchTouch(batch, i, P.chassis_geom, E.chassis_geom) for i in range(n)]
+    bad_warnings = list(rules.DIVERGENCE_WARNINGS)
 
     k = 0
     while active.any():
@@ -468,22 +358,27 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
             )
         else:
             rho_m, delta_m, gamma_m = rho, delta, gamma
-        act_ix = np.flatnonzero(active)
-        # --- divergence (non-finite state, MuJoCo instability warning)
-        finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
-        unstable = (warning[:, _BAD, 1] > 0).any(axis=1)
-        bad = active & (~finite | unstable)
-        for i in np.flatnonzero(bad):
-            status[i] = "diverged"
-            names = [mujoco.mjtWarning(w).name for w in _BAD if warning[i, w, 1] > 0]
-            message[i] = "MuJoCo " + ", ".join(names) if names else "non-finite state"
+        # --- the end checks (pe_mujoco.episode.rules), on the sampled true state
+        finite = np.isfinite(rho + gamma)
+        bad = (warning[:, bad_warnings, 1] > 0).any(axis=1) | ~finite
+        done = np.zeros(n, dtype=bool)
+        for i in np.flatnonzero(active):
+            st = rules.end_status(plans[i], k, rho[i], bad[i], touch[i])
+            if st is None:
+                continue
+            done[i] = True
+            status[i] = st
             end_time[i] = t
-            active[i] = False
-        act_ix = np.flatnonzero(active)
-        if act_ix.size == 0:
+            if st == rules.DIVERGED:  # MuJoCo's reset state: not a sample of this run
+                message[i] = rules.divergence_message(finite[i], warning[i, bad_warnings, 1])
+                active[i] = False
+            else:
+                te = rules.event_time(plans[i], st, k, rho_prev[i], rho[i])
+                t_event[i] = np.nan if te is None else te
+        ai = np.flatnonzero(active)
+        if ai.size == 0:
             break
         # --- sampled metrics
-        ai = act_ix
         n_samples[ai] += 1
         np.minimum.at(rho_min_seen, ai, rho[ai])
         np.maximum.at(rho_max_seen, ai, rho[ai])
@@ -492,23 +387,6 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
         )
         peak_slip[ai] = np.maximum(peak_slip[ai], slip[ai])
         final[ai] = np.stack([rho[ai], delta[ai], gamma[ai]], axis=1)
-        # --- termination, on the sampled (true) state
-        done = np.zeros(n, dtype=bool)
-        cap = active & (rho <= rc)
-        brk = active & ~cap & (rho <= rmin)
-        for i in np.flatnonzero(cap | brk):
-            level = rc[i] if cap[i] else rmin[i]
-            status[i] = "captured" if cap[i] else "safety_breach"
-            t_event[i] = _interp(t - dt_c, rho_prev[i], t, rho[i], level) if k else t
-        done |= cap | brk
-        near = active & ~done & stop_contact & (rho < contact_range)
-        for i in np.flatnonzero(near):
-            if _chassis_touch(batch.get_data(int(i)), *chassis):
-                status[i], t_event[i] = "contact", t
-                done[i] = True
-        tl = active & ~done & (k >= n_max - 1)
-        status[tl] = "time_limit"
-        done |= tl
         # --- laws (on measured errors) and wheel layers
         meas_speed = None
         if meas_ix.size:
@@ -519,6 +397,8 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
         with np.errstate(all="ignore"):
             va, wa = _eval(agent_groups, n, t, rho_m, delta_m, gamma_m, meas_speed)
             vo, wo = _eval(opp_groups, n, t, rho_m, delta_m, gamma_m)
+            if table_ix.size:
+                vo[table_ix], wo[table_ix] = table[k, table_ix, 0], table[k, table_ix, 1]
             vp_cmd = np.where(is_pursuit, va, vo)
             wp_cmd = np.where(is_pursuit, wa, wo)
             ve_cmd = np.where(is_pursuit, vo, va)
@@ -529,8 +409,7 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
             with np.errstate(all="ignore"):
                 lpl, lpr, sat_p = layer_p(vp_cmd, wp_cmd)
                 lel, ler, sat_e = layer_e(ve_cmd, we_cmd)
-            slot = k % depth
-            fifo[slot] = np.stack([lpl, lpr, lel, ler], axis=1)
+            fifo[k % depth] = np.stack([lpl, lpr, lel, ler], axis=1)
             applied = fifo[(k - lat) % depth, np.arange(n)]
             ri = np.flatnonzero(running)
             c = ctrl[ri]
@@ -540,9 +419,7 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
         tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - wheel), -tau_max[:, None],
                              tau_max[:, None]))  # fmt: skip
         peak_tau[ai] = np.maximum(peak_tau[ai], tau[ai].max(axis=1))
-        for i in np.flatnonzero(done):
-            end_time[i] = t
-            active[i] = False
+        active &= ~done
         ri = np.flatnonzero(active)
         if ri.size == 0:
             break
@@ -550,7 +427,7 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
             batch.step(ids=ri, nstep=nsub)
         except SimulationError as err:
             for i in err.ids:
-                status[i] = "error"
+                status[i] = rules.ERROR
                 message[i] = batch.error(int(i)) or str(err)
                 end_time[i] = t
                 active[i] = False
@@ -566,11 +443,10 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
             for j in range(warning.shape[1])
             if warning[i, j, 1]
         }
-        st = status[i]
-        captured = st == "captured" or (st == "contact" and scen[i].role == "pursuit")
+        captured, _ = rules.outcome(status[i], plans[i].role)
         out.append(
             {
-                "status": st,
+                "status": status[i],
                 "message": message[i],
                 "captured": bool(captured),
                 "event_time": float(t_event[i]),
@@ -591,17 +467,11 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
     return out
 
 
-def _interp(t0, r0, t1, r1, level) -> float:
-    if r0 == r1:
-        return t1
-    s = (r0 - level) / (r0 - r1)
-    return t0 + min(1.0, max(0.0, s)) * (t1 - t0)
+class _BatchTouch:
+    """rules.chassis_touch of one simulation of a Batch, as a no-argument callable."""
 
+    def __init__(self, batch: Batch, i: int, g_p: int, g_e: int) -> None:
+        self.batch, self.i, self.g_p, self.g_e = batch, int(i), g_p, g_e
 
-def _chassis_touch(d: mujoco.MjData, g_p: int, g_e: int) -> bool:
-    nc = d.ncon
-    if nc == 0:
-        return False
-    g1 = d.contact.geom1[:nc]
-    g2 = d.contact.geom2[:nc]
-    return bool(np.any(((g1 == g_p) & (g2 == g_e)) | ((g1 == g_e) & (g2 == g_p))))
+    def __call__(self) -> bool:
+        return rules.chassis_touch(self.batch.get_data(self.i), self.g_p, self.g_e)

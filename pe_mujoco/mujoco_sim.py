@@ -18,11 +18,12 @@ hold). It returns a :class:`pe_mujoco.trajectory.Trajectory` sampled at the cont
     pursuer_yaw_rate_rad_s, evader_yaw_rate_rad_s         (N,)
     pursuer_roll_pitch_rad, evader_roll_pitch_rad         (N, 2)
 
-Capture (rho <= capture_radius) and breach (rho <= rho_min) times are interpolated linearly
-between the two control samples that bracket them; chassis contact between the robots ends a
-run with status "contact" (unless pass-through). The hot loop does no name lookups and no
-per-step allocation beyond Python floats: addresses are cached in
-:class:`pe_mujoco.physics.ScenePhysics` and logs are preallocated.
+Every decision (capture radius, control grid, start state, noise, latency, opponent table)
+comes from the episode's :class:`pe_mujoco.episode.EpisodePlan`, and every end check from
+:mod:`pe_mujoco.episode.rules`, which the batched kernel and the composer task use too. The
+hot loop does no name lookups and no per-step allocation beyond Python floats: addresses are
+cached in :class:`pe_mujoco.physics.ScenePhysics` and logs are preallocated. Hooks
+(:class:`pe_mujoco.episode.EpisodeHook`) observe each control (or physics) step.
 
 :class:`pe_mujoco.config.MujocoConfig` (re-exported here) holds the options of the model and
 the wheel layer (``Scenario.mujoco``). :func:`physical_summary` reduces a run to its physical
@@ -35,54 +36,23 @@ import math
 
 import mujoco
 import numpy as np
-from dm_control import mjcf
 
 from controllers.angles import PolarTracker
-from controllers.strategies import BangBang, ConstantTurn, KnotTurnRate, RandomSmooth, Sinusoids
 from pe_mujoco import constants as C
-from pe_mujoco.arena import build_scene
-from pe_mujoco.config import (  # noqa: F401 - MujocoConfig, capture_radius re-exported
+from pe_mujoco.config import (  # noqa: F401 - re-exported
     MujocoConfig,
     capture_radius,
     effective_scenario,
     mujoco_config,
 )
-from pe_mujoco.physics import ScenePhysics
+from pe_mujoco.episode import rules
+from pe_mujoco.episode.plan import build_plan
+from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.trajectory import Trajectory
 from pe_mujoco.wheel_layer import WheelLayer
 
-TWO_PI = 2.0 * math.pi
 #: Warnings after which MuJoCo has reset the simulation: the run is reported "diverged".
-DIVERGENCE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
-#: Opponent strategies whose command depends on time only (evaluated ahead, vectorised).
-OPEN_LOOP_STRATEGIES = (Sinusoids, ConstantTurn, BangBang, RandomSmooth, KnotTurnRate)
-
-
-def scene_for(config: MujocoConfig):
-    """(arena, robots) of :func:`pe_mujoco.arena.build_scene` for ``config``."""
-    return build_scene(
-        floor_friction=config.floor_friction,
-        patches=config.low_friction_patches,
-        pass_through=config.pass_through,
-        motor_kv=config.motor_kv,
-        torque_limit_nm=config.torque_limit_nm,
-        wheel_speed_limit_rad_s=config.wheel_speed_limit_rad_s,
-    )
-
-
-def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
-    """Compile the scene of ``config``; returns (dm_control Physics, ScenePhysics)."""
-    arena, _ = scene_for(config)
-    physics = mjcf.Physics.from_mjcf_model(arena.mjcf_model)
-    return physics, ScenePhysics(physics.model.ptr, physics.data.ptr)
-
-
-def _interp_time(t0, r0, t1, r1, level) -> float:
-    """Time (s) where rho crosses ``level`` between samples (t0, r0) and (t1, r1)."""
-    if r0 == r1:
-        return t1
-    s = (r0 - level) / (r0 - r1)
-    return t0 + min(1.0, max(0.0, s)) * (t1 - t0)
+DIVERGENCE_WARNINGS = tuple(mujoco.mjtWarning(w).name for w in rules.DIVERGENCE_WARNINGS)
 
 
 class Episode:
@@ -90,70 +60,32 @@ class Episode:
 
     ``physics`` (a (dm_control Physics, ScenePhysics) pair from :func:`build_physics`) may
     be passed to reuse a compiled model; it must have been built from the same config.
+    ``hooks`` are :class:`pe_mujoco.episode.EpisodeHook` observers.
     """
 
     def __init__(
-        self, scenario, config: MujocoConfig | None = None, seed: int = 0, physics=None
-    ) -> None:
-        self.config = mujoco_config(scenario) if config is None else config
-        self.scenario = effective_scenario(scenario, self.config)
-        self.seed = int(seed)
-        self.dm_physics, self.sp = build_physics(self.config) if physics is None else physics
-        self.nsub = self.config.substeps(self.sp.timestep)
-        wl_cfg = self.config.wheel_layer_config()
+        self, scenario, config: MujocoConfig | None = None, seed: int = 0, physics=None,
+        hooks=(),
+    ) -> None:  # fmt: skip
+        cfg = mujoco_config(scenario) if config is None else config
+        self.dm_physics, self.sp = build_physics(cfg) if physics is None else physics
+        self.plan = build_plan(scenario, cfg, seed, self.sp.timestep)
+        self.config, self.scenario, self.seed = cfg, self.plan.scenario, self.plan.seed
+        self.nsub = self.plan.nsub
+        wl_cfg = cfg.wheel_layer_config()
         self.layers = {role: WheelLayer(wl_cfg) for role in C.ROLES}
-        self.agent = scenario.make_agent()
-        self.opponent = scenario.make_opponent()
+        self.agent, self.opponent = self.plan.agent, self.plan.opponent
+        self.hooks = list(hooks)
 
     def reset(self) -> None:
-        """Initial state: both robots at their scenario poses, at speed unless at rest."""
-        sc, sp = self.scenario, self.sp
-        mujoco.mj_resetData(sp.model, sp.data)
-        rho, delta, gamma = sc.initial_errors
-        agent_cmd = self.agent.command(0.0, rho, delta, gamma)
-        opp_cmd = self.opponent.command(0.0, rho, delta, gamma)
-        cmds = {C.PURSUER: agent_cmd, C.EVADER: opp_cmd}
-        if sc.role == "evasion":
-            cmds = {C.PURSUER: opp_cmd, C.EVADER: agent_cmd}
-        poses = {C.PURSUER: sc.pursuer.as_tuple(), C.EVADER: sc.evader.as_tuple()}
-        for role in C.ROLES:
-            v0, w0 = (float(c) for c in cmds[role]) if self.config.start_at_speed else (0.0, 0.0)
-            sp.set_planar_state(role, poses[role], v0, w0)
-            self.layers[role].reset(v0, w0)
-        sp.forward()
-
-    def _open_loop_opponent(self, n: int, dt_c: float):
-        """Opponent commands (v, omega) on the control grid, or None.
-
-        A time-only strategy (its command ignores the polar errors) is evaluated once,
-        vectorised, by the strategy itself (numpy over the whole grid costs less than a
-        tenth of a millisecond); its wheel layer still runs in the loop, since an episode
-        usually ends long before t_final.
-        """
-        if (
-            not isinstance(self.opponent, OPEN_LOOP_STRATEGIES)
-            or self.config.measured_opponent_speed
-        ):
-            return None
-        t = np.arange(n) * dt_c
-        zeros = np.zeros(n)
-        v, w = self.opponent.command(t, zeros + 1.0, zeros, zeros)
-        v = np.broadcast_to(np.asarray(v, dtype=float), t.shape)
-        w = np.broadcast_to(np.asarray(w, dtype=float), t.shape)
-        return np.stack([v, w], axis=1).tolist()
+        """The plan's start state (both robots at their poses, rolling unless at rest)."""
+        self.plan.start(self.sp, self.layers)
 
     def run(self) -> Trajectory:
         self.reset()
-        sc, sp, cfg = self.scenario, self.sp, self.config
+        plan, sp = self.plan, self.sp
         m, d = sp.model, sp.data
-        nsub = self.nsub
-        dt_c = nsub * sp.timestep
-        n_max = int(math.floor(sc.t_final / dt_c + 1e-9)) + 1
-        is_pursuit = sc.role == "pursuit"
-        rc = float(sc.capture_radius)
-        rmin = float(sc.rho_min) if (sc.role == "evasion" and sc.rho_min is not None) else -1.0
-        stop_on_contact = cfg.stop_on_contact and not cfg.pass_through
-        measured = cfg.measured_opponent_speed
+        nsub, dt_c, n_max = plan.nsub, plan.control_dt, plan.n_samples
 
         # logs, preallocated
         POL = np.empty((n_max, 3))
@@ -164,35 +96,37 @@ class Episode:
         SAT = np.zeros((n_max, 2))  # agent, opponent
 
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-        agent_role = C.PURSUER if is_pursuit else C.EVADER
-        opp_role = C.EVADER if is_pursuit else C.PURSUER
-        A, O = sp.robots[agent_role], sp.robots[opp_role]
+        A, O = sp.robots[plan.agent_role], sp.robots[plan.opponent_role]
         pa, ea = sp.pursuer.qpos, sp.evader.qpos
         a_ctrl, o_ctrl = A.ctrl_slice.start, O.ctrl_slice.start
         o_v, o_v1 = O.qvel, O.qvel + 1
-        layer_a, layer_o = self.layers[agent_role], self.layers[opp_role]
-        # Plain-float versions of the laws where they exist (numpy scalars cost ~5 us a call).
-        agent_cmd = getattr(self.agent, "command_scalar", self.agent.command)
-        opp_cmd = getattr(self.opponent, "command_scalar", self.opponent.command)
-        opp_table = self._open_loop_opponent(n_max, dt_c)
+        layer_a, layer_o = self.layers[plan.agent_role], self.layers[plan.opponent_role]
+        agent_cmd, opp_cmd = plan.agent_command, plan.opponent_command
+        opp_table = None if plan.open_loop is None else plan.open_loop.tolist()
+        measured = plan.measured_opponent_speed
         polar = PolarTracker().update
-        atan2, hypot = math.atan2, math.hypot
+        atan2, hypot, isfinite = math.atan2, math.hypot, math.isfinite
         step = mujoco.mj_step
-        chassis_p, chassis_e = sp.pursuer.chassis_geom, sp.evader.chassis_geom
+        end_status, DIVERGED = rules.end_status, rules.DIVERGED
+        touching = _Touch(d, sp.pursuer.chassis_geom, sp.evader.chassis_geom)
+        # rules.diverged in plain Python: the divergence warnings' counters (live views)
+        w0, w1, w2, w3 = (d.warning[w] for w in rules.DIVERGENCE_WARNINGS)
 
         # actuation latency: a ring of set points, filled with the initial rolling ones
-        lat = cfg.latency_steps
+        lat = plan.latency_steps
         depth = lat + 1
         fifo = [(ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])] * depth
-        # measurement noise on (x_p, y_p, yaw_p, x_e, y_e, yaw_e), seeded by the run's seed
-        noisy = cfg.pose_noise_m > 0 or cfg.heading_noise_rad > 0
+        # measurement noise on (x_p, y_p, yaw_p, x_e, y_e, yaw_e), seeded by the plan
+        noisy = plan.noise is not None
         if noisy:
-            std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], 2)
-            NOISE = (np.random.default_rng(self.seed).normal(size=(n_max, 6)) * std).tolist()
+            NOISE = plan.noise.tolist()
             polar_meas = PolarTracker().update
+        hooks = self.hooks
+        phys_hooks = [h for h in hooks if h.per_physics_step]
+        for h in hooks:
+            h.start(plan, sp)
 
-        status, t_event = None, None
-        half_step = 0.5 * sp.timestep
+        status = None
         rho_prev = 0.0
         k = 0
         while True:
@@ -206,17 +140,10 @@ class Episode:
             QPOS[k] = qpos
             QVEL[k] = qvel
             POL[k] = (rho, delta, gamma)
-            # --- termination, checked on the sampled state
-            if rho <= rc:
-                status = "captured"
-                t_event = _interp_time(t - dt_c, rho_prev, t, rho, rc) if k else t
-            elif rho <= rmin:
-                status = "safety_breach"
-                t_event = _interp_time(t - dt_c, rho_prev, t, rho, rmin) if k else t
-            elif stop_on_contact and d.ncon and _chassis_touch(d, chassis_p, chassis_e):
-                status, t_event = "contact", t
-            elif k == n_max - 1:
-                status = "time_limit"
+            bad = w0.number or w1.number or w2.number or w3.number
+            status = end_status(plan, k, rho, bad or not isfinite(rho + gamma), touching)
+            if status == DIVERGED:  # no laws on MuJoCo's reset state
+                break
             # --- laws, on the measured errors
             if noisy:
                 z = NOISE[k]
@@ -239,11 +166,11 @@ class Episode:
             CMD[k] = (va, wa, vo, wo)
             if status is not None:
                 CTRL[k] = ctrl
-                k += 1
+                for h in hooks:
+                    h.control_step(k, sp)
                 break
             ca = layer_a(va, wa)  # plain floats already (command_scalar, opp_table)
             co = layer_o(vo, wo)
-            sat_o = co.saturated
             if lat:
                 fifo[k % depth] = (ca.w_left, ca.w_right, co.w_left, co.w_right)
                 wl_a, wr_a, wl_o, wr_o = fifo[(k - lat) % depth]
@@ -256,32 +183,42 @@ class Episode:
             CTRL[k] = ctrl
             if ca.saturated:
                 SAT[k, 0] = 1.0
-            if sat_o:
+            if co.saturated:
                 SAT[k, 1] = 1.0
-            step(m, d, nsub)
+            if hooks:
+                for h in hooks:
+                    h.control_step(k, sp)
+            if phys_hooks:
+                for _ in range(nsub):
+                    step(m, d)
+                    for h in phys_hooks:
+                        h.physics_step(sp)
+            else:
+                step(m, d, nsub)
             rho_prev = rho
             k += 1
-            if d.time < k * dt_c - half_step:
-                # MuJoCo reset the simulation after a NaN / huge acceleration (time went back):
-                # the state is now the model default, not this run's.
-                status, t_event = "diverged", None
-                break
 
-        T = np.arange(k) * dt_c
-        if is_pursuit:
+        t_event = rules.event_time(plan, status, k, rho_prev, rho)
+        # a diverged sample holds MuJoCo's reset state (both robots at the origin): not logged
+        n = max(1, k) if status == rules.DIVERGED else k + 1
+        T = np.arange(n) * dt_c
+        if plan.is_pursuit:
             SAT = SAT[:, [0, 1]]
         else:
             CMD = CMD[:, [2, 3, 0, 1]]
             SAT = SAT[:, [1, 0]]
-        return self._trajectory(k, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event)
+        traj = self._trajectory(n, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event)
+        for h in hooks:
+            for key, value in h.finish(n).items():
+                if isinstance(value, np.ndarray) and value.ndim and len(value) == n:
+                    traj.extra[key] = value
+                else:
+                    traj.meta.setdefault("hooks", {})[key] = value
+        return traj
 
     def _trajectory(self, n, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event):
         sc, sp, cfg = self.scenario, self.sp, self.config
         warnings = sp.warnings()
-        if any(w in warnings for w in DIVERGENCE_WARNINGS):
-            # MuJoCo resets a diverged simulation to the model's default pose (both robots at
-            # the origin, rho = 0), which would otherwise read as a capture.
-            status, t_event = "diverged", None
         T, POL, QPOS, QVEL, CMD, CTRL, SAT = (a[:n] for a in (T, POL, QPOS, QVEL, CMD, CTRL, SAT))
         extra: dict[str, np.ndarray] = {}
         poses = {}
@@ -317,9 +254,7 @@ class Episode:
             extra[f"{role}_roll_pitch_rad"] = np.stack([roll, pitch], axis=1)
         rho, delta, gamma = POL[:, 0].copy(), POL[:, 1].copy(), POL[:, 2].copy()
         reo = np.asarray(self.agent.reorientation_error(rho, delta, gamma), dtype=float)
-        # Chassis contact ends a pursuit as a (physical) capture, an evasion as a breach.
-        captured = status == "captured" or (status == "contact" and sc.role == "pursuit")
-        breached = status == "safety_breach" or (status == "contact" and sc.role == "evasion")
+        captured, breached = rules.outcome(status, sc.role)
         if sc.role == "evasion" and sc.rho_min is not None:
             breached = breached or bool(np.any(rho <= sc.rho_min))
         return Trajectory(
@@ -336,7 +271,7 @@ class Episode:
             captured=captured,
             capture_time=float(t_event) if captured else None,
             safety_violated=breached,
-            breach_time=float(t_event) if status == "safety_breach" else None,
+            breach_time=float(t_event) if status == rules.SAFETY_BREACH else None,
             status=status,
             extra=extra,
             meta={
@@ -354,20 +289,25 @@ class Episode:
         )
 
 
-def _chassis_touch(d, g_p: int, g_e: int) -> bool:
-    n = d.ncon
-    g1 = d.contact.geom1[:n]
-    g2 = d.contact.geom2[:n]
-    return bool(np.any(((g1 == g_p) & (g2 == g_e)) | ((g1 == g_e) & (g2 == g_p))))
+class _Touch:
+    """rules.chassis_touch(d, g_p, g_e) as a no-argument callable (built once per run)."""
+
+    def __init__(self, d, g_p: int, g_e: int) -> None:
+        self.d, self.g_p, self.g_e = d, g_p, g_e
+
+    def __call__(self) -> bool:
+        return rules.chassis_touch(self.d, self.g_p, self.g_e)
 
 
-def simulate_mujoco(scenario, seed: int = 0, config: MujocoConfig | None = None) -> Trajectory:
+def simulate_mujoco(
+    scenario, seed: int = 0, config: MujocoConfig | None = None, hooks=()
+) -> Trajectory:
     """Run ``scenario`` on the MuJoCo robots; see the module docstring for ``extra``.
 
-    ``config`` overrides the scenario's ``mujoco`` table. The simulation is deterministic;
-    ``seed`` is recorded in ``meta`` (seeded opponents take the scenario's own seed).
+    ``config`` overrides ``scenario.mujoco``. Deterministic: ``seed`` draws the measurement
+    noise (seeded opponents take the scenario's own seed) and is recorded in ``meta``.
     """
-    return Episode(scenario, config=config, seed=seed).run()
+    return Episode(scenario, config=config, seed=seed, hooks=hooks).run()
 
 
 def physical_summary(traj: Trajectory) -> dict[str, float]:

@@ -1,23 +1,33 @@
 """dm_control composer tasks: pursuit (agent = pursuer) and evasion (agent = evader).
 
-The agent's action is its unicycle command (v m/s, omega rad/s), bounded by what the wheels
-can do (|v| <= r w_max, |omega| <= 2 r w_max / b); it goes through the agent's wheel layer
-(IK, saturation, rate limits, zero-order hold at the control rate). The opponent follows the
-scenario's scripted strategy through its own wheel layer.
+The task is a third user of the episode definition (pe_mujoco.episode): the same plan (start
+state, control grid, capture radius, seeded noise, latency, opponent table) and the same end
+checks (pe_mujoco.episode.rules) as the serial kernel (pe_mujoco.mujoco_sim), so that
+``law_policy`` in an Environment reproduces ``simulate_mujoco`` step for step (a test holds
+them to 1e-9 m).
 
-Observables (float64, SI units, frames in the names):
+The agent's action is its unicycle command (v m/s, omega rad/s) at the control rate; it goes
+through the agent's wheel layer (hold compensation, rate limits, IK, the saturation policy)
+and the actuation latency FIFO. The opponent follows the scenario's strategy through its own
+wheel layer. An action of the wrong shape, not finite or outside the action spec raises
+:class:`pe_mujoco.errors.ActionError`. The spec bounds what the wheels can reach alone:
+0 <= v <= r w_max and |omega| <= 2 r w_max / b, widened by :data:`ACTION_MARGIN` since the
+laws' commands near capture exceed them (the wheel layer then saturates, as in every runner).
+
+Observables (float64, SI units, frames in the names); poses and errors are the *measured*
+ones (with ``mujoco.pose_noise_m`` / ``heading_noise_rad``), what the laws see:
     polar_errors     (3,) rho m, delta rad, gamma rad (unwrapped across steps, eq. (2))
     pursuer_pose     (3,) x m, y m, yaw rad (world, yaw in (-pi, pi])
     evader_pose      (3,)
     pursuer_velocity_body, evader_velocity_body  (3,) forward m/s, lateral m/s, yaw rate rad/s
-    time             (1,) s
+    opponent_speed   (1,) the opponent's planar speed (m/s), for measured_opponent_speed
+    time             (1,) s, on the control grid: k * control period
 
 Reward per control step:
     pursuit: closing speed -d rho/dt (m/s) plus CAPTURE_BONUS on capture.
     evasion: separation beyond the margin, rho - rho_min (m), and BREACH_PENALTY on a breach.
-Termination: pursuit on capture (rho <= capture radius, or chassis contact between the
-robots unless pass-through), evasion on breach (rho <= rho_min) or capture; both on the time
-limit (the scenario's t_final, via the Environment).
+Termination: the episode rules on the true state (capture, breach, chassis contact,
+divergence); the time limit after the plan's last control step, with discount 1.
 
 :func:`load` builds a composer Environment for any scenario, like ``suite.load``;
 :func:`law_policy` returns the paper's law as a policy (time step -> action).
@@ -25,6 +35,9 @@ limit (the scenario's t_final, via the Environment).
 
 from __future__ import annotations
 
+import math
+
+import mujoco
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
@@ -32,12 +45,11 @@ from dm_env import specs
 
 from controllers.angles import PolarTracker
 from pe_mujoco import constants as C
-from pe_mujoco.mujoco_sim import (
-    MujocoConfig,
-    effective_scenario,
-    mujoco_config,
-    scene_for,
-)
+from pe_mujoco.config import MujocoConfig
+from pe_mujoco.episode import rules
+from pe_mujoco.episode.plan import build_plan
+from pe_mujoco.episode.scene import scene_for
+from pe_mujoco.errors import ActionError
 from pe_mujoco.physics import ScenePhysics
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.wheel_layer import WheelLayer
@@ -46,6 +58,8 @@ from pe_mujoco.wheel_layer import WheelLayer
 CAPTURE_BONUS = 100.0
 #: Reward added on a safety breach or capture (evasion), dimensionless.
 BREACH_PENALTY = -100.0
+#: The action spec's bounds as a multiple of what the wheels reach alone (see above).
+ACTION_MARGIN = 10.0
 
 
 class _PursuitEvasionTask(composer.Task):
@@ -53,40 +67,40 @@ class _PursuitEvasionTask(composer.Task):
 
     agent_role: str = C.PURSUER
 
-    def __init__(self, scenario, config: MujocoConfig | None = None) -> None:
-        self._config = mujoco_config(scenario) if config is None else config
-        self._scenario = effective_scenario(scenario, self._config)
-        cfg = self._config
+    def __init__(self, scenario, config: MujocoConfig | None = None, seed: int = 0) -> None:
+        self._plan = plan = build_plan(scenario, config, seed)
+        cfg = self._config = plan.config
+        self._scenario = plan.scenario
         self._arena, self._robots = scene_for(cfg)
-        self.set_timesteps(control_timestep=cfg.control_dt, physics_timestep=C.TIMESTEP_S)
-        self.opponent_role = C.EVADER if self.agent_role == C.PURSUER else C.PURSUER
-        self._agent_law = scenario.make_agent()
-        self._opponent = scenario.make_opponent()
+        self.set_timesteps(control_timestep=plan.control_dt, physics_timestep=plan.timestep)
+        self.opponent_role = plan.opponent_role
         wl = cfg.wheel_layer_config()
         self._layers = {role: WheelLayer(wl) for role in C.ROLES}
         r = wl.radius
-        self._v_max = r * cfg.wheel_speed_limit_rad_s
-        self._omega_max = 2.0 * r * cfg.wheel_speed_limit_rad_s / wl.track
-        self._polar = PolarTracker()
-        self._errors = np.zeros(3)
-        self._rho_prev = 0.0
+        self._v_max = ACTION_MARGIN * r * cfg.wheel_speed_limit_rad_s
+        self._omega_max = ACTION_MARGIN * 2.0 * r * cfg.wheel_speed_limit_rad_s / wl.track
         self._sp: ScenePhysics | None = None
+        self._k = 0
+        self._true = (0.0, 0.0, 0.0)
+        self._meas = np.zeros(3)
+        self._poses = {C.PURSUER: np.zeros(3), C.EVADER: np.zeros(3)}
+        self._rho_prev = 0.0
         self._status: str | None = None
+        self._needs_forward = False
         self._task_observables = {
-            "polar_errors": observable.Generic(lambda physics: self._errors.copy()),
-            "pursuer_pose": observable.Generic(
-                lambda physics: np.array(self._scene(physics).pose_world(C.PURSUER))
-            ),
-            "evader_pose": observable.Generic(
-                lambda physics: np.array(self._scene(physics).pose_world(C.EVADER))
-            ),
+            "polar_errors": observable.Generic(lambda physics: self._meas.copy()),
+            "pursuer_pose": observable.Generic(lambda physics: self._poses[C.PURSUER].copy()),
+            "evader_pose": observable.Generic(lambda physics: self._poses[C.EVADER].copy()),
             "pursuer_velocity_body": observable.Generic(
                 lambda physics: np.array(self._scene(physics).velocity_body(C.PURSUER))
             ),
             "evader_velocity_body": observable.Generic(
                 lambda physics: np.array(self._scene(physics).velocity_body(C.EVADER))
             ),
-            "time": observable.Generic(lambda physics: np.array([physics.data.time])),
+            "opponent_speed": observable.Generic(
+                lambda physics: np.array([self._scene(physics).speed_world(self.opponent_role)])
+            ),
+            "time": observable.Generic(lambda physics: np.array([self._plan.time(self._k)])),
         }
         for obs in self._task_observables.values():
             obs.enabled = True
@@ -108,6 +122,10 @@ class _PursuitEvasionTask(composer.Task):
     def config(self) -> MujocoConfig:
         return self._config
 
+    @property
+    def plan(self):
+        return self._plan
+
     def action_spec(self, physics):
         return specs.BoundedArray(
             shape=(2,),
@@ -118,76 +136,105 @@ class _PursuitEvasionTask(composer.Task):
         )
 
     def initialize_episode(self, physics, random_state):
-        del random_state  # deterministic initial state from the scenario
-        self._scene(physics)
-        sc = self._scenario
-        rho, delta, gamma = sc.initial_errors
-        agent_cmd = self._agent_law.command(0.0, rho, delta, gamma)
-        opp_cmd = self._opponent.command(0.0, rho, delta, gamma)
-        cmds = {self.agent_role: agent_cmd, self.opponent_role: opp_cmd}
-        poses = {C.PURSUER: sc.pursuer.as_tuple(), C.EVADER: sc.evader.as_tuple()}
-        for role in C.ROLES:
-            v0, w0 = (float(c) for c in cmds[role]) if self._config.start_at_speed else (0, 0)
-            self._sp.set_planar_state(role, poses[role], v0, w0)
-            self._layers[role].reset(v0, w0)
-        self._sp.forward()
-        self._polar.reset()
-        self._update_errors()
-        self._rho_prev = float(self._errors[0])
+        del random_state  # the plan's seed draws the noise; the start state is the scenario's
+        sp = self._scene(physics)
+        self._plan.start(sp, self._layers)
+        # dm_control's reset context ends with a forward pass with actuation disabled, which
+        # leaves actuator_velocity at 0 while the wheels roll: redo it before the first step
+        # (else the servos' first sub-step sees a full speed error, a torque kick).
+        self._needs_forward = True
+        d = sp.data
+        self._fifo = [tuple(d.ctrl[self._ctrl_cols])] * (self._plan.latency_steps + 1)
+        self._polar, self._polar_meas = PolarTracker(), PolarTracker()
+        self._k = 0
         self._status = None
+        self._measure()
+        self._rho_prev = self._true[0]
 
     def before_step(self, physics, action, random_state):
         del random_state
-        sp = self._sp
-        rho, delta, gamma = self._errors
-        t = float(physics.data.time)
-        v_o, w_o = self._opponent.command(t, rho, delta, gamma)
         a = np.asarray(action, dtype=float)
-        for role, (v, w) in ((self.agent_role, (a[0], a[1])), (self.opponent_role, (v_o, w_o))):
-            cmd = self._layers[role](float(v), float(w))
-            sp.set_wheel_command(role, cmd.w_left, cmd.w_right)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise ActionError(f"action {action!r}: expected 2 finite numbers (v m/s, omega rad/s)")
+        if not (0.0 <= a[0] <= self._v_max and abs(a[1]) <= self._omega_max):
+            raise ActionError(
+                f"action (v, omega) = ({a[0]:g}, {a[1]:g}): allowed 0 <= v <= {self._v_max:g} "
+                f"m/s, |omega| <= {self._omega_max:g} rad/s"
+            )
+        plan, sp, k = self._plan, self._sp, self._k
+        if self._needs_forward:
+            mujoco.mj_forward(sp.model, sp.data)
+            self._needs_forward = False
+        vo, wo = plan.opponent_at(k, *self._meas)
+        ca = self._layers[self.agent_role](float(a[0]), float(a[1]))
+        co = self._layers[self.opponent_role](vo, wo)
+        lat = plan.latency_steps
+        setpoints = (ca.w_left, ca.w_right, co.w_left, co.w_right)
+        if lat:
+            self._fifo[k % (lat + 1)] = setpoints
+            setpoints = self._fifo[(k - lat) % (lat + 1)]
+        ctrl = sp.data.ctrl
+        for col, value in zip(self._ctrl_cols, setpoints, strict=True):
+            ctrl[col] = value
 
     def after_step(self, physics, random_state):
         del random_state
-        self._rho_prev = float(self._errors[0])
-        self._update_errors()
-        sc = self._scenario
-        rho = float(self._errors[0])
-        contact = (
-            self._config.stop_on_contact
-            and not self._config.pass_through
-            and self._sp.robots_in_contact()
+        self._rho_prev = self._true[0]
+        self._k += 1
+        self._measure()
+        plan, sp, k = self._plan, self._sp, self._k
+        d = sp.data
+        bad = rules.diverged(
+            math.isfinite(sum(self._true)), [d.warning[w].number for w in rules.DIVERGENCE_WARNINGS]
         )
-        if rho <= sc.capture_radius or (contact and self.agent_role == C.PURSUER):
-            self._status = "captured" if rho <= sc.capture_radius else "contact"
-        elif contact:
-            self._status = "contact"
-        elif sc.role == "evasion" and sc.rho_min is not None and rho <= sc.rho_min:
-            self._status = "safety_breach"
+        self._status = rules.end_status(plan, k, self._true[0], bad, sp.robots_in_contact)
 
     def should_terminate_episode(self, physics):
         return self._status is not None
 
     def get_discount(self, physics):
-        return 0.0 if self._status is not None else 1.0
+        return 0.0 if self._status not in (None, rules.TIME_LIMIT) else 1.0
 
     # --- helpers
     @property
     def status(self) -> str | None:
-        """None while running; "captured", "contact" or "safety_breach" once ended."""
+        """None while running, else the rules' end status (pe_mujoco.episode.rules)."""
         return self._status
+
+    @property
+    def steps(self) -> int:
+        """Control steps taken in this episode."""
+        return self._k
+
+    @property
+    def true_polar_errors(self) -> tuple[float, float, float]:
+        """(rho, delta, gamma) of the true poses (the rules' input), unwrapped."""
+        return self._true
 
     def _scene(self, physics) -> ScenePhysics:
         """The ScenePhysics of ``physics`` (rebuilt when composer recompiled the model)."""
         sp = self._sp
         if sp is None or sp.model is not physics.model.ptr or sp.data is not physics.data.ptr:
             sp = self._sp = ScenePhysics(physics.model.ptr, physics.data.ptr)
+            a, o = sp.robots[self.agent_role], sp.robots[self.opponent_role]
+            self._ctrl_cols = [*a.actuators.tolist(), *o.actuators.tolist()]
         return sp
 
-    def _update_errors(self):
-        xp, yp, thp = self._sp.pose_world(C.PURSUER)
-        xe, ye, the = self._sp.pose_world(C.EVADER)
-        self._errors[:] = self._polar.update(xp, yp, thp, xe, ye, the)
+    def _measure(self):
+        """True and measured (noisy) polar errors and poses at the current sample."""
+        sp = self._sp
+        p, e = sp.pose_world(C.PURSUER), sp.pose_world(C.EVADER)
+        self._true = self._polar.update(*p, *e)
+        noise = self._plan.noise
+        if noise is not None:
+            z = noise[self._k].tolist()
+            p = (p[0] + z[0], p[1] + z[1], p[2] + z[2])
+            e = (e[0] + z[3], e[1] + z[4], e[2] + z[5])
+            self._meas[:] = self._polar_meas.update(*p, *e)
+        else:
+            self._meas[:] = self._true
+        self._poses[C.PURSUER][:] = p
+        self._poses[C.EVADER][:] = e
 
 
 class PursuitTask(_PursuitEvasionTask):
@@ -196,9 +243,9 @@ class PursuitTask(_PursuitEvasionTask):
     agent_role = C.PURSUER
 
     def get_reward(self, physics):
-        closing = (self._rho_prev - float(self._errors[0])) / self.control_timestep
-        bonus = CAPTURE_BONUS if self._status in ("captured", "contact") else 0.0
-        return float(closing + bonus)
+        closing = (self._rho_prev - self._true[0]) / self.control_timestep
+        captured, _ = rules.outcome(self._status, "pursuit")
+        return float(closing + (CAPTURE_BONUS if captured else 0.0))
 
 
 class EvasionTask(_PursuitEvasionTask):
@@ -207,31 +254,32 @@ class EvasionTask(_PursuitEvasionTask):
     agent_role = C.EVADER
 
     def get_reward(self, physics):
-        sep = float(self._errors[0]) - float(self._scenario.rho_min or 0.0)
-        penalty = BREACH_PENALTY if self._status is not None else 0.0
-        return float(sep + penalty)
+        sep = self._true[0] - float(self._scenario.rho_min or 0.0)
+        ended = self._status not in (None, rules.TIME_LIMIT)
+        return float(sep + (BREACH_PENALTY if ended else 0.0))
 
 
-def make_task(scenario, config: MujocoConfig | None = None) -> _PursuitEvasionTask:
+def make_task(scenario, config: MujocoConfig | None = None, seed: int = 0) -> _PursuitEvasionTask:
     """The task of the scenario's role."""
     cls = PursuitTask if scenario.role == "pursuit" else EvasionTask
-    return cls(scenario, config)
+    return cls(scenario, config, seed)
 
 
 def load(name: str, overrides: dict | None = None, seed: int | None = 0, **kw):
     """A composer Environment for scenario ``name`` (built-in name or TOML path).
 
     Overrides are dotted keys (``{"mujoco.pass_through": True}``) or keyword arguments with
-    ``__`` for the dot (``mujoco__pass_through=True``, ``capture_radius=0.1``). The time
-    limit is the scenario's t_final (s).
+    ``__`` for the dot (``mujoco__pass_through=True``, ``capture_radius=0.1``). ``seed``
+    draws the measurement noise (None: the scenario's seed) like ``simulate_mujoco``'s. The
+    episode ends by the task's rules, the time limit included (the plan's last control step).
     """
     ov = dict(overrides or {})
     ov.update({k.replace("__", "."): v for k, v in kw.items()})
     scenario = get_scenario(name, ov or None)
-    task = make_task(scenario)
+    seed = scenario.seed if seed is None else int(seed)
+    task = make_task(scenario, seed=seed)
     return composer.Environment(
         task,
-        time_limit=scenario.t_final,
         random_state=seed,
         strip_singleton_obs_buffer_dim=True,
         raise_exception_on_physics_error=True,
@@ -239,16 +287,18 @@ def load(name: str, overrides: dict | None = None, seed: int | None = 0, **kw):
 
 
 def law_policy(env):
-    """The scenario's law for the agent as a policy: time step -> action (v, omega)."""
-    task = env.task
-    law = task.scenario.make_agent()
-    spec = env.action_spec()
+    """The scenario's law for the agent as a policy: time step -> action (v, omega).
+
+    The same call the serial kernel makes (the plan's plain-float law, on the measured errors,
+    with the opponent's planar speed when ``mujoco.measured_opponent_speed``)."""
+    plan = env.task.plan
 
     def policy(time_step) -> np.ndarray:
         obs = time_step.observation
-        rho, delta, gamma = (float(x) for x in obs["polar_errors"])
-        t = float(np.asarray(obs["time"]).reshape(-1)[0])
-        v, w = law.command(t, rho, delta, gamma)
-        return np.clip(np.array([float(v), float(w)]), spec.minimum, spec.maximum)
+        rho, delta, gamma = obs["polar_errors"].tolist()
+        k = env.task.steps
+        speed = float(np.asarray(obs["opponent_speed"]).reshape(-1)[0])
+        v, w = plan.agent_at(k, rho, delta, gamma, opponent_speed=speed)
+        return np.array([float(v), float(w)])
 
     return policy

@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from controllers.wheels import SATURATION_POLICIES, saturate_wheels
-from pe_mujoco.batch_mujoco import (
-    BatchEpisode,
-    EpisodeOptions,
-    model_key,
-    run_batch,
-    saturate_wheels_batch,
-)
-from pe_mujoco.mujoco_sim import Episode, mujoco_config, physical_summary
+from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch, saturate_wheels_batch
+from pe_mujoco.config import MujocoConfig
+from pe_mujoco.mujoco_sim import Episode, physical_summary
 from pe_mujoco.scenarios import get_scenario
 
 
@@ -44,7 +41,7 @@ def _scenarios():
 def test_batch_reproduces_serial_episode():
     """Same physics (mujoco.batch is bit-identical), same controller: same run."""
     scs = list(_scenarios())
-    eps = [BatchEpisode(s, mujoco_config(s)) for s in scs]
+    eps = [BatchEpisode(s) for s in scs]
     assert len({model_key(e.config) for e in eps}) == 1
     res = run_batch(eps)
     for s, r in zip(scs, res, strict=True):
@@ -61,11 +58,10 @@ def test_batch_reproduces_serial_episode():
 
 def test_latency_and_noise_are_seeded_and_matter():
     s = get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 8.0, "evader.y": -3.0})
-    cfg = mujoco_config(s)
-    base = EpisodeOptions()
-    lat = EpisodeOptions(latency_steps=8)
-    noisy = EpisodeOptions(pose_noise_m=0.05, heading_noise_rad=0.05)
-    r = run_batch([BatchEpisode(s, cfg, o, seed) for o, seed in
+    base = s.mujoco
+    lat = dataclasses.replace(base, latency_steps=8)
+    noisy = dataclasses.replace(base, pose_noise_m=0.05, heading_noise_rad=0.05)
+    r = run_batch([BatchEpisode(s, c, seed) for c, seed in
                    ((base, 0), (lat, 0), (noisy, 1), (noisy, 1), (noisy, 2))])  # fmt: skip
 
     def sig(x):
@@ -75,25 +71,24 @@ def test_latency_and_noise_are_seeded_and_matter():
     assert sig(r[2]) != sig(r[0])
     assert sig(r[2]) == sig(r[3])  # same seed, same noise
     assert sig(r[4]) != sig(r[2])
-    alone = run_batch([BatchEpisode(s, cfg, noisy, 1)])[0]  # independent of the batch
+    alone = run_batch([BatchEpisode(s, noisy, 1)])[0]  # independent of the batch
     assert sig(alone) == sig(r[2])
 
 
 @pytest.mark.parametrize("bad", [{"latency_steps": -1}, {"latency_steps": 1.5},
                                  {"pose_noise_m": -0.1}])  # fmt: skip
 def test_bad_options(bad):
-    with pytest.raises(ValueError, match="episode."):
-        EpisodeOptions(**bad)
+    with pytest.raises(ValueError, match="mujoco."):
+        MujocoConfig(**bad)
 
 
 def test_divergence_is_recorded_not_raised():
     s = get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 1.0, "evader.y": -3.0})
-    cfg = mujoco_config(s)
-    eps = [BatchEpisode(s, cfg), BatchEpisode(s, cfg)]
+    eps = [BatchEpisode(s), BatchEpisode(s)]
     # a NaN initial heading makes the first simulation non-finite at once
     bad = get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 1.0, "evader.y": -3.0})
     object.__setattr__(bad.pursuer, "theta", float("nan"))
-    eps[0] = BatchEpisode(bad, cfg)
+    eps[0] = BatchEpisode(bad)
     r = run_batch(eps)
     assert r[0]["status"] in ("diverged", "error")
     assert r[1]["status"] == "time_limit"
@@ -109,8 +104,7 @@ def test_serial_latency_and_noise_match_batch(ov):
     s = get_scenario(
         "pursuit-case2", {"capture_radius": 0.1, "t_final": 8.0, "evader.y": -3.0, **ov}
     )
-    cfg = mujoco_config(s)
-    (r,) = run_batch([BatchEpisode(s, cfg, seed=4)])
+    (r,) = run_batch([BatchEpisode(s, seed=4)])
     tr = Episode(s, seed=4).run()
     nominal = Episode(get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 8.0,
                                                      "evader.y": -3.0}), seed=4).run()  # fmt: skip

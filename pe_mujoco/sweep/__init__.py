@@ -45,7 +45,8 @@ pe_mujoco.scenarios and pe_mujoco.mujoco_sim.MujocoConfig), plus these sweep key
                           (eq. (2)). Keys not given keep the base's value.
     episode.latency_steps, episode.pose_noise_m, episode.heading_noise_rad
                           actuation latency (control steps) and pose-measurement noise
-                          (m, rad), MuJoCo only (pe_mujoco.batch_mujoco.EpisodeOptions)
+                          (m, rad), MuJoCo only: the old names of the mujoco.* options of
+                          the same name (pe_mujoco.config.MujocoConfig); ids unchanged
     gains.preset          "conservative": the agent's c0, c, k, eta from
                           controllers.conditions.conservative_{pursuit,evasion}_gains (so
                           Theorem 2/3 hold and T2 exists); "as-is" (default) keeps them

@@ -62,7 +62,7 @@ def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
 def _run_mujoco(tasks: list[EpisodeTask], nthread: int) -> list[dict[str, Any]]:
     from pe_mujoco.batch_mujoco import BatchEpisode, run_batch
 
-    eps = [BatchEpisode(t.scenario, t.config, t.options, t.seed) for t in tasks]
+    eps = [BatchEpisode(t.scenario, t.config, t.seed) for t in tasks]
     return run_batch(eps, nthread=nthread)
 
 

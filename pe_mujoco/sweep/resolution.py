@@ -3,7 +3,6 @@ and its stable identity."""
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -37,8 +36,7 @@ class EpisodeTask:
     model: str
     scenario: Any  # pe_mujoco.scenarios.Scenario
     seed: int
-    options: Any  # pe_mujoco.batch_mujoco.EpisodeOptions (mujoco) or None
-    config: Any = None  # MujocoConfig (mujoco)
+    config: Any = None  # MujocoConfig (mujoco): scenario.mujoco
     theta_e: float = 0.0
 
 
@@ -54,6 +52,10 @@ def episode_id(scenario_dict: dict, model: str, options: dict, seed: int) -> str
         separators=(",", ":"),
     )
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+#: The MuJoCo options old sweep specs gave as ``episode.*`` keys.
+NOISE_OPTIONS = ("latency_steps", "pose_noise_m", "heading_noise_rad")
 
 
 class Resolver:
@@ -77,6 +79,13 @@ class Resolver:
         margin = merged.pop("gains.margin", 1.5)
         overrides = dict(merged)
         overrides["seed"] = seed
+        if model == "mujoco":  # old specs' episode.* keys are the mujoco.* options
+            for key, value in ep.items():
+                if overrides.setdefault(f"mujoco.{key}", value) != value:
+                    raise ScenarioError(
+                        f"episode.{key}={value!r} and mujoco.{key}="
+                        f"{overrides[f'mujoco.{key}']!r}: give one (episode.{key} is the old name)"
+                    )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             data = apply_overrides(self.base, overrides)
@@ -105,24 +114,22 @@ class Resolver:
                     **_conservative(sc, to_float("gains.margin", margin)),
                 }
             sc = scenario_from_dict(data, spec.name)
-        options = None
         config = None
         if model == "mujoco":
-            from pe_mujoco.batch_mujoco import EpisodeOptions
-
-            try:
-                options = EpisodeOptions(**ep)
-                config = sc.mujoco  # validated when the scenario was built
-            except TypeError as e:
-                raise ScenarioError(f"episode options: {e}") from None
+            config = sc.mujoco  # validated when the scenario was built
         elif any(v for v in ep.values()):
             raise ScenarioError(
                 f"episode.{next(k for k, v in ep.items() if v)}: latency and pose noise apply "
                 "to model 'mujoco' only: allowed 0 for model 'kinematic'"
             )
-        opt_dict = dataclasses.asdict(options) if options is not None else {}
-        eid = episode_id(sc.to_dict(), model, opt_dict, seed)
-        return EpisodeTask(eid, model, sc, seed, options, config, float(theta_e))
+        sc_dict, opt_dict = sc.to_dict(), {}
+        if model == "mujoco":
+            # hashed where the old episode.* options were, so old specs' ids still resume
+            opt_dict = {k: getattr(config, k) for k in NOISE_OPTIONS}
+            for k in NOISE_OPTIONS:
+                sc_dict["mujoco"].pop(k, None)
+        eid = episode_id(sc_dict, model, opt_dict, seed)
+        return EpisodeTask(eid, model, sc, seed, config, float(theta_e))
 
 
 def _conservative(sc, margin: float) -> dict[str, float]:

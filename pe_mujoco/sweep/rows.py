@@ -53,7 +53,6 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
     if t.model == "mujoco":
         rc = max(rc, t.config.min_capture_radius)
     report = sc.conditions()
-    ep = dataclasses.asdict(t.options) if t.options is not None else {}
     row = {
         "episode_id": t.episode_id, "sweep": spec.name, "model": t.model, "seed": t.seed,
         "role": sc.role, "law": sc.law.kind, "opponent": sc.opponent.kind,
@@ -70,8 +69,8 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
         "max_linear_acceleration": _num(cfg["max_linear_acceleration"]),
         "max_angular_acceleration": _num(cfg["max_angular_acceleration"]),
         "ik_radius_scale": cfg["ik_radius_scale"], "ik_track_scale": cfg["ik_track_scale"],
-        "latency_steps": ep.get("latency_steps", 0), "pose_noise_m": ep.get("pose_noise_m", 0.0),
-        "heading_noise_rad": ep.get("heading_noise_rad", 0.0),
+        "latency_steps": cfg["latency_steps"], "pose_noise_m": cfg["pose_noise_m"],
+        "heading_noise_rad": cfg["heading_noise_rad"],
     }  # fmt: skip
     for key in spec.axes:
         row[f"p:{key}"] = _fmt(params.get(key, t.seed if key == "seed" else t.model))

@@ -1,0 +1,14 @@
+"""One definition of a MuJoCo episode: the plan (what runs) and the rules (how it ends).
+
+:mod:`pe_mujoco.episode.plan` builds an :class:`EpisodePlan` from a scenario and a seed;
+:mod:`pe_mujoco.episode.rules` holds the status vocabulary and the end checks;
+:mod:`pe_mujoco.episode.scene` compiles the scene; :mod:`pe_mujoco.episode.hooks` is the
+per-step extension point. The serial kernel (pe_mujoco.mujoco_sim), the batched kernel
+(pe_mujoco.batch_mujoco) and the composer task (pe_mujoco.tasks) are thin users.
+"""
+
+from pe_mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.episode.plan import EpisodePlan, build_plan, write_start
+from pe_mujoco.episode.scene import build_physics, scene_for
+
+__all__ = ["EpisodeHook", "EpisodePlan", "build_physics", "build_plan", "scene_for", "write_start"]
