@@ -41,24 +41,16 @@ from pathlib import Path
 from typing import Any
 
 from controllers.angles import polar_errors_wrapped
-from controllers.baselines import HalfGlobalPursuit, PurePursuit
 from controllers.conditions import ConditionReport, check_evasion, check_pursuit
-from controllers.evasion import EvasionGains, EvasionLaw
-from controllers.pursuit import PursuitGains, PursuitLaw
-from controllers.strategies import (
-    BangBang,
-    ConstantTurn,
-    KnotTurnRate,
-    RandomSmooth,
-    Sinusoids,
-    TanhLOS,
-)
+from controllers.evasion import EvasionGains
+from controllers.pursuit import PursuitGains
 from pe_mujoco.config import MujocoConfig
 from pe_mujoco.errors import UserError
+from pe_mujoco.registry import LAWS, OPPONENTS, law_kinds
 
 ROLES = ("pursuit", "evasion")
-LAW_KINDS = {"pursuit": ("global", "half-global", "pure-pursuit"), "evasion": ("global",)}
-OPPONENT_KINDS = ("sinusoids", "tanh-los", "constant", "bang-bang", "random", "knots")
+LAW_KINDS = {role: law_kinds(role) for role in ROLES}
+OPPONENT_KINDS = tuple(OPPONENTS)
 
 
 class ScenarioError(UserError):
@@ -200,34 +192,12 @@ class Scenario:
         return EvasionGains(self.law.epsilon, self.law.c0, self.law.c, self.law.k, self.rho_min)
 
     def make_agent(self):
-        """The agent's law: ``command(t, rho, delta, gamma) -> (v, omega)``."""
-        L = self.law
-        if self.role == "evasion":
-            return EvasionLaw(self.evasion_gains(), self.opponent.speed)
-        if L.kind == "global":
-            return PursuitLaw(self.pursuit_gains(), self.opponent.speed)
-        if L.kind == "half-global":
-            return HalfGlobalPursuit(
-                self.opponent.speed, L.epsilon, L.c0, L.c, L.v_max, L.omega_cap
-            )
-        speed = L.speed if L.speed is not None else (1 + L.epsilon) * self.opponent.speed
-        return PurePursuit(speed=speed, gain=L.gain)
+        """The agent's law (controllers.policy.Law) of kind law.kind (pe_mujoco.registry)."""
+        return LAWS[self.law.kind].build(self)
 
     def make_opponent(self):
-        """The opponent's strategy: ``command(t, rho, delta, gamma) -> (v, omega)``."""
-        o = self.opponent
-        if o.kind == "sinusoids":
-            return Sinusoids(o.speed, o.sin_terms, o.cos_terms)
-        if o.kind == "tanh-los":
-            return TanhLOS(o.speed, o.gain, o.switch_off_time)
-        if o.kind == "constant":
-            return ConstantTurn(o.speed, o.omega0)
-        if o.kind == "bang-bang":
-            return BangBang(o.speed, o.amplitude, o.period)
-        bound = self.omega_max if o.omega_bound is None else o.omega_bound
-        if o.kind == "knots":
-            return KnotTurnRate(o.speed, o.knots, o.knot_dt, bound, o.interpolation)
-        return RandomSmooth(o.speed, bound, self.seed, o.n_terms, o.max_frequency)
+        """The opponent's strategy (controllers.policy.Strategy), pe_mujoco.registry."""
+        return OPPONENTS[self.opponent.kind].build(self)
 
     def conditions(self) -> ConditionReport | None:
         """The theorem's sufficient conditions for the global law, else None."""
@@ -247,15 +217,7 @@ class Scenario:
 
     def breakpoints(self) -> list[float]:
         """Times (s) where the opponent's strategy switches (for exact integration)."""
-        o = self.opponent
-        pts: list[float] = []
-        if o.kind == "tanh-los" and o.switch_off_time is not None:
-            pts.append(o.switch_off_time)
-        if o.kind == "bang-bang":
-            n = int(self.t_final / (0.5 * o.period))
-            pts.extend(0.5 * o.period * i for i in range(1, n + 1))
-        if o.kind == "knots" and o.knots:
-            pts.extend(self.make_opponent().switch_times(self.t_final))
+        pts = OPPONENTS[self.opponent.kind].switch_times(self, self.make_opponent())
         return [p for p in pts if 0.0 < p < self.t_final]
 
     def to_dict(self) -> dict[str, Any]:

@@ -32,12 +32,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from controllers.strategies import BangBang, ConstantTurn, KnotTurnRate, RandomSmooth, Sinusoids
 from pe_mujoco import constants as C
 from pe_mujoco.config import MujocoConfig, capture_radius, effective_scenario, mujoco_config
-
-#: Opponent strategies whose command depends on time only (evaluated ahead, vectorised).
-OPEN_LOOP_STRATEGIES = (Sinusoids, ConstantTurn, BangBang, RandomSmooth, KnotTurnRate)
+from pe_mujoco.registry import OPPONENTS
 
 
 @dataclass
@@ -178,19 +175,19 @@ def build_plan(
         # Plain-float versions of the laws where they exist (numpy scalars cost ~5 us a call).
         agent_command=getattr(agent, "command_scalar", agent.command),
         opponent_command=getattr(opponent, "command_scalar", opponent.command),
-        open_loop=_open_loop(opponent, cfg, last + 1, dt_c),
+        open_loop=_open_loop(sc, opponent, cfg, last + 1, dt_c),
         noise=_noise(cfg, int(seed), last + 1),
         start_commands=start,
     )
 
 
-def _open_loop(opponent, cfg: MujocoConfig, n: int, dt_c: float) -> np.ndarray | None:
+def _open_loop(sc, opponent, cfg: MujocoConfig, n: int, dt_c: float) -> np.ndarray | None:
     """Opponent commands (v, omega) on the control grid for a time-only strategy, else None.
 
     Evaluated once, vectorised, by the strategy itself (numpy over the whole grid costs less
     than a tenth of a millisecond); its wheel layer still runs in the loop.
     """
-    if not isinstance(opponent, OPEN_LOOP_STRATEGIES) or cfg.measured_opponent_speed:
+    if not OPPONENTS[sc.opponent.kind].time_only or cfg.measured_opponent_speed:
         return None
     t = np.arange(n) * dt_c
     zeros = np.zeros(n)
