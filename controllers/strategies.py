@@ -299,9 +299,12 @@ class KnotTurnRateBatch:
         self._v = np.full(n, float(self.speed))
 
     def take(self, ix) -> KnotTurnRateBatch:
-        return KnotTurnRateBatch(
-            self.speed, self.knots[ix], self.knot_dt, self.omega_max[ix], self.interpolation
-        )
+        out = object.__new__(KnotTurnRateBatch)  # rows of saturated knots: no clip again
+        out.speed, out.knot_dt, out.interpolation = self.speed, self.knot_dt, self.interpolation
+        out.knots, out.omega_max = self.knots[ix], self.omega_max[ix]
+        n, k = out.knots.shape
+        out._flat, out._base, out._v = out.knots.ravel(), np.arange(n) * k, self._v[ix]
+        return out
 
     def command(self, t, rho, delta, gamma):
         n, k = self.knots.shape

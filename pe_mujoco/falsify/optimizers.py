@@ -6,7 +6,9 @@
                parallel workers), Array parametrization bounded to [-1, 1]. Not NGOpt: for
                some budgets its portfolio picks a scipy method run in a helper thread that
                keeps the interpreter from exiting.
-    random     uniform samples in the box (the baseline every search is compared with).
+    random     uniform samples in the box (the baseline every search is compared with),
+               drawn RANDOM_BATCH at a time whatever the population: nothing is sequential
+               in random sampling, and large batches are what the batch integrator is fast at.
 
 ``ask()`` returns one generation (population points); ``tell(xs, fs)`` takes their
 robustness values (lower = closer to breaking). Determinism matters: an interrupted search
@@ -19,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from pe_mujoco.scenarios import ScenarioError
+
+RANDOM_BATCH = 256
 
 
 class RandomSampler:
@@ -102,5 +106,5 @@ def make_optimizer(name: str, dim: int, population: int, seed: int, budget: int)
     if name == "nevergrad":
         return NevergradOpt(dim, population, seed, budget)
     if name == "random":
-        return RandomSampler(dim, population, seed)
+        return RandomSampler(dim, max(population, RANDOM_BATCH), seed)
     raise ScenarioError(f"optimizer={name!r}: allowed cma, nevergrad, random")

@@ -1,0 +1,102 @@
+"""Falsification benchmark: the issue's three performance figures, and the optimiser comparison.
+
+    python experiments/bench_falsify.py                 # all three targets
+    python experiments/bench_falsify.py --only kinematic|mujoco
+    python experiments/bench_falsify.py --compare       # cma vs nevergrad vs random, 3 seeds
+
+Targets (issue 12): a kinematic search of 2,000 evaluations within 2 minutes on this 2-core
+machine; a MuJoCo search of 300 evaluations within 10 minutes; at equal budget the search finds
+a strictly worse case (lower robustness) than random sampling on study (a). Each line prints
+the measured wall time, the target and their ratio (< 1 meets it). Wall times depend on the
+machine's load: say whether it was shared when quoting them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from pe_mujoco.falsify import load_spec  # noqa: E402
+from pe_mujoco.falsify.search import run_search  # noqa: E402
+from pe_mujoco.falsify.spec import Problem  # noqa: E402
+
+STUDIES = ROOT / "experiments" / "studies"
+
+
+def _search(spec_path: Path, model: str, optimizer: str, budget: int, workers: int, seed: int,
+            out: Path, **over):  # fmt: skip
+    spec = load_spec(spec_path, models=[model], budget=budget, seed=seed, **over)
+    problem = Problem(spec)
+    t0 = time.perf_counter()
+    res = run_search(problem, model, optimizer, budget, out / f"{model}-{optimizer}-{seed}.csv",
+                     workers=workers)  # fmt: skip
+    return time.perf_counter() - t0, res
+
+
+def bench_kinematic(workers: int, out: Path) -> None:
+    spec = STUDIES / "falsify_tightness.toml"
+    wall, res = _search(spec, "kinematic", "cma", 2000, workers, 0, out)
+    wall_r, rnd = _search(spec, "kinematic", "random", 2000, workers, 0, out)
+    best, best_r = res.ranked()[0]["robustness"], rnd.ranked()[0]["robustness"]
+    print(
+        f"kinematic search, 2000 evaluations, {workers} workers: {wall:.1f} s "
+        f"(target 120 s, ratio {wall / 120:.2f}); {2000 / wall:.1f} evaluations/s"
+    )
+    print(f"random sampling,  2000 evaluations, {workers} workers: {wall_r:.1f} s")
+    print(f"study (a) capture-time: best robustness 1 - T/T2: search {best:.6f}, random "
+          f"{best_r:.6f} -> search {'strictly worse case' if best < best_r else 'NOT worse'} "
+          f"(T/T2 {1 - best:.4f} vs {1 - best_r:.4f})")  # fmt: skip
+
+
+def bench_mujoco(workers: int, out: Path) -> None:
+    spec = STUDIES / "falsify_tightness_mujoco.toml"
+    wall, res = _search(spec, "mujoco", "cma", 300, workers, 0, out)
+    best = res.ranked()[0]["robustness"]
+    print(f"MuJoCo search, 300 evaluations, {workers} workers: {wall:.1f} s (target 600 s, "
+          f"ratio {wall / 600:.2f}); best robustness {best:.6f}")  # fmt: skip
+
+
+def compare(workers: int, out: Path, budget: int, seeds: int) -> None:
+    spec = STUDIES / "falsify_tightness.toml"
+    print(f"optimisers on study (a) capture-time, budget {budget}, seeds 0..{seeds - 1}:")
+    for opt in ("cma", "nevergrad", "random"):
+        vals, walls = [], []
+        for s in range(seeds):
+            wall, res = _search(spec, "kinematic", opt, budget, workers, s, out)
+            vals.append(res.ranked()[0]["robustness"])
+            walls.append(wall)
+        print(
+            f"  {opt:10s} best 1 - T/T2 per seed {', '.join(f'{v:.5f}' for v in vals)}; "
+            f"median {statistics.median(vals):.5f}; median wall {statistics.median(walls):.1f} s"
+        )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--only", choices=("kinematic", "mujoco"))
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--compare", action="store_true", help="compare the optimisers instead")
+    ap.add_argument("--budget", type=int, default=600, help="--compare: budget per search")
+    ap.add_argument("--seeds", type=int, default=3, help="--compare: seeds per optimiser")
+    ap.add_argument("--out", type=Path, default=None, help="keep the tables here")
+    a = ap.parse_args()
+    out = a.out or Path(tempfile.mkdtemp(prefix="bench_falsify_"))
+    out.mkdir(parents=True, exist_ok=True)
+    if a.compare:
+        compare(a.workers, out, a.budget, a.seeds)
+        return
+    if a.only in (None, "kinematic"):
+        bench_kinematic(a.workers, out)
+    if a.only in (None, "mujoco"):
+        bench_mujoco(a.workers, out)
+
+
+if __name__ == "__main__":
+    main()
