@@ -1,7 +1,10 @@
 """Ask/tell optimisers over the box [-1, 1]^D, each deterministic given its seed.
 
     cma        CMA-ES (the ``cma`` package, N. Hansen): x0 = 0, sigma0 = 0.5, box bounds
-               through cma's BoundTransform, popsize = population.
+               through cma's BoundTransform, popsize = population. The centre x0 itself
+               (zero turn rate: the opponent holds its heading; searched keys at the middle
+               of their range) is injected as the first candidate: a search that never
+               evaluates the obvious input can lose to it (study (a) did, without it).
     nevergrad  nevergrad's TwoPointsDE (differential evolution; population = the number of
                parallel workers), Array parametrization bounded to [-1, 1]. Not NGOpt: for
                some budgets its portfolio picks a scipy method run in a helper thread that
@@ -51,6 +54,7 @@ class CMA:
         opts = {"bounds": [-1.0, 1.0], "popsize": population, "seed": seed + 1,
                 "verbose": -9, "CMA_stds": None}  # fmt: skip  # seed 0 would mean "random"
         self.es = cma.CMAEvolutionStrategy(np.zeros(max(dim, 2)), 0.5, opts)
+        self.es.inject([np.zeros(max(dim, 2))], force=True)
         self.dim = dim
         self.state = np.random.get_state()  # noqa: NPY002 - cma's own generator
         np.random.set_state(saved)  # noqa: NPY002

@@ -21,6 +21,7 @@ MuJoCo search already evaluates with the run service (exact replay, same seed).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -134,7 +135,11 @@ def falsify(
                 f"robustness {ex['robustness']!r} ({prop.robustness_unit}); replay with:\n"
                 f"pe-mujoco run {toml} --model {model}"
             )
-            toml.write_text(scenario_toml(sc, header))
+            desc = (
+                f"worst {prop.name} found by pe-mujoco falsify {spec.name} ({model}, "
+                f"{spec.optimizer}, seed {spec.seed}, {len(res.rows)} evaluations)"
+            )
+            toml.write_text(scenario_toml(dataclasses.replace(sc, description=desc), header))
             replay_sc = get_scenario(toml)
             rep = exact_value(problem, replay_sc, model)
             with warnings.catch_warnings():
