@@ -47,9 +47,41 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+#: What each [law] key means and which law kind reads it (the file accepts them all).
+LAW_KEYS = {
+    "epsilon": ("global, half-global", "kinematic advantage (-): v >= (1 + eps) v_opponent"),
+    "c0": ("global, half-global", "saturation gain in tanh(c0 delta) (1/rad)"),
+    "c": ("global, half-global", "terminal gain of the c/rho turn-rate term (m/s)"),
+    "k": ("global", "exponential gain (1/s)"),
+    "eta": ("global", "(rad) null: the largest allowed by eq. (eta)"),
+    "v_max": ("half-global", "speed cap (m/s)"),
+    "omega_cap": ("half-global", "turn-rate cap (rad/s)"),
+    "gain": ("pure-pursuit", "omega = gain * gamma (1/s)"),
+    "speed": ("pure-pursuit", "constant speed (m/s); null: (1 + epsilon) v_opponent"),
+}
+
+
 def cmd_show(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from pe_mujoco.config import capture_radius
+
     s = build_scenario(args.scenario, args.set, args.seed)
-    print(json.dumps(s.to_dict(), indent=2, default=str))
+    data = s.to_dict()
+    data["mujoco"] = dataclasses.asdict(s.mujoco)  # every option in effect, defaults included
+    print(json.dumps(data, indent=2, default=str))
+    kind = s.law.kind
+    print(f"law keys (kind {kind!r} reads the marked ones):")
+    for key, (kinds, meaning) in LAW_KEYS.items():
+        used = "*" if kind in kinds.split(", ") else " "
+        print(f"  {used} {key:10s} {kinds:20s} {meaning}")
+    cfg = s.mujoco
+    print(
+        f"MuJoCo runs: capture radius max({s.capture_radius:g}, mujoco.min_capture_radius "
+        f"{cfg.min_capture_radius:g}) = {capture_radius(s):g} m, control {cfg.control_rate_hz:g} "
+        f"Hz, saturation {cfg.saturation_policy!r}, floor friction {cfg.floor_friction:g}, "
+        f"pass_through {str(cfg.pass_through).lower()}"
+    )
     print(f"initial (rho, delta, gamma) = {s.initial_errors}")
     report = s.conditions()
     if report is not None:
@@ -70,9 +102,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--speed={args.speed}: allowed > 0 (1 = real time, 10 = 10x faster)")
     opts = {"fps": args.fps, "width": width, "height": height, "camera": args.camera,
             "speed": args.speed}  # fmt: skip
+    for flag, path in (("--rrd", args.rrd), ("--video", args.video)):
+        if path is not None:
+            _writable_folder(flag, Path(path).parent)
+    _writable_folder("--out", out)
     run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video,
                video_options=opts)  # fmt: skip
     return 0
+
+
+def _writable_folder(flag: str, folder: Path) -> None:
+    """Create ``folder`` now, so that a bad output path fails before any computing."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise CliError(f"{flag}: cannot create the folder {str(folder)!r}: {e.strerror}") from None
+    import os
+
+    if not os.access(folder, os.W_OK):
+        raise CliError(f"{flag}: the folder {str(folder)!r} is not writable")
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -87,6 +135,8 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from pe_mujoco.reproduce import reproduce
+
+    _writable_folder("--out", Path(args.out))
 
     reproduce(
         Path(args.out),
@@ -107,7 +157,22 @@ def cmd_view(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise CliError(f"recording {str(path)!r} does not exist")
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    if _headless():
+        raise CliError(
+            f"no display here (DISPLAY and WAYLAND_DISPLAY unset): open {str(path)!r} in the web "
+            f"viewer https://app.rerun.io (drag the file in), or inspect it here with "
+            f"'rerun rrd print {path}' / 'rerun rrd stats {path}'"
+        )
     return subprocess.call([exe, str(path)])
+
+
+def _headless() -> bool:
+    """No window can open: Linux (or BSD) with neither an X11 nor a Wayland display."""
+    import os
+
+    if not sys.platform.startswith(("linux", "freebsd", "openbsd")):
+        return False
+    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -154,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
             action="append",
             metavar="KEY=VALUE",
             help="override a scenario key with a dotted name, e.g. capture_radius=0.05, "
-            "law.k=0.5, evader.theta=pi/4, mujoco.friction=0.3 (repeatable)",
+            "law.k=0.5, evader.theta=pi/4, mujoco.floor_friction=0.3 (repeatable)",
         )
         sp.add_argument("--seed", type=int, default=None, help="random seed (default: scenario's)")
 
@@ -172,15 +237,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     scenario_args(sp)
     sp.add_argument("--model", choices=MODELS, default="kinematic",
-                    help="ideal unicycles, MuJoCo robots, or both with a comparison")  # fmt: skip
+                    help="ideal unicycles, MuJoCo robots, or both with a comparison "
+                    "(default kinematic)")  # fmt: skip
     sp.add_argument("--out", metavar="DIR", help="output folder (default out/SCENARIO)")
     sp.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper layout)")
-    sp.add_argument("--rrd", type=Path, metavar="FILE", help="write a rerun recording (.rrd)")
+    sp.add_argument("--rrd", type=Path, metavar="FILE",
+                    help="write a rerun recording (.rrd); a relative FILE is taken from the "
+                    "working folder, like --out (not inside --out)")  # fmt: skip
     sp.add_argument(
         "--video",
         type=Path,
         metavar="FILE",
-        help="render an .mp4 (of the MuJoCo run if any, else the kinematic one)",
+        help="render an .mp4 (of the MuJoCo run if any, else the kinematic one); a relative "
+        "FILE is taken from the working folder, like --out (not inside --out)",
     )
     sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
     sp.add_argument("--speed", type=float, default=None,
@@ -222,7 +291,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_falsify(sub)
 
-    sp = sub.add_parser("bench", help="throughput of our episode loop against a bare mj_step loop")
+    sp = sub.add_parser(
+        "bench",
+        help="throughput of our episode loop against a bare mj_step loop (options go to "
+        "experiments/bench.py: pe-mujoco bench --help)",
+    )
     sp.add_argument(
         "bench_args", nargs=argparse.REMAINDER, help="arguments for experiments/bench.py"
     )
@@ -245,7 +318,11 @@ def _plain_warning_once(message, category, filename, lineno, file=None, line=Non
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # everything after 'bench' is the benchmark script's own
+        args = argparse.Namespace(command="bench", func=cmd_bench, bench_args=argv[1:])
+    else:
+        args = parser.parse_args(argv)
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*sufficient conditions violated.*")

@@ -1,11 +1,14 @@
 """Kinematic reference vs MuJoCo run: how far the physical robots are from the ideal.
 
 :func:`compare` takes two :class:`pe_mujoco.trajectory.Trajectory` of the same scenario and
-returns (units in the keys): capture-time difference (s) and ratio, max and RMS distance (m)
-between the two pursuer paths and between the two evader paths at equal times over the
-common span, delta and gamma (rad) at capture (or at the end) in each, and the minimum-range
-difference (m). Paths are compared on the MuJoCo run's time samples within the common span,
-with the kinematic path linearly interpolated (its 10 ms grid keeps that error ~1e-5 m).
+returns (units in the keys): each run's status and whether they ended by the same event
+(``same_event``; a chassis contact is not a capture, so their times are then not compared:
+``note`` says why), capture-time difference (s) and ratio where both captured, max and
+RMS distance (m) between the two pursuer paths and between the two evader paths at equal
+times over the common span, delta and gamma (rad) at capture (or at the end) in each, and
+the minimum-range difference (m). Paths are compared on the MuJoCo run's time samples
+within the common span, with the kinematic path linearly interpolated (its 10 ms grid keeps
+that error ~1e-5 m).
 """
 
 from __future__ import annotations
@@ -23,6 +26,13 @@ def _end_time(tr: Trajectory) -> float:
     return float(tr.t[-1])
 
 
+def _event(tr: Trajectory) -> str:
+    """How a run ended, e.g. 'captured at 7.18 s', 'contact at 6.51 s (rho 0.456 m)'."""
+    t = _end_time(tr)
+    extra = f" (rho {float(tr.rho[-1]):.3g} m)" if tr.status == "contact" else ""
+    return f"{tr.status} at {t:.4g} s{extra}"
+
+
 def compare(kin: Trajectory, phys: Trajectory) -> dict[str, float | bool | None]:
     """Differences of ``phys`` from ``kin`` (see module docstring)."""
     out: dict[str, float | bool | None] = {}
@@ -31,7 +41,17 @@ def compare(kin: Trajectory, phys: Trajectory) -> dict[str, float | bool | None]
     out["captured_mujoco"] = bool(phys.captured)
     out["capture_time_kinematic_s"] = tc_k
     out["capture_time_mujoco_s"] = tc_p
-    if tc_k is not None and tc_p is not None:
+    # A chassis contact (status "contact") also ends a pursuit, but it is not the capture
+    # event (rho <= capture radius): the two end times measure different things.
+    out["status_kinematic"], out["status_mujoco"] = kin.status, phys.status
+    out["same_event"] = kin.status == phys.status
+    out["note"] = None
+    if not out["same_event"]:
+        out["note"] = (
+            f"different events: kinematic {_event(kin)}, MuJoCo {_event(phys)}; "
+            "end times not compared"
+        )
+    if tc_k is not None and tc_p is not None and out["same_event"]:
         out["capture_time_diff_s"] = float(tc_p - tc_k)
         out["capture_time_ratio"] = float(tc_p / tc_k)
     else:

@@ -384,10 +384,13 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory) -> None:
             labels=[f"{label} ({key}) t={t_ev:.2f} s"],
         ),
     )
-    text = [
-        f"{key}: start ({traj.role})",
-        f"{key}: {label} at t = {t_ev:.3f} s, rho = {float(traj.rho[i]):.4f} m",
-    ]
+    located = traj.capture_time if traj.captured else traj.breach_time
+    if located is not None and abs(float(located) - t_ev) > 1e-9:
+        # the event time located between samples (what summary.json reports), then the sample
+        when = f"t = {float(located):.4f} s (sample at {t_ev:.3f} s: rho = {traj.rho[i]:.4f} m)"
+    else:
+        when = f"t = {t_ev:.4f} s, rho = {float(traj.rho[i]):.4f} m"
+    text = [f"{key}: start ({traj.role})", f"{key}: {label} at {when}"]
     w.columns(
         f"events/{key}",
         np.array([float(t[0]), t_ev]),

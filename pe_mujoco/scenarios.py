@@ -254,6 +254,13 @@ class Scenario:
                 )
             _check("rho_min", self.rho_min, self.rho_min > 0, "rho_min > 0 (m)")
             _check("rho0", rho0, rho0 > self.rho_min, f"rho0 > rho_min = {self.rho_min:g} (m)")
+        elif self.rho_min is not None:
+            warnings.warn(
+                f"rho_min={self.rho_min:g} is ignored: it is the evader's safety margin (role "
+                "'evasion'); a pursuit has none",
+                UserWarning,
+                stacklevel=2,
+            )
         try:
             self.make_agent()
             opp = self.make_opponent()

@@ -56,10 +56,16 @@ def test_one_case_both_models(tmp_path):
     assert float(csv_row["capture_time_mujoco_s"]) == pytest.approx(mj["capture_time"])
     assert csv_row["T2_s"] == ""
     md = (tmp_path / "summary.md").read_text()
-    assert "| pursuit-case1 | pursuit | no |" in md
+    assert "| pursuit-case1 | pursuit | fail: k > c0*omega_M/eta |" in md
     assert "captured / captured" in md
-    assert f"({kin['bounds_evaluated']['max_range_bound']:.4g})" in md
-    assert "[figure](pursuit-case1/figure.png)" in md
+    # fixed decimals, so the pair lines up; the reasons are written, not just "n/a"
+    assert f"{kin['capture_time']:.4f} / {mj['capture_time']:.4f}" in md
+    assert f"({kin['bounds_evaluated']['max_range_bound']:.1f}) formula only" in md
+    assert "undefined: conditions fail" in md and "T2 (Theorem 2's capture-time bound)" in md
+    assert f"{1000 * (0.1 - mj['min_range']):.1f} mm" in md  # why MuJoCo's min range < 0.1
+    assert f"{comp['pursuer_path_max_m']:.3f} / {comp['pursuer_path_rms_m']:.3f}" in md
+    assert "[figure](pursuit-case1/figure.png)" in md and "(index.html)" in md
+    assert (tmp_path / "index.html").is_file()
 
 
 def test_kinematic_report_when_mujoco_is_unavailable(tmp_path, monkeypatch):
