@@ -27,7 +27,9 @@ and chassis speed, within ``REALISED_TOL`` (relative) of those limits, since a p
 tracks its command only approximately.
 
 Effects named as causes (MuJoCo, measured in the window): wheel saturation of either robot
-(fraction of control steps), the motor torque limit (fraction of steps at the limit), lateral
+(fraction of control steps), the motor torque limit (fraction of steps at the limit), a start
+state outside the envelope (wheel speeds above the limit at t = 0), chassis tilt (roll or
+pitch above ``TILT_NAMED_RAD``), lateral
 slip (peak sideways axle speed, named above ``SLIP_NAMED_M_S``) and the lateral demand
 |v omega| of the law against mu g, unloaded wheels (where the trajectory holds a plausibility
 series), actuation latency and pose noise (as configured), a failed opponent hypothesis.
@@ -60,6 +62,9 @@ REALISED_TOL = 0.05
 #: Peak sideways axle speed (m/s) above which lateral slip is named as a cause; soft-contact
 #: creep in turns is 2-6.5 mm/s (README), so this is ~10x the contact model's floor.
 SLIP_NAMED_M_S = 0.05
+#: Roll or pitch (rad) above which chassis tilt is named: the casters sit 5 mm clear of the
+#: floor at a 0.21 m half length, so about 0.024 rad tips the chassis onto one; 0.05 is twice.
+TILT_NAMED_RAD = 0.05
 G = 9.81  # m/s^2
 
 
@@ -286,6 +291,22 @@ def causes(
                     )
                 )
     for role in (agent, opp):
+        w0 = ex.get(f"{role}_wheel_speed_rad_s")
+        wlim = float(cfg.get("wheel_speed_limit_rad_s", env.wheel_speed_limit))
+        if w0 is not None and float(np.max(np.abs(w0[0]))) > wlim * (1 + 1e-6):
+            peak = float(np.max(np.abs(w0[0])))
+            effects.append(_effect(f"{role} started outside the envelope", peak, "rad/s",
+                                   f"{role} wheels at {peak:.4g} rad/s at t = 0 (limit "
+                                   f"{wlim:g} rad/s): the start state (start_at_speed) is "
+                                   "the law's unsaturated t = 0 command"))  # fmt: skip
+        rp = ex.get(f"{role}_roll_pitch_rad")
+        if rp is not None:
+            tilt = float(np.max(np.abs(np.asarray(rp)[win])))
+            if tilt > TILT_NAMED_RAD:
+                effects.append(_effect(f"{role} chassis tilt", tilt, "rad",
+                                       f"{role} roll or pitch up to {tilt:.3g} rad (a wheel "
+                                       "or caster off the ground)"))  # fmt: skip
+    for role in (agent, opp):
         lat = ex.get(f"{role}_lateral_slip_m_s")
         if lat is None:
             continue
@@ -385,6 +406,26 @@ def _num(x: float | None, unit: str) -> str:
     return f"{x:.{d}f}"
 
 
+def verdict_line(model: str, name: str, block: dict[str, Any]) -> str:
+    """The console line of one verdict outside its bound (see :func:`verdict_lines`)."""
+    v = block["verdicts"][name]
+    rel = ">" if v["relation"] == "<=" else "<"
+    what = "broken" if v["kind"] == "guarantee" else "exceeded (comparison, not a guarantee)"
+    t = v["first_violation_time"] if v["worst_time"] is None else v["worst_time"]
+    if v["value"] is None:
+        line = f"{model}: {v['label']} {what}: {v.get('note') or ''}"
+    else:
+        line = (
+            f"{model}: {v['label']} {what}: {_num(v['value'], v['unit'])} {rel} "
+            f"{_num(v['bound'], v['unit'])} {v['unit']} at t = {t:.2f} s"
+        )
+    c = block["causes"].get(name)
+    if c is not None:
+        parts = [_effect_text(e) for e in c["effects"]]
+        line += "; " + (", ".join(parts) if parts else c["note"])
+    return line
+
+
 def verdict_lines(model: str, block: dict[str, Any]) -> list[str]:
     """One console line per broken guarantee (and per exceeded comparison when the theorem
     does not apply), e.g. "mujoco: max-range bound broken: 10.278 > 9.981 m at t = 4.10 s;
@@ -392,31 +433,11 @@ def verdict_lines(model: str, block: dict[str, Any]) -> list[str]:
     if not block or block.get("theorem") is None:
         return []
     vs = block["verdicts"]
-    lines = []
-    for name in block["broken"] + block["exceeded"]:
-        v = vs[name]
-        rel = ">" if v["relation"] == "<=" else "<"
-        what = "broken" if v["kind"] == "guarantee" else "exceeded (comparison, not a guarantee)"
-        t = v["first_violation_time"] if v["worst_time"] is None else v["worst_time"]
-        if v["value"] is None:
-            line = f"{model}: {v['label']} {what}: {v.get('note') or ''}"
-        else:
-            line = (
-                f"{model}: {v['label']} {what}: {_num(v['value'], v['unit'])} {rel} "
-                f"{_num(v['bound'], v['unit'])} {v['unit']} at t = {t:.2f} s"
-            )
-        c = block["causes"].get(name)
-        if c is not None:
-            parts = [_effect_text(e) for e in c["effects"]]
-            line += "; " + (", ".join(parts) if parts else c["note"])
-        lines.append(line)
+    lines = [verdict_line(model, name, block) for name in block["broken"] + block["exceeded"]]
     if block["applies"] and not block["broken"]:
-        kept = [k for k, v in vs.items() if v["holds"] is True]
+        kept = [v for v in vs.values() if v["holds"] is True and v["margin"] is not None]
         if kept:
-            m = min(
-                (v for v in vs.values() if v["holds"] is True and v["margin"] is not None),
-                key=lambda v: v["margin"] / max(abs(v["bound"] or 1.0), 1e-12),
-            )
+            m = min(kept, key=lambda v: v["margin"] / max(abs(v["bound"] or 1.0), 1e-12))
             lines.append(
                 f"{model}: {block['theorem']}: all {len(kept)} decided guarantees held "
                 f"(tightest: {m['label']}, margin {_num(m['margin'], m['unit'])} {m['unit']})"

@@ -285,6 +285,42 @@ def _bound_note(bounds: Mapping) -> str | None:
     return f"{theorem}: fails {'; '.join(failed)}: no guarantee ({what})"
 
 
+def _mark_violations(
+    ax: Axes, trajectories: Mapping[str, Trajectory], verdicts: Mapping | None
+) -> None:
+    """Each guarantee's first violation as a marker on rho(t), per run (``verdicts``:
+    {model: summary.json's guarantees block}): filled red for a broken guarantee, grey for
+    an exceeded comparison (the theorem does not apply)."""
+    shapes = ("X", "P", "D", "v", "^", "s")
+    for key, block in (verdicts or {}).items():
+        traj = trajectories.get(key)
+        if traj is None or not block:
+            continue
+        for j, name in enumerate(block.get("broken", []) + block.get("exceeded", [])):
+            v = block["verdicts"][name]
+            tv = v.get("first_violation_time")
+            if tv is None:
+                continue
+            guarantee = v["kind"] == "guarantee"
+            what = "broken" if guarantee else "exceeded"
+            ax.plot(tv, float(np.interp(tv, traj.t, traj.rho)), ls="none",
+                    marker=shapes[j % len(shapes)], color="tab:red" if guarantee else "0.6",
+                    mec="k", mew=0.6, ms=7, zorder=6,
+                    label=f"{v['label']} {what} ({key})")  # fmt: skip
+
+
+def _verdict_note(bounds: Mapping, verdicts: Mapping | None) -> str | None:
+    """The conditions hold on the gains but a run breaks a hypothesis: say so."""
+    if not verdicts or not bounds.get("conditions_hold"):
+        return None
+    bad = {m: b for m, b in verdicts.items() if b and b.get("applies") is False}
+    if not bad:
+        return None
+    names = sorted({n for b in bad.values() for n, h in b["hypotheses"].items() if not h["holds"]})
+    return (f"{bounds.get('theorem')}: the run ({', '.join(bad)}) breaks "
+            f"{', '.join(names)}: no guarantee")  # fmt: skip
+
+
 def _wrap(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(y wrapped to (-pi, pi] with NaN at the jumps, turns n with y = wrapped + 2 pi n)."""
     turns = np.round(y / (2.0 * math.pi))
@@ -395,14 +431,19 @@ def _plot_differences(
 
 
 def make_run_figure(
-    trajectories: Mapping[str, Trajectory], bounds: Mapping | None = None, title: str = ""
+    trajectories: Mapping[str, Trajectory],
+    bounds: Mapping | None = None,
+    title: str = "",
+    verdicts: Mapping | None = None,
 ) -> Figure:
     """The figure of :func:`plot_run`, not saved.
 
     ``bounds`` (see :func:`figure_bounds`) may hold ``"rho_min"`` (m), ``"rho_bar"`` and
     ``"safety_lower"`` as ``(t s, values m)`` pairs (NaN where unavailable),
     ``"max_range_bound"`` (m), ``"T1"``, ``"T2"`` (s), ``"theorem"`` (str),
-    ``"conditions_hold"`` (bool) and ``"failed_conditions"`` (list of str).
+    ``"conditions_hold"`` (bool) and ``"failed_conditions"`` (list of str). ``verdicts``
+    ({model: guarantees block of summary.json}) marks each guarantee's first violation on
+    rho(t) and names a hypothesis the run breaks.
     """
     if not trajectories:
         raise ValueError("trajectories must hold at least one Trajectory")
@@ -417,12 +458,15 @@ def make_run_figure(
         ax_xy, ax_rho, ax_delta, ax_gamma = grid[0]
         _plot_paths(ax_xy, trajectories)
         _plot_rho(ax_rho, trajectories, bounds)
+        if verdicts:
+            _mark_violations(ax_rho, trajectories, verdicts)
+            ax_rho.legend(loc="upper right")
         _plot_angle(ax_delta, trajectories, "delta")
         _plot_angle(ax_gamma, trajectories, "gamma")
         t_right = _mark_bound_times([ax_rho, ax_delta, ax_gamma], bounds, _t_end(trajectories))
         if pairs:
             _plot_differences(list(grid[1]), trajectories, t_right)
-        note = _bound_note(bounds)
+        note = _verdict_note(bounds, verdicts) or _bound_note(bounds)
         heading = " \u2014 ".join(x for x in (title, note) if x)
         if heading:
             fig.suptitle(heading, fontsize=9 if note else 10)
@@ -454,6 +498,7 @@ def plot_run(
     bounds: Mapping | None,
     out_path: str | Path,
     title: str = "",
+    verdicts: Mapping | None = None,
 ) -> Path:
     """Save the paper-style figure of one or several trajectories as a PNG; returns the path.
 
@@ -462,7 +507,7 @@ def plot_run(
     """
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig = make_run_figure(trajectories, bounds, title)
+    fig = make_run_figure(trajectories, bounds, title, verdicts)
     with rc_context(_STYLE):
         fig.savefig(out, dpi=DPI)
     return out

@@ -14,6 +14,9 @@ lies on the ``sim_time`` timeline (a duration, s). Each trajectory goes under it
                                  them from t = 0 to the cursor: a trail); static LineStrips3D
                                  of the whole path (faint)
     world/M/events, events/M     marker and TextLog at the capture / breach / end time
+    world/M/violations,          marker and WARN-level TextLog at the first violation of each
+    events/M/verdicts            guarantee outside its bound (pe_mujoco.guarantees), with the
+                                 console line's text
     plots/range/M                rho (m)
     plots/range/bounds/rho_bar   rho_bar(t) majorant (pursuit), ``safety_lower``: rho_lower(t)
                                  (evasion), ``levels``: max-range bound, rho_min, capture
@@ -398,6 +401,39 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory) -> None:
     )
 
 
+def _log_verdicts(w: _Batch, key: str, scenario: Scenario, traj: Trajectory) -> None:
+    """WARN events (and 3D markers at the pursuer) at each guarantee's first violation."""
+    from pe_mujoco.guarantees import guarantees_block, verdict_line
+    from pe_mujoco.summary import theorem_bounds
+
+    block = guarantees_block(scenario, traj, theorem_bounds(scenario))
+    names = block["broken"] + block["exceeded"]
+    times = [block["verdicts"][n]["first_violation_time"] for n in names]
+    names = [n for n, tv in zip(names, times, strict=True) if tv is not None]
+    if not names:
+        return
+    tv = np.array([block["verdicts"][n]["first_violation_time"] for n in names], dtype=float)
+    text = [verdict_line(key, n, block) for n in names]
+    w.columns(f"events/{key}/verdicts", tv,
+              rr.TextLog.columns(text=text, level=["WARN"] * len(names)))  # fmt: skip
+    p = np.asarray(traj.pursuer_pose, dtype=float)
+    px, py = np.interp(tv, traj.t, p[:, 0]), np.interp(tv, traj.t, p[:, 1])
+    w.columns(
+        f"world/{key}/violations",
+        tv,
+        rr.Points3D.columns(
+            positions=np.column_stack([px, py, np.full(len(tv), 0.6)]),
+            radii=np.full(len(tv), 0.1),
+            colors=_rgba([(255, 140, 0)] * len(tv)),
+            labels=[_mark_label(block["verdicts"][n]) for n in names],
+        ),
+    )
+
+
+def _mark_label(v: Mapping[str, Any]) -> str:
+    return f"{v['label']} {'broken' if v['kind'] == 'guarantee' else 'exceeded'}"
+
+
 def _role_rgb(role: str, variant: int = 0) -> list[int]:
     """A role's colour; variant 1 lighter (a second component, e.g. the right wheel), 2 and
     3 darker (set points)."""
@@ -637,6 +673,7 @@ def record_run(
         for key, traj in trajectories.items():
             _log_robots(w, key, order[key], traj)
             panels |= _log_series(w, key, order[key], traj, scenario)
+            _log_verdicts(w, key, scenario, traj)
         top = _log_bounds(w, scenario, trajectories)
         w.send(rec)
         if blueprint:

@@ -115,9 +115,9 @@ def run_to_dir(
     if plot:
         from pe_mujoco.plots import figure_bounds, plot_run
 
-        png = plot_run(
-            trajs, figure_bounds(scenario, trajs), out / "figure.png", title=scenario.name
-        )
+        verdicts = {m: results[m].get("guarantees") for m in trajs}
+        png = plot_run(trajs, figure_bounds(scenario, trajs), out / "figure.png",
+                       title=scenario.name, verdicts=verdicts)  # fmt: skip
         if not quiet:
             print(f"figure -> {png}")
     if rrd is not None:

@@ -91,6 +91,14 @@ def test_theorem2_example_kinematic_every_guarantee_holds():
     assert g["realisability"]["pursuer"]["peak_demanded_turn_rate"] > env["turn_rate_limit"]
     lines = verdict_lines("kinematic", g)
     assert len(lines) == 1 and "all 6 decided guarantees held" in lines[0]
+    # the figure marks T2 (pe_mujoco.plots: a vertical line, or written off scale)
+    from pe_mujoco.plots import figure_bounds, make_run_figure
+
+    fb = figure_bounds(s, {"kinematic": traj})
+    assert fb["T2"] == pytest.approx(g["verdicts"]["capture_by_T2"]["bound"])
+    fig = make_run_figure({"kinematic": traj}, fb, "", {"kinematic": g})
+    texts = [t.get_text() for t in fig.axes[1].texts]
+    assert any(t.startswith("$T_2$") for t in texts)
 
 
 def test_opponent_faster_than_omega_max_is_no_guarantee():
@@ -138,9 +146,9 @@ def test_too_fast_opponent_exceeds_an_evaluated_bound_as_a_comparison():
 def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     from pe_mujoco.cli import main
 
-    rc = main(
-        ["run", EVASION_T3, "--model", "mujoco", "--set", "t_final=2.0", "--out", str(tmp_path)]
-    )
+    rrd = tmp_path / "run.rrd"
+    rc = main(["run", EVASION_T3, "--model", "mujoco", "--set", "t_final=2.0", "--plot",
+               "--rrd", str(rrd), "--out", str(tmp_path)])  # fmt: skip
     assert rc == 0
     g = json.loads((tmp_path / "summary.json").read_text())["guarantees"]
     assert g["applies"] is True, g["reasons"]
@@ -154,6 +162,30 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     lines = verdict_lines("mujoco", g)
     brk = [ln for ln in lines if ln.startswith("mujoco: safety margin rho > rho_min broken: ")]
     assert len(brk) == 1 and "evader saturated" in brk[0] and " m at t = " in brk[0]
+    # the rerun recording: a WARN event at each first violation, with the console text
+    from pe_mujoco.recording import read_recording
+
+    ev = read_recording(rrd, prefix="/events/mujoco/verdicts")["/events/mujoco/verdicts"]
+    assert set(np.ravel(ev["TextLog:level"])) == {"WARN"}
+    texts = [str(x) for x in np.ravel(ev["TextLog:text"])]
+    assert brk[0] in texts
+    i = texts.index(brk[0])
+    assert ev["sim_time"][i] == pytest.approx(v["first_violation_time"])
+    # the figure: the violation marked on rho(t), the breach named a breach
+    from pe_mujoco.plots import figure_bounds, make_run_figure
+    from pe_mujoco.trajectory import Trajectory
+
+    traj = Trajectory.load(tmp_path / "trajectory.npz")
+    s = get_scenario(EVASION_T3, {"t_final": 2.0})
+    fig = make_run_figure({"mujoco": traj}, figure_bounds(s, {"mujoco": traj}), "",
+                          {"mujoco": g})  # fmt: skip
+    ax_xy, ax_rho = fig.axes[0], fig.axes[1]
+    labels = [t.get_text() for t in ax_rho.get_legend().get_texts()]
+    assert "safety margin rho > rho_min broken (mujoco)" in labels
+    assert any("breach" in t.get_text() for t in ax_xy.get_legend().get_texts())
+    marks = [ln for ln in ax_rho.get_lines() if ln.get_marker() not in ("None", None, "")]
+    assert any(ln.get_xdata()[0] == pytest.approx(v["first_violation_time"]) for ln in marks)
+    assert (tmp_path / "figure.png").is_file()
 
 
 def test_cli_prints_verdicts_and_one_hypothesis_line(tmp_path, capsys):
