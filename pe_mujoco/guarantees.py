@@ -39,6 +39,7 @@ Nothing else is guessed: with none of these measured, the cause list says so.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +48,7 @@ import numpy as np
 from controllers.verdicts import (
     Hypothesis,
     Verdict,
+    capture_verdict,
     evasion_verdicts,
     opponent_hypotheses,
     pursuit_verdicts,
@@ -295,17 +297,29 @@ def causes(
         wlim = float(cfg.get("wheel_speed_limit_rad_s", env.wheel_speed_limit))
         if w0 is not None and float(np.max(np.abs(w0[0]))) > wlim * (1 + 1e-6):
             peak = float(np.max(np.abs(w0[0])))
-            effects.append(_effect(f"{role} started outside the envelope", peak, "rad/s",
-                                   f"{role} wheels at {peak:.4g} rad/s at t = 0 (limit "
-                                   f"{wlim:g} rad/s): the start state (start_at_speed) is "
-                                   "the law's unsaturated t = 0 command"))  # fmt: skip
+            effects.append(
+                _effect(
+                    f"{role} started outside the envelope",
+                    peak,
+                    "rad/s",
+                    f"{role} wheels at {peak:.4g} rad/s at t = 0 (limit "
+                    f"{wlim:g} rad/s): the start state (start_at_speed) is "
+                    "the law's unsaturated t = 0 command",
+                )
+            )
         rp = ex.get(f"{role}_roll_pitch_rad")
         if rp is not None:
             tilt = float(np.max(np.abs(np.asarray(rp)[win])))
             if tilt > TILT_NAMED_RAD:
-                effects.append(_effect(f"{role} chassis tilt", tilt, "rad",
-                                       f"{role} roll or pitch up to {tilt:.3g} rad (a wheel "
-                                       "or caster off the ground)"))  # fmt: skip
+                effects.append(
+                    _effect(
+                        f"{role} chassis tilt",
+                        tilt,
+                        "rad",
+                        f"{role} roll or pitch up to {tilt:.3g} rad (a wheel "
+                        "or caster off the ground)",
+                    )
+                )
     for role in (agent, opp):
         lat = ex.get(f"{role}_lateral_slip_m_s")
         if lat is None:
@@ -452,7 +466,7 @@ def _effect_text(e: dict[str, Any]) -> str:
         return f"{e['effect']} {e['value']:.2f} m/s"
     if e["effect"].startswith("hypothesis"):
         return e["effect"]
-    return f"{e['effect']} {e['value']:g} {e['unit']}"
+    return f"{e['effect']} {e['value']:.3g} {e['unit']}"
 
 
 def hypothesis_line(name: str, blocks: dict[str, dict[str, Any] | None]) -> str | None:
@@ -471,3 +485,232 @@ def hypothesis_line(name: str, blocks: dict[str, dict[str, Any] | None]) -> str 
         f"warning: {name} ({', '.join(bad)}): {theorem} does not apply, its bounds are "
         f"comparisons, not guarantees: " + "; ".join(parts)
     )
+
+
+# --- where it shows: tables ----------------------------------------------------------------
+def verdict_cell(v: dict[str, Any] | None) -> str:
+    """A verdict in a table: 'held (+0.38 m)', 'BROKEN (-1.67 m, first at 0.57 s)',
+    '(within, +0.5 m)' / '(EXCEEDED, ...)' for a comparison, 'undecided', 'n/a'."""
+    if v is None or v["kind"] == "unavailable":
+        return "n/a"
+    if v["within"] is None:
+        return "undecided"
+    m = f"{v['margin']:+.3g} {v['unit']}"
+    if not v["within"]:
+        m += f", first at {v['first_violation_time']:.3g} s"
+    if v["kind"] == "comparison":
+        return f"({'within' if v['within'] else 'EXCEEDED'}, {m})"
+    return f"{'held' if v['holds'] else 'BROKEN'} ({m})"
+
+
+def verdict_markdown(cases: dict[str, dict[str, dict[str, Any] | None]]) -> list[str]:
+    """Markdown lines: per case (``{case: {model: guarantees block}}``) whether the theorem
+    applies in each model, then one row per guarantee with each model's verdict; and the
+    causes measured for each guarantee outside its bound."""
+    models = sorted(
+        {m for blocks in cases.values() for m in blocks}, key=["kinematic", "mujoco"].index
+    )
+    lines = [
+        "| case | guarantee | " + " | ".join(models) + " |",
+        "|---|---|" + "---|" * len(models),
+    ]
+    notes = []
+    for case, blocks in cases.items():
+        first = next((b for b in blocks.values() if b), None)
+        if first is None or first.get("theorem") is None:
+            lines.append(f"| {case} | (no theorem for this law) |" + " |" * len(models))
+            continue
+        app = []
+        for m in models:
+            b = blocks.get(m)
+            app.append("n/a" if not b else ("applies" if b["applies"] else "does not apply"))
+        lines.append(f"| {case} | {first['theorem']} | " + " | ".join(app) + " |")
+        for name, v0 in first["verdicts"].items():
+            cells = [
+                verdict_cell((blocks.get(m) or {}).get("verdicts", {}).get(name)) for m in models
+            ]
+            lines.append(f"| | {v0['label']} | " + " | ".join(cells) + " |")
+        for m in models:
+            b = blocks.get(m) or {}
+            if b.get("reasons"):
+                notes.append(f"- {case} [{m}]: does not apply: " + "; ".join(b["reasons"]))
+            for name, c in (b.get("causes") or {}).items():
+                what = ", ".join(_effect_text(e) for e in c["effects"]) or c["note"]
+                label = b["verdicts"][name]["label"]
+                notes.append(
+                    f"- {case} [{m}]: {label}: measured before t = {c['window'][1]:.3g} s: {what}"
+                )
+    return lines + ([""] + notes if notes else [])
+
+
+# --- sweeps: verdict columns -----------------------------------------------------------------
+#: The guarantees of each theorem, in table order (controllers.verdicts).
+GUARANTEES = {
+    "pursuit": (
+        "capture_by_T2",
+        "max_range",
+        "range_majorant",
+        "gamma_tilde_majorant",
+        "gamma_tilde_bound",
+        "speed_bounds",
+    ),
+    "evasion": ("range_minorant", "safety_margin", "speed_bounds"),
+}
+#: Sweep columns: whether the theorem applies, then per guarantee ``<g>_holds`` (1 held,
+#: 0 broken, empty where the theorem does not apply or it was not measured) and
+#: ``<g>_margin`` (signed, SI; where the theorem does not apply, the comparison's margin).
+GUARANTEE_COLUMNS = ("theorem_applies",) + tuple(
+    f"{g}_{x}"
+    for g in dict.fromkeys(GUARANTEES["pursuit"] + GUARANTEES["evasion"])
+    for x in ("holds", "margin")
+)
+
+
+def static_applies(scenario: Scenario) -> bool | None:
+    """The hypotheses a sweep row can check without the run's series: the sufficient
+    conditions, and the opponent strategy's turn-rate bound <= omega_M (strategies move at
+    constant speed by construction). None for laws without a theorem."""
+    report = scenario.conditions()
+    if report is None:
+        return None
+    opp = scenario.make_opponent()
+    return bool(report.all_hold) and opp.omega_bound <= scenario.omega_max * (1 + COMMAND_TOL)
+
+
+class StreamingVerdicts:
+    """Signal verdicts of N episodes that share gains (a kinematic sweep batch), updated step
+    by step from ``simulate_batch``'s observer: running worst margin, its time and the first
+    violation, without keeping the series. Same comparisons as controllers.verdicts."""
+
+    def __init__(self, scenarios: list[Scenario]) -> None:
+        from controllers.verdicts import NUMERIC_TOL
+
+        self.tol = NUMERIC_TOL
+        sc = scenarios[0]
+        self.role = sc.role
+        self.agent = sc.make_agent()
+        bs = [self._bounds(s) for s in scenarios]
+        self.ok = all(b is not None for b in bs)
+        if not self.ok:
+            return
+        b0 = bs[0]
+        n = len(scenarios)
+        self.names = [g for g in GUARANTEES[self.role] if g != "capture_by_T2"]
+        self.m = {g: np.full(n, np.inf) for g in self.names}
+        self.tw = {g: np.full(n, np.nan) for g in self.names}
+        self.tf = {g: np.full(n, np.nan) for g in self.names}
+        self.vmin, self.vmax = b0.speed_min, b0.speed_max
+        if self.role == "pursuit":
+            self.rho0 = np.array([b.rho0 for b in bs])
+            self.gt0 = np.array([b.gamma_tilde0 for b in bs])
+            self.T1 = np.array([np.nan if b.T1 is None else b.T1 for b in bs])
+            self.T2 = np.array([np.nan if b.T2 is None else b.T2 for b in bs])
+            self.mr = np.array([b.max_range for b in bs])
+            self.mgt = np.array(
+                [np.inf if b.max_gamma_tilde is None else b.max_gamma_tilde for b in bs]
+            )
+            self.b0 = b0
+        else:
+            self.rl = np.array([np.nan if b.r_lower is None else b.r_lower for b in bs])
+            self.Te = np.array([np.nan if b.T_eta is None else b.T_eta for b in bs])
+            self.b0 = b0
+
+    @staticmethod
+    def _bounds(s: Scenario):
+        from pe_mujoco.summary import theorem_bounds
+
+        return theorem_bounds(s)
+
+    def _update(self, g: str, idx, t, margin, scale) -> None:
+        margin = np.where(np.isfinite(margin), margin, np.inf)
+        m = self.m[g]
+        better = margin < m[idx]
+        j = idx[better]
+        m[j] = margin[better]
+        self.tw[g][j] = np.broadcast_to(t, idx.shape)[better]
+        bad = (margin < -self.tol * np.maximum(1.0, np.abs(scale))) & np.isnan(self.tf[g][idx])
+        self.tf[g][idx[bad]] = np.broadcast_to(t, idx.shape)[bad]
+
+    def __call__(self, idx, t, rho, delta, gamma, cp, ce) -> None:
+        if not self.ok:
+            return
+        t = np.asarray(t, dtype=float)
+        v = np.broadcast_to(np.asarray((cp if self.role == "pursuit" else ce)[0], float), idx.shape)
+        sp = np.minimum(v - self.vmin, self.vmax - v)
+        self._update("speed_bounds", idx, t, sp, self.vmax)
+        if self.role == "pursuit":
+            b = self.b0
+            L = (3.0 + 2.0 * b.epsilon) * b.evader_speed
+            q2 = 0.5 * b.epsilon * b.evader_speed
+            T1, T2, r0 = self.T1[idx], self.T2[idx], self.rho0[idx]
+            rb = np.where(t < T1, r0 + L * t, r0 + L * T1 - q2 * (t - T1))
+            rb = np.where(t <= T2, rb, np.nan)
+            self._update("range_majorant", idx, t, rb - rho, rb)
+            self._update("max_range", idx, t, self.mr[idx] - rho, self.mr[idx])
+            agt = np.abs(np.asarray(self.agent.reorientation_error(rho, delta, gamma)))
+            if b.k > 0:
+                e = np.exp(-b.k * t)
+                maj = e * self.gt0[idx] + b.b / b.k * (1.0 - e)
+                self._update("gamma_tilde_majorant", idx, t, maj - agt, maj)
+            self._update("gamma_tilde_bound", idx, t, self.mgt[idx] - agt, self.mgt[idx])
+        else:
+            b = self.b0
+            grow = 0.5 * b.epsilon * b.pursuer_speed * np.maximum(t - self.Te[idx], 0.0)
+            lo = b.rho_min + self.rl[idx] + grow
+            self._update("range_minorant", idx, t, rho - lo, lo)
+            # rho <= rho_min is a breach even at zero margin: count it below the tolerance
+            m = rho - b.rho_min
+            m = np.where(m <= 0, np.minimum(m, -2.0 * self.tol * max(1.0, b.rho_min)), m)
+            self._update("safety_margin", idx, t, m, b.rho_min)
+
+    def results(self, i: int) -> dict[str, dict[str, float]]:
+        """{guarantee: {margin, worst_time, first_violation_time, within}} of episode i."""
+        if not self.ok:
+            return {}
+        out = {}
+        for g in self.names:
+            m = self.m[g][i]
+            if not math.isfinite(m):
+                continue
+            tf = self.tf[g][i]
+            out[g] = {
+                "margin": float(m),
+                "worst_time": float(self.tw[g][i]),
+                "first_violation_time": None if math.isnan(tf) else float(tf),
+                "within": bool(math.isnan(tf)),
+            }
+        return out
+
+
+def row_columns(scenario: Scenario, raw: dict[str, Any]) -> dict[str, Any]:
+    """The guarantee columns (GUARANTEE_COLUMNS) of a sweep row from a worker's raw result:
+    its streamed ``verdicts`` where present (kinematic), else what the row's scalars decide
+    (capture by T2, the max-range bound, the safety margin); the rest empty (not measured).
+    """
+    out: dict[str, Any] = {c: math.nan for c in GUARANTEE_COLUMNS}
+    applies = static_applies(scenario)
+    out["theorem_applies"] = math.nan if applies is None else float(applies)
+    if applies is None:
+        return out
+    from pe_mujoco.summary import theorem_bounds
+
+    b = theorem_bounds(scenario)
+    got: dict[str, dict[str, Any]] = dict(raw.get("verdicts") or {})
+    if scenario.role == "pursuit":
+        captured = bool(raw.get("captured"))
+        ct = float(raw["event_time"]) if captured else None
+        end = float(raw.get("end_time", math.nan))
+        v = capture_verdict(b.T2, ct, end if math.isfinite(end) else 0.0, applies)
+        if v.within is not None:
+            got["capture_by_T2"] = {"margin": v.margin, "within": v.within}
+        mr = float(raw.get("max_range", math.nan))
+        if "max_range" not in got and math.isfinite(mr) and math.isfinite(b.max_range):
+            got["max_range"] = {"margin": b.max_range - mr, "within": mr <= b.max_range}
+    else:
+        mn = float(raw.get("min_range", math.nan))
+        if "safety_margin" not in got and math.isfinite(mn):
+            got["safety_margin"] = {"margin": mn - b.rho_min, "within": mn > b.rho_min}
+    for g, v in got.items():
+        out[f"{g}_margin"] = float(v["margin"])
+        out[f"{g}_holds"] = float(v["within"]) if applies else math.nan
+    return out

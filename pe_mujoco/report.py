@@ -90,6 +90,49 @@ def summarize_groups(cols: dict, by: list[str], mask=None) -> list[dict]:
     return out
 
 
+def guarantee_rows(cols: dict, by: list[str]) -> list[dict]:
+    """Guarantees kept per group of ``by``: the share of episodes where the theorem applies
+    and, per guarantee, 'kept/decided' (episodes with ``<g>_holds`` 1 / not empty) and the
+    median signed margin (SI; where the theorem does not apply, the comparison's)."""
+    from pe_mujoco.guarantees import GUARANTEES
+
+    names = [g for g in dict.fromkeys(GUARANTEES["pursuit"] + GUARANTEES["evasion"])
+             if f"{g}_margin" in cols and np.isfinite(cols[f"{g}_margin"]).any()]  # fmt: skip
+    n = len(cols["episode_id"])
+    keys = sorted({tuple(cols[b][i] for b in by) for i in range(n)}, key=str)
+    out = []
+    for key in keys:
+        m = np.ones(n, dtype=bool)
+        for b, v in zip(by, key, strict=True):
+            m &= cols[b] == v
+        row = {**dict(zip(by, key, strict=True)), "n": int(m.sum()),
+               "theorem applies": _mean(cols["theorem_applies"][m])}  # fmt: skip
+        for g in names:
+            h = cols[f"{g}_holds"][m]
+            dec = np.isfinite(h)
+            row[f"{g} kept"] = f"{int((h[dec] == 1).sum())}/{int(dec.sum())}"
+            row[f"{g} margin"] = _med(cols[f"{g}_margin"][m])
+        out.append(row)
+    return out
+
+
+def guarantee_sections(cols: dict) -> list[str]:
+    """'Guarantees kept' tables: by model, then by model and each swept parameter."""
+    if "theorem_applies" not in cols or not np.isfinite(cols["theorem_applies"]).any():
+        return []
+    md = ["## Guarantees kept, by model\n",
+          "Per guarantee: episodes where it held / episodes where the theorem applies and "
+          "the verdict was decided; median signed margin (SI units; >= 0 inside the "
+          "bound). MuJoCo rows carry the verdicts a row's scalars decide (capture by T2, "
+          "max-range bound, safety margin).\n",
+          markdown_table(guarantee_rows(cols, ["model", "role"]))]  # fmt: skip
+    for key in [c for c in cols if c.startswith("p:") and c not in ("p:model", "p:seed")]:
+        if _varies(cols, key):
+            md.append(f"## Guarantees kept, by model and {key[2:]}\n")
+            md.append(markdown_table(guarantee_rows(cols, ["model", key])))
+    return md
+
+
 def markdown_table(rows: list[dict]) -> str:
     if not rows:
         return "(no episodes)\n"
@@ -293,6 +336,7 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
         md.append(f"## Against {key[2:]}\n")
         md.append(markdown_table(summarize_groups(dict(cols_k), ["model", "law", "_x"])))
 
+    md.extend(guarantee_sections(cols))
     md.append("## Figures\n")
     md.extend(f"![{p.stem}]({p.name})\n" for p in figures)
     (out / "report.md").write_text("\n".join(md))

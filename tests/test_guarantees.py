@@ -210,3 +210,53 @@ def test_cli_prints_verdicts_and_one_hypothesis_line(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("warning: pursuit-case1 (kinematic): ")
     assert "opponent's max |omega| (commanded) 3 rad/s" in err[0]
     assert "UserWarning" not in err[0]
+
+
+SWEEP = """
+name = "v"
+base = "pursuit-case2"
+models = ["kinematic"]
+seeds = [0]
+[set]
+"gains.preset" = "conservative"
+omega_max = 1.0
+capture_radius = 0.1
+t_final = 40.0
+"ic.rho0" = 3.0
+[grid]
+"ic.gamma0" = [0.0, "pi/2", "pi"]
+"""
+
+
+def test_sweep_verdict_columns_match_the_trajectory_verdicts(tmp_path):
+    """Streamed kinematic sweep margins equal those of simulate() + guarantees_block."""
+    import textwrap
+
+    from pe_mujoco.sweep import load_spec, read_results, resolve, run_sweep
+
+    p = tmp_path / "v.toml"
+    p.write_text(textwrap.dedent(SWEEP))
+    spec = load_spec(p)
+    run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    cols = read_results(tmp_path / "out")
+    assert (cols["theorem_applies"] == 1.0).all()
+    for g in ("capture_by_T2", "max_range", "range_majorant", "gamma_tilde_majorant",
+              "gamma_tilde_bound", "speed_bounds"):  # fmt: skip
+        assert (cols[f"{g}_holds"] == 1.0).all(), g
+    assert np.isnan(cols["safety_margin_holds"]).all()  # not a pursuit guarantee
+    for _, t in resolve(spec):
+        g = guarantees_block(t.scenario, simulate(t.scenario), theorem_bounds(t.scenario))
+        j = int(np.flatnonzero(cols["episode_id"] == t.episode_id)[0])
+        for name, v in g["verdicts"].items():
+            if name == "capture_by_T2":
+                tol = 1e-3  # s: RK4 vs DOP853 capture times
+            else:
+                tol = 2e-3 * max(1.0, abs(v["bound"]))
+            assert cols[f"{name}_margin"][j] == pytest.approx(v["margin"], abs=tol), name
+    # the report's table of guarantees kept, by model and by the swept parameter
+    from pe_mujoco.report import write_report
+
+    md = (write_report(tmp_path / "out") / "report.md").read_text()
+    assert "## Guarantees kept, by model\n" in md
+    assert "## Guarantees kept, by model and ic.gamma0" in md
+    assert "| kinematic | pursuit | 3 | 1 | 3/3 |" in md

@@ -26,8 +26,12 @@ def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
     sc = tasks[0].scenario
     P = np.array([t.scenario.pursuer.as_tuple() for t in tasks])
     E = np.array([t.scenario.evader.as_tuple() for t in tasks])
+    from pe_mujoco.guarantees import StreamingVerdicts
+
+    # the guarantees' signal verdicts, streamed (no series kept); None for baseline laws
+    verdicts = StreamingVerdicts([t.scenario for t in tasks]) if sc.law.kind == "global" else None
     with np.errstate(all="ignore"):
-        b = simulate_batch(sc, P, E)
+        b = simulate_batch(sc, P, E, observer=verdicts)
     wall = (time.perf_counter() - t0) / len(tasks)
     out = []
     for i in range(len(tasks)):
@@ -54,6 +58,7 @@ def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
                 "final_delta": float(b.final_errors[i, 1]),
                 "final_gamma": float(b.final_errors[i, 2]),
                 "wall_time_s": wall,
+                "verdicts": verdicts.results(i) if verdicts is not None else {},
             }
         )
     return out

@@ -8,6 +8,7 @@ import json
 import math
 from typing import Any
 
+from pe_mujoco.guarantees import GUARANTEE_COLUMNS, row_columns
 from pe_mujoco.sweep.resolution import EpisodeTask
 from pe_mujoco.sweep.spec import SweepSpec, _json_default
 
@@ -28,7 +29,7 @@ METRIC_COLUMNS = (
     "min_range", "rho_min", "min_range_ratio", "safety_breached",
     "peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm",
     "end_time", "warnings", "wall_time_s",
-)  # fmt: skip
+) + GUARANTEE_COLUMNS  # fmt: skip
 _STR_COLUMNS = {
     "episode_id", "sweep", "model", "role", "law", "opponent", "saturation_policy",
     "status", "message", "warnings",
@@ -130,4 +131,5 @@ def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
         "end_time": float(m.get("end_time", math.nan)),
         "warnings": m.get("warnings", ""),
         "wall_time_s": float(m.get("wall_time_s", math.nan)),
+        **row_columns(sc, m),
     }
