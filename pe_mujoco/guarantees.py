@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.bounds import evasion_bounds, pursuit_bounds
 from controllers.verdicts import (
     Hypothesis,
     Verdict,
@@ -68,6 +69,23 @@ SLIP_NAMED_M_S = 0.05
 #: floor at a 0.21 m half length, so about 0.024 rad tips the chassis onto one; 0.05 is twice.
 TILT_NAMED_RAD = 0.05
 G = 9.81  # m/s^2
+
+
+def theorem_bounds(scenario: Scenario):
+    """PursuitBounds / EvasionBounds (controllers.bounds) of the scenario's initial
+    condition for the global law, else None."""
+    if scenario.law.kind != "global":
+        return None
+    rho0, d0, g0 = scenario.initial_errors
+    if scenario.role == "pursuit":
+        return pursuit_bounds(
+            rho0, d0, g0, scenario.pursuit_gains(), scenario.opponent.speed,
+            scenario.omega_max, scenario.law.eta,
+        )  # fmt: skip
+    return evasion_bounds(
+        rho0, d0, g0, scenario.evasion_gains(), scenario.opponent.speed,
+        scenario.omega_max, scenario.law.eta,
+    )  # fmt: skip
 
 
 # --- the robot's envelope ------------------------------------------------------------------
@@ -617,8 +635,6 @@ class StreamingVerdicts:
 
     @staticmethod
     def _bounds(s: Scenario):
-        from pe_mujoco.summary import theorem_bounds
-
         return theorem_bounds(s)
 
     def _update(self, g: str, idx, t, margin, scale) -> None:
@@ -692,8 +708,6 @@ def row_columns(scenario: Scenario, raw: dict[str, Any]) -> dict[str, Any]:
     out["theorem_applies"] = math.nan if applies is None else float(applies)
     if applies is None:
         return out
-    from pe_mujoco.summary import theorem_bounds
-
     b = theorem_bounds(scenario)
     got: dict[str, dict[str, Any]] = dict(raw.get("verdicts") or {})
     if scenario.role == "pursuit":

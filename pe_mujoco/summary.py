@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.bounds import evasion_bounds, pursuit_bounds
+from pe_mujoco.guarantees import guarantees_block, theorem_bounds  # noqa: F401 - re-exported
 from pe_mujoco.scenarios import Scenario
 from pe_mujoco.trajectory import Trajectory
 
@@ -33,22 +33,6 @@ def _f(x) -> float | None:
         return None
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def theorem_bounds(scenario: Scenario):
-    """PursuitBounds / EvasionBounds for the global law, else None."""
-    if scenario.law.kind != "global":
-        return None
-    rho0, d0, g0 = scenario.initial_errors
-    if scenario.role == "pursuit":
-        return pursuit_bounds(
-            rho0, d0, g0, scenario.pursuit_gains(), scenario.opponent.speed,
-            scenario.omega_max, scenario.law.eta,
-        )  # fmt: skip
-    return evasion_bounds(
-        rho0, d0, g0, scenario.evasion_gains(), scenario.opponent.speed,
-        scenario.omega_max, scenario.law.eta,
-    )  # fmt: skip
 
 
 def bound_curves(scenario: Scenario, t: np.ndarray) -> dict[str, Any]:
@@ -141,7 +125,5 @@ def summarize(scenario: Scenario, traj: Trajectory, model: str) -> dict[str, Any
         "min_safety_margin": min_margin,
         "seed": scenario.seed,
     }
-    from pe_mujoco.guarantees import guarantees_block
-
     out["guarantees"] = guarantees_block(scenario, traj, b)
     return out
