@@ -26,8 +26,10 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
 def _print_verdicts(model: str, summary: dict[str, Any]) -> None:
     """The run's guarantee verdicts: one line per broken guarantee (pe_mujoco.guarantees)."""
     from pe_mujoco.guarantees import verdict_lines
+    from pe_mujoco.stl import stl_lines
 
-    for line in verdict_lines(model, summary.get("guarantees") or {}):
+    block = summary.get("guarantees") or {}
+    for line in verdict_lines(model, block) + stl_lines(model, block.get("stl") or []):
         print(line)
 
 

@@ -168,6 +168,8 @@ class Scenario:
     seed: int = 0
     description: str = ""
     mujoco: MujocoConfig = field(default_factory=MujocoConfig)
+    #: STL properties over the run's signals, monitored beside the verdicts (pe_mujoco.stl)
+    stl: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.mujoco, MujocoConfig):  # a plain [mujoco] table
@@ -343,6 +345,10 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
             raise ScenarioError(f"seed={seed!r}: expected an integer >= 0")
         kw["seed"] = seed
     kw["description"] = str(data.get("description", ""))
+    if data.get("stl"):
+        from pe_mujoco.stl import check_formulas
+
+        kw["stl"] = check_formulas(data["stl"])  # one line naming a bad property
     mj = data.get("mujoco", {})
     if not isinstance(mj, dict):
         raise ScenarioError(f"[mujoco] must be a table, got {mj!r}")

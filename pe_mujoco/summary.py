@@ -126,4 +126,8 @@ def summarize(scenario: Scenario, traj: Trajectory, model: str) -> dict[str, Any
         "seed": scenario.seed,
     }
     out["guarantees"] = guarantees_block(scenario, traj, b)
+    if scenario.stl:
+        from pe_mujoco.stl import evaluate
+
+        out["guarantees"]["stl"] = evaluate(scenario.stl, traj, scenario.role)
     return out
