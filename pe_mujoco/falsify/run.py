@@ -100,11 +100,13 @@ def falsify(
         bar = _bar(quiet, spec.budget * (2 if spec.baseline else 1), f"{spec.name} [{model}]")
         searches = [spec.optimizer] + (["random"] if spec.baseline and spec.optimizer != "random"
                                        else [])  # fmt: skip
-        results = {}
+        results, walls = {}, {}
         for opt in searches:
+            t_opt = time.perf_counter()
             results[opt] = run_search(problem, model, opt, spec.budget, d / f"{opt}.csv",
                                       workers, backend, address, stop_after,
                                       bar.update if bar else None)  # fmt: skip
+            walls[opt] = time.perf_counter() - t_opt
         if bar:
             bar.close()
         if stop_after is not None and any(len(r.rows) < spec.budget for r in results.values()):
@@ -118,10 +120,12 @@ def falsify(
             "evaluations": len(res.rows),
             "search_best": _f(res.ranked()[0]["robustness"]) if res.ranked() else None,
             "wall_s": wall,
+            "search_wall_s": walls[spec.optimizer],
         }
         if "random" in results and spec.optimizer != "random":
             rb = results["random"].ranked()
             entry["random_best"] = _f(rb[0]["robustness"]) if rb else None
+            entry["random_wall_s"] = walls["random"]
             entry["search_beats_random"] = bool(
                 entry["search_best"] is not None and entry["random_best"] is not None
                 and entry["search_best"] < entry["random_best"]
