@@ -2,7 +2,8 @@
 
     python experiments/bench_falsify.py                 # all three targets
     python experiments/bench_falsify.py --only kinematic|mujoco
-    python experiments/bench_falsify.py --compare       # cma vs nevergrad vs random, 3 seeds
+    python experiments/bench_falsify.py --compare       # cma (with and without evaluating the
+                                                        # centre first) vs nevergrad vs random
 
 Targets (issue 12): a kinematic search of 2,000 evaluations within 2 minutes on this 2-core
 machine; a MuJoCo search of 300 evaluations within 10 minutes; at equal budget the search finds
@@ -66,14 +67,14 @@ def bench_mujoco(workers: int, out: Path) -> None:
 def compare(workers: int, out: Path, budget: int, seeds: int) -> None:
     spec = STUDIES / "falsify_tightness.toml"
     print(f"optimisers on study (a) capture-time, budget {budget}, seeds 0..{seeds - 1}:")
-    for opt in ("cma", "nevergrad", "random"):
+    for opt in ("cma", "cma-nocentre", "nevergrad", "random"):
         vals, walls = [], []
         for s in range(seeds):
             wall, res = _search(spec, "kinematic", opt, budget, workers, s, out)
             vals.append(res.ranked()[0]["robustness"])
             walls.append(wall)
         print(
-            f"  {opt:10s} best 1 - T/T2 per seed {', '.join(f'{v:.5f}' for v in vals)}; "
+            f"  {opt:12s} best 1 - T/T2 per seed {', '.join(f'{v:.5f}' for v in vals)}; "
             f"median {statistics.median(vals):.5f}; median wall {statistics.median(walls):.1f} s"
         )
 

@@ -45,7 +45,7 @@ class RandomSampler:
 class CMA:
     """CMA-ES from ``cma`` with its random draws kept off numpy's global generator."""
 
-    def __init__(self, dim: int, population: int, seed: int) -> None:
+    def __init__(self, dim: int, population: int, seed: int, centre: bool = True) -> None:
         import cma
 
         # cma draws from numpy's global RandomState (seeded by the 'seed' option); keep a
@@ -54,7 +54,8 @@ class CMA:
         opts = {"bounds": [-1.0, 1.0], "popsize": population, "seed": seed + 1,
                 "verbose": -9, "CMA_stds": None}  # fmt: skip  # seed 0 would mean "random"
         self.es = cma.CMAEvolutionStrategy(np.zeros(max(dim, 2)), 0.5, opts)
-        self.es.inject([np.zeros(max(dim, 2))], force=True)
+        if centre:
+            self.es.inject([np.zeros(max(dim, 2))], force=True)
         self.dim = dim
         self.state = np.random.get_state()  # noqa: NPY002 - cma's own generator
         np.random.set_state(saved)  # noqa: NPY002
@@ -107,6 +108,8 @@ def make_optimizer(name: str, dim: int, population: int, seed: int, budget: int)
     """The optimiser ``name`` ('cma', 'nevergrad', 'random') over [-1, 1]^dim."""
     if name == "cma":
         return CMA(dim, population, seed)
+    if name == "cma-nocentre":  # for the optimiser comparison only (bench_falsify --compare)
+        return CMA(dim, population, seed, centre=False)
     if name == "nevergrad":
         return NevergradOpt(dim, population, seed, budget)
     if name == "random":
