@@ -12,8 +12,13 @@ run it through the sweep backends (pe_mujoco.sweep: a local process pool or Ray 
   within 2.6 mm of the default step on 64 random inputs of study (a); the worst cases are
   re-evaluated with the DOP853 reference of ``pe-mujoco run`` before they are reported
   (pe_mujoco.falsify.run), so the coarse step only ranks candidates.
-* mujoco: each episode through the run service (pe_mujoco.runs.run_model, the serial episode
-  loop ``pe-mujoco run`` uses), so the reported value is what a replay gives, bit for bit.
+* mujoco, properties that need only the run's end and extremes (capture-time, max-range):
+  the job's episodes that share a compiled model run together in
+  :func:`pe_mujoco.batch_mujoco.run_batch` (mujoco.batch, the sweep's batched kernel); the
+  best candidates are re-evaluated with the serial run service before they are reported.
+* mujoco, properties over time (range-majorant, safety-lower, rho-min): each episode through
+  the run service (pe_mujoco.runs.run_model, the serial episode loop ``pe-mujoco run`` uses),
+  which records the whole trajectory; the value is what a replay gives, bit for bit.
 
 An episode that raises is a row with status "error" and robustness NaN; the search goes on.
 """
@@ -144,6 +149,37 @@ def _kinematic(prop, items) -> list[dict]:
     return rows
 
 
+#: Properties a batched MuJoCo run can evaluate from its end metrics alone.
+BATCHABLE = ("capture-time", "max-range")
+
+
+def _mujoco_batch(prop, items) -> list[dict]:
+    from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch
+    from pe_mujoco.config import mujoco_config
+
+    groups: dict[Any, list] = {}
+    for it in items:
+        groups.setdefault(model_key(mujoco_config(it.scenario)), []).append(it)
+    rows = []
+    for group in groups.values():
+        eps = [BatchEpisode(it.scenario, mujoco_config(it.scenario), it.seed) for it in group]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = run_batch(eps)
+        for it, m in zip(group, res, strict=True):
+            if m["status"] in ("error", "diverged"):
+                rows.append(_row(it, "mujoco", {}, m["status"], None, None, None,
+                                 m.get("wall_time_s", 0.0), m.get("message", "")))  # fmt: skip
+                continue
+            ct = float(m["event_time"]) if m["captured"] else None
+            nan = np.array([math.nan])
+            sig = Signals(nan, np.array([m["max_range"]]), nan, nan, ct, float(m["end_time"]))
+            r = prop.evaluate(it.scenario, sig)
+            rows.append(_row(it, "mujoco", r, m["status"], ct, m["min_range"], m["max_range"],
+                             m.get("wall_time_s", 0.0)))  # fmt: skip
+    return rows
+
+
 def _mujoco(prop, items) -> list[dict]:
     from pe_mujoco.runs import run_model
 
@@ -169,7 +205,10 @@ def evaluate_job(job) -> list[dict]:
     """Rows for one job (model, property name, items); see module docstring."""
     model, prop_name, items = job
     prop = PROPERTIES[prop_name]
-    run = _kinematic if model == "kinematic" else _mujoco
+    if model == "kinematic":
+        run = _kinematic
+    else:
+        run = _mujoco_batch if prop_name in BATCHABLE else _mujoco
     try:
         return run(prop, items)
     except Exception as e:  # noqa: BLE001 - a failing batch: retry one by one

@@ -13,10 +13,12 @@ Writes under DIR::
     <model>/worst/               its run: summary.json, trajectory.npz, figure.png, run.rrd,
                                  video.mp4 (unless --no-video)
 
-The kinematic search evaluates with the batched RK4 integrator; its three best candidates
-are re-evaluated with the DOP853 reference that ``pe-mujoco run`` uses and the lowest of
-those is the reported worst case, so the reported number is the replayed number (1e-9). The
-MuJoCo search already evaluates with the run service (exact replay, same seed).
+The kinematic search evaluates with the batched RK4 integrator, and a MuJoCo search of
+capture-time or max-range with the batched MuJoCo kernel; their three best candidates are
+re-evaluated with the run service (the DOP853 reference, the serial MuJoCo loop) that
+``pe-mujoco run`` uses and the lowest of those is the reported worst case, so the reported
+number is the replayed number (1e-9 kinematic, exactly in MuJoCo with the same seed). A
+MuJoCo search of a property over time already evaluates with the run service.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from pe_mujoco.falsify.evaluate import hypotheses_hold
+from pe_mujoco.falsify.evaluate import BATCHABLE, hypotheses_hold
 from pe_mujoco.falsify.outputs import convergence_plot, scenario_toml
 from pe_mujoco.falsify.properties import Signals
 from pe_mujoco.falsify.search import SearchResult, run_search
@@ -54,7 +56,8 @@ def exact_value(problem: Problem, scenario, model: str) -> dict[str, Any]:
 
 def _worst(problem: Problem, res: SearchResult, model: str):
     """(scenario, exact result, search row) of the worst candidate after re-evaluation."""
-    k = RE_EVALUATE if model == "kinematic" else 1
+    serial = model == "mujoco" and problem.property.name not in BATCHABLE
+    k = 1 if serial else RE_EVALUATE  # batched searches are re-evaluated by the run service
     best = None
     for row in res.ranked()[:k]:
         sc = problem.task(np.array(json.loads(row["x"])), model).scenario
@@ -160,7 +163,7 @@ def falsify(
                 "replayed_robustness": _f(rep["robustness"]),
                 "scenario": str(toml.relative_to(out)),
             }  # fmt: skip
-            if model == "kinematic":
+            if model == "kinematic" or prop.name in BATCHABLE:
                 entry["worst"]["search_value"] = _f(worst[2]["robustness"])
         summary["models"][model] = entry
         if not quiet:

@@ -143,8 +143,11 @@ def run_search(
 
 
 def _jobs(model: str, prop: str, items: list, workers: int) -> list:
-    """Kinematic: the generation cut into ``workers`` batches; MuJoCo: one episode a job."""
-    if model == "mujoco":
+    """Kinematic and batchable MuJoCo properties: the generation cut into ``workers``
+    batches; other MuJoCo properties: one episode a job (serial runs)."""
+    from pe_mujoco.falsify.evaluate import BATCHABLE
+
+    if model == "mujoco" and prop not in BATCHABLE:
         return [(model, prop, [it]) for it in items]
     per = max(1, math.ceil(len(items) / max(1, workers)))
     return [(model, prop, items[i : i + per]) for i in range(0, len(items), per)]
