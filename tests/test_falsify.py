@@ -188,3 +188,19 @@ def test_bad_specs_one_line_exit_2(tmp_path, capsys, body, args, needle):
     assert rc == 2 and len(err) == 1 and err[0].startswith("pe-mujoco: error:")
     assert needle in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_stl_property_robustness_and_bad_formula(tmp_path, capsys):
+    """property = 'stl': the search's value is rtamt's robustness of the formula on the run."""
+    body = SPEC.replace(
+        'property = "capture-time"', 'property = "stl"\nstl = "always (rho <= 3.5)"'
+    )
+    body = body.replace("budget = 16", "budget = 8").replace("population = 8", "population = 4")
+    spec = load_spec(_spec(tmp_path, body), baseline=False)
+    s = falsify(spec, tmp_path / "s", video=False, quiet=True)
+    w = s["models"]["kinematic"]["worst"]
+    traj, _ = run_model(get_scenario(tmp_path / "s" / w["scenario"]), "kinematic")
+    assert abs(w["robustness"] - (3.5 - traj.rho.max())) < 1e-6  # always(rho <= c): c - max rho
+    p = _spec(tmp_path, 'property = "stl"\nstl = "always (rhoo >= 1)"\n', "bad")
+    assert main(["falsify", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert "stl" in capsys.readouterr().err

@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pe_mujoco.falsify.properties import PROPERTIES, Signals
+from pe_mujoco.falsify.properties import Signals, property_from_key
 
 #: h = clip(SEARCH_RK_LIMIT / stiffness, 1 ms, SEARCH_MAX_DT) in the batch RK4 (sweeps: 0.3,
 #: 0.02 s); RK4's stability limit is h * stiffness < 2.78.
@@ -96,17 +96,21 @@ def _batch_key(sc) -> str:
 class _Recorder:
     """simulate_batch observer: every accepted step's (t, rho, delta, gamma) per episode."""
 
-    def __init__(self) -> None:
+    def __init__(self, role: str) -> None:
         self.parts: list[tuple] = []
+        self.pursuit = role == "pursuit"
 
     def __call__(self, idx, t, rho, delta, gamma, cmd_p, cmd_e) -> None:
+        ag, op = (cmd_p, cmd_e) if self.pursuit else (cmd_e, cmd_p)
+        cols = (t, rho, delta, gamma, ag[0], ag[1], op[0], op[1])
         self.parts.append((np.array(idx), *(np.broadcast_to(a, idx.shape).copy()
-                                            for a in (t, rho, delta, gamma))))  # fmt: skip
+                                            for a in cols)))  # fmt: skip
 
     def series(self, n: int) -> list[tuple[np.ndarray, ...]]:
+        """Per episode: t, rho, delta, gamma, v, omega, v_opp, omega_opp."""
         ix = np.concatenate([p[0] for p in self.parts])
         order = np.argsort(ix, kind="stable")  # per episode, in time order
-        cols = [np.concatenate([p[c] for p in self.parts])[order] for c in range(1, 5)]
+        cols = [np.concatenate([p[c] for p in self.parts])[order] for c in range(1, 9)]
         cuts = np.searchsorted(ix[order], np.arange(1, n))
         return list(zip(*(np.split(c, cuts) for c in cols), strict=True))
 
@@ -127,14 +131,14 @@ def _kinematic(prop, items) -> list[dict]:
         opp = KnotTurnRate.stack(opps) if isinstance(opps[0], KnotTurnRate) else None
         P = np.array([s.pursuer.as_tuple() for s in scs])
         E = np.array([s.evader.as_tuple() for s in scs])
-        rec = _Recorder()
+        rec = _Recorder(sc0.role)
         with np.errstate(all="ignore"):
             b = simulate_batch(sc0, P, E, opponent=opp, observer=rec, rk_limit=SEARCH_RK_LIMIT,
                                max_dt=SEARCH_MAX_DT)  # fmt: skip
         series = rec.series(len(group))
         wall = (time.perf_counter() - t0) / len(group)
         for i, it in enumerate(group):
-            t, rho, delta, gamma = series[i]
+            t, rho, delta, gamma, v, w, vo, wo = series[i]
             ct = float(b.capture_time[i]) if b.captured[i] else None
             status = "captured" if b.captured[i] else (
                 "safety_breach" if b.breached[i] else "time_limit")  # fmt: skip
@@ -142,7 +146,8 @@ def _kinematic(prop, items) -> list[dict]:
                 rows.append(_row(it, "kinematic", {}, "diverged", ct, math.nan, math.nan, wall,
                                  "non-finite state"))  # fmt: skip
                 continue
-            sig = Signals(t, rho, delta, gamma, ct, float(t[-1]))
+            cmds = {"v": v, "omega": w, "v_opp": vo, "omega_opp": wo}
+            sig = Signals(t, rho, delta, gamma, ct, float(t[-1]), cmds)
             res = prop.evaluate(it[2], sig)
             rows.append(_row(it, "kinematic", res, status, ct, b.min_range[i], b.max_range[i],
                              wall))  # fmt: skip
@@ -204,7 +209,7 @@ def _mujoco(prop, items) -> list[dict]:
 def evaluate_job(job) -> list[dict]:
     """Rows for one job (model, property name, items); see module docstring."""
     model, prop_name, items = job
-    prop = PROPERTIES[prop_name]
+    prop = property_from_key(prop_name)
     if model == "kinematic":
         run = _kinematic
     else:

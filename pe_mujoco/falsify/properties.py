@@ -14,6 +14,9 @@ bound at the worst sample, in the bound's unit, >= 0 where the bound is respecte
                                                                                (eq. rho_bar)
     safety-lower    evasion  min_t rho(t) - rho_lower(t) (m), robustness = margin (eq. safety)
     rho-min         evasion  min_t rho(t) - rho_min (m), robustness = margin   (Theorem 3)
+    stl             either   your own STL formula (spec key ``stl``) over rho, delta, gamma,
+                             v, omega, v_opp, omega_opp, t: its rtamt robustness at t = 0
+                             (pe_mujoco.stl, the monitor of the scenarios' ``stl`` lists)
 
 A run not captured by its end t_end counts as T = t_end: broken (robustness <= 0) when
 t_end >= T2, *undecided* (flagged, robustness 1 - t_end/T2 > 0, an upper bound) when the
@@ -44,10 +47,16 @@ class Signals:
     gamma: np.ndarray
     capture_time: float | None
     t_end: float
+    commands: dict | None = None  # v, omega, v_opp, omega_opp (m/s, rad/s), for STL
 
     @classmethod
     def from_trajectory(cls, traj) -> Signals:
-        return cls(traj.t, traj.rho, traj.delta, traj.gamma, traj.capture_time, float(traj.t[-1]))
+        from pe_mujoco.stl import signals
+
+        sig = signals(traj, traj.role)
+        cmds = {k: sig[k] for k in ("v", "omega", "v_opp", "omega_opp")}
+        return cls(traj.t, traj.rho, traj.delta, traj.gamma, traj.capture_time,
+                   float(traj.t[-1]), cmds)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -60,9 +69,17 @@ class Property:
     margin_unit: str
     robustness_unit: str
     label: str
+    formula: str | None = None  # stl only
+
+    @property
+    def key(self) -> str:
+        """What a job carries to a worker: the name, and the formula for stl."""
+        return self.name if self.formula is None else f"stl:{self.formula}"
 
     def evaluate(self, scenario: Scenario, sig: Signals) -> dict[str, Any]:
         """{robustness, margin, value, bound, worst_time, undecided} for one run."""
+        if self.name == "stl":
+            return _stl(self.formula, sig)
         return _EVALUATORS[self.name](scenario, sig)
 
 
@@ -112,6 +129,23 @@ def _rho_min(sc: Scenario, s: Signals) -> dict[str, Any]:
     return _from_verdict(v, v.margin)
 
 
+def _stl(formula: str, s: Signals) -> dict[str, Any]:
+    from pe_mujoco.stl import robustness
+
+    sig = {"rho": s.rho, "delta": s.delta, "gamma": s.gamma, "t": s.t, **(s.commands or {})}
+    r = robustness(formula, s.t, sig)
+    return {"robustness": r, "margin": r, "value": None, "bound": None, "worst_time": None,
+            "undecided": False}  # fmt: skip
+
+
+def property_from_key(key: str) -> Property:
+    """The Property a job's key names (:attr:`Property.key`)."""
+    if key.startswith("stl:"):
+        return Property("stl", "either", "stl", "", "STL robustness", "STL property",
+                        key[4:])  # fmt: skip
+    return PROPERTIES[key]
+
+
 _EVALUATORS = {
     "capture-time": _capture_time,
     "max-range": _max_range,
@@ -138,10 +172,18 @@ PROPERTIES: dict[str, Property] = {
 }  # fmt: skip
 
 
-def get_property(name: str, scenario: Scenario) -> Property:
-    """The property ``name`` for ``scenario`` (role and bound availability checked)."""
+def get_property(name: str, scenario: Scenario, formula: str | None = None) -> Property:
+    """The property ``name`` for ``scenario`` (role and bound availability checked); ``stl``
+    takes its ``formula`` (checked with rtamt)."""
+    if name == "stl":
+        if not formula:
+            raise ScenarioError("property='stl' needs stl = \"<formula>\" (rtamt syntax)")
+        from pe_mujoco.stl import check_formulas
+
+        check_formulas([formula])
+        return property_from_key(f"stl:{formula}")
     if name not in PROPERTIES:
-        raise ScenarioError(f"property={name!r}: allowed {', '.join(PROPERTIES)}")
+        raise ScenarioError(f"property={name!r}: allowed {', '.join([*PROPERTIES, 'stl'])}")
     p = PROPERTIES[name]
     if scenario.role != p.role:
         allowed = ", ".join(k for k, v in PROPERTIES.items() if v.role == scenario.role)

@@ -124,7 +124,8 @@ def run_search(
         if todo:
             if stop_after is not None and res.n_evaluated_now + len(todo) > stop_after:
                 todo = todo[: max(0, stop_after - res.n_evaluated_now)]
-            jobs = _jobs(model, spec.property, todo, workers)
+            key = problem.property.key if hasattr(problem, "property") else spec.property
+            jobs = _jobs(model, key, todo, workers)
             for batch_rows in run_jobs(jobs, workers, backend, address, job_fn):
                 table.append(batch_rows)
                 for r in batch_rows:

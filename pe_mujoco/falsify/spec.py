@@ -5,7 +5,8 @@ Format (``experiments/studies/falsify_*.toml`` are examples)::
     name = "tightness-T2"             # default: the file's stem
     description = "..."
     base = "pursuit-case1"            # built-in scenario or scenario TOML (relative to the spec)
-    property = "capture-time"         # see pe_mujoco.falsify.properties.PROPERTIES
+    property = "capture-time"         # see pe_mujoco.falsify.properties.PROPERTIES, or "stl"
+    stl = "always (rho >= 5.5)"       # property = "stl": your formula (pe_mujoco.stl)
     models = ["kinematic"]            # "kinematic" and/or "mujoco": one search per model
     budget = 2000                     # evaluations per model (> 0)
     seed = 0                          # the optimiser's seed and the episodes' seed
@@ -51,7 +52,7 @@ MODELS = ("kinematic", "mujoco")
 OPTIMIZERS = ("cma", "nevergrad", "random")
 SPEC_KEYS = (
     "name", "description", "base", "property", "models", "budget", "seed", "optimizer",
-    "population", "baseline", "set", "input", "search",
+    "population", "baseline", "set", "input", "search", "stl",
 )  # fmt: skip
 INPUT_KEYS = ("knots", "knot_dt", "interpolation")
 #: Keys the search may not vary: they are the theorem's hypotheses or the input itself.
@@ -79,6 +80,7 @@ class FalsifySpec:
     search: dict[str, tuple[float, float]] = field(default_factory=dict)
     description: str = ""
     source: str = ""
+    stl: str | None = None
 
     @property
     def dim(self) -> int:
@@ -176,6 +178,7 @@ def parse_spec(data: dict[str, Any], name: str = "falsify", source: str = "", **
         search=search,
         description=str(data.get("description", "")),
         source=source,
+        stl=str(data["stl"]) if "stl" in data else None,
     )
     Problem(spec)  # resolves the base and checks the property: fail before any work
     return spec
@@ -206,7 +209,7 @@ class Problem:
             self.base = self.resolver({"model": "kinematic", "seed": spec.seed}).scenario
         except ValueError as e:
             raise ScenarioError(f"falsify spec {spec.name!r}: base scenario: {e}") from None
-        self.property: Property = get_property(spec.property, self.base)
+        self.property: Property = get_property(spec.property, self.base, spec.stl)
         self.omega_max = float(self.base.omega_max)
         self.keys = list(spec.search)
 
