@@ -26,8 +26,6 @@ Units SI (m, s, rad, m/s, rad/s).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -37,73 +35,62 @@ from pe_mujoco.config import MujocoConfig, capture_radius, effective_scenario, m
 from pe_mujoco.registry import OPPONENTS
 
 
-@dataclass
 class EpisodePlan:
-    """One episode's decisions (see the module docstring); build with :func:`build_plan`.
+    """One episode's decisions (see the module docstring), from ``scenario`` (its ``mujoco``
+    options unless ``config`` is given), ``seed`` and the physics ``timestep`` (s).
 
-    Attributes:
-        scenario: the scenario with the capture radius in effect.
-        config: its MujocoConfig.
-        seed: the episode's seed (noise; seeded strategies take the scenario's own seed).
-        capture_radius: capture when rho <= this (m).
-        breach_level: evasion's rho_min (m); -1 when there is none (never reached).
-        control_dt: control period (s); nsub: physics steps per control step.
-        last_step: index of the last control sample (the time limit).
-        stop_on_contact: chassis contact ends the run (stop_on_contact and not pass-through).
-        agent, opponent: the law and the strategy objects.
-        agent_command, opponent_command: their plain-float ``command`` (``command_scalar``
-            where it exists).
-        open_loop: (last_step + 1, 2) opponent (v, omega) on the control grid, or None.
-        noise: (last_step + 1, 6) measurement noise (m, m, rad, m, m, rad), or None.
-        start_commands: {role: (v0 m/s, omega0 rad/s)} the robots start rolling at.
+    Attributes: scenario (the capture radius in effect), config, seed, timestep;
+    capture_radius and breach_level (m; breach_level -1 when there is none); control_dt (s),
+    nsub (physics steps per control step), last_step, n_samples; role, is_pursuit,
+    agent_role, opponent_role; stop_on_contact (and not pass-through), latency_steps,
+    measured_opponent_speed; agent and opponent (the law and strategy objects),
+    agent_command and opponent_command (their ``command_scalar`` where it exists);
+    open_loop ((n_samples, 2) opponent (v, omega) or None); noise ((n_samples, 6) or None);
+    start_commands ({role: (v0 m/s, omega0 rad/s)}).
     """
 
-    scenario: Any
-    config: MujocoConfig
-    seed: int
-    timestep: float
-    capture_radius: float
-    breach_level: float
-    control_dt: float
-    nsub: int
-    last_step: int
-    stop_on_contact: bool
-    agent: Any
-    opponent: Any
-    agent_command: Any
-    opponent_command: Any
-    open_loop: np.ndarray | None
-    noise: np.ndarray | None
-    start_commands: dict[str, tuple[float, float]] = field(default_factory=dict)
-
-    # --- roles
-    @property
-    def role(self) -> str:
-        return self.scenario.role
-
-    @property
-    def is_pursuit(self) -> bool:
-        return self.scenario.role == "pursuit"
-
-    @property
-    def agent_role(self) -> str:
-        return C.PURSUER if self.is_pursuit else C.EVADER
-
-    @property
-    def opponent_role(self) -> str:
-        return C.EVADER if self.is_pursuit else C.PURSUER
-
-    @property
-    def n_samples(self) -> int:
-        return self.last_step + 1
-
-    @property
-    def latency_steps(self) -> int:
-        return self.config.latency_steps
-
-    @property
-    def measured_opponent_speed(self) -> bool:
-        return self.config.measured_opponent_speed
+    def __init__(
+        self, scenario, config: MujocoConfig | None = None, seed: int = 0,
+        timestep: float = C.TIMESTEP_S,
+    ) -> None:  # fmt: skip
+        cfg = self.config = mujoco_config(scenario) if config is None else config
+        sc = self.scenario = effective_scenario(scenario, cfg)
+        self.seed, self.timestep = int(seed), float(timestep)
+        self.capture_radius = capture_radius(sc, cfg)
+        evasion = sc.role == "evasion" and sc.rho_min is not None
+        self.breach_level = float(sc.rho_min) if evasion else -1.0
+        self.nsub = cfg.substeps(timestep)
+        self.control_dt = dt_c = self.nsub * self.timestep
+        self.last_step = int(math.floor(sc.t_final / dt_c + 1e-9))
+        self.n_samples = n = self.last_step + 1
+        self.role, self.is_pursuit = sc.role, sc.role == "pursuit"
+        self.agent_role = C.PURSUER if self.is_pursuit else C.EVADER
+        self.opponent_role = C.EVADER if self.is_pursuit else C.PURSUER
+        self.stop_on_contact = cfg.stop_on_contact and not cfg.pass_through
+        self.latency_steps = cfg.latency_steps
+        self.measured_opponent_speed = cfg.measured_opponent_speed
+        self.agent, self.opponent = agent, opponent = sc.make_agent(), sc.make_opponent()
+        # Plain-float versions of the laws where they exist (numpy scalars cost ~5 us a call).
+        self.agent_command = getattr(agent, "command_scalar", agent.command)
+        self.opponent_command = getattr(opponent, "command_scalar", opponent.command)
+        rho0, d0, g0 = sc.initial_errors
+        cmds = {self.agent_role: agent.command(0.0, rho0, d0, g0),
+                self.opponent_role: opponent.command(0.0, rho0, d0, g0)}  # fmt: skip
+        self.start_commands = {
+            r: ((float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
+            for r, (v, w) in cmds.items()
+        }
+        self.open_loop = None
+        if OPPONENTS[sc.opponent.kind].time_only and not cfg.measured_opponent_speed:
+            # a time-only strategy, evaluated once on the control grid by the strategy
+            # itself (numpy over the whole grid costs less than a tenth of a millisecond)
+            t = np.arange(n) * dt_c
+            v, w = opponent.command(t, np.ones(n), np.zeros(n), np.zeros(n))
+            self.open_loop = np.stack(np.broadcast_arrays(v, w, t)[:2], axis=1).astype(float)
+        self.noise = None
+        if cfg.pose_noise_m > 0 or cfg.heading_noise_rad > 0:
+            std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], 2)
+            self.noise = np.random.default_rng(self.seed).normal(size=(n, 6)) * std
 
     def time(self, k: int) -> float:
         """Time (s) of control sample k."""
@@ -125,7 +112,6 @@ class EpisodePlan:
             )
         return self.agent_command(self.time(k), rho, delta, gamma)
 
-    # --- the start state
     def start(self, sp, layers: dict | None = None) -> None:
         """Reset ``sp`` (a pe_mujoco.physics.ScenePhysics) to the start state, reset the
         wheel layers ({role: WheelLayer}) to the start commands, then ``mj_forward``."""
@@ -136,73 +122,8 @@ class EpisodePlan:
         mujoco.mj_forward(sp.model, sp.data)
 
 
-def build_plan(
-    scenario, config: MujocoConfig | None = None, seed: int = 0, timestep: float = C.TIMESTEP_S
-) -> EpisodePlan:
-    """The plan of ``scenario`` (its ``mujoco`` options unless ``config`` is given) and seed."""
-    cfg = mujoco_config(scenario) if config is None else config
-    sc = effective_scenario(scenario, cfg)
-    nsub = cfg.substeps(timestep)
-    dt_c = nsub * timestep
-    last = int(math.floor(sc.t_final / dt_c + 1e-9))
-    agent, opponent = sc.make_agent(), sc.make_opponent()
-    rho0, d0, g0 = sc.initial_errors
-    cmds = {
-        C.PURSUER: agent.command(0.0, rho0, d0, g0),
-        C.EVADER: opponent.command(0.0, rho0, d0, g0),
-    }
-    if sc.role == "evasion":
-        cmds = {C.PURSUER: cmds[C.EVADER], C.EVADER: cmds[C.PURSUER]}
-    start = {
-        r: ((float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
-        for r, (v, w) in cmds.items()
-    }
-    return EpisodePlan(
-        scenario=sc,
-        config=cfg,
-        seed=int(seed),
-        timestep=float(timestep),
-        capture_radius=capture_radius(sc, cfg),
-        breach_level=(
-            float(sc.rho_min) if (sc.role == "evasion" and sc.rho_min is not None) else -1.0
-        ),
-        control_dt=dt_c,
-        nsub=nsub,
-        last_step=last,
-        stop_on_contact=cfg.stop_on_contact and not cfg.pass_through,
-        agent=agent,
-        opponent=opponent,
-        # Plain-float versions of the laws where they exist (numpy scalars cost ~5 us a call).
-        agent_command=getattr(agent, "command_scalar", agent.command),
-        opponent_command=getattr(opponent, "command_scalar", opponent.command),
-        open_loop=_open_loop(sc, opponent, cfg, last + 1, dt_c),
-        noise=_noise(cfg, int(seed), last + 1),
-        start_commands=start,
-    )
-
-
-def _open_loop(sc, opponent, cfg: MujocoConfig, n: int, dt_c: float) -> np.ndarray | None:
-    """Opponent commands (v, omega) on the control grid for a time-only strategy, else None.
-
-    Evaluated once, vectorised, by the strategy itself (numpy over the whole grid costs less
-    than a tenth of a millisecond); its wheel layer still runs in the loop.
-    """
-    if not OPPONENTS[sc.opponent.kind].time_only or cfg.measured_opponent_speed:
-        return None
-    t = np.arange(n) * dt_c
-    zeros = np.zeros(n)
-    v, w = opponent.command(t, zeros + 1.0, zeros, zeros)
-    v = np.broadcast_to(np.asarray(v, dtype=float), t.shape)
-    w = np.broadcast_to(np.asarray(w, dtype=float), t.shape)
-    return np.stack([v, w], axis=1)
-
-
-def _noise(cfg: MujocoConfig, seed: int, n: int) -> np.ndarray | None:
-    """Gaussian noise (n, 6) on (x_p, y_p, yaw_p, x_e, y_e, yaw_e), or None when off."""
-    if not (cfg.pose_noise_m > 0 or cfg.heading_noise_rad > 0):
-        return None
-    std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], 2)
-    return np.random.default_rng(seed).normal(size=(n, 6)) * std
+#: The plan of a scenario and seed: ``build_plan(scenario, config=None, seed=0, timestep)``.
+build_plan = EpisodePlan
 
 
 def write_start(qpos, qvel, ctrl, robots: dict, plans: list[EpisodePlan]) -> None:
