@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from pe_mujoco.cli import main
-from pe_mujoco.mujoco_sim import effective_scenario, simulate_mujoco
+from pe_mujoco.compare import compare
+from pe_mujoco.mujoco_sim import effective_scenario, physical_summary, simulate_mujoco
 from pe_mujoco.scenarios import get_scenario
 
 
@@ -45,3 +47,35 @@ def test_capture_radius_floor_and_both_use_it(tmp_path):
     for key in ("peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm"):
         assert key in phy
     assert abs(comp["capture_time_ratio"] - 1) < 0.01
+
+
+def test_simulate_mujoco_is_deterministic_and_fills_extra(short):
+    sc = short("evasion-case2")
+    a, b = simulate_mujoco(sc, seed=0), simulate_mujoco(sc, seed=0)
+    np.testing.assert_array_equal(a.pursuer_pose, b.pursuer_pose)
+    np.testing.assert_array_equal(a.evader_pose, b.evader_pose)
+    for key in (
+        "pursuer_wheel_speed_rad_s",
+        "evader_wheel_torque_nm",
+        "pursuer_saturated",
+        "evader_lateral_slip_m_s",
+    ):
+        assert a.extra[key].shape[0] == len(a.t)
+    summary = physical_summary(a)
+    assert set(summary) >= {"peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm"}
+    assert summary["saturated_fraction"] == 0.0
+    c = compare(a, b)
+    assert c["pursuer_path_max_m"] == 0.0 and c["min_range_diff_m"] == 0.0
+
+
+def test_bench_smoke(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "experiments" / "bench.py"
+    spec = importlib.util.spec_from_file_location("pe_bench", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = bench.main(["--smoke"])
+    assert out["ratio"] > 0.0
+    assert "ratio" in capsys.readouterr().out
