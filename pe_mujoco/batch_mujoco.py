@@ -266,8 +266,11 @@ def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoCon
         bias[:, a, 2] = -kv
 
 
-def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
-    """Run episodes sharing a :func:`model_key` together; one metrics dict each."""
+def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
+    """Run episodes sharing a :func:`model_key` together; one metrics dict each.
+
+    ``hooks`` are :class:`pe_mujoco.episode.hooks.BatchHook` observers (per control or
+    physics step, all episodes at once); their ``finish`` keys join each metrics dict."""
     if not episodes:
         return []
     keys = {model_key(e.config) for e in episodes}
@@ -309,6 +312,9 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
     write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
     layer_p, layer_e = _VecWheelLayer(cfgs), _VecWheelLayer(cfgs)
+    for h in hooks:
+        h.start(plans, batch, sp)
+    phys_hooks = [h for h in hooks if h.per_physics_step]
     layer_p.reset(*np.array([p.start_commands[C.PURSUER] for p in plans]).T)
     layer_e.reset(*np.array([p.start_commands[C.EVADER] for p in plans]).T)
 
@@ -419,12 +425,20 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
         tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - wheel), -tau_max[:, None],
                              tau_max[:, None]))  # fmt: skip
         peak_tau[ai] = np.maximum(peak_tau[ai], tau[ai].max(axis=1))
+        for h in hooks:
+            h.control_step(k, batch, ai)
         active &= ~done
         ri = np.flatnonzero(active)
         if ri.size == 0:
             break
         try:
-            batch.step(ids=ri, nstep=nsub)
+            if phys_hooks:
+                for _ in range(nsub):
+                    batch.step(ids=ri, nstep=1)
+                    for h in phys_hooks:
+                        h.physics_step(batch, ri)
+            else:
+                batch.step(ids=ri, nstep=nsub)
         except SimulationError as err:
             for i in err.ids:
                 status[i] = rules.ERROR
@@ -463,6 +477,9 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1) -> list[dict]:
                 "wall_time_s": float(wall * share[i]),
             }
         )
+    for h in hooks:
+        for row, extra in zip(out, h.finish(n_samples), strict=True):
+            row.update(extra)
     del dm_physics
     return out
 

@@ -261,11 +261,8 @@ def _as_patch(p) -> FrictionPatch:
 
 
 def mujoco_config(scenario) -> MujocoConfig:
-    """The scenario's MujocoConfig (``scenario.mujoco``; a plain table is parsed)."""
-    mj = getattr(scenario, "mujoco", None)
-    if isinstance(mj, MujocoConfig):
-        return mj
-    return MujocoConfig.from_dict(mj)
+    """The scenario's MujocoConfig (``scenario.mujoco``, typed when the scenario was built)."""
+    return scenario.mujoco
 
 
 def capture_radius(scenario, config: MujocoConfig | None = None) -> float:

@@ -51,9 +51,6 @@ from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-
 from pe_mujoco.trajectory import Trajectory
 from pe_mujoco.wheel_layer import WheelLayer
 
-#: Warnings after which MuJoCo has reset the simulation: the run is reported "diverged".
-DIVERGENCE_WARNINGS = tuple(mujoco.mjtWarning(w).name for w in rules.DIVERGENCE_WARNINGS)
-
 
 class Episode:
     """One scenario on one compiled scene; :meth:`run` returns the Trajectory.

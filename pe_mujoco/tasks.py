@@ -1,36 +1,24 @@
 """dm_control composer tasks: pursuit (agent = pursuer) and evasion (agent = evader).
 
-The task is a third user of the episode definition (pe_mujoco.episode): the same plan (start
-state, control grid, capture radius, seeded noise, latency, opponent table) and the same end
-checks (pe_mujoco.episode.rules) as the serial kernel (pe_mujoco.mujoco_sim), so that
-``law_policy`` in an Environment reproduces ``simulate_mujoco`` step for step (a test holds
-them to 1e-9 m).
+A third user of the episode definition (pe_mujoco.episode): the plan (start state, control
+grid, capture radius, seeded noise, latency, opponent table) and the end rules of the serial
+kernel, so ``law_policy`` in an Environment reproduces ``simulate_mujoco`` step for step.
 
-The agent's action is its unicycle command (v m/s, omega rad/s) at the control rate; it goes
-through the agent's wheel layer (hold compensation, rate limits, IK, the saturation policy)
-and the actuation latency FIFO. The opponent follows the scenario's strategy through its own
-wheel layer. An action of the wrong shape, not finite or outside the action spec raises
-:class:`pe_mujoco.errors.ActionError`. The spec bounds what the wheels can reach alone:
-0 <= v <= r w_max and |omega| <= 2 r w_max / b, widened by :data:`ACTION_MARGIN` since the
-laws' commands near capture exceed them (the wheel layer then saturates, as in every runner).
+Action: the agent's (v m/s, omega rad/s) at the control rate, through its wheel layer and the
+latency FIFO; wrong shape, not finite or outside the spec raises
+:class:`pe_mujoco.errors.ActionError`. The spec is what the wheels reach alone (0 <= v <=
+r w_max, |omega| <= 2 r w_max / b) widened by :data:`ACTION_MARGIN`: the laws' commands near
+capture exceed it and the wheel layer saturates them, as in every runner.
 
-Observables (float64, SI units, frames in the names); poses and errors are the *measured*
-ones (with ``mujoco.pose_noise_m`` / ``heading_noise_rad``), what the laws see:
-    polar_errors     (3,) rho m, delta rad, gamma rad (unwrapped across steps, eq. (2))
-    pursuer_pose     (3,) x m, y m, yaw rad (world, yaw in (-pi, pi])
-    evader_pose      (3,)
-    pursuer_velocity_body, evader_velocity_body  (3,) forward m/s, lateral m/s, yaw rate rad/s
-    opponent_speed   (1,) the opponent's planar speed (m/s), for measured_opponent_speed
-    time             (1,) s, on the control grid: k * control period
+Observables (float64, SI; poses and errors *measured*, i.e. with the [mujoco] pose noise):
+``polar_errors`` (rho, delta, gamma; unwrapped, eq. (2)), ``pursuer_pose``, ``evader_pose``
+(x, y, yaw), ``pursuer_velocity_body``, ``evader_velocity_body`` (forward, lateral, yaw
+rate), ``opponent_speed`` (planar, for measured_opponent_speed), ``time`` (k * control period).
 
-Reward per control step:
-    pursuit: closing speed -d rho/dt (m/s) plus CAPTURE_BONUS on capture.
-    evasion: separation beyond the margin, rho - rho_min (m), and BREACH_PENALTY on a breach.
-Termination: the episode rules on the true state (capture, breach, chassis contact,
-divergence); the time limit after the plan's last control step, with discount 1.
-
-:func:`load` builds a composer Environment for any scenario, like ``suite.load``;
-:func:`law_policy` returns the paper's law as a policy (time step -> action).
+Reward per control step: pursuit, the closing speed -d rho/dt (m/s) plus CAPTURE_BONUS on
+capture; evasion, rho - rho_min (m) plus BREACH_PENALTY when it ends before the time limit.
+Termination: the episode rules on the true state; the time limit after the plan's last
+control step, with discount 1.
 """
 
 from __future__ import annotations

@@ -111,3 +111,49 @@ def test_task_starts_without_torque_kick_and_runs_the_plans_steps():
         env.reset()
         with pytest.raises(ActionError, match="action"):
             env.step(np.array(action))
+
+
+def test_hooks_see_every_step_and_change_nothing(short):
+    """One hook each: a per-physics-step observer in both kernels sees every step; the runs
+    are unchanged (stepping one physics step at a time is the same mj_step)."""
+    from pe_mujoco.episode.hooks import BatchHook, EpisodeHook
+
+    class Count(EpisodeHook):
+        per_physics_step = True
+
+        def start(self, plan, sp):
+            self.control, self.physics = 0, 0
+
+        def control_step(self, k, sp):
+            self.control += 1
+
+        def physics_step(self, sp):
+            self.physics += 1
+
+        def finish(self, n):
+            return {"steps": np.full(n, self.physics), "controls": self.control}
+
+    class BatchCount(BatchHook):
+        per_physics_step = True
+
+        def start(self, plans, batch, sp):
+            self.physics = np.zeros(len(plans), int)
+
+        def physics_step(self, batch, ids):
+            self.physics[ids] += 1
+
+        def finish(self, n_samples):
+            return [{"physics_steps": int(p)} for p in self.physics]
+
+    sc = short("pursuit-case2")
+    hook = Count()
+    tr = simulate_mujoco(sc, hooks=[hook])
+    plain = simulate_mujoco(sc)
+    np.testing.assert_array_equal(tr.pursuer_pose, plain.pursuer_pose)
+    nsub = build_plan(sc).nsub
+    assert tr.meta["hooks"]["controls"] == len(tr.t) and hook.physics == (len(tr.t) - 1) * nsub
+    assert tr.extra["steps"].shape == tr.t.shape
+    (b,) = run_batch([BatchEpisode(sc)], hooks=[BatchCount()])
+    (b0,) = run_batch([BatchEpisode(sc)])
+    assert b["physics_steps"] == hook.physics
+    assert b["final_rho"] == b0["final_rho"] and b["min_range"] == b0["min_range"]

@@ -17,6 +17,11 @@ plausibility metric). The serial kernel (pe_mujoco.mujoco_sim.Episode) calls, fo
 
 Adding a metric or a log is one class derived from :class:`EpisodeHook` plus passing it as
 ``Episode(..., hooks=[...])`` (or ``simulate_mujoco(..., hooks=[...])``).
+
+The batched kernel (pe_mujoco.batch_mujoco.run_batch(..., hooks=[...])) calls a
+:class:`BatchHook` the same way for all its episodes at once: ``start(plans, batch, sp)``,
+``control_step(k, batch, ids)`` (ids: the episodes sampled at k), ``physics_step(batch,
+ids)`` and ``finish(n_samples) -> [dict per episode]``, merged into each metrics row.
 """
 
 from __future__ import annotations
@@ -40,3 +45,21 @@ class EpisodeHook:
 
     def finish(self, n: int) -> dict[str, Any]:
         return {}
+
+
+class BatchHook:
+    """No-op base of a batched-kernel hook (see the module docstring)."""
+
+    per_physics_step: bool = False
+
+    def start(self, plans, batch, sp) -> None:
+        pass
+
+    def control_step(self, k: int, batch, ids) -> None:
+        pass
+
+    def physics_step(self, batch, ids) -> None:
+        pass
+
+    def finish(self, n_samples) -> list[dict[str, Any]]:
+        return [{} for _ in n_samples]
