@@ -47,6 +47,7 @@ from pe_mujoco.config import MujocoConfig
 from pe_mujoco.episode import rules
 from pe_mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.episode.scene import build_physics
+from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.physics import ScenePhysics
 
 _POLICY_CODES = {"clip": 0, "scale": 1, "steer-first": 2}
@@ -63,9 +64,7 @@ METRIC_KEYS = (
     "final_rho",
     "final_delta",
     "final_gamma",
-    "peak_lateral_slip_m_s",
-    "saturated_fraction",
-    "peak_wheel_torque_nm",
+    *PHYSICAL_METRICS,
     "warnings",
     "wall_time_s",
 )
@@ -338,9 +337,8 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     rho_min_seen = np.full(n, np.inf)
     rho_max_seen = np.full(n, -np.inf)
     final = np.full((n, 3), np.nan)
-    peak_slip = np.zeros(n)
-    peak_tau = np.zeros(n)
-    sat_count = np.zeros(n)
+    acc = {name: np.zeros(n) for name in PHYSICAL_METRICS}  # online reductions
+    sat_any = np.zeros(n, dtype=bool)
     n_samples = np.zeros(n, dtype=np.intp)
     active = np.ones(n, dtype=bool)
     rho_prev = np.zeros(n)
@@ -391,7 +389,6 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
         slip = np.maximum(
             np.abs(_lateral(q, v, P.qpos, P.qvel)), np.abs(_lateral(q, v, E.qpos, E.qvel))
         )
-        peak_slip[ai] = np.maximum(peak_slip[ai], slip[ai])
         final[ai] = np.stack([rho[ai], delta[ai], gamma[ai]], axis=1)
         # --- laws (on measured errors) and wheel layers
         meas_speed = None
@@ -421,10 +418,18 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
             c = ctrl[ri]
             c[:, act_cols] = applied[ri]
             ctrl[ri] = c
-            sat_count[ri] += (sat_p | sat_e)[ri]
+            sat_any = running & (sat_p | sat_e)
+        else:
+            sat_any = np.zeros(n, dtype=bool)
         tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - wheel), -tau_max[:, None],
                              tau_max[:, None]))  # fmt: skip
-        peak_tau[ai] = np.maximum(peak_tau[ai], tau[ai].max(axis=1))
+        series = {"lateral_slip_m_s": slip, "saturated": sat_any, "wheel_torque_nm": tau.max(1)}
+        for name, mt in PHYSICAL_METRICS.items():  # pe_mujoco.metrics' reductions, online
+            x = series[mt.series][ai]
+            if mt.reduce == "peak_abs":
+                acc[name][ai] = np.maximum(acc[name][ai], np.abs(x))
+            else:
+                acc[name][ai] += x > 0
         for h in hooks:
             h.control_step(k, batch, ai)
         active &= ~done
@@ -470,9 +475,12 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 "final_rho": float(final[i, 0]),
                 "final_delta": float(final[i, 1]),
                 "final_gamma": float(final[i, 2]),
-                "peak_lateral_slip_m_s": float(peak_slip[i]),
-                "saturated_fraction": float(sat_count[i] / max(1, n_samples[i])),
-                "peak_wheel_torque_nm": float(peak_tau[i]),
+                **{
+                    name: float(
+                        acc[name][i] / (max(1, n_samples[i]) if mt.reduce == "fraction" else 1)
+                    )
+                    for name, mt in PHYSICAL_METRICS.items()
+                },
                 "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
                 "wall_time_s": float(wall * share[i]),
             }

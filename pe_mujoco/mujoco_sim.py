@@ -48,6 +48,7 @@ from pe_mujoco.config import (  # noqa: F401 - re-exported
 from pe_mujoco.episode import rules
 from pe_mujoco.episode.plan import build_plan
 from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
+from pe_mujoco.metrics import PHYSICAL_METRICS, reduce_series
 from pe_mujoco.trajectory import Trajectory
 from pe_mujoco.wheel_layer import WheelLayer
 
@@ -308,21 +309,11 @@ def simulate_mujoco(
 
 
 def physical_summary(traj: Trajectory) -> dict[str, float]:
-    """Physical figures of a MuJoCo run (both robots; per robot with a role prefix).
-
-    Keys: ``peak_lateral_slip_m_s`` (largest |sideways speed| of either axle, m/s),
-    ``saturated_fraction`` (fraction of control steps with a saturated wheel command on
-    either robot), ``peak_wheel_torque_nm`` (largest |motor torque|, N m), and the same
-    with ``pursuer_`` / ``evader_`` prefixes.
-    """
-    ex = traj.extra
-    out: dict[str, float] = {}
-    for role in C.ROLES:
-        out[f"{role}_peak_lateral_slip_m_s"] = float(np.max(np.abs(ex[f"{role}_lateral_slip_m_s"])))
-        out[f"{role}_saturated_fraction"] = float(np.mean(ex[f"{role}_saturated"] > 0))
-        out[f"{role}_peak_wheel_torque_nm"] = float(np.max(np.abs(ex[f"{role}_wheel_torque_nm"])))
-    out["peak_lateral_slip_m_s"] = max(out[f"{r}_peak_lateral_slip_m_s"] for r in C.ROLES)
-    sat = (ex[f"{C.PURSUER}_saturated"] > 0) | (ex[f"{C.EVADER}_saturated"] > 0)
-    out["saturated_fraction"] = float(np.mean(sat))
-    out["peak_wheel_torque_nm"] = max(out[f"{r}_peak_wheel_torque_nm"] for r in C.ROLES)
+    """The physical metrics of a MuJoCo run (pe_mujoco.metrics.PHYSICAL_METRICS): each of
+    both robots (the name) and of each robot (with a ``pursuer_`` / ``evader_`` prefix)."""
+    ex, out = traj.extra, {}
+    for name, m in PHYSICAL_METRICS.items():
+        for role in C.ROLES:
+            out[f"{role}_{name}"] = reduce_series(m, [ex[f"{role}_{m.series}"]])
+        out[name] = reduce_series(m, [ex[f"{role}_{m.series}"] for role in C.ROLES])
     return out

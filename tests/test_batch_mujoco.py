@@ -10,6 +10,7 @@ import pytest
 from controllers.wheels import SATURATION_POLICIES, saturate_wheels
 from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch, saturate_wheels_batch
 from pe_mujoco.config import MujocoConfig
+from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.mujoco_sim import Episode, physical_summary
 from pe_mujoco.scenarios import get_scenario
 
@@ -52,7 +53,7 @@ def test_batch_reproduces_serial_episode():
         assert (r["event_time"] if tr.captured else r["end_time"]) == pytest.approx(end, abs=1e-9)
         assert r["min_range"] == pytest.approx(tr.rho.min(), abs=1e-9)
         assert r["final_delta"] == pytest.approx(tr.delta[-1], abs=1e-9)
-        for key in ("peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm"):
+        for key in PHYSICAL_METRICS:  # every registered metric, online = from the logs
             assert r[key] == pytest.approx(ps[key], abs=1e-8), key
 
 

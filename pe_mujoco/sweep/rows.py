@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 from pe_mujoco.guarantees import GUARANTEE_COLUMNS, row_columns
+from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.sweep.resolution import EpisodeTask
 from pe_mujoco.sweep.spec import SweepSpec, _json_default
 
@@ -27,8 +28,7 @@ METRIC_COLUMNS = (
     "status", "message", "captured", "capture_time", "T2", "capture_time_ratio",
     "max_range", "max_range_bound", "max_range_ratio", "delta_end", "gamma_end",
     "min_range", "rho_min", "min_range_ratio", "safety_breached",
-    "peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm",
-    "end_time", "warnings", "wall_time_s",
+    *PHYSICAL_METRICS, "end_time", "warnings", "wall_time_s",
 ) + GUARANTEE_COLUMNS  # fmt: skip
 _STR_COLUMNS = {
     "episode_id", "sweep", "model", "role", "law", "opponent", "saturation_policy",
@@ -125,9 +125,7 @@ def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
         "rho_min": rho_min,
         "min_range_ratio": min_range / rho_min if rho_min > 0 else math.nan,
         "safety_breached": bool(breached),
-        "peak_lateral_slip_m_s": float(m.get("peak_lateral_slip_m_s", math.nan)),
-        "saturated_fraction": float(m.get("saturated_fraction", math.nan)),
-        "peak_wheel_torque_nm": float(m.get("peak_wheel_torque_nm", math.nan)),
+        **{k: float(m.get(k, math.nan)) for k in PHYSICAL_METRICS},
         "end_time": float(m.get("end_time", math.nan)),
         "warnings": m.get("warnings", ""),
         "wall_time_s": float(m.get("wall_time_s", math.nan)),
