@@ -643,8 +643,8 @@ def reproduce(
         out: report folder (created); see the module docstring for its layout.
         cases: scenarios to run (default the paper's four).
         models: "kinematic", "mujoco" or "both".
-        videos: render each case's MP4 (offscreen OpenGL; at 30 frames/s and ~60 rendered
-            frames/s on this CPU, ~50 s per 100 s of run).
+        videos: render each case's MP4 (offscreen OpenGL, 30 frames/s; runs longer than
+            20 s play sped up, see :func:`pe_mujoco.video.auto_speed`).
         recordings: write each case's rerun recording.
         seed: the scenarios' seed (seeded opponents) and the MuJoCo runs'.
         progress: a tqdm bar on stderr.

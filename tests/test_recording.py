@@ -242,3 +242,17 @@ def test_overhead_experiment_smoke_rerun(capsys):
     out = overhead.run(["--smoke", "--no-video"])
     assert out["rerun_overhead_ratio"] > 0.0 and out["rerun_samples"] > 100
     assert "overhead" in capsys.readouterr().out
+
+
+def test_event_text_gives_the_event_located_time(runs, tmp_path):
+    """The capture time between two samples (what summary.json says), not the sample's."""
+    import dataclasses
+
+    scenario, trajs = runs
+    tr = trajs["mujoco"]
+    located = float(tr.t[-1]) - 0.0037
+    tr = dataclasses.replace(tr, captured=True, capture_time=located, status="captured")
+    data = read_recording(record_run(scenario, {"mujoco": tr}, tmp_path / "c.rrd"))
+    text = str(data["/events/mujoco"]["TextLog:text"][-1])
+    assert f"capture at t = {located:.4f} s" in text
+    assert f"sample at {tr.t[-1]:.3f} s" in text
