@@ -181,6 +181,8 @@ class BatchResult:
     min_range: np.ndarray  # m
     max_range: np.ndarray  # m
     final_errors: np.ndarray  # (N, 3) rho, delta, gamma at capture or t_final
+    #: s, NaN unless the state became non-finite: the last time it was finite
+    diverged_time: np.ndarray | None = None
 
 
 def simulate_batch(
@@ -216,7 +218,10 @@ def simulate_batch(
       where it can chatter) the step is ``rk_limit * jump_dt`` rather than resolving the
       jump. The step never goes below ``min_dt`` (1 ms, RK4-stable up to a stiffness of
       2800 1/s): a stiff loop that does not capture (the half-global law sliding outside
-      its domain) then costs no more than the fixed 1 ms step.
+      its domain) then costs no more than the fixed 1 ms step. A smooth loop stiffer than
+      that (gains k >~ 2800 1/s) steps below the floor, at h = 2 / lambda, so RK4 stays
+      stable; an episode whose state still becomes non-finite ends there
+      (``diverged_time``, ``final_errors`` NaN).
 
     Finished episodes (capture, breach) leave the arrays, so the cost follows the episodes
     still running. Crossings are located by cubic Hermite interpolation of rho.
@@ -289,10 +294,11 @@ def simulate_batch(
         lam2 = np.abs(w2 - w0) / (2 * fd)
         jump = np.abs(lam1 - lam2) > 0.25 * np.maximum(lam1, lam2) + 1.0
         lam = np.where(jump, 1.0 / jump_dt, np.maximum(lam1, lam2))
-        return lam + (np.abs(vp) + np.abs(ve)) / np.maximum(r - r_off, 1e-12)
+        return lam + (np.abs(vp) + np.abs(ve)) / np.maximum(r - r_off, 1e-12), jump
 
     # Compacted arrays of the running episodes; `idx` maps them to the caller's order.
     t_cap = np.full(N, np.nan)
+    t_div = np.full(N, np.nan)  # last finite time of a diverged episode
     breached = np.zeros(N, dtype=bool)
     y_end = y0.copy()
     rmin_seen = np.empty(N)
@@ -319,7 +325,11 @@ def simulate_batch(
         if fixed:
             h = np.full(idx.size, dt)
         else:
-            h = np.clip(rk_limit / stiffness(t, y, vp, ve, rho), min(min_dt, max_dt), max_dt)
+            lam, jump = stiffness(t, y, vp, ve, rho)
+            h = np.clip(rk_limit / lam, min(min_dt, max_dt), max_dt)
+            # the floor must not take a smooth stiff loop (high gains: k >~ 2800 1/s) past
+            # RK4's stability limit (h lam < 2.78): there the step follows the stiffness
+            h = np.where(jump, h, np.minimum(h, _RK4_STABLE / lam))
         on_break = t + h >= nb - 1e-9  # snap onto a switching time or t_final
         h = np.maximum(np.where(on_break, nb - t, h), 1e-12)
         h2 = (0.5 * h)[:, None]
@@ -338,7 +348,14 @@ def simulate_batch(
         np.maximum(rmax_run, r1, out=rmax_run)
         hit = r1 <= rc
         brk = (r1 <= rmin) & ~hit
-        out = hit | brk | (tn >= t_final - 1e-12)
+        # a non-finite state (an integrator failure) ends the episode: diverged, never an
+        # index error on a NaN time
+        bad = ~(np.isfinite(yn).all(axis=1) & np.isfinite(tn) & np.isfinite(r1))
+        if bad.any():
+            hit &= ~bad
+            brk &= ~bad
+            t_div[idx[bad]] = t[bad]
+        out = hit | brk | bad | (tn >= t_final - 1e-12)
         if out.any():
             j = np.flatnonzero(hit | brk)
             if j.size:
@@ -369,7 +386,13 @@ def simulate_batch(
         min_range=rmin_seen,
         max_range=rmax_seen,
         final_errors=final,
+        diverged_time=t_div,
     )
+
+
+#: RK4's step limit h * lambda on a stiff real mode (the stability boundary is 2.785; 2.0
+#: keeps a margin and damps that mode by |R(-2)| = 1/3 per step).
+_RK4_STABLE = 2.0
 
 
 def _take(a, keep):

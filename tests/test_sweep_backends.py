@@ -8,6 +8,7 @@ import signal
 import textwrap
 
 import numpy as np
+import pytest
 
 from pe_mujoco.sweep import load_spec, read_results, run_sweep
 
@@ -120,3 +121,53 @@ def test_workers_orphaned_by_a_killed_parent_stop_silently(tmp_path):
     subprocess.run(cmd, check=True, capture_output=True, timeout=120)
     ids = read_results(out)["episode_id"]
     assert len(ids) == len(set(ids)) == 24
+
+
+@pytest.mark.slow
+def test_high_gain_kinematic_rows_capture_like_the_serial_integrator(tmp_path):
+    """k = 3000 1/s: the batch integrator's 1 ms floor used to take RK4 past its stability
+    limit (NaN, then an IndexError row); now it steps with the stiffness and captures."""
+    from pe_mujoco.kinematic import simulate
+    from pe_mujoco.sweep import resolve
+
+    p = tmp_path / "k.toml"
+    p.write_text(HIGH_GAIN)
+    spec = load_spec(p)
+    run_sweep(spec, tmp_path / "o", workers=1, progress=False)
+    cols = read_results(tmp_path / "o")
+    assert list(cols["status"]) == ["captured"]
+    ((_, t),) = resolve(spec)
+    ref = simulate(t.scenario)
+    assert ref.captured
+    assert cols["capture_time"][0] == pytest.approx(ref.capture_time, rel=1e-3)
+
+
+HIGH_GAIN = """
+base = "pursuit-case2"
+[set]
+capture_radius = 0.1
+t_final = 5.0
+"law.k" = 3000.0
+"ic.rho0" = 0.5
+"ic.gamma0" = 0.5
+"""
+
+
+def test_a_non_finite_integrator_state_is_a_diverged_row_not_an_error(monkeypatch):
+    """Whatever still goes wrong in the batch integrator is recorded as `diverged` with the
+    reason (here: a NaN injected into the closed loop's right-hand side)."""
+    from pe_mujoco import kinematic
+    from pe_mujoco.sweep import Resolver, parse_spec
+    from pe_mujoco.sweep.execute import _run_kinematic
+
+    spec = parse_spec({"base": "pursuit-case2", "set": {"t_final": 2.0}})
+    t = Resolver(spec)({"model": "kinematic", "seed": 0})
+    real = kinematic._ClosedLoop.commands
+
+    def nan_after_1s(self, tt, Y):
+        (vp, wp), (ve, we) = real(self, tt, Y)
+        return (vp, np.where(np.asarray(tt) > 1.0, np.nan, wp)), (ve, we)
+
+    monkeypatch.setattr(kinematic._ClosedLoop, "commands", nan_after_1s)
+    (row,) = _run_kinematic([t])
+    assert row["status"] == "diverged" and "non-finite state after t = 0.9" in row["message"]

@@ -30,8 +30,14 @@ def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
 
     # the guarantees' signal verdicts, streamed (no series kept); None for baseline laws
     verdicts = StreamingVerdicts([t.scenario for t in tasks]) if sc.law.kind == "global" else None
-    with np.errstate(all="ignore"):
-        b = simulate_batch(sc, P, E, observer=verdicts)
+    try:
+        with np.errstate(all="ignore"):
+            b = simulate_batch(sc, P, E, observer=verdicts)
+    except (ArithmeticError, IndexError) as e:  # an integrator failure, not a bad input
+        if len(tasks) > 1:
+            raise  # run_task runs the episodes one by one: only the failing one is marked
+        msg = f"integrator failed: {type(e).__name__}: {e}".replace("\n", " ")[:500]
+        return [{"status": "diverged", "message": msg, "captured": False}]
     wall = (time.perf_counter() - t0) / len(tasks)
     out = []
     for i in range(len(tasks)):
@@ -48,7 +54,7 @@ def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
         out.append(
             {
                 "status": status,
-                "message": "non-finite state" if status == "diverged" else "",
+                "message": _diverged_message(b, i) if status == "diverged" else "",
                 "captured": bool(b.captured[i]),
                 "event_time": float(b.capture_time[i]),
                 "end_time": float(end),
@@ -62,6 +68,12 @@ def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
             }
         )
     return out
+
+
+def _diverged_message(b, i: int) -> str:
+    t = b.diverged_time[i] if b.diverged_time is not None else float("nan")
+    where = f" after t = {t:.6g} s" if t == t else ""
+    return f"non-finite state{where} (kinematic batch integrator, RK4)"
 
 
 def _run_mujoco(tasks: list[EpisodeTask], nthread: int) -> list[dict[str, Any]]:
