@@ -13,9 +13,18 @@ fixes the control period and the nominal geometry. Units: m, s, rad, m/s, rad/s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from controllers.wheels import AxisLimits, WheelCommand, WheelCommandMapper, WheelGeometry
+from controllers.wheels import (
+    AxisLimits,
+    WheelCommand,
+    WheelCommandMapper,
+    WheelGeometry,
+    saturate_wheels,
+    unicycle_to_wheels,
+    wheels_to_unicycle,
+)
 from pe_mujoco import constants as C
 
 
@@ -77,6 +86,22 @@ class WheelLayer:
         self._lead = (0.5 * self._dt + float(self.config.servo_lag_s)) / self._dt
         self._v_prev = 0.0
         self._w_prev = 0.0
+
+    def steady_command(self, v: float, omega: float) -> tuple[float, float]:
+        """The steady (v m/s, omega rad/s) this layer would realise for the law's command
+        (v, omega): the command itself where both wheels reach it, else what the saturation
+        policy makes of it at the wheel speed limit (inverse kinematics with the layer's
+        nominal geometry, saturation, forward kinematics). A robot started at speed starts
+        here, inside its envelope, not at a raw command its wheels cannot hold."""
+        v, omega = float(v), float(omega)
+        if self.config.w_max is None or not (math.isfinite(v) and math.isfinite(omega)):
+            return v, omega  # a non-finite command is the kernels' divergence to record
+        wl, wr = unicycle_to_wheels(v, omega, self.geometry)
+        wl, wr, saturated = saturate_wheels(wl, wr, self.config.w_max, self.config.policy)
+        if not saturated:
+            return v, omega
+        v_s, w_s = wheels_to_unicycle(wl, wr, self.geometry)
+        return float(v_s), float(w_s)
 
     def reset(self, v0: float = 0.0, omega0: float = 0.0) -> None:
         """Start from a steady command (v0 m/s, omega0 rad/s): limiters and extrapolation."""

@@ -33,6 +33,7 @@ import numpy as np
 from pe_mujoco import constants as C
 from pe_mujoco.config import MujocoConfig, capture_radius, effective_scenario, mujoco_config
 from pe_mujoco.registry import OPPONENTS
+from pe_mujoco.wheel_layer import WheelLayer
 
 
 class EpisodePlan:
@@ -76,8 +77,11 @@ class EpisodePlan:
         rho0, d0, g0 = sc.initial_errors
         cmds = {self.agent_role: agent.command(0.0, rho0, d0, g0),
                 self.opponent_role: opponent.command(0.0, rho0, d0, g0)}  # fmt: skip
+        # At speed: the command the wheel layer realises (saturated by its policy at the
+        # wheel speed limit), never a raw command beyond the robot's envelope.
+        steady = WheelLayer(cfg.wheel_layer_config()).steady_command
         self.start_commands = {
-            r: ((float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
+            r: (steady(float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
             for r, (v, w) in cmds.items()
         }
         self.open_loop = None
