@@ -166,14 +166,16 @@ def test_interrupted_sweep_resumes_without_loss_or_repeat(tmp_path):
 def test_failed_episode_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
     from pe_mujoco.sweep import execute as sw
 
-    real = sw._run_kinematic
+    def flaky(real):
+        def run(tasks):
+            if any(t.scenario.seed == 1 for t in tasks):
+                raise RuntimeError("boom")
+            return real(tasks)
 
-    def flaky(tasks):
-        if any(t.scenario.seed == 1 for t in tasks):
-            raise RuntimeError("boom")
-        return real(tasks)
+        return run
 
-    monkeypatch.setattr(sw, "_run_kinematic", flaky)
+    for name in ("_run_kinematic", "_run_kinematic_serial"):  # batched and serial groups
+        monkeypatch.setattr(sw, name, flaky(getattr(sw, name)))
     spec = _spec(
         tmp_path, SPEC.replace('models = ["kinematic", "mujoco"]', 'models = ["kinematic"]')
     )

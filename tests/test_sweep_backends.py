@@ -68,14 +68,16 @@ def test_sigkill_of_a_worker_mid_sweep_completes_every_episode_once(tmp_path):
 def test_an_episode_that_always_kills_its_worker_is_recorded_with_the_reason(tmp_path, monkeypatch):
     from pe_mujoco.sweep import execute
 
-    real = execute._run_kinematic
+    def crashing(real):
+        def run(tasks):  # like a segfault inside the simulator, for some starts only
+            if any(t.scenario.law.k == 0.3 and t.scenario.initial_errors[0] > 2.0 for t in tasks):
+                os.kill(os.getpid(), signal.SIGKILL)
+            return real(tasks)
 
-    def crash(tasks):  # like a segfault inside the simulator, for one start only
-        if any(t.scenario.law.k == 0.3 and t.scenario.initial_errors[0] > 2.0 for t in tasks):
-            os.kill(os.getpid(), signal.SIGKILL)
-        return real(tasks)
+        return run
 
-    monkeypatch.setattr(execute, "_run_kinematic", crash)
+    for name in ("_run_kinematic", "_run_kinematic_serial"):
+        monkeypatch.setattr(execute, name, crashing(getattr(execute, name)))
     spec = _spec(tmp_path)
     rep = run_sweep(spec, tmp_path / "o", workers=2, progress=False)
     cols = read_results(tmp_path / "o")

@@ -101,3 +101,18 @@ def test_count_is_exact_and_expansion_streams():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 5e6  # bytes: nothing held but the current sample
+
+
+def test_eta_is_per_model_and_unknown_until_each_model_has_a_timing():
+    from pe_mujoco.sweep.runner import _Eta
+
+    eta = _Eta()
+    for _ in range(10):
+        eta.add("kinematic", 20.0)
+        eta.add("mujoco", 20.0)
+    for _ in range(10):  # all cheap kinematic episodes done first
+        eta.done("kinematic", 20.0, 0.01)
+    assert eta.seconds(2) is None and eta.text(2) == ", ETA ?"
+    eta.done("mujoco", 20.0, 4.0)  # 0.2 wall s per simulated s
+    assert eta.seconds(2) == pytest.approx(9 * 20.0 * 0.2 / 2)
+    assert eta.text(2) == ", ETA 0:18"

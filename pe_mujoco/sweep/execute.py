@@ -76,6 +76,42 @@ def _diverged_message(b, i: int) -> str:
     return f"non-finite state{where} (kinematic batch integrator, RK4)"
 
 
+def _run_kinematic_serial(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
+    """Each episode with the serial integrator (:func:`pe_mujoco.kinematic.simulate`, what
+    ``pe-mujoco run --model kinematic`` uses): for episodes that share no batch (a gain or
+    opponent sweep), where a batch of one costs ~7x a serial run."""
+    from pe_mujoco.kinematic import simulate
+
+    out = []
+    for t in tasks:
+        t0 = time.perf_counter()
+        try:
+            with np.errstate(all="ignore"):
+                tr = simulate(t.scenario)
+        except (ArithmeticError, RuntimeError) as e:  # solve_ivp's failure, not bad input
+            msg = f"integrator failed: {type(e).__name__}: {e}".replace("\n", " ")[:500]
+            out.append({"status": "diverged", "message": msg, "captured": False})
+            continue
+        finite = bool(np.isfinite(tr.rho[-1]) and np.isfinite(tr.delta[-1]))
+        status = tr.status if finite else "diverged"
+        out.append(
+            {
+                "status": status,
+                "message": "" if finite else "non-finite state (kinematic serial integrator)",
+                "captured": bool(tr.captured),
+                "event_time": float(tr.capture_time) if tr.captured else math.nan,
+                "end_time": float(tr.t[-1]),
+                "min_range": float(np.min(tr.rho)),
+                "max_range": float(np.max(tr.rho)),
+                "final_rho": float(tr.rho[-1]),
+                "final_delta": float(tr.delta[-1]),
+                "final_gamma": float(tr.gamma[-1]),
+                "wall_time_s": time.perf_counter() - t0,
+            }
+        )
+    return out
+
+
 def _run_mujoco(tasks: list[EpisodeTask], nthread: int) -> list[dict[str, Any]]:
     from pe_mujoco.batch_mujoco import BatchEpisode, run_batch
 
@@ -93,6 +129,8 @@ def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]
     def run(group):
         if model == "kinematic":
             return _run_kinematic(group)
+        if model == "kinematic-serial":
+            return _run_kinematic_serial(group)
         return _run_mujoco(group, nthread)
 
     try:
@@ -107,12 +145,22 @@ def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]
     return [(t.episode_id, r) for t, r in zip(eps, res, strict=True)]
 
 
+#: Kinematic groups smaller than this run on the serial integrator, one episode at a time
+#: (a batch's cost is nearly that of its longest episode: a batch of one costs ~7 serial runs).
+SERIAL_BELOW = 8
+
+
 def make_tasks(
     episodes: list[EpisodeTask], workers: int, mujoco_chunk: int = 64, kinematic_chunk: int = 2000
 ) -> list[tuple[str, list[EpisodeTask], int]]:
-    """Group episodes that can batch together, then cut the groups into tasks."""
+    """Group episodes that can batch together, then cut the groups into tasks sized to the
+    work and the workers: every worker gets a share of a large group (at most
+    ``kinematic_chunk`` episodes a task), kinematic groups of fewer than
+    :data:`SERIAL_BELOW` episodes are pooled into serial-integrator tasks, and MuJoCo groups
+    are cut into about two tasks per worker (at most ``mujoco_chunk`` episodes each)."""
     from pe_mujoco.batch_mujoco import model_key
 
+    workers = max(1, workers)
     groups: dict[Any, list[EpisodeTask]] = {}
     for t in episodes:
         if t.model == "kinematic":
@@ -124,14 +172,22 @@ def make_tasks(
             key = ("mujoco", model_key(t.config))
         groups.setdefault(key, []).append(t)
     tasks = []
+    serial: list[EpisodeTask] = []
     n_total = len(episodes)
     for key, group in groups.items():
         if key[0] == "mujoco":
             # episodes with the same laws next to each other: fewer law groups per step
             group = sorted(group, key=lambda t: (repr(t.scenario.make_agent()), t.episode_id))
-            per = max(1, min(mujoco_chunk, math.ceil(n_total / max(1, workers) / 2)))
+            per = max(1, min(mujoco_chunk, math.ceil(n_total / workers / 2)))
+        elif len(group) < SERIAL_BELOW:
+            serial.extend(group)
+            continue
         else:
-            per = kinematic_chunk
+            per = max(SERIAL_BELOW, min(kinematic_chunk, math.ceil(len(group) / workers)))
         for i in range(0, len(group), per):
             tasks.append((key[0], group[i : i + per], 1))
+    # serial episodes: about four tasks per worker, so they spread and the bar moves
+    per = max(1, math.ceil(len(serial) / (4 * workers)))
+    for i in range(0, len(serial), per):
+        tasks.append(("kinematic-serial", serial[i : i + per], 1))
     return tasks

@@ -38,6 +38,44 @@ class SweepReport:
     n_deferred: int = 0
 
 
+class _Eta:
+    """Time left, estimated per model: each model's measured wall seconds per simulated
+    second (``t_final``, an upper bound of an episode's length) times its remaining simulated
+    seconds, over the workers. Cheap kinematic episodes finishing first no longer make a
+    MuJoCo sweep look nearly done; a model with nothing finished yet shows as unknown."""
+
+    def __init__(self) -> None:
+        self.left: dict[str, float] = {}  # model -> simulated s still to run
+        self.sim: dict[str, float] = {}  # model -> simulated s finished
+        self.wall: dict[str, float] = {}  # model -> wall s they took
+
+    def add(self, model: str, t_final: float) -> None:
+        self.left[model] = self.left.get(model, 0.0) + float(t_final)
+
+    def done(self, model: str, t_final: float, wall_s: float) -> None:
+        self.left[model] = max(0.0, self.left.get(model, 0.0) - float(t_final))
+        if wall_s == wall_s:  # NaN for rows without a timing (a lost worker)
+            self.sim[model] = self.sim.get(model, 0.0) + float(t_final)
+            self.wall[model] = self.wall.get(model, 0.0) + float(wall_s)
+
+    def seconds(self, workers: int) -> float | None:
+        total = 0.0
+        for model, left in self.left.items():
+            if left <= 0:
+                continue
+            if not self.sim.get(model):
+                return None
+            total += left * self.wall[model] / self.sim[model]
+        return total / max(1, workers)
+
+    def text(self, workers: int) -> str:
+        s = self.seconds(workers)
+        if s is None:
+            return ", ETA ?"
+        m, sec = divmod(int(round(s)), 60)
+        return f", ETA {m // 60}:{m % 60:02d}:{sec:02d}" if m >= 60 else f", ETA {m}:{sec:02d}"
+
+
 def check_workers(workers: int | None) -> int:
     """``workers`` processes: None or 0 for all cores, else an integer >= 1."""
     if workers is None or workers == 0:
@@ -119,12 +157,14 @@ def run_sweep(
                     count["deferred"] += 1
                 else:
                     count["queued"] += 1
+                    eta.add(t.model, t.scenario.t_final)
                     chunk.append((p, t))
                     if len(chunk) >= CHUNK:
                         yield from chunk_tasks(chunk)
                         chunk = []
             yield from chunk_tasks(chunk)
 
+        eta = _Eta()
         bar = None
         if progress:
             from tqdm import tqdm
@@ -132,7 +172,12 @@ def run_sweep(
             todo = max(0, n_expanded - len(done))
             todo = todo if limit is None else min(todo, limit)
             if todo:
-                bar = tqdm(total=todo, unit="ep", desc=spec.name, smoothing=0.1)
+                bar = tqdm(
+                    total=todo,
+                    unit="ep",
+                    desc=spec.name,
+                    bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]",
+                )
         n_run = 0
         results = (
             _ray_results(task_stream(), address, workers)
@@ -147,7 +192,10 @@ def run_sweep(
                     rows.append({**prow, **metric_row(t, m)})
                 table.append(rows)
                 n_run += len(rows)
+                for r in rows:
+                    eta.done(r["model"], r["t_final"], r["wall_time_s"])
                 if bar is not None:
+                    bar.set_postfix_str(eta.text(workers), refresh=False)
                     bar.update(len(rows))
                 if on_rows is not None:
                     on_rows(n_run)
