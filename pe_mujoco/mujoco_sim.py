@@ -22,7 +22,7 @@ Every decision (capture radius, control grid, start state, noise, latency, oppon
 comes from the episode's :class:`pe_mujoco.episode.EpisodePlan`, and every end check from
 :mod:`pe_mujoco.episode.rules`, which the batched kernel and the composer task use too. The
 hot loop does no name lookups and no per-step allocation beyond Python floats: addresses are
-cached in :class:`pe_mujoco.physics.ScenePhysics` and logs are preallocated. Hooks
+cached in :class:`pe_mujoco.physics.ScenePhysics` and logs are preallocated in chunks. Hooks
 (:class:`pe_mujoco.episode.EpisodeHook`) observe each control (or physics) step.
 
 :class:`pe_mujoco.config.MujocoConfig` (re-exported here) holds the options of the model and
@@ -85,13 +85,15 @@ class Episode:
         m, d = sp.model, sp.data
         nsub, dt_c, n_max = plan.nsub, plan.control_dt, plan.n_samples
 
-        # logs, preallocated
-        POL = np.empty((n_max, 3))
-        QPOS = np.empty((n_max, m.nq))
-        QVEL = np.empty((n_max, m.nv))
-        CMD = np.empty((n_max, 4))  # agent v, omega; opponent v, omega (law outputs)
-        CTRL = np.empty((n_max, m.nu))
-        SAT = np.zeros((n_max, 2))  # agent, opponent
+        # logs: preallocated for LOG_CHUNK samples, doubled when full (up to n_max), so
+        # memory follows the samples actually logged, not t_final
+        cap = min(n_max, LOG_CHUNK)
+        POL = np.empty((cap, 3))
+        QPOS = np.empty((cap, m.nq))
+        QVEL = np.empty((cap, m.nv))
+        CMD = np.empty((cap, 4))  # agent v, omega; opponent v, omega (law outputs)
+        CTRL = np.empty((cap, m.nu))
+        SAT = np.zeros((cap, 2))  # agent, opponent
 
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
         A, O = sp.robots[plan.agent_role], sp.robots[plan.opponent_role]
@@ -128,6 +130,11 @@ class Episode:
         rho_prev = 0.0
         k = 0
         while True:
+            if k == cap:
+                cap = min(n_max, 2 * cap)
+                POL, QPOS, QVEL, CMD, CTRL, SAT = (
+                    _grown(a, cap) for a in (POL, QPOS, QVEL, CMD, CTRL, SAT)
+                )
             t = k * dt_c
             q = qpos.tolist()
             w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
@@ -285,6 +292,16 @@ class Episode:
                 "warnings": warnings,
             },
         )
+
+
+#: Control samples the logs start with (64 s at 100 Hz, ~3 MB); they double when full.
+LOG_CHUNK = 6400
+
+
+def _grown(a: np.ndarray, rows: int) -> np.ndarray:
+    out = np.zeros((rows, *a.shape[1:]))
+    out[: len(a)] = a
+    return out
 
 
 class _Touch:

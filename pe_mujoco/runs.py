@@ -15,6 +15,7 @@ from typing import Any
 
 from pe_mujoco.config import effective_scenario
 from pe_mujoco.errors import UserError
+from pe_mujoco.files import writable_dir
 from pe_mujoco.scenarios import Scenario
 
 
@@ -51,8 +52,9 @@ def _mujoco_sim():
     return mujoco_sim
 
 
-def run_model(scenario: Scenario, model: str, seed: int = 0):
-    """Simulate ``scenario`` in 'kinematic' or 'mujoco'; returns (Trajectory, summary dict)."""
+def run_model(scenario: Scenario, model: str, seed: int = 0, progress: bool = False):
+    """Simulate ``scenario`` in 'kinematic' or 'mujoco'; returns (Trajectory, summary dict).
+    ``progress``: a MuJoCo run shows a progress bar with an ETA when stderr is a terminal."""
     from pe_mujoco.summary import summarize
 
     if model == "kinematic":
@@ -62,7 +64,12 @@ def run_model(scenario: Scenario, model: str, seed: int = 0):
         return traj, summarize(scenario, traj, "kinematic")
     mujoco_sim = _mujoco_sim()
     scenario = effective_scenario(scenario)  # the same object when already in effect
-    traj = mujoco_sim.simulate_mujoco(scenario, seed=seed)
+    hooks = []
+    if progress and sys.stderr.isatty():
+        from pe_mujoco.progress import ProgressHook
+
+        hooks.append(ProgressHook(f"{scenario.name} [mujoco]"))
+    traj = mujoco_sim.simulate_mujoco(scenario, seed=seed, hooks=hooks)
     summary = summarize(scenario, traj, "mujoco")
     summary.update(mujoco_sim.physical_summary(traj))
     summary["warnings"] = traj.meta.get("warnings", {})
@@ -85,6 +92,11 @@ def run_to_dir(
     MuJoCo runs capture at max(capture_radius, mujoco.min_capture_radius); with ``both`` the
     kinematic reference uses that same radius so the two are compared like for like.
     """
+    # every output place writable before anything is computed (nothing computed is lost)
+    out = writable_dir(out)
+    for path, what in ((rrd, "--rrd"), (video, "--video")):
+        if path is not None:
+            writable_dir(Path(path).parent, what)
     models = ("kinematic", "mujoco") if model == "both" else (model,)
     if model != "kinematic":
         scenario = effective_scenario(scenario)
@@ -92,7 +104,7 @@ def run_to_dir(
     trajs = {}
     for m in models:
         d = out / m if model == "both" else out
-        traj, summary = run_model(scenario, m, seed=scenario.seed)
+        traj, summary = run_model(scenario, m, seed=scenario.seed, progress=not quiet)
         d.mkdir(parents=True, exist_ok=True)
         traj.save(d / "trajectory.npz")
         write_json(d / "summary.json", summary)

@@ -143,3 +143,13 @@ def test_empty_or_header_torn_table_starts_afresh(tmp_path, capsys):
         assert _run(tmp_path, SPEC, "--out", str(out)) == 0
         assert len(read_results(out)["episode_id"]) == 4
         (out / "results.csv").unlink()
+
+
+@pytest.mark.parametrize("out", ["/proc/x", "FILE/x"])
+def test_run_out_mistakes_are_one_line_before_computing(tmp_path, capsys, out):
+    (tmp_path / "FILE").write_text("x")
+    out = out.replace("FILE", str(tmp_path / "FILE"))
+    t0 = time.perf_counter()
+    assert main(["run", "pursuit-case1", "--model", "mujoco", "--out", out]) == 2
+    assert time.perf_counter() - t0 < 3.0  # refused before the 18 s MuJoCo run
+    _one_line_error(capsys, "cannot create the folder")

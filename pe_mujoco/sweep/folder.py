@@ -19,30 +19,13 @@ import os
 from pathlib import Path
 from typing import Any
 
+from pe_mujoco.files import writable_dir
 from pe_mujoco.scenarios import ScenarioError, load_scenario_dict
 from pe_mujoco.sweep import backends
 from pe_mujoco.sweep.spec import SweepSpec, _json_default
 
 LOCK_NAME = ".lock"
 SPEC_NAME = "spec.json"
-
-
-def writable_dir(path: str | Path, what: str = "--out") -> Path:
-    """``path`` as a folder this process can write into (created with its parents), or a
-    one-line :class:`ScenarioError` naming the path and the reason."""
-    p = Path(path)
-    try:
-        if p.exists() and not p.is_dir():
-            raise ScenarioError(f"{what} {str(p)!r} is a file: allowed a folder")
-        p.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        reason = e.strerror or type(e).__name__
-        raise ScenarioError(
-            f"{what} {str(p)!r}: cannot create the folder ({reason}): allowed a writable folder"
-        ) from None
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise ScenarioError(f"{what} {str(p)!r} is not writable: allowed a writable folder")
-    return p
 
 
 def spec_record(spec: SweepSpec) -> dict[str, Any]:
