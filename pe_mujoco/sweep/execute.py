@@ -107,8 +107,32 @@ def _run_kinematic_serial(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
                 "final_delta": float(tr.delta[-1]),
                 "final_gamma": float(tr.gamma[-1]),
                 "wall_time_s": time.perf_counter() - t0,
+                "verdicts": _serial_verdicts(t.scenario, tr) if finite else {},
             }
         )
+    return out
+
+
+def _serial_verdicts(sc, tr) -> dict[str, dict[str, Any]]:
+    """The guarantees' signal verdicts of a serial run, in the form StreamingVerdicts gives
+    for batched rows (capture by T2 comes from the row's scalars, as there)."""
+    from pe_mujoco.guarantees import theorem_bounds, verdicts
+
+    if sc.law.kind != "global":
+        return {}
+    b = theorem_bounds(sc)
+    if b is None:
+        return {}
+    out = {}
+    for name, v in verdicts(sc, tr, b, True).items():
+        if name == "capture_by_T2" or v.margin is None or not math.isfinite(v.margin):
+            continue
+        out[name] = {
+            "margin": float(v.margin),
+            "worst_time": v.worst_time,
+            "first_violation_time": v.first_violation_time,
+            "within": v.first_violation_time is None,
+        }
     return out
 
 
