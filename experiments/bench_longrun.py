@@ -3,9 +3,10 @@
     python experiments/bench_longrun.py [--t-final 2000] [--case evasion-case1]
 
 Runs CASE with t_final seconds in MuJoCo (evasion runs to t_final: no capture), in a fresh
-process, and prints the peak resident memory against a stated bound: the interpreter and the
-model before the run, plus 2.5x the bytes of the run's own logs (the logs, one doubling copy,
-and the Trajectory's derived series), with the logs' bytes per control sample.
+process, and prints the peak resident memory against a stated bound: the memory before the
+run, plus twice the kernel's logs at their final capacity (the logs and one doubling copy),
+plus the returned Trajectory's series; memory is linear in the samples logged (no streaming
+to disk), independent of t_final only where the run ends early.
 """
 
 from __future__ import annotations
@@ -48,13 +49,22 @@ def main(argv=None) -> dict:
         + tr.cmd_pursuer.nbytes
     )
     per_sample = log_bytes / n
-    bound = base + 2.5 * log_bytes / 2**20
+    m = mujoco_sim.Episode(sc).sp.model
+    kernel_per_sample = (3 + m.nq + m.nv + 4 + m.nu + 2) * 8  # POL, QPOS, QVEL, CMD, CTRL, SAT
+    cap = mujoco_sim.LOG_CHUNK
+    while cap < n:
+        cap *= 2
+    kernel_bytes = kernel_per_sample * cap
+    bound = base + (2 * kernel_bytes + log_bytes) / 2**20
     verdict = "within" if peak <= bound else "ABOVE"
     print(f"{args.case}, MuJoCo, t_final = {args.t_final:g} s: {n:,} control samples, "
           f"{wall:.1f} s wall, status {tr.status}")  # fmt: skip
-    print(f"  memory before the run {base:.0f} MB; peak {peak:.0f} MB "
-          f"(bound {bound:.0f} MB = before + 2.5 x logs); logs {per_sample:.0f} B/sample, "
-          f"{log_bytes / 2**20:.0f} MB -> {verdict} the bound")  # fmt: skip
+    print(
+        f"  memory before the run {base:.0f} MB; peak {peak:.0f} MB "
+        f"(bound {bound:.0f} MB = before + 2 x kernel logs + trajectory); kernel logs "
+        f"{kernel_per_sample} B/sample, {kernel_bytes / 2**20:.0f} MB at capacity {cap:,}; "
+        f"trajectory {per_sample:.0f} B/sample, {log_bytes / 2**20:.0f} MB: {verdict}"
+    )
     return {"samples": n, "peak_mb": peak, "bound_mb": bound, "base_mb": base, "wall_s": wall}
 
 

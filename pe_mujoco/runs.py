@@ -15,7 +15,6 @@ from typing import Any
 
 from pe_mujoco.config import effective_scenario
 from pe_mujoco.errors import UserError
-from pe_mujoco.files import writable_dir
 from pe_mujoco.scenarios import Scenario
 
 
@@ -92,11 +91,6 @@ def run_to_dir(
     MuJoCo runs capture at max(capture_radius, mujoco.min_capture_radius); with ``both`` the
     kinematic reference uses that same radius so the two are compared like for like.
     """
-    # every output place writable before anything is computed (nothing computed is lost)
-    out = writable_dir(out)
-    for path, what in ((rrd, "--rrd"), (video, "--video")):
-        if path is not None:
-            writable_dir(Path(path).parent, what)
     models = ("kinematic", "mujoco") if model == "both" else (model,)
     if model != "kinematic":
         scenario = effective_scenario(scenario)
