@@ -18,7 +18,7 @@
 -->
 <mujoco model="pe_arena">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="1"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="30"/>
 
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
@@ -31,7 +31,7 @@
   <default>
     <default class="ground">
       <geom type="plane" contype="1" conaffinity="2" condim="3" priority="1"
-        friction="1 0.005 0.0001" solref="0.004 1"/>
+        friction="1 0.005 0.0001" solref="0.004 1" solimp="0 0.95 0.001 0.5 2"/>
     </default>
   </default>
 

@@ -9,7 +9,14 @@
 
   Numbers (see models/README.md for their origin):
     wheel radius 0.100 m, track 0.400 m, total mass 17.0 kg, wheel speed limit 25 rad/s
-    (2.5 m/s), motor torque limit 20 N m per wheel, velocity servo gain kv 30 N m s/rad.
+    (2.5 m/s), motor torque limit 10 N m per wheel, velocity servo gain kv 25 N m s/rad,
+    wheel suspension 4737 N/m, 264 N s/m (4 Hz, damping ratio 0.7 on the sprung 7.5 kg).
+
+  Wheel-ground contact that stays on the ground while it slips (models/README.md, "Contact
+  plausibility"): each wheel rides on a sprung, damped slide joint; its collision shape is a
+  sphere centred on the axle; the floor's contact impedance starts at zero (solimp dmin 0),
+  so a sliding wheel is not kicked off the floor by a stiff contact; the torque limit is
+  1.2 times what the tyre transmits at mu = 1.
 
   Wheel pitfalls avoided (each one has a test in tests/test_wheel_physics.py):
     * collision geom of a wheel is a sphere of the wheel radius (the cylinder is visual only):
@@ -18,9 +25,10 @@
       directly below the axle, so the effective track is the geometric track.
     * wheel contacts use condim 3 with an elliptic cone (set in the scene): isotropic sliding
       friction, no torsional friction resisting a turn on the spot.
-    * casters are frictionless (condim 1, priority over the floor) and hang 5 mm clear of the
-      floor: the centre of mass is below the axle, so the weight stays on the driven wheels
-      and a caster that touches under braking cannot push sideways and bend a circle.
+    * casters are frictionless (condim 1, priority over the floor) and touch the floor at zero
+      load at the static ride height: the centre of mass lies on the axle's vertical, so the
+      weight stays on the driven wheels; the casters only take the pitch moment of
+      accelerating and braking, and they cannot push sideways and bend a circle.
 -->
 <mujoco model="pe_robot">
   <compiler angle="radian" autolimits="true"/>
@@ -44,23 +52,40 @@
           <geom type="box" contype="6" conaffinity="5"/>
         </default>
         <default class="wheel">
-          <!-- armature = reflected rotor + gearbox inertia (kg m^2); it keeps the stiff
-               velocity servo from over-rotating the body in yaw ramps. -->
-          <joint type="hinge" axis="0 1 0" armature="0.05" damping="0" frictionloss="0"/>
-          <!-- Sphere of the wheel radius: one contact point below the axle. solref time
-               constant 4 ms (2 timesteps): stiff contact, ~0.3 mm sinkage at 83 N. -->
-          <geom type="sphere" size="0.1" friction="1 0.005 0.0001" solref="0.004 1"/>
+          <!-- Sphere of the wheel radius centred on the axle: one contact point below the
+               axle. The floor has priority, so the floor's solref/solimp and friction are
+               the contact's (models/arena.xml). -->
+          <geom type="sphere" size="0.1" friction="1 0.005 0.0001"/>
         </default>
         <default class="caster">
           <!-- Frictionless ball: condim 1 and priority 2 (above the floor's 1), so the
-               contact is frictionless whatever the floor's friction. -->
-          <geom type="sphere" size="0.03" condim="1" priority="2" friction="0 0 0"/>
+               contact is frictionless whatever the floor's friction; soft (20 ms, impedance
+               from zero), so a caster that takes the pitch moment does not knock. -->
+          <geom type="sphere" size="0.03" condim="1" priority="2" friction="0 0 0"
+            solref="0.02 1" solimp="0 0.95 0.001 0.5 2"/>
         </default>
+      </default>
+      <default class="wheel_hinge">
+        <!-- armature = reflected rotor + gearbox inertia (kg m^2); it keeps the stiff
+             velocity servo from over-rotating the body in yaw ramps. -->
+        <joint type="hinge" axis="0 1 0" armature="0.05" damping="0" frictionloss="0"/>
+      </default>
+      <default class="suspension">
+        <!-- Sprung, damped wheel travel along the chassis z axis (q > 0: wheel up). The
+             spring is preloaded (springref = -sag) so that q = 0 is the static ride height:
+             sag = (15 kg x 9.81 / 2) / 4737 N/m = 15.53 mm. Travel -15 mm (droop, at the
+             end of the preload) to +25 mm (bump). -->
+        <joint type="slide" axis="0 0 1" stiffness="4737" damping="264" springref="-0.015532"
+          range="-0.015 0.025" armature="0" frictionloss="0"/>
+      </default>
+      <default class="touch">
+        <!-- Touch-sensor volume: invisible (group 4), no physics. -->
+        <site type="sphere" group="4" rgba="1 0.5 0 0.3"/>
       </default>
       <default class="wheel_motor">
         <!-- kv in N m s/rad, forcerange = motor torque limit (N m), ctrlrange = wheel speed
              limit (rad/s). Velocity servos need implicitfast (set in the scene). -->
-        <velocity kv="30" forcerange="-20 20" ctrlrange="-25 25"/>
+        <velocity kv="25" forcerange="-10 10" ctrlrange="-25 25"/>
       </default>
     </default>
   </default>
@@ -75,31 +100,42 @@
 
   <worldbody>
     <body name="chassis" childclass="pe_robot">
-      <!-- 15 kg chassis; centre of mass 2 cm below the axle (battery mounted low), so the
-           body hangs stably between the wheels instead of resting on a caster. Inertia of a
-           0.42 x 0.31 x 0.18 m box about its centre. -->
-      <inertial pos="0 0 -0.02" mass="15" diaginertia="0.161 0.261 0.340"/>
+      <!-- 15 kg sprung chassis: a 5 kg shell (0.42 x 0.31 x 0.18 m box centred 3 cm above
+           the axle) and a 10 kg battery and drive-train tray (0.36 x 0.26 x 0.03 m, 4.5 cm
+           below the axle, on the chassis floor). Centre of mass 2 cm below the axle on its
+           vertical; inertia of the two boxes about it (models/README.md). -->
+      <inertial pos="0 0 -0.02" mass="15" diaginertia="0.1294 0.2145 0.2779"/>
       <site name="reference" pos="0 0 0" size="0.01" group="4"/>
-      <geom name="chassis_collision" class="chassis" size="0.21 0.155 0.09" pos="0 0 0.05"/>
-      <geom name="chassis_visual" class="visual" size="0.21 0.155 0.09" pos="0 0 0.05"
+      <geom name="chassis_collision" class="chassis" size="0.21 0.155 0.09" pos="0 0 0.03"/>
+      <geom name="chassis_visual" class="visual" size="0.21 0.155 0.09" pos="0 0 0.03"
         material="body_paint"/>
       <geom name="heading_visual" class="visual" size="0.06 0.03 0.005"
-        pos="0.14 0 0.145" material="heading_mark"/>
-      <geom name="front_caster" class="caster" pos="0.17 0 -0.065" material="caster_metal"/>
-      <geom name="rear_caster" class="caster" pos="-0.17 0 -0.065" material="caster_metal"/>
+        pos="0.14 0 0.125" material="heading_mark"/>
+      <!-- Casters 0.19 m ahead of and behind the axle; their bottom is at the floor when
+           the robot stands at its static ride height (axle 0.099431 m above the floor). -->
+      <geom name="front_caster" class="caster" pos="0.19 0 -0.069431" material="caster_metal"/>
+      <geom name="rear_caster" class="caster" pos="-0.19 0 -0.069431" material="caster_metal"/>
+      <!-- Touch volumes of the plausibility sensors (pe_mujoco/plausibility.py): each holds
+           one caster's contact point and nothing else of the chassis. -->
+      <site name="front_caster_touch" class="touch" pos="0.19 0 -0.069431" size="0.035"/>
+      <site name="rear_caster_touch" class="touch" pos="-0.19 0 -0.069431" size="0.035"/>
       <body name="left_wheel" pos="0 0.2 0">
-        <!-- 1 kg wheel: solid disc, I = m r^2 / 2 about the axle. -->
+        <!-- 1 kg wheel (unsprung mass): solid disc, I = m r^2 / 2 about the axle. -->
         <inertial pos="0 0 0" mass="1" diaginertia="0.0027 0.005 0.0027"/>
-        <joint name="left_wheel" class="wheel"/>
+        <joint name="left_suspension" class="suspension"/>
+        <joint name="left_wheel" class="wheel_hinge"/>
         <geom name="left_wheel_collision" class="wheel" material="tyre"/>
+        <site name="left_wheel_touch" class="touch" size="0.11"/>
         <geom name="left_wheel_visual" class="wheel_visual" material="tyre"/>
         <geom name="left_hub_visual" class="visual" size="0.07 0.027 0.012"
           material="hub"/>
       </body>
       <body name="right_wheel" pos="0 -0.2 0">
         <inertial pos="0 0 0" mass="1" diaginertia="0.0027 0.005 0.0027"/>
-        <joint name="right_wheel" class="wheel"/>
+        <joint name="right_suspension" class="suspension"/>
+        <joint name="right_wheel" class="wheel_hinge"/>
         <geom name="right_wheel_collision" class="wheel" material="tyre"/>
+        <site name="right_wheel_touch" class="touch" size="0.11"/>
         <geom name="right_wheel_visual" class="wheel_visual" material="tyre"/>
         <geom name="right_hub_visual" class="visual" size="0.07 0.027 0.012"
           material="hub"/>
@@ -111,6 +147,12 @@
     <velocity name="left_motor" class="wheel_motor" joint="left_wheel"/>
     <velocity name="right_motor" class="wheel_motor" joint="right_wheel"/>
   </actuator>
+
+  <keyframe>
+    <!-- Static ride height: suspension at its preloaded equilibrium (q = 0), wheels at 0.
+         qpos order: left_suspension, left_wheel, right_suspension, right_wheel. -->
+    <key name="home" qpos="0 0 0 0"/>
+  </keyframe>
 
   <sensor>
     <framepos name="position_world" objtype="site" objname="reference"/>
@@ -125,5 +167,17 @@
     <jointvel name="right_wheel_speed" joint="right_wheel"/>
     <actuatorfrc name="left_wheel_torque" actuator="left_motor"/>
     <actuatorfrc name="right_wheel_torque" actuator="right_motor"/>
+    <!-- Plausibility sensors, read every physics step through their history buffers
+         (nsample = physics steps per control step, set by pe_mujoco/arena.py):
+         normal load (N) of each driven wheel and caster, world-frame linear and angular
+         velocity of each wheel (contact-point slip = v + omega x (0, 0, -r)). -->
+    <touch name="left_wheel_load" site="left_wheel_touch"/>
+    <touch name="right_wheel_load" site="right_wheel_touch"/>
+    <touch name="front_caster_load" site="front_caster_touch"/>
+    <touch name="rear_caster_load" site="rear_caster_touch"/>
+    <framelinvel name="left_wheel_linvel" objtype="body" objname="left_wheel"/>
+    <frameangvel name="left_wheel_angvel" objtype="body" objname="left_wheel"/>
+    <framelinvel name="right_wheel_linvel" objtype="body" objname="right_wheel"/>
+    <frameangvel name="right_wheel_angvel" objtype="body" objname="right_wheel"/>
   </sensor>
 </mujoco>

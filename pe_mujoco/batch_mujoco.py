@@ -48,7 +48,9 @@ from pe_mujoco.episode import rules
 from pe_mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.episode.scene import build_physics
 from pe_mujoco.metrics import PHYSICAL_METRICS
-from pe_mujoco.physics import ScenePhysics
+from pe_mujoco.physics import ScenePhysics, floor_geom_ids
+from pe_mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
+from pe_mujoco.plausibility import PlausibilityMonitor
 
 _POLICY_CODES = {"clip": 0, "scale": 1, "steer-first": 2}
 
@@ -67,7 +69,7 @@ METRIC_KEYS = (
     *PHYSICAL_METRICS,
     "warnings",
     "wall_time_s",
-)
+) + PLAUSIBILITY_KEYS  # contact plausibility, every physics step (pe_mujoco.plausibility)
 
 
 @dataclass
@@ -244,9 +246,9 @@ def _eval(groups, n, t, rho, delta, gamma, opp_speed=None):
 
 def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoConfig]) -> None:
     m = sp.model
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
     fr = batch.expand("geom_friction")
-    fr[:, floor, 0] = [c.floor_friction for c in configs]
+    for floor in floor_geom_ids(m):  # the plane and any floor tiles around patches
+        fr[:, floor, 0] = [c.floor_friction for c in configs]
     for j in range(len(configs[0].low_friction_patches)):
         g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{C.PATCH_PREFIX}{j}")
         fr[:, g, 0] = [c.low_friction_patches[j].friction for c in configs]
@@ -310,6 +312,9 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
+    monitor = PlausibilityMonitor(m, nsim=n)  # every physics step, from sensor histories
+    history = batch.bind("history")
+    stepped = np.zeros(n, dtype=bool)
     layer_p, layer_e = _VecWheelLayer(cfgs), _VecWheelLayer(cfgs)
     for h in hooks:
         h.start(plans, batch, sp)
@@ -436,6 +441,8 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
         ri = np.flatnonzero(active)
         if ri.size == 0:
             break
+        stepped[:] = False
+        stepped[ri] = True
         try:
             if phys_hooks:
                 for _ in range(nsub):
@@ -450,11 +457,14 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 message[i] = batch.error(int(i)) or str(err)
                 end_time[i] = t
                 active[i] = False
+                stepped[i] = False
+        monitor.record(history, stepped)
         rho_prev = rho
         k += 1
 
     wall = time.perf_counter() - t_wall0
     share = n_samples / max(1, int(n_samples.sum()))
+    plausibility = monitor.results()
     out = []
     for i in range(n):
         warn = {
@@ -483,6 +493,7 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 },
                 "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
                 "wall_time_s": float(wall * share[i]),
+                **plausibility[i],
             }
         )
     for h in hooks:

@@ -125,9 +125,23 @@ class MujocoConfig:
 
         check("control_rate_hz", self.control_rate_hz > 0, "> 0 (Hz)")
         check("floor_friction", self.floor_friction >= 0, ">= 0")
-        check("wheel_speed_limit_rad_s", self.wheel_speed_limit_rad_s > 0, "> 0 (rad/s)")
-        check("torque_limit_nm", self.torque_limit_nm > 0, "> 0 (N m)")
-        check("motor_kv", self.motor_kv > 0, "> 0 (N m s/rad)")
+        # Upper bounds: beyond them the motor is no longer this robot's (models/README.md,
+        # "Motor bounds"); 1e5 N m s/rad with 1e4 N m spun wheels at 379 rad/s.
+        check(
+            "wheel_speed_limit_rad_s",
+            0 < self.wheel_speed_limit_rad_s <= C.MAX_WHEEL_SPEED_RAD_S,
+            f"0 < value <= {C.MAX_WHEEL_SPEED_RAD_S:g} (rad/s)",
+        )
+        check(
+            "torque_limit_nm",
+            0 < self.torque_limit_nm <= C.MAX_TORQUE_NM,
+            f"0 < value <= {C.MAX_TORQUE_NM:g} (N m)",
+        )
+        check(
+            "motor_kv",
+            0 < self.motor_kv <= C.MAX_MOTOR_KV,
+            f"0 < value <= {C.MAX_MOTOR_KV:g} (N m s/rad)",
+        )
         check(
             "saturation_policy",
             self.saturation_policy in SATURATION_POLICIES,

@@ -49,6 +49,7 @@ from pe_mujoco.episode import rules
 from pe_mujoco.episode.plan import build_plan
 from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.metrics import PHYSICAL_METRICS, reduce_series
+from pe_mujoco.plausibility import PlausibilityHook, figures_of
 from pe_mujoco.trajectory import Trajectory
 from pe_mujoco.wheel_layer import WheelLayer
 
@@ -73,7 +74,8 @@ class Episode:
         wl_cfg = cfg.wheel_layer_config()
         self.layers = {role: WheelLayer(wl_cfg) for role in C.ROLES}
         self.agent, self.opponent = self.plan.agent, self.plan.opponent
-        self.hooks = list(hooks)
+        # contact plausibility is measured in every run (pe_mujoco.plausibility)
+        self.hooks = [PlausibilityHook(), *hooks]
 
     def reset(self) -> None:
         """The plan's start state (both robots at their poses, rolling unless at rest)."""
@@ -333,4 +335,5 @@ def physical_summary(traj: Trajectory) -> dict[str, float]:
         for role in C.ROLES:
             out[f"{role}_{name}"] = reduce_series(m, [ex[f"{role}_{m.series}"]])
         out[name] = reduce_series(m, [ex[f"{role}_{m.series}"] for role in C.ROLES])
+    out.update(figures_of(traj))  # contact plausibility (pe_mujoco.plausibility)
     return out

@@ -22,7 +22,56 @@ import math
 import mujoco
 import numpy as np
 
+from controllers.wheels import saturate_wheels
 from pe_mujoco import constants as C
+
+
+def planar_start(
+    pose,
+    v: float = 0.0,
+    omega: float = 0.0,
+    *,
+    w_max: float,
+    policy: str = "scale",
+    rolling_radius: float = C.ROLLING_RADIUS_M,
+    track: float = C.TRACK_M,
+    axle_height: float | None = None,
+) -> tuple[list[float], list[float], tuple[float, float]]:
+    """The start state of one robot, the rule both episode loops use.
+
+    Pose (x m, y m, yaw rad), upright at the static ride height (``axle_height``, default
+    constants.SETTLED_AXLE_HEIGHT_M: suspension at its preloaded equilibrium), rolling at
+    (v m/s, omega rad/s). The rolling wheel speeds (v -+ omega b/2)/r are first brought
+    within the wheel-speed limit ``w_max`` (rad/s) by the wheel layer's saturation
+    ``policy`` (controllers.wheels.saturate_wheels), and the body moves at the speed those
+    wheels roll it: a start above the limit would otherwise have the servos brake the
+    wheels at full torque at t = 0.
+
+    Returns (freejoint qpos (x, y, z, qw, qx, qy, qz), freejoint qvel (vx, vy, vz world;
+    wx, wy, wz body), (w_left, w_right) rad/s).
+    """
+    x, y, yaw = (float(p) for p in pose)
+    z = C.SETTLED_AXLE_HEIGHT_M if axle_height is None else float(axle_height)
+    half = 0.5 * track * omega
+    wl, wr = (v - half) / rolling_radius, (v + half) / rolling_radius
+    if math.isfinite(wl) and math.isfinite(wr):  # a NaN start is left to diverge visibly
+        wl, wr, _ = saturate_wheels(wl, wr, w_max, policy)
+    v_roll = 0.5 * rolling_radius * (wl + wr)
+    w_roll = rolling_radius * (wr - wl) / track
+    qpos = [x, y, z, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    qvel = [v_roll * math.cos(yaw), v_roll * math.sin(yaw), 0.0, 0.0, 0.0, w_roll]
+    return qpos, qvel, (wl, wr)
+
+
+def floor_geom_ids(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of the geoms that carry the floor's friction: the plane and, in a scene with
+    low-friction patches, the floor tiles around them (pe_mujoco.arena.floor_tiles)."""
+    ids = []
+    for g in range(model.ngeom):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if name == C.FLOOR_GEOM or name.startswith(C.FLOOR_TILE_PREFIX):
+            ids.append(g)
+    return np.array(ids, dtype=np.intp)
 
 
 class _RobotIndex:
@@ -48,6 +97,9 @@ class _RobotIndex:
         wheels = [obj_id(mujoco.mjtObj.mjOBJ_JOINT, n) for n in C.WHEEL_JOINTS]
         self.wheel_qpos = np.array([model.jnt_qposadr[j] for j in wheels], dtype=np.intp)
         self.wheel_qvel = np.array([model.jnt_dofadr[j] for j in wheels], dtype=np.intp)
+        susp = [obj_id(mujoco.mjtObj.mjOBJ_JOINT, n) for n in C.SUSPENSION_JOINTS]
+        self.suspension_qpos = np.array([model.jnt_qposadr[j] for j in susp], dtype=np.intp)
+        self.suspension_qvel = np.array([model.jnt_dofadr[j] for j in susp], dtype=np.intp)
         self.actuators = np.array(
             [obj_id(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in C.MOTORS], dtype=np.intp
         )
@@ -184,24 +236,29 @@ class ScenePhysics:
         rolling_radius: float = C.ROLLING_RADIUS_M,
         track: float = C.TRACK_M,
         axle_height: float | None = None,
+        policy: str = "scale",
     ) -> None:
-        """Put the robot at pose (x m, y m, yaw rad), upright, moving at (v m/s, omega rad/s).
+        """Put the robot at pose (x m, y m, yaw rad), upright at its ride height, moving at
+        (v m/s, omega rad/s) brought within its wheel-speed limit (:func:`planar_start`).
 
-        Wheel speeds are set to the rolling values (v -+ omega b/2)/r, so a robot started at
-        speed is already in steady rolling. Call :meth:`forward` afterwards.
+        Wheels roll at the (saturated) rolling speeds and the servos hold them, suspension
+        at its static equilibrium: a robot started at speed is already in steady rolling,
+        with no jolt at t = 0. Call :meth:`forward` afterwards.
         """
         r = self.robots[role]
-        x, y, yaw = (float(p) for p in pose)
-        z = C.SETTLED_AXLE_HEIGHT_M if axle_height is None else axle_height
+        qpos, qvel, (wl, wr) = planar_start(
+            pose, v, omega, w_max=self.wheel_speed_limit_rad_s(role), policy=policy,
+            rolling_radius=rolling_radius, track=track, axle_height=axle_height,
+        )  # fmt: skip
         q, qv = self._qpos, self._qvel
-        q[r.qpos : r.qpos + 3] = (x, y, z)
-        q[r.qpos + 3 : r.qpos + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        qv[r.qvel : r.qvel + 6] = (v * math.cos(yaw), v * math.sin(yaw), 0.0, 0.0, 0.0, omega)
-        half = 0.5 * track * omega
-        qv[r.wheel_qvel[0]] = (v - half) / rolling_radius
-        qv[r.wheel_qvel[1]] = (v + half) / rolling_radius
+        q[r.qpos : r.qpos + 7] = qpos
+        qv[r.qvel : r.qvel + 6] = qvel
+        q[r.suspension_qpos] = 0.0
+        qv[r.suspension_qvel] = 0.0
+        qv[r.wheel_qvel[0]] = wl
+        qv[r.wheel_qvel[1]] = wr
         q[r.wheel_qpos] = 0.0
-        self._ctrl[r.ctrl_slice] = ((v - half) / rolling_radius, (v + half) / rolling_radius)
+        self._ctrl[r.ctrl_slice] = (wl, wr)
 
     # --- contacts
     def robots_in_contact(self) -> bool:

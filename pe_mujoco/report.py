@@ -61,6 +61,14 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _implausible(cols: dict, n: int) -> np.ndarray:
+    """Rows whose MuJoCo contact left the plausibility envelope (older tables: none)."""
+    col = cols.get("implausible")
+    if col is None:
+        return np.zeros(n, dtype=bool)
+    return np.array([isinstance(v, str) and v != "" for v in col], dtype=bool)
+
+
 def summarize_groups(cols: dict, by: list[str], mask=None) -> list[dict]:
     """One aggregate dict per distinct value combination of the ``by`` columns."""
     n = len(cols["episode_id"])
@@ -71,7 +79,9 @@ def summarize_groups(cols: dict, by: list[str], mask=None) -> list[dict]:
         m = mask.copy()
         for b, v in zip(by, key, strict=True):
             m &= cols[b] == v
-        ok = m & ~np.isin(cols["status"], FAILED)
+        # implausible contact (pe_mujoco.plausibility) is flagged like a failed run
+        bad_contact = _implausible(cols, n)
+        ok = m & ~np.isin(cols["status"], FAILED) & ~bad_contact
         cap = cols["captured"][ok]
         out.append(
             {
@@ -84,7 +94,8 @@ def summarize_groups(cols: dict, by: list[str], mask=None) -> list[dict]:
                 "min range / rho_min": _med(cols["min_range_ratio"][ok]),
                 "peak slip (m/s)": _med(cols["peak_lateral_slip_m_s"][ok]),
                 "saturated": _mean(cols["saturated_fraction"][ok]),
-                "failed": int((m & ~ok).sum()),
+                "failed": int((m & ~ok & ~bad_contact).sum()),
+                "implausible": int((m & bad_contact).sum()),
             }
         )
     return out

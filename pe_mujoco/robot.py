@@ -46,6 +46,10 @@ class DiffDriveRobot(composer.Entity):
         self._role = role
         self._mjcf_root = mjcf.from_path(str(C.ROBOT_XML))
         self._mjcf_root.model = role  # attachment prefix: "pursuer/..."
+        # robot.xml's own ``home`` key is for the file alone (no freejoint); the scene has
+        # one ``home`` key for both robots (pe_mujoco.arena.home_qpos).
+        for key in self._mjcf_root.find_all("key"):
+            key.remove()
         paint = self._mjcf_root.find("material", C.BODY_MATERIAL)
         paint.rgba = C.ROLE_RGBA[role] if rgba is None else rgba
         find = self._mjcf_root.find

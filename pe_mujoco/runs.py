@@ -112,6 +112,12 @@ def run_to_dir(
                 + f" -> {d / 'summary.json'}"
             )
             _print_verdicts(m, summary)
+            if m == "mujoco":
+                from pe_mujoco.plausibility import console_line
+
+                line = console_line(summary)
+                if line:
+                    print(f"{scenario.name} [mujoco]: {line}")
     if not quiet:
         _print_hypotheses(scenario.name, results)
     if model == "both":

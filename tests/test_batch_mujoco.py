@@ -12,6 +12,7 @@ from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch, saturate_
 from pe_mujoco.config import MujocoConfig
 from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.mujoco_sim import Episode, physical_summary
+from pe_mujoco.plausibility import FIGURES
 from pe_mujoco.scenarios import get_scenario
 
 
@@ -55,6 +56,9 @@ def test_batch_reproduces_serial_episode():
         assert r["final_delta"] == pytest.approx(tr.delta[-1], abs=1e-9)
         for key in PHYSICAL_METRICS:  # every registered metric, online = from the logs
             assert r[key] == pytest.approx(ps[key], abs=1e-8), key
+        for key in FIGURES:  # contact plausibility, every physics step
+            assert r[key] == pytest.approx(ps[key], rel=1e-9, abs=1e-9), key
+        assert r["implausible"] == ps["implausible"]
 
 
 def test_latency_and_noise_are_seeded_and_matter():

@@ -146,8 +146,13 @@ def test_too_fast_opponent_exceeds_an_evaluated_bound_as_a_comparison():
 def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     from pe_mujoco.cli import main
 
+    # An 11 rad/s wheel limit (1.1 m/s): the robots start at their saturated wheel speeds
+    # (physics.planar_start), so the limit must bind over the run, not only at t = 0 (the
+    # old start spun the evader's wheels at the unsaturated 153 rad/s demand and breached
+    # at 0.79 s from that jolt).
     rrd = tmp_path / "run.rrd"
-    rc = main(["run", EVASION_T3, "--model", "mujoco", "--set", "t_final=2.0", "--plot",
+    rc = main(["run", EVASION_T3, "--model", "mujoco", "--set", "t_final=6.0",
+               "--set", "mujoco.wheel_speed_limit_rad_s=11", "--plot",
                "--rrd", str(rrd), "--out", str(tmp_path)])  # fmt: skip
     assert rc == 0
     g = json.loads((tmp_path / "summary.json").read_text())["guarantees"]
@@ -176,7 +181,7 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     from pe_mujoco.trajectory import Trajectory
 
     traj = Trajectory.load(tmp_path / "trajectory.npz")
-    s = get_scenario(EVASION_T3, {"t_final": 2.0})
+    s = get_scenario(EVASION_T3, {"t_final": 6.0, "mujoco.wheel_speed_limit_rad_s": 11.0})
     fig = make_run_figure({"mujoco": traj}, figure_bounds(s, {"mujoco": traj}), "",
                           {"mujoco": g})  # fmt: skip
     ax_xy, ax_rho = fig.axes[0], fig.axes[1]

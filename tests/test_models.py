@@ -67,8 +67,13 @@ def test_model_numbers_match_constants():
         assert math.isclose(left[1] - right[1], C.TRACK_M)
         mass = m.body_subtreemass[r.frame_body]
         assert math.isclose(mass, C.ROBOT_MASS_KG, rel_tol=1e-9)
-        assert np.allclose(m.actuator_ctrlrange[r.actuators], [-25, 25])
-        assert np.allclose(m.actuator_forcerange[r.actuators], [-20, 20])
+        assert np.allclose(
+            m.actuator_ctrlrange[r.actuators],
+            [-C.WHEEL_SPEED_LIMIT_RAD_S, C.WHEEL_SPEED_LIMIT_RAD_S],
+        )
+        assert np.allclose(
+            m.actuator_forcerange[r.actuators], [-C.MOTOR_TORQUE_LIMIT_NM, C.MOTOR_TORQUE_LIMIT_NM]
+        )
         assert np.allclose(m.actuator_gainprm[r.actuators, 0], C.MOTOR_KV)
         # casters frictionless, wheels sliding friction only
         assert np.all(m.geom_condim[r.caster_geoms] == 1)

@@ -9,18 +9,29 @@ import pytest
 
 from pe_mujoco.cli import main
 from pe_mujoco.compare import compare
-from pe_mujoco.mujoco_sim import effective_scenario, physical_summary, simulate_mujoco
+from pe_mujoco.mujoco_sim import (
+    Episode,
+    build_physics,
+    effective_scenario,
+    mujoco_config,
+    physical_summary,
+    simulate_mujoco,
+)
 from pe_mujoco.scenarios import get_scenario
 
 
 def test_divergence_is_reported_not_a_capture():
     """An absurd servo makes MuJoCo reset the state (both robots at the origin, rho = 0):
-    the run must end 'diverged', not 'captured'."""
-    s = get_scenario(
-        "pursuit-case1",
-        {"mujoco.motor_kv": 1e12, "mujoco.torque_limit_nm": 1e12, "t_final": 3.0},
-    )
-    tr = simulate_mujoco(s)
+    the run must end 'diverged', not 'captured'. MujocoConfig refuses such motors (upper
+    bounds), so the compiled model is edited behind its back."""
+    s = get_scenario("pursuit-case1", {"t_final": 3.0})
+    cfg = mujoco_config(s)
+    physics = build_physics(cfg)
+    m = physics[1].model
+    m.actuator_gainprm[:, 0] = 1e12
+    m.actuator_biasprm[:, 2] = -1e12
+    m.actuator_forcerange[:] = (-1e12, 1e12)
+    tr = Episode(s, cfg, physics=physics).run()
     assert tr.status == "diverged"
     assert not tr.captured and tr.capture_time is None
     assert "mjWARN_BADQACC" in tr.meta["warnings"]

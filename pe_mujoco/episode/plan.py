@@ -32,6 +32,7 @@ import numpy as np
 
 from pe_mujoco import constants as C
 from pe_mujoco.config import MujocoConfig, capture_radius, effective_scenario, mujoco_config
+from pe_mujoco.physics import planar_start
 from pe_mujoco.registry import OPPONENTS
 from pe_mujoco.wheel_layer import WheelLayer
 
@@ -134,34 +135,25 @@ def write_start(qpos, qvel, ctrl, robots: dict, plans: list[EpisodePlan]) -> Non
     """Write the plans' start states into MuJoCo state arrays.
 
     ``qpos``, ``qvel``, ``ctrl`` are one MjData's arrays (one plan) or a batch's (one row per
-    plan); ``robots`` is ScenePhysics.robots (cached addresses). Each robot: pose at the
-    settled axle height, upright, body velocity (v0, omega0), wheels at the rolling speeds
-    (v0 -+ omega0 b/2) / r with the calibrated rolling radius, servos at those set points.
+    plan); ``robots`` is ScenePhysics.robots (cached addresses). Each robot gets
+    :func:`pe_mujoco.physics.planar_start`: pose upright at the ride height, suspension at its
+    static equilibrium, wheels at the rolling speeds of (v0, omega0) brought within the
+    wheel-speed limit by the plan's saturation policy (no braking jolt at t = 0), the body at
+    the speed those wheels roll it, servos at those set points.
     """
+    rows = [()] if qpos.ndim == 1 else [(i,) for i in range(len(plans))]
     for role, rob in robots.items():
-        pose = np.array([getattr(p.scenario, role).as_tuple() for p in plans])
-        v0 = np.array([p.start_commands[role][0] for p in plans])
-        w0 = np.array([p.start_commands[role][1] for p in plans])
-        if qpos.ndim == 1:  # one MjData: scalars
-            pose, v0, w0 = pose[0], v0[0], w0[0]
-        x, y, yaw = pose[..., 0], pose[..., 1], pose[..., 2]
-        a, dv = rob.qpos, rob.qvel
-        qpos[..., a] = x
-        qpos[..., a + 1] = y
-        qpos[..., a + 2] = C.SETTLED_AXLE_HEIGHT_M
-        qpos[..., a + 3] = np.cos(yaw / 2)
-        qpos[..., a + 4] = 0.0
-        qpos[..., a + 5] = 0.0
-        qpos[..., a + 6] = np.sin(yaw / 2)
-        qvel[..., dv] = v0 * np.cos(yaw)
-        qvel[..., dv + 1] = v0 * np.sin(yaw)
-        qvel[..., dv + 2 : dv + 5] = 0.0
-        qvel[..., dv + 5] = w0
-        half = 0.5 * C.TRACK_M * w0
-        wl, wr = (v0 - half) / C.ROLLING_RADIUS_M, (v0 + half) / C.ROLLING_RADIUS_M
-        qvel[..., rob.wheel_qvel[0]] = wl
-        qvel[..., rob.wheel_qvel[1]] = wr
-        qpos[..., rob.wheel_qpos[0]] = 0.0
-        qpos[..., rob.wheel_qpos[1]] = 0.0
-        ctrl[..., rob.actuators[0]] = wl
-        ctrl[..., rob.actuators[1]] = wr
+        for row, p in zip(rows, plans, strict=True):
+            v0, w0 = p.start_commands[role]
+            qp, qv, (wl, wr) = planar_start(
+                getattr(p.scenario, role).as_tuple(), v0, w0,
+                w_max=p.config.wheel_speed_limit_rad_s, policy=p.config.saturation_policy,
+            )  # fmt: skip
+            q, v, c = qpos[row], qvel[row], ctrl[row]
+            q[rob.qpos : rob.qpos + 7] = qp
+            v[rob.qvel : rob.qvel + 6] = qv
+            q[rob.suspension_qpos] = 0.0
+            v[rob.suspension_qvel] = 0.0
+            q[rob.wheel_qpos] = 0.0
+            v[rob.wheel_qvel] = (wl, wr)
+            c[rob.actuators] = (wl, wr)

@@ -18,6 +18,7 @@ def scene_for(config: MujocoConfig):
         motor_kv=config.motor_kv,
         torque_limit_nm=config.torque_limit_nm,
         wheel_speed_limit_rad_s=config.wheel_speed_limit_rad_s,
+        history_samples=config.substeps(),  # plausibility sensors see every physics step
     )
 
 

@@ -29,10 +29,15 @@ METRIC_COLUMNS = (
     "max_range", "max_range_bound", "max_range_ratio", "delta_end", "gamma_end",
     "min_range", "rho_min", "min_range_ratio", "safety_breached",
     *PHYSICAL_METRICS, "end_time", "warnings", "wall_time_s",
-) + GUARANTEE_COLUMNS  # fmt: skip
+) + GUARANTEE_COLUMNS + (
+    # contact plausibility of MuJoCo rows, every physics step (pe_mujoco.plausibility);
+    # "implausible" names the figures outside the envelope ("" when plausible)
+    "unloaded_fraction", "peak_wheel_load_ratio", "peak_caster_load_fraction",
+    "peak_contact_slip_m_s", "contact_energy_injected_j", "implausible",
+)  # fmt: skip
 _STR_COLUMNS = {
     "episode_id", "sweep", "model", "role", "law", "opponent", "saturation_policy",
-    "status", "message", "warnings",
+    "status", "message", "warnings", "implausible",
 }  # fmt: skip
 _BOOL_COLUMNS = {"captured", "safety_breached", "conditions_hold"}
 _INT_COLUMNS = {"seed", "latency_steps"}
@@ -130,4 +135,10 @@ def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
         "warnings": m.get("warnings", ""),
         "wall_time_s": float(m.get("wall_time_s", math.nan)),
         **row_columns(sc, m),
+        "unloaded_fraction": float(m.get("unloaded_fraction", math.nan)),
+        "peak_wheel_load_ratio": float(m.get("peak_wheel_load_ratio", math.nan)),
+        "peak_caster_load_fraction": float(m.get("peak_caster_load_fraction", math.nan)),
+        "peak_contact_slip_m_s": float(m.get("peak_contact_slip_m_s", math.nan)),
+        "contact_energy_injected_j": float(m.get("contact_energy_injected_j", math.nan)),
+        "implausible": m.get("implausible", "") or "",
     }

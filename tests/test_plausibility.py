@@ -1,0 +1,176 @@
+"""Contact plausibility: the monitor against mj_contactForce, the model's contact in slip,
+starts and patches without jolts, the envelope verdict and the motor bounds (model tier)."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from pe_mujoco import constants as C
+from pe_mujoco.config import MujocoConfig
+from pe_mujoco.errors import ConfigError
+from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config, physical_summary
+from pe_mujoco.plausibility import ENVELOPE, FIGURES, figures_of, replay_contacts, verdict
+from pe_mujoco.scenarios import get_scenario
+
+G = 9.81
+STATIC = 0.5 * C.ROBOT_MASS_KG * G  # N per driven wheel
+WEIGHT = C.ROBOT_MASS_KG * G
+
+
+def _episode(case="pursuit-case1", **over):
+    sc = get_scenario(case, {"capture_radius": 0.1, "mujoco.pass_through": True, **over})
+    ep = Episode(sc, mujoco_config(sc))
+    return ep, ep.run()
+
+
+def test_monitor_equals_contact_force_replay():
+    """Sensor histories read once per control step = every contact, every physics step."""
+    ep, tr = _episode(t_final=1.5, **{"mujoco.floor_friction": 0.05})
+    fig = figures_of(tr)
+    ref = replay_contacts(ep, tr)
+    for key in FIGURES:
+        for name in (key, f"pursuer_{key}", f"evader_{key}"):
+            assert fig[name] == pytest.approx(ref[name], rel=1e-9, abs=1e-12), name
+    assert fig["peak_contact_slip_m_s"] > 0.3  # the pursuer's wheels do slide here
+
+
+@pytest.mark.parametrize("mu", [0.05, 0.15, 0.3])
+def test_sliding_wheels_stay_on_the_floor(mu):
+    """At speed, paper gains: before the model fix 85 % / 69 % / 0.1 % of the steps had a
+    driven wheel off the floor (mu 0.1 / 0.15 / 0.3) and normal forces 30 times the load."""
+    _, tr = _episode(t_final=6.0, **{"mujoco.floor_friction": mu})
+    fig = figures_of(tr)
+    assert fig["unloaded_fraction"] <= 0.01
+    assert fig["peak_wheel_load_ratio"] <= 3.0
+    assert fig["plausible"], fig["implausible"]
+
+
+def test_hard_turn_on_ice_keeps_both_wheels_loaded():
+    """The old slip test's turn (1.2 m/s, 1 rad/s at mu 0.05): 79 % of steps had fewer than
+    two wheels loaded before the fix."""
+    physics, sp = build_physics(MujocoConfig(floor_friction=0.05, pass_through=True))
+    r = sp.pursuer
+    sp.set_planar_state(C.PURSUER, (0.0, 0.0, 0.0), 1.2, 1.0)
+    sp.set_planar_state(C.EVADER, (0.0, 30.0, 0.0))
+    sp.forward()
+    loads, lat = [], []
+    wl, wr = (1.2 - 0.2) / C.ROLLING_RADIUS_M, (1.2 + 0.2) / C.ROLLING_RADIUS_M
+    for _ in range(1000):
+        sp.set_wheel_command(C.PURSUER, wl, wr)
+        sp.step()
+        loads.append([sp.data.sensor(C.scoped(C.PURSUER, n)).data[0] for n in
+                      C.WHEEL_LOAD_SENSORS])  # fmt: skip
+        lat.append(sp.velocity_body(C.PURSUER)[1])
+    loads = np.array(loads)
+    assert np.mean(loads.min(axis=1) < 0.01 * STATIC) <= 0.01
+    assert loads.max() <= 3.0 * STATIC
+    assert np.max(np.abs(lat)) > 0.2  # and it does slide sideways
+    assert r.wheel_geoms.size == 2
+
+
+def test_home_keyframe_rests_on_the_wheels():
+    _, sp = build_physics(MujocoConfig())
+    m, d = sp.model, sp.data
+    key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
+    assert key >= 0
+    mujoco.mj_resetDataKeyframe(m, d, key)
+    mujoco.mj_step(m, d, 500)
+    assert sp.warnings() == {}
+    for role in C.ROLES:
+        wheels = [d.sensor(C.scoped(role, n)).data[0] for n in C.WHEEL_LOAD_SENSORS]
+        casters = [d.sensor(C.scoped(role, n)).data[0] for n in C.CASTER_LOAD_SENSORS]
+        assert wheels == pytest.approx([STATIC, STATIC], rel=1e-3)
+        assert max(casters) <= 1e-3 * WEIGHT  # the casters carry no weight
+        assert sp.axle_height_m(role) == pytest.approx(C.SETTLED_AXLE_HEIGHT_M, abs=2e-6)
+
+
+def _straight(patches, x0, v=1.0, seconds=2.0, mu=1.0, start_at_speed=True):
+    """Drive the pursuer straight along +x from x0; per-step (wheel loads, torques)."""
+    _, sp = build_physics(
+        MujocoConfig(floor_friction=mu, pass_through=True, low_friction_patches=patches)
+    )
+    sp.set_planar_state(C.PURSUER, (x0, 0.0, 0.0), v if start_at_speed else 0.0, 0.0)
+    sp.set_planar_state(C.EVADER, (0.0, 30.0, 0.0))
+    sp.forward()
+    w = v / C.ROLLING_RADIUS_M
+    loads, tau = [], []
+    for _ in range(int(seconds / sp.timestep)):
+        sp.set_wheel_command(C.PURSUER, w, w)
+        sp.step()
+        loads.append([sp.data.sensor(C.scoped(C.PURSUER, n)).data[0] for n in
+                      C.WHEEL_LOAD_SENSORS])  # fmt: skip
+        tau.append(np.abs(sp.wheel_torque_nm(C.PURSUER)).max())
+    return np.array(loads), np.array(tau), sp
+
+
+def test_patches_are_flush_no_jolt_crossing_or_starting_on_one():
+    # crossing a patch of the floor's own friction: nothing may change (no step, no spike)
+    same = [[1.0, 0.0, 0.5, 1.0, 1.0]]
+    loads, tau, sp = _straight(same, x0=0.0)
+    ref, tau_ref, _ = _straight((), x0=0.0)
+    assert loads.max() <= 1.05 * STATIC
+    # the seam between two flush boxes: < 0.1 N m (the old 2 mm step doubled the torque)
+    assert tau.max() <= tau_ref.max() + 0.1
+    assert sp.warnings() == {}
+    # a low-friction patch: the wheels keep their load on and off it
+    loads, _, _ = _straight([[1.0, 0.0, 0.5, 1.0, 0.05]], x0=0.0)
+    assert loads.min() >= 0.8 * STATIC and loads.max() <= 1.2 * STATIC
+    # starting on a patch is starting at the ride height: no jolt at t = 0
+    loads, tau, _ = _straight([[0.0, 0.0, 0.5, 0.5, 0.3]], x0=0.0, seconds=0.2)
+    assert loads.max() <= 1.02 * STATIC
+    assert tau.max() < 0.5
+
+
+def test_patch_geometry_checks():
+    with pytest.raises(ValueError, match="overlap"):
+        build_physics(MujocoConfig(low_friction_patches=[[0, 0, 1, 1, 0.1], [1.5, 0, 1, 1, 0.1]]))
+
+
+def test_start_above_the_wheel_speed_limit_is_saturated_not_braked():
+    """(1.7 m/s, 2 rad/s) needs 21 rad/s on the outer wheel: with a 12 rad/s limit the robot
+    starts at the saturated wheel speeds (scale policy), not braked at full torque."""
+    _, sp = build_physics(MujocoConfig(pass_through=True, wheel_speed_limit_rad_s=12.0))
+    sp.set_planar_state(C.PURSUER, (0.0, 0.0, 0.0), 1.7, 2.0)
+    sp.set_planar_state(C.EVADER, (0.0, 30.0, 0.0))
+    sp.forward()
+    wl, wr = sp.wheel_speed_rad_s(C.PURSUER)
+    assert max(abs(wl), abs(wr)) == pytest.approx(12.0)
+    assert (wr - wl) / (wr + wl) == pytest.approx(0.2 * 2.0 / 1.7)  # curvature kept
+    fwd, lat, wz = sp.velocity_body(C.PURSUER)
+    assert fwd == pytest.approx(0.5 * C.ROLLING_RADIUS_M * (wl + wr))
+    sp.step(5)
+    assert np.abs(sp.wheel_torque_nm(C.PURSUER)).max() < 0.5
+
+
+def test_envelope_verdict_names_the_figure():
+    ok = {"unloaded_fraction": 0.0, "peak_wheel_load_ratio": 1.2,
+          "peak_caster_load_fraction": 0.02, "contact_energy_injected_j": 0.01}  # fmt: skip
+    assert verdict(ok) == []
+    bad = dict(ok, unloaded_fraction=0.2)
+    (msg,) = verdict(bad)
+    assert (
+        msg.startswith("unloaded_fraction=0.2 >") and f"{ENVELOPE.max_unloaded_fraction:g}" in msg
+    )
+    assert verdict(dict(ok, peak_wheel_load_ratio=math.nan))  # not measured = not plausible
+
+
+@pytest.mark.parametrize(
+    "field,value",
+    [("motor_kv", 1e5), ("torque_limit_nm", 1e4), ("wheel_speed_limit_rad_s", 400.0)],
+)
+def test_absurd_motor_settings_are_refused(field, value):
+    with pytest.raises(ConfigError, match=rf"mujoco\.{field}=.*allowed 0 < value <="):
+        MujocoConfig(**{field: value})
+
+
+def test_summary_reports_plausibility():
+    _, tr = _episode(t_final=1.0)
+    s = physical_summary(tr)
+    for key in FIGURES:
+        assert math.isfinite(s[key]) and math.isfinite(s[f"pursuer_{key}"])
+    assert s["plausible"] is True and s["implausible"] == ""
+    assert s["peak_caster_load_fraction"] <= 0.05  # nominal: casters carry no weight
