@@ -66,6 +66,13 @@ FIGURES = (
     "peak_contact_slip_m_s",
     "contact_energy_injected_j",
 )
+#: Per control interval series of the serial loop (N, m/s): the smallest driven-wheel load,
+#: the largest caster load, the largest contact-point slip speed of a loaded wheel.
+SERIES = tuple(
+    f"{role}_{name}"
+    for role in C.ROLES
+    for name in ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
+)
 #: Keys of :meth:`PlausibilityMonitor.results`: the run's figures, per robot, the verdict.
 KEYS = (
     FIGURES
@@ -129,10 +136,12 @@ def figures_of(traj) -> dict:
 class PlausibilityHook(EpisodeHook):
     """The serial kernel's plausibility hook (pe_mujoco.episode.hooks): at every control
     sample k >= 1 it buffers the sensor histories of the nsub physics steps since sample
-    k - 1; ``finish`` gives ``{"plausibility": figures}`` (Trajectory.meta["hooks"])."""
+    k - 1; ``finish`` gives ``{"plausibility": figures}`` (Trajectory.meta["hooks"]) and,
+    per robot, the series :data:`SERIES` on the control grid (Trajectory.extra, so rerun
+    recordings show them; sample k holds the interval (k-1, k], sample 0 is NaN)."""
 
     def start(self, plan, sp) -> None:
-        self.monitor = PlausibilityMonitor(sp.model)
+        self.monitor = PlausibilityMonitor(sp.model, series=True)
         self._record = self.monitor.record
         self._history = sp.data.history
 
@@ -141,7 +150,13 @@ class PlausibilityHook(EpisodeHook):
             self._record(self._history)
 
     def finish(self, n: int) -> dict:
-        return {"plausibility": self.monitor.results()[0]}
+        out: dict = {"plausibility": self.monitor.results()[0]}
+        for name, values in (self.monitor.series or {}).items():
+            x = np.full(n, np.nan)
+            m = min(len(values), n - 1)
+            x[1 : 1 + m] = values[:m]
+            out[name] = x
+        return out
 
 
 class _Layout:
@@ -214,8 +229,12 @@ class PlausibilityMonitor:
     (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
     """
 
-    def __init__(self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False
+    ) -> None:
         self.layout = _Layout(model)
+        # per record (control interval) series of simulation 0, for recordings: {name: [..]}
+        self.series = {name: [] for name in SERIES} if series else None
         self.dt = float(model.opt.timestep)
         self.nsim = int(nsim)
         self._buf = np.zeros((chunk, self.nsim, int(model.nhistory)))
@@ -279,6 +298,10 @@ class PlausibilityMonitor:
             sx = v[..., 0] - r * w[..., 1]
             sy = v[..., 1] + r * w[..., 0]
             slip = np.where(loaded & Mf[..., None], np.hypot(sx, sy), 0.0)
+            if self.series is not None:
+                self.series[f"{role}_wheel_load_min_n"].extend(Fw[:, 0].min(axis=(1, 2)))
+                self.series[f"{role}_caster_load_max_n"].extend(Fc[:, 0].max(axis=(1, 2)))
+                self.series[f"{role}_contact_slip_max_m_s"].extend(slip[:, 0].max(axis=(1, 2)))
             a["peak_slip"] = np.maximum(a["peak_slip"], slip.max(axis=(0, 2, 3)))
             # normal contact power, in time order, then the largest rise of its integral
             P = np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0)  # (k, S, n)

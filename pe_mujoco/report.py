@@ -61,6 +61,15 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _max(col, mask) -> float:
+    """Largest finite value of a contact-plausibility column over ``mask`` (NaN if none)."""
+    if col is None:
+        return math.nan
+    x = np.asarray(col, dtype=float)[mask]
+    x = x[np.isfinite(x)]
+    return float(x.max()) if x.size else math.nan
+
+
 def _implausible(cols: dict, n: int) -> np.ndarray:
     """Rows whose MuJoCo contact left the plausibility envelope (older tables: none)."""
     col = cols.get("implausible")
@@ -94,6 +103,8 @@ def summarize_groups(cols: dict, by: list[str], mask=None) -> list[dict]:
                 "min range / rho_min": _med(cols["min_range_ratio"][ok]),
                 "peak slip (m/s)": _med(cols["peak_lateral_slip_m_s"][ok]),
                 "saturated": _mean(cols["saturated_fraction"][ok]),
+                "unloaded (max)": _max(cols.get("unloaded_fraction"), m),
+                "wheel load / static (max)": _max(cols.get("peak_wheel_load_ratio"), m),
                 "failed": int((m & ~ok & ~bad_contact).sum()),
                 "implausible": int((m & bad_contact).sum()),
             }

@@ -38,6 +38,12 @@ def _scenarios():
                                           "mujoco.max_linear_acceleration": 1.0,
                                           "mujoco.max_angular_jerk": 30.0})  # fmt: skip
     yield get_scenario("evasion-case1", {"t_final": 3.0, "mujoco.wheel_speed_limit_rad_s": 12.0})
+    # the slip regime: wheels sliding (the old model's runners differed by 0.3-0.4 % here)
+    yield get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 6.0, "evader.y": -3.5,
+                                          "mujoco.floor_friction": 0.1})  # fmt: skip
+    yield get_scenario("pursuit-case2", {"capture_radius": 0.1, "t_final": 6.0, "evader.y": -2.5,
+                                          "law.k": 18.0, "mujoco.floor_friction": 0.05,
+                                          "mujoco.start_at_speed": False})  # fmt: skip
 
 
 def test_batch_reproduces_serial_episode():
