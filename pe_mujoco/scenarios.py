@@ -224,9 +224,13 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as nested plain data; ``mujoco`` holds only the non-default options."""
-        out = dataclasses.asdict(dataclasses.replace(self, mujoco=MujocoConfig()))
-        out["mujoco"] = self.mujoco.overrides()
-        return out
+        # Field by field rather than dataclasses.asdict(replace(...)): that rebuilt and
+        # re-validated a Scenario and a default MujocoConfig and deep-copied every leaf, about
+        # 1 ms a call, and sweeps call this for every episode they resolve.
+        return {
+            f.name: self.mujoco.overrides() if f.name == "mujoco" else _plain(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+        }
 
     # -- validation -----------------------------------------------------------------
     def validate(self) -> Scenario:
@@ -283,6 +287,18 @@ class Scenario:
 # --- building from dictionaries, files and overrides ------------------------------------
 _SECTIONS = {"pursuer": Pose, "evader": Pose, "law": LawConfig, "opponent": OpponentConfig}
 _TOP_FLOATS = ("omega_max", "t_final", "capture_radius", "rho_min", "sample_dt")
+
+
+def _plain(x: Any) -> Any:
+    """``dataclasses.asdict``'s conversion of one value (nested dataclasses to dicts, lists
+    and tuples kept as their type) without its deep copy of immutable leaves."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, (list, tuple)):
+        return type(x)(_plain(v) for v in x)
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    return x
 
 
 def _coerce(cls, section: str, data: dict[str, Any]):
