@@ -384,6 +384,18 @@ def list_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
 
 
+def read_toml_file(path: str | Path, what: str) -> dict[str, Any]:
+    """The parsed TOML file at ``path``; ScenarioError naming ``what`` (e.g. "sweep spec")
+    if it does not exist or does not parse. The one reader of sweep and falsify specs."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"{what} {str(p)!r} does not exist")
+    try:
+        return tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{p}: malformed TOML: {e}") from None
+
+
 def load_scenario_dict(name_or_path: str | Path) -> dict[str, Any]:
     """The raw nested dict of a built-in scenario name or a TOML file path."""
     p = Path(name_or_path)

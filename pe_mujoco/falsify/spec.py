@@ -37,7 +37,6 @@ lo + (clip(x_j, -1, 1) + 1)/2 (hi - lo). Candidates resolve through the sweep's 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,7 +45,7 @@ import numpy as np
 
 from controllers.strategies import KNOT_INTERPOLATIONS
 from pe_mujoco.falsify.properties import Property, get_property
-from pe_mujoco.scenarios import ScenarioError, to_float
+from pe_mujoco.scenarios import ScenarioError, read_toml_file, to_float
 
 MODELS = ("kinematic", "mujoco")
 OPTIMIZERS = ("cma", "nevergrad", "random")
@@ -187,12 +186,7 @@ def parse_spec(data: dict[str, Any], name: str = "falsify", source: str = "", **
 def load_spec(path: str | Path, **overrides) -> FalsifySpec:
     """Read and parse a falsification TOML file (see :func:`parse_spec`)."""
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"falsify spec {str(p)!r} does not exist")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{p}: malformed TOML: {e}") from None
+    data = read_toml_file(p, "falsify spec")
     return parse_spec(data, name=p.stem, source=str(p), **overrides)
 
 

@@ -7,14 +7,13 @@ import dataclasses
 import itertools
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pe_mujoco.scenarios import ScenarioError, to_float
+from pe_mujoco.scenarios import ScenarioError, read_toml_file, to_float
 
 MODELS = ("kinematic", "mujoco")
 SWEEP_SECTIONS = ("ic", "episode", "gains")
@@ -162,12 +161,7 @@ def parse_spec(data: dict[str, Any], name: str = "sweep", source: str = "", smok
 def load_spec(path: str | Path, smoke: bool = False) -> SweepSpec:
     """Read and parse a sweep TOML file."""
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"sweep spec {str(p)!r} does not exist")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{p}: malformed TOML: {e}") from None
+    data = read_toml_file(p, "sweep spec")
     return parse_spec(data, name=p.stem, source=str(p), smoke=smoke)
 
 
