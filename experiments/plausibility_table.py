@@ -25,7 +25,7 @@ import numpy as np
 
 from pe_mujoco import constants as C
 from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config
-from pe_mujoco.plausibility import figures_of
+from pe_mujoco.plausibility import drive_straight, figures_of
 from pe_mujoco.scenarios import get_scenario
 
 THEOREM2 = {"law.epsilon": 0.5, "law.c0": 1.0, "law.c": 0.75, "law.k": 18.0,
@@ -56,14 +56,7 @@ def _straight(patches, x0, seconds):
     sp.set_planar_state(C.PURSUER, (x0, 0.0, 0.0), 1.0, 0.0)
     sp.set_planar_state(C.EVADER, (0.0, 30.0, 0.0))
     sp.forward()
-    w = 1.0 / C.ROLLING_RADIUS_M
-    loads, tau = [], []
-    for _ in range(int(seconds / sp.timestep)):
-        sp.set_wheel_command(C.PURSUER, w, w)
-        sp.step()
-        loads.append([sp.data.sensor(C.scoped(C.PURSUER, n)).data[0] for n in
-                      C.WHEEL_LOAD_SENSORS])  # fmt: skip
-        tau.append(np.abs(sp.wheel_torque_nm(C.PURSUER)).max())
+    loads, tau = drive_straight(sp, 1.0, seconds)
     return np.max(loads), np.max(tau)
 
 

@@ -433,3 +433,18 @@ def replay_contacts(episode, traj) -> dict:
     for f in FIGURES:
         out[f] = max(out[f"{r}_{f}"] for r in C.ROLES)
     return out
+
+
+def drive_straight(sp, v: float, seconds: float, role: str = C.PURSUER):
+    """Hold both wheels of ``role`` at the rolling speed of ``v`` (m/s) for ``seconds`` (s)
+    on a prepared :class:`~pe_mujoco.physics.ScenePhysics`; per physics step, the driven
+    wheels' normal loads (N, one column per wheel) and the largest |wheel torque| (N m).
+    The probe of the patch and start-state checks (tests, ``experiments/plausibility_table``)."""
+    w = v / C.ROLLING_RADIUS_M
+    loads, tau = [], []
+    for _ in range(int(seconds / sp.timestep)):
+        sp.set_wheel_command(role, w, w)
+        sp.step()
+        loads.append([sp.data.sensor(C.scoped(role, n)).data[0] for n in C.WHEEL_LOAD_SENSORS])
+        tau.append(np.abs(sp.wheel_torque_nm(role)).max())
+    return np.array(loads), np.array(tau)

@@ -13,7 +13,14 @@ from pe_mujoco import constants as C
 from pe_mujoco.config import MujocoConfig
 from pe_mujoco.errors import ConfigError
 from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config, physical_summary
-from pe_mujoco.plausibility import ENVELOPE, FIGURES, figures_of, replay_contacts, verdict
+from pe_mujoco.plausibility import (
+    ENVELOPE,
+    FIGURES,
+    drive_straight,
+    figures_of,
+    replay_contacts,
+    verdict,
+)
 from pe_mujoco.scenarios import get_scenario
 
 G = 9.81
@@ -96,15 +103,8 @@ def _straight(patches, x0, v=1.0, seconds=2.0, mu=1.0, start_at_speed=True):
     sp.set_planar_state(C.PURSUER, (x0, 0.0, 0.0), v if start_at_speed else 0.0, 0.0)
     sp.set_planar_state(C.EVADER, (0.0, 30.0, 0.0))
     sp.forward()
-    w = v / C.ROLLING_RADIUS_M
-    loads, tau = [], []
-    for _ in range(int(seconds / sp.timestep)):
-        sp.set_wheel_command(C.PURSUER, w, w)
-        sp.step()
-        loads.append([sp.data.sensor(C.scoped(C.PURSUER, n)).data[0] for n in
-                      C.WHEEL_LOAD_SENSORS])  # fmt: skip
-        tau.append(np.abs(sp.wheel_torque_nm(C.PURSUER)).max())
-    return np.array(loads), np.array(tau), sp
+    loads, tau = drive_straight(sp, v, seconds)
+    return loads, tau, sp
 
 
 def test_patches_are_flush_no_jolt_crossing_or_starting_on_one():
