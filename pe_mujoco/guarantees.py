@@ -73,7 +73,11 @@ G = 9.81  # m/s^2
 
 def theorem_bounds(scenario: Scenario):
     """PursuitBounds / EvasionBounds (controllers.bounds) of the scenario's initial
-    condition for the global law, else None."""
+    condition for the global law, else None (computed once per scenario)."""
+    return scenario.derived("theorem_bounds", lambda: _theorem_bounds(scenario))
+
+
+def _theorem_bounds(scenario: Scenario):
     if scenario.law.kind != "global":
         return None
     rho0, d0, g0 = scenario.initial_errors
@@ -588,6 +592,10 @@ def static_applies(scenario: Scenario) -> bool | None:
     """The hypotheses a sweep row can check without the run's series: the sufficient
     conditions, and the opponent strategy's turn-rate bound <= omega_M (strategies move at
     constant speed by construction). None for laws without a theorem."""
+    return scenario.derived("static_applies", lambda: _static_applies(scenario))
+
+
+def _static_applies(scenario: Scenario) -> bool | None:
     report = scenario.conditions()
     if report is None:
         return None

@@ -35,6 +35,7 @@ import math
 import operator
 import tomllib
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -178,9 +179,22 @@ class Scenario:
     # -- derived --------------------------------------------------------------------
     @property
     def initial_errors(self) -> tuple[float, float, float]:
-        """(rho0 m, delta0 rad, gamma0 rad), angles wrapped to (-pi, pi]."""
+        """(rho0 m, delta0 rad, gamma0 rad), angles wrapped to (-pi, pi] (computed once)."""
+        return self.derived("initial_errors", self._initial_errors)
+
+    def _initial_errors(self) -> tuple[float, float, float]:
         rho, d, g = polar_errors_wrapped(self.pursuer.as_tuple(), self.evader.as_tuple())
         return float(rho), float(d), float(g)
+
+    def derived(self, key: str, compute: Callable[[], Any]) -> Any:
+        """``compute()``, computed once per scenario and kept under ``key``: for values derived
+        from the (immutable) fields only, e.g. the initial errors, the theorem's conditions and
+        bounds, which a sweep row asks for several times. A changed copy
+        (``dataclasses.replace``, :meth:`with_start`) starts with nothing kept."""
+        memo = self.__dict__.setdefault("_derived", {})  # not a field: frozen fields only
+        if key not in memo:
+            memo[key] = compute()
+        return memo[key]
 
     @property
     def opponent_speed(self) -> float:
@@ -202,20 +216,26 @@ class Scenario:
         return OPPONENTS[self.opponent.kind].build(self)
 
     def conditions(self) -> ConditionReport | None:
-        """The theorem's sufficient conditions for the global law, else None."""
+        """The theorem's sufficient conditions for the global law, else None (computed once
+        per scenario: :meth:`derived`)."""
+        return self.derived("conditions", self._conditions)
+
+    def _conditions(self) -> ConditionReport | None:
         if self.law.kind != "global":
-            return None
-        if self.role == "pursuit":
-            return check_pursuit(
+            report = None
+        elif self.role == "pursuit":
+            report = check_pursuit(
                 self.pursuit_gains(), self.opponent.speed, self.omega_max, self.law.eta
             )
-        return check_evasion(
-            self.evasion_gains(),
-            self.opponent.speed,
-            self.omega_max,
-            self.initial_errors[0],
-            self.law.eta,
-        )
+        else:
+            report = check_evasion(
+                self.evasion_gains(),
+                self.opponent.speed,
+                self.omega_max,
+                self.initial_errors[0],
+                self.law.eta,
+            )
+        return report
 
     def breakpoints(self) -> list[float]:
         """Times (s) where the opponent's strategy switches (for exact integration)."""
@@ -251,16 +271,14 @@ class Scenario:
         _check("capture_radius", self.capture_radius, self.capture_radius > 0, "> 0 (m)")
         _check("sample_dt", self.sample_dt, 0 < self.sample_dt <= self.t_final, "0 < dt <= t_final")
         _check("opponent.speed", self.opponent.speed, self.opponent.speed > 0, "speed > 0 (m/s)")
-        rho0 = self.initial_errors[0]
-        _check("initial range rho0", rho0, rho0 > self.capture_radius, "rho0 > capture_radius")
         if self.role == "evasion":
             if self.rho_min is None:
                 raise ScenarioError(
                     "rho_min is required for role 'evasion': allowed rho_min > 0 (m)"
                 )
             _check("rho_min", self.rho_min, self.rho_min > 0, "rho_min > 0 (m)")
-            _check("rho0", rho0, rho0 > self.rho_min, f"rho0 > rho_min = {self.rho_min:g} (m)")
-        elif self.rho_min is not None:
+        self._check_start_range()
+        if self.role == "pursuit" and self.rho_min is not None:
             warnings.warn(
                 f"rho_min={self.rho_min:g} is ignored: it is the evader's safety margin (role "
                 "'evasion'); a pursuit has none",
@@ -282,6 +300,31 @@ class Scenario:
                 stacklevel=2,
             )
         return self
+
+    def _check_start_range(self) -> None:
+        """The start's range: rho0 > capture_radius and, in evasion, rho0 > rho_min."""
+        rho0 = self.initial_errors[0]
+        _check("initial range rho0", rho0, rho0 > self.capture_radius, "rho0 > capture_radius")
+        if self.role == "evasion":
+            _check("rho0", rho0, rho0 > self.rho_min, f"rho0 > rho_min = {self.rho_min:g} (m)")
+
+    def with_start(self, pursuer: Pose, evader: Pose) -> Scenario:
+        """This validated scenario from another start (poses in m, m, rad): only what depends
+        on the start is checked again (the range, and the evasion conditions, which involve
+        rho0), so a sweep over initial conditions does not rebuild and re-validate the whole
+        scenario for every episode. Same result as :meth:`validate` on the new scenario."""
+        sc = dataclasses.replace(self, pursuer=pursuer, evader=evader)
+        sc._check_start_range()
+        if sc.role == "pursuit":  # Theorem 2's conditions do not involve the start
+            sc.derived("conditions", self.conditions)
+        else:
+            try:
+                sc.conditions()
+            except ScenarioError:
+                raise
+            except ValueError as e:
+                raise ScenarioError(f"{sc.name}: {e}") from None
+        return sc
 
 
 # --- building from dictionaries, files and overrides ------------------------------------

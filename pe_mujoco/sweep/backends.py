@@ -220,16 +220,22 @@ def _local_results(
     pool: list[_Worker] = []
     more = True
 
-    def next_job() -> _Job | None:
+    ahead: list = []  # the next task, drawn while the workers run
+
+    def draw() -> None:
         nonlocal more
+        if more and not ahead:
+            t = next(it, None)
+            if t is None:
+                more = False
+            else:
+                ahead.append(t)
+
+    def next_job() -> _Job | None:
         if queue:
             return queue.popleft()
-        if more:
-            t = next(it, None)
-            if t is not None:
-                return _Job(next(keys), t)
-            more = False
-        return None
+        draw()
+        return _Job(next(keys), ahead.pop()) if ahead else None
 
     def feed(w: _Worker) -> None:
         w.job = next_job()
@@ -248,6 +254,10 @@ def _local_results(
             busy = [w for w in pool if w.job is not None]
             if not busy:
                 break
+            # resolve and group the next task now, while every worker is busy, rather than
+            # when one frees up and waits for it (a streamed sweep forms tasks lazily)
+            if len(busy) == len(pool):
+                draw()
             ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
             for i, w in enumerate(pool):
                 if w.job is None or not (w.conn in ready or w.proc.sentinel in ready):

@@ -3,15 +3,13 @@ task (kinematic batch integrator or batched MuJoCo) in a worker."""
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from typing import Any
 
 import numpy as np
 
-from pe_mujoco.sweep.resolution import EpisodeTask
-from pe_mujoco.sweep.spec import _json_default
+from pe_mujoco.sweep.resolution import EpisodeTask, batch_key
 
 
 def _error_result(e: BaseException) -> dict[str, Any]:
@@ -169,13 +167,19 @@ def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]
     return [(t.episode_id, r) for t, r in zip(eps, res, strict=True)]
 
 
+#: Most episodes in one kinematic task: a batch's cost per episode falls with its size (the
+#: integrator's per-step overhead is shared) until the arrays outgrow the caches.
+KINEMATIC_CHUNK = 2500
 #: Kinematic groups smaller than this run on the serial integrator, one episode at a time
 #: (a batch's cost is nearly that of its longest episode: a batch of one costs ~7 serial runs).
 SERIAL_BELOW = 8
 
 
 def make_tasks(
-    episodes: list[EpisodeTask], workers: int, mujoco_chunk: int = 64, kinematic_chunk: int = 2000
+    episodes: list[EpisodeTask],
+    workers: int,
+    mujoco_chunk: int = 64,
+    kinematic_chunk: int = KINEMATIC_CHUNK,
 ) -> list[tuple[str, list[EpisodeTask], int]]:
     """Group episodes that can batch together, then cut the groups into tasks sized to the
     work and the workers: every worker gets a share of a large group (at most
@@ -188,10 +192,7 @@ def make_tasks(
     groups: dict[Any, list[EpisodeTask]] = {}
     for t in episodes:
         if t.model == "kinematic":
-            d = t.scenario.to_dict()
-            for k in ("pursuer", "evader", "name", "description", "mujoco"):
-                d.pop(k)
-            key = ("kinematic", json.dumps(d, sort_keys=True, default=_json_default))
+            key = ("kinematic", t.group or batch_key(t.scenario.to_dict()))
         else:
             key = ("mujoco", model_key(t.config))
         groups.setdefault(key, []).append(t)
@@ -207,7 +208,11 @@ def make_tasks(
             serial.extend(group)
             continue
         else:
-            per = max(SERIAL_BELOW, min(kinematic_chunk, math.ceil(len(group) / workers)))
+            # a whole number of tasks per worker, none above kinematic_chunk: no worker is
+            # left idle while another runs a last task (10k episodes, 2 workers: 4 x 2500,
+            # not 5 x 2000)
+            n_tasks = workers * math.ceil(len(group) / (workers * kinematic_chunk))
+            per = max(SERIAL_BELOW, math.ceil(len(group) / n_tasks))
         for i in range(0, len(group), per):
             tasks.append((key[0], group[i : i + per], 1))
     # serial episodes: about four tasks per worker, so they spread and the bar moves

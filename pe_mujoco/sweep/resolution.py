@@ -11,7 +11,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from pe_mujoco.scenarios import (
+    Pose,
     ScenarioError,
+    _plain,
     apply_overrides,
     load_scenario_dict,
     scenario_from_dict,
@@ -38,6 +40,8 @@ class EpisodeTask:
     seed: int
     config: Any = None  # MujocoConfig (mujoco): scenario.mujoco
     theta_e: float = 0.0
+    #: kinematic batch key (:func:`batch_key`); None: computed from the scenario when needed
+    group: str | None = None
 
 
 def episode_id(scenario_dict: dict, model: str, options: dict, seed: int) -> str:
@@ -58,22 +62,79 @@ def episode_id(scenario_dict: dict, model: str, options: dict, seed: int) -> str
 NOISE_OPTIONS = ("latency_steps", "pose_noise_m", "heading_noise_rad")
 
 
+@dataclass(frozen=True)
+class _Base:
+    """What every episode with the same non-start parameters shares: the validated scenario
+    (at the base file's poses), its hashed dict (poses still the base's), the kinematic batch
+    key, and the evader heading the ``ic.*`` keys start from."""
+
+    scenario: Any  # Scenario
+    hashed: dict[str, Any]
+    options: dict[str, Any]
+    group: str
+    theta_e: float
+
+
 class Resolver:
-    """Turns swept parameters into :class:`EpisodeTask` (caches the base scenario dict)."""
+    """Turns swept parameters into :class:`EpisodeTask`.
+
+    The scenario of an episode is built and validated once per distinct set of non-start
+    parameters (model, seed, overrides, gain preset); episodes that differ only in ``ic.*``
+    reuse it through :meth:`Scenario.with_start`, which checks only what depends on the start.
+    A sweep over initial conditions then costs a few microseconds of resolution an episode
+    instead of two full scenario builds (~1 ms)."""
+
+    #: distinct non-start parameter sets kept (a grid point is met once per random sample and
+    #: seed, in order: a small cache holds what is reused)
+    CACHE = 256
 
     def __init__(self, spec: SweepSpec) -> None:
         self.spec = spec
         self.base = load_scenario_dict(spec.base)
         self.base["name"] = spec.name
+        self._cache: dict[Any, _Base] = {}
 
     def __call__(self, params: dict[str, Any]) -> EpisodeTask:
         spec = self.spec
         merged = {**spec.fixed, **params}
         model = merged.pop("model")
         seed = merged.pop("seed")
+        ic = {k: merged.pop(k) for k in IC_KEYS if k in merged}
+        try:  # a tuple key where the values hash (numbers, strings), else their JSON
+            key: Any = (model, seed, *((k, type(v), v) for k, v in sorted(merged.items())))
+            hash(key)
+        except TypeError:
+            key = json.dumps([model, seed, merged], sort_keys=True, default=_json_default)
+        base = self._cache.get(key)
+        if base is None:
+            base = self._base(model, seed, merged)
+            if len(self._cache) >= self.CACHE:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[key] = base
+        sc, theta_e, hashed = base.scenario, base.theta_e, base.hashed
+        if ic:
+            rho0, d0, g0 = sc.initial_errors
+            rho0 = to_float("ic.rho0", ic.get("ic.rho0", rho0))
+            d0 = to_float("ic.delta0", ic.get("ic.delta0", d0))
+            g0 = to_float("ic.gamma0", ic.get("ic.gamma0", g0))
+            theta_e = to_float("ic.theta_e", ic.get("ic.theta_e", theta_e))
+            if not rho0 > 0:
+                raise ScenarioError(f"ic.rho0={rho0!r} is out of range: allowed rho0 > 0 (m)")
+            lam = d0 - math.pi + theta_e
+            pursuer = Pose(rho0 * math.cos(lam), rho0 * math.sin(lam), d0 + theta_e - g0)
+            evader = Pose(0.0, 0.0, theta_e)
+            sc = sc.with_start(pursuer, evader)
+            hashed = {**hashed, "pursuer": _plain(pursuer), "evader": _plain(evader)}
+        eid = episode_id(hashed, model, base.options, seed)
+        config = sc.mujoco if model == "mujoco" else None
+        return EpisodeTask(eid, model, sc, seed, config, float(theta_e), base.group)
+
+    def _base(self, model: str, seed: int, merged: dict[str, Any]) -> _Base:
+        """The validated scenario of one set of non-start parameters (see :class:`_Base`)."""
+        spec = self.spec
         if model not in MODELS:
             raise ScenarioError(f"model={model!r}: allowed {', '.join(MODELS)}")
-        ic = {k: merged.pop(k) for k in IC_KEYS if k in merged}
+        merged = dict(merged)
         ep = {k.split(".")[1]: merged.pop(k) for k in EPISODE_KEYS if k in merged}
         preset = merged.pop("gains.preset", "as-is")
         margin = merged.pop("gains.margin", 1.5)
@@ -86,50 +147,40 @@ class Resolver:
                         f"episode.{key}={value!r} and mujoco.{key}="
                         f"{overrides[f'mujoco.{key}']!r}: give one (episode.{key} is the old name)"
                     )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            data = apply_overrides(self.base, overrides)
-            sc = scenario_from_dict(data, spec.name)
-            theta_e = sc.evader.theta
-            if ic:
-                rho0, d0, g0 = sc.initial_errors
-                rho0 = to_float("ic.rho0", ic.get("ic.rho0", rho0))
-                d0 = to_float("ic.delta0", ic.get("ic.delta0", d0))
-                g0 = to_float("ic.gamma0", ic.get("ic.gamma0", g0))
-                theta_e = to_float("ic.theta_e", ic.get("ic.theta_e", theta_e))
-                if not rho0 > 0:
-                    raise ScenarioError(f"ic.rho0={rho0!r} is out of range: allowed rho0 > 0 (m)")
-                lam = d0 - math.pi + theta_e
-                data["evader"] = {"x": 0.0, "y": 0.0, "theta": theta_e}
-                data["pursuer"] = {
-                    "x": rho0 * math.cos(lam),
-                    "y": rho0 * math.sin(lam),
-                    "theta": d0 + theta_e - g0,
-                }
-            if preset not in GAIN_PRESETS:
-                raise ScenarioError(f"gains.preset={preset!r}: allowed {', '.join(GAIN_PRESETS)}")
-            if preset == "conservative":
-                data["law"] = {
-                    **data.get("law", {}),
-                    **_conservative(sc, to_float("gains.margin", margin)),
-                }
-            sc = scenario_from_dict(data, spec.name)
-        config = None
-        if model == "mujoco":
-            config = sc.mujoco  # validated when the scenario was built
         elif any(v for v in ep.values()):
             raise ScenarioError(
                 f"episode.{next(k for k, v in ep.items() if v)}: latency and pose noise apply "
                 "to model 'mujoco' only: allowed 0 for model 'kinematic'"
             )
-        sc_dict, opt_dict = sc.to_dict(), {}
+        if preset not in GAIN_PRESETS:
+            raise ScenarioError(f"gains.preset={preset!r}: allowed {', '.join(GAIN_PRESETS)}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data = apply_overrides(self.base, overrides)
+            sc = scenario_from_dict(data, spec.name)
+            if preset == "conservative":  # the gains do not depend on the start
+                data["law"] = {
+                    **data.get("law", {}),
+                    **_conservative(sc, to_float("gains.margin", margin)),
+                }
+                sc = scenario_from_dict(data, spec.name)
+        hashed, options = sc.to_dict(), {}
         if model == "mujoco":
             # hashed where the old episode.* options were, so old specs' ids still resume
-            opt_dict = {k: getattr(config, k) for k in NOISE_OPTIONS}
-            for k in NOISE_OPTIONS:
-                sc_dict["mujoco"].pop(k, None)
-        eid = episode_id(sc_dict, model, opt_dict, seed)
-        return EpisodeTask(eid, model, sc, seed, config, float(theta_e))
+            options = {k: getattr(sc.mujoco, k) for k in NOISE_OPTIONS}
+            hashed["mujoco"] = {k: v for k, v in hashed["mujoco"].items() if k not in NOISE_OPTIONS}
+        return _Base(sc, hashed, options, batch_key(hashed), float(sc.evader.theta))
+
+
+def batch_key(scenario_dict: dict[str, Any]) -> str:
+    """Kinematic episodes with equal keys integrate in one batch: everything of the
+    scenario's dict but the poses, the name and the MuJoCo options."""
+    d = {
+        k: v
+        for k, v in scenario_dict.items()
+        if k not in ("pursuer", "evader", "name", "description", "mujoco")
+    }
+    return json.dumps(d, sort_keys=True, default=_json_default)
 
 
 def _conservative(sc, margin: float) -> dict[str, float]:

@@ -3,7 +3,6 @@ metrics part."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from typing import Any
@@ -46,6 +45,8 @@ _INT_COLUMNS = {"seed", "latency_steps"}
 def _fmt(v) -> str:
     if isinstance(v, str):
         return v
+    if type(v) is float and math.isfinite(v):
+        return repr(v)  # what json.dumps writes for a finite float, ~10x faster
     return json.dumps(v, default=_json_default)
 
 
@@ -53,7 +54,7 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
     """The resolved-parameter part of a row."""
     sc = t.scenario
     rho0, d0, g0 = sc.initial_errors
-    cfg = dataclasses.asdict(sc.mujoco)  # Scenario.mujoco: a MujocoConfig
+    cfg = sc.mujoco  # a MujocoConfig (read field by field: asdict deep-copies, ~0.1 ms)
     patches = sc.mujoco.low_friction_patches if t.model == "mujoco" else ()
     rc = sc.capture_radius
     if t.model == "mujoco":
@@ -66,17 +67,17 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
         "capture_radius": rc, "t_final": sc.t_final,
         "epsilon": sc.law.epsilon, "c0": sc.law.c0, "c": sc.law.c, "k": sc.law.k,
         "conditions_hold": bool(report.all_hold) if report is not None else False,
-        "floor_friction": cfg["floor_friction"],
+        "floor_friction": cfg.floor_friction,
         "patch_friction": min((p.friction for p in patches), default=math.nan),
-        "wheel_speed_limit_rad_s": cfg["wheel_speed_limit_rad_s"],
-        "torque_limit_nm": cfg["torque_limit_nm"],
-        "saturation_policy": cfg["saturation_policy"],
-        "control_rate_hz": cfg["control_rate_hz"],
-        "max_linear_acceleration": _num(cfg["max_linear_acceleration"]),
-        "max_angular_acceleration": _num(cfg["max_angular_acceleration"]),
-        "ik_radius_scale": cfg["ik_radius_scale"], "ik_track_scale": cfg["ik_track_scale"],
-        "latency_steps": cfg["latency_steps"], "pose_noise_m": cfg["pose_noise_m"],
-        "heading_noise_rad": cfg["heading_noise_rad"],
+        "wheel_speed_limit_rad_s": cfg.wheel_speed_limit_rad_s,
+        "torque_limit_nm": cfg.torque_limit_nm,
+        "saturation_policy": cfg.saturation_policy,
+        "control_rate_hz": cfg.control_rate_hz,
+        "max_linear_acceleration": _num(cfg.max_linear_acceleration),
+        "max_angular_acceleration": _num(cfg.max_angular_acceleration),
+        "ik_radius_scale": cfg.ik_radius_scale, "ik_track_scale": cfg.ik_track_scale,
+        "latency_steps": cfg.latency_steps, "pose_noise_m": cfg.pose_noise_m,
+        "heading_noise_rad": cfg.heading_noise_rad,
     }  # fmt: skip
     for key in spec.axes:
         row[f"p:{key}"] = _fmt(params.get(key, t.seed if key == "seed" else t.model))

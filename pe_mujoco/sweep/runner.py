@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pe_mujoco.scenarios import ScenarioError
 from pe_mujoco.sweep.backends import _local_results, _ray_results, start_ray
-from pe_mujoco.sweep.execute import make_tasks
+from pe_mujoco.sweep.execute import KINEMATIC_CHUNK, make_tasks
 from pe_mujoco.sweep.folder import SweepFolder
 from pe_mujoco.sweep.resolution import Resolver, check_values, iter_resolved
 from pe_mujoco.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS, metric_row, param_row
@@ -148,7 +148,7 @@ def run_sweep(
             yield from make_tasks([t for _, t in chunk], workers)
 
         def task_stream():
-            chunk = []
+            chunk, n_chunks = [], 0
             for p, t in iter_resolved(spec, resolver):
                 count["total"] += 1
                 if t.episode_id in done:
@@ -159,7 +159,10 @@ def run_sweep(
                     count["queued"] += 1
                     eta.add(t.model, t.scenario.t_final)
                     chunk.append((p, t))
-                    if len(chunk) >= CHUNK:
+                    # the first chunk small (a task per worker): the workers start while the
+                    # parent resolves the rest
+                    if len(chunk) >= (CHUNK if n_chunks else workers * KINEMATIC_CHUNK):
+                        n_chunks += 1
                         yield from chunk_tasks(chunk)
                         chunk = []
             yield from chunk_tasks(chunk)

@@ -165,24 +165,27 @@ def load_spec(path: str | Path, smoke: bool = False) -> SweepSpec:
     return parse_spec(data, name=p.stem, source=str(p), smoke=smoke)
 
 
-def _sample(key: str, dist: dict, rng: np.random.Generator):
+def _sampler(key: str, dist: dict):
+    """A function rng -> one draw of ``random.<key>`` = ``dist``; the bounds are parsed (and
+    checked) once here, not at every draw."""
     kind, args = next(iter(dist.items()))
     if kind == "choice":
         if not isinstance(args, list) or not args:
             raise ScenarioError(f"random.{key}: choice needs a non-empty list")
-        return args[int(rng.integers(len(args)))]
+        return lambda rng: args[int(rng.integers(len(args)))]
     if not isinstance(args, list) or len(args) != 2:
         raise ScenarioError(f"random.{key}: {kind} needs [a, b]")
     a, b = (to_float(f"random.{key}", x) for x in args)
     if kind == "uniform":
-        return float(rng.uniform(a, b))
+        return lambda rng: float(rng.uniform(a, b))
     if kind == "loguniform":
         if not 0 < a <= b:
             raise ScenarioError(f"random.{key}: loguniform needs 0 < lo <= hi, got {args!r}")
-        return float(math.exp(rng.uniform(math.log(a), math.log(b))))
+        la, lb = math.log(a), math.log(b)
+        return lambda rng: float(math.exp(rng.uniform(la, lb)))
     if kind == "integers":
-        return int(rng.integers(int(a), int(b) + 1))
-    return float(rng.normal(a, b))
+        return lambda rng: int(rng.integers(int(a), int(b) + 1))
+    return lambda rng: float(rng.normal(a, b))
 
 
 def count_episodes(spec: SweepSpec) -> int:
@@ -201,9 +204,10 @@ def _samples(spec: SweepSpec):
     if not spec.random_n:
         yield {}
         return
+    draw = [(k, _sampler(k, d)) for k, d in spec.random.items()]
     rng = np.random.default_rng(spec.random_seed)
     for _ in range(spec.random_n):
-        yield {k: _sample(k, d, rng) for k, d in spec.random.items()}
+        yield {k: f(rng) for k, f in draw}
 
 
 def iter_params(spec: SweepSpec):
