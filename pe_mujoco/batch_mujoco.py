@@ -51,6 +51,7 @@ from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.physics import ScenePhysics, floor_geom_ids
 from pe_mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
 from pe_mujoco.plausibility import PlausibilityMonitor
+from pe_mujoco.wheel_layer import WheelLayer
 
 _POLICY_CODES = {"clip": 0, "scale": 1, "steer-first": 2}
 
@@ -93,155 +94,77 @@ def model_key(config: MujocoConfig) -> tuple:
     return (bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
 
 
-class _VecLimiter:
-    """controllers.wheels.SpeedLimiter for arrays (per-episode bounds, +-inf = none)."""
+class _Controller:
+    """One episode's controller inside the batch, built from its plan exactly as the serial
+    kernel (pe_mujoco.mujoco_sim.Episode.run) builds its own: a PolarTracker for the true
+    and one for the measured errors, the plan's laws (``command_scalar`` where it exists),
+    the opponent's table as Python floats, one :class:`pe_mujoco.wheel_layer.WheelLayer`
+    per robot reset to the plan's start commands and the latency ring of set points.
 
-    def __init__(self, acc, jerk) -> None:
-        self.a_hi = np.array([math.inf if a is None else float(a) for a in acc])
-        self.j_hi = np.array([math.inf if j is None else float(j) for j in jerk])
-        self.a_lo, self.j_lo = -self.a_hi, -self.j_hi
-        self.has_jerk = bool(np.isfinite(self.j_hi).any())
-        self.x0 = np.zeros(len(self.a_hi))
-        self.x1 = np.zeros(len(self.a_hi))
-
-    def reset(self, value) -> None:
-        self.x0 = np.array(value, dtype=float)
-        self.x1 = self.x0.copy()
-
-    def limit(self, x, dt):
-        x0 = self.x0
-        if self.has_jerk:
-            dx0 = x0 - self.x1
-            dda = (x - x0) - dx0
-            speeding = dda * (x - x0) > 0.0
-            dt2 = dt * dt
-            hi, lo = self.j_hi * dt2, self.j_lo * dt2
-            x = np.where(speeding & (dda > hi), x0 + dx0 + hi, x)
-            x = np.where(speeding & (dda < lo), x0 + dx0 + lo, x)
-        dx = x - x0
-        hi, lo = self.a_hi * dt, self.a_lo * dt
-        x = np.where(dx > hi, x0 + hi, np.where(dx < lo, x0 + lo, x))
-        self.x1 = x0
-        self.x0 = x
-        return x
-
-
-class _VecWheelLayer:
-    """pe_mujoco.wheel_layer.WheelLayer for arrays: one robot in each of n episodes."""
-
-    def __init__(self, configs: list[MujocoConfig]) -> None:
-        wl = [c.wheel_layer_config() for c in configs]
-        self.dt = np.array([w.control_dt for w in wl])
-        self.r = np.array([w.radius for w in wl])
-        self.half_track = 0.5 * np.array([w.track for w in wl])
-        self.w_max = np.array([math.inf if w.w_max is None else float(w.w_max) for w in wl])
-        self.policy = np.array([_POLICY_CODES[w.policy] for w in wl])
-        self.compensate = np.array([w.hold_compensation for w in wl])
-        self.lead = np.array([(0.5 * w.control_dt + w.servo_lag_s) / w.control_dt for w in wl])
-        self.lin = _VecLimiter(
-            [c.max_linear_acceleration for c in configs], [c.max_linear_jerk for c in configs]
-        )
-        self.ang = _VecLimiter(
-            [c.max_angular_acceleration for c in configs], [c.max_angular_jerk for c in configs]
-        )
-        self.v_prev = np.zeros(len(wl))
-        self.w_prev = np.zeros(len(wl))
-
-    def reset(self, v0, w0) -> None:
-        self.lin.reset(v0)
-        self.ang.reset(w0)
-        self.v_prev = np.array(v0, dtype=float)
-        self.w_prev = np.array(w0, dtype=float)
-
-    def __call__(self, v, w):
-        """(w_left, w_right, saturated) arrays for the laws' (v m/s, omega rad/s) arrays."""
-        v_hold = np.where(self.compensate, v + self.lead * (v - self.v_prev), v)
-        w_hold = np.where(self.compensate, w + self.lead * (w - self.w_prev), w)
-        self.v_prev, self.w_prev = v, w
-        v_lim = self.lin.limit(v_hold, self.dt)
-        om_lim = self.ang.limit(w_hold, self.dt)
-        half = self.half_track * om_lim
-        wl = (v_lim - half) / self.r
-        wr = (v_lim + half) / self.r
-        wl, wr, sat = saturate_wheels_batch(wl, wr, self.w_max, self.policy)
-        if sat.any():
-            v_app = 0.5 * self.r * (wr + wl)
-            om_app = self.r * (wr - wl) / (2.0 * self.half_track)
-            self.lin.x0 = np.where(sat, v_app, self.lin.x0)
-            self.ang.x0 = np.where(sat, om_app, self.ang.x0)
-        return wl, wr, sat
-
-
-def saturate_wheels_batch(wl, wr, w_max, policy):
-    """:func:`controllers.wheels.saturate_wheels` for arrays.
-
-    ``policy`` is an int array (0 clip, 1 scale, 2 steer-first) or one code; ``w_max``
-    (rad/s) an array or a float. Returns (w_left, w_right, saturated).
+    :meth:`command` is the serial loop's controller step, the same calls in the same order
+    on the same Python floats, so a batched episode's set points equal the serial kernel's
+    to the bit (numpy's vectorised atan2, tanh, hypot... differ from the math module's by
+    an ulp, and the half-global law's branches turn an ulp into another run).
     """
-    wl = np.asarray(wl, dtype=float)
-    wr = np.asarray(wr, dtype=float)
-    w_max = np.broadcast_to(np.asarray(w_max, dtype=float), wl.shape)
-    policy = np.broadcast_to(np.asarray(policy), wl.shape)
-    sat = (np.abs(wl) > w_max) | (np.abs(wr) > w_max)
-    if not sat.any():
-        return wl, wr, sat
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # scale: the larger wheel lands on the limit, the other keeps the ratio
-        left_big = np.abs(wl) >= np.abs(wr)
-        sl = np.where(
-            left_big, np.copysign(w_max, wl), np.clip(wl * (w_max / np.abs(wr)), -w_max, w_max)
-        )
-        sr = np.where(
-            left_big, np.clip(wr * (w_max / np.abs(wl)), -w_max, w_max), np.copysign(w_max, wr)
-        )
-        # steer-first: keep the difference, shift the mean toward zero
-        half_diff = 0.5 * (wr - wl)
-        room = w_max - np.abs(half_diff)
-        mean = np.clip(0.5 * (wr + wl), -np.maximum(room, 0.0), np.maximum(room, 0.0))
-        fl = np.clip(mean - half_diff, -w_max, w_max)
-        fr = np.clip(mean + half_diff, -w_max, w_max)
-        steer_ok = room >= 0.0
-        out_l = np.where(
-            policy == 0,
-            np.clip(wl, -w_max, w_max),
-            np.where((policy == 2) & steer_ok, fl, sl),
-        )
-        out_r = np.where(
-            policy == 0,
-            np.clip(wr, -w_max, w_max),
-            np.where((policy == 2) & steer_ok, fr, sr),
-        )
-    return np.where(sat, out_l, wl), np.where(sat, out_r, wr), sat
 
+    __slots__ = ("plan", "polar", "polar_meas", "noise", "table", "agent", "opponent",
+                 "measured", "layer_a", "layer_o", "fifo", "lat", "depth", "p_first", "o_v")  # fmt: skip
 
-def _yaw(q, a):
-    w, x, y, z = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    def __init__(self, plan, robots: dict, ctrl_row: np.ndarray) -> None:
+        self.plan = plan
+        self.polar = PolarTracker().update
+        self.polar_meas = None if plan.noise is None else PolarTracker().update
+        self.noise = None if plan.noise is None else plan.noise.tolist()
+        self.table = None if plan.open_loop is None else plan.open_loop.tolist()
+        self.agent, self.opponent = plan.agent_command, plan.opponent_command
+        self.measured = plan.measured_opponent_speed
+        wl_cfg = plan.config.wheel_layer_config()
+        self.layer_a, self.layer_o = WheelLayer(wl_cfg), WheelLayer(wl_cfg)
+        self.layer_a.reset(*plan.start_commands[plan.agent_role])
+        self.layer_o.reset(*plan.start_commands[plan.opponent_role])
+        a, o = robots[plan.agent_role].actuators, robots[plan.opponent_role].actuators
+        self.lat = plan.latency_steps
+        self.depth = self.lat + 1
+        self.fifo = [(ctrl_row[a[0]], ctrl_row[a[1]], ctrl_row[o[0]], ctrl_row[o[1]])] * self.depth
+        self.p_first = plan.is_pursuit  # the agent is the pursuer: set points in (P, E) order
+        self.o_v = int(robots[plan.opponent_role].qvel)
+
+    def command(self, k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma, qvel_row):
+        """(pursuer left, right, evader left, right) set points (rad/s) held over the next
+        interval and whether either wheel layer saturated, for control sample k at time t
+        (s) with the sampled poses and true errors (rho, delta, gamma)."""
+        if self.noise is not None:
+            z = self.noise[k]
+            rho_m, delta_m, gamma_m = self.polar_meas(
+                xp + z[0], yp + z[1], thp + z[2], xe + z[3], ye + z[4], the + z[5]
+            )
+        else:
+            rho_m, delta_m, gamma_m = rho, delta, gamma
+        if self.measured:
+            o_v = self.o_v
+            speed = math.hypot(qvel_row[o_v], qvel_row[o_v + 1])
+            va, wa = self.agent(t, rho_m, delta_m, gamma_m, opponent_speed=speed)
+        else:
+            va, wa = self.agent(t, rho_m, delta_m, gamma_m)
+        if self.table is None:
+            vo, wo = self.opponent(t, rho_m, delta_m, gamma_m)
+        else:
+            vo, wo = self.table[k]
+        ca = self.layer_a(va, wa)
+        co = self.layer_o(vo, wo)
+        out = (ca.w_left, ca.w_right, co.w_left, co.w_right)
+        if self.lat:
+            self.fifo[k % self.depth] = out
+            out = self.fifo[(k - self.lat) % self.depth]
+        if not self.p_first:
+            out = (out[2], out[3], out[0], out[1])
+        return out, ca.saturated or co.saturated
 
 
 def _lateral(q, v, a, dv):
     w, x, y, z = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
     vx, vy, vz = v[:, dv], v[:, dv + 1], v[:, dv + 2]
     return 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
-
-
-def _groups(objs) -> list[tuple[object, np.ndarray]]:
-    """[(obj, indices)] of equal objects (laws are frozen dataclasses: hashable)."""
-    out: dict = {}
-    for i, o in enumerate(objs):
-        out.setdefault(o, []).append(i)
-    return [(o, np.array(ix, dtype=np.intp)) for o, ix in out.items()]
-
-
-def _eval(groups, n, t, rho, delta, gamma, opp_speed=None):
-    v, w = np.empty(n), np.empty(n)
-    for obj, ix in groups:
-        if opp_speed is not None:
-            vi, wi = obj.command(t, rho[ix], delta[ix], gamma[ix], opponent_speed=opp_speed[ix])
-        else:
-            vi, wi = obj.command(t, rho[ix], delta[ix], gamma[ix])
-        v[ix], w[ix] = vi, wi
-    return v, w
 
 
 def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoConfig]) -> None:
@@ -291,48 +214,22 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     warning = batch.warning
 
     P, E = sp.pursuer, sp.evader
-    is_pursuit = np.array([p.is_pursuit for p in plans])
-    n_max = np.array([p.n_samples for p in plans])
-    measured = np.array([p.measured_opponent_speed for p in plans])
-    agent_groups = _groups([(p.agent, bool(mz)) for p, mz in zip(plans, measured, strict=True)])
-    agent_groups = [(key[0], ix) for key, ix in agent_groups]
-    meas_ix = np.flatnonzero(measured)
-    # the opponent: the plan's table on the control grid where it has one, else the strategy
-    table_ix = np.array([i for i, p in enumerate(plans) if p.open_loop is not None], np.intp)
-    opp_groups = _groups([p.opponent for p in plans if p.open_loop is None])
-    live_ix = np.array([i for i, p in enumerate(plans) if p.open_loop is None], np.intp)
-    opp_groups = [(o, live_ix[ix]) for o, ix in opp_groups]
-    table = np.zeros((int(n_max.max()), n, 2))
-    for i in table_ix:
-        table[: n_max[i], i] = plans[i].open_loop
     kv = np.array([c.motor_kv for c in cfgs])
     tau_max = np.array([c.torque_limit_nm for c in cfgs])
 
-    # --- the plans' start states, steady wheel layers
+    # --- the plans' start states; each episode's controller as the serial kernel's
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
     monitor = PlausibilityMonitor(m, nsim=n)  # every physics step, from sensor histories
     history = batch.bind("history")
     stepped = np.zeros(n, dtype=bool)
-    layer_p, layer_e = _VecWheelLayer(cfgs), _VecWheelLayer(cfgs)
     for h in hooks:
         h.start(plans, batch, sp)
     phys_hooks = [h for h in hooks if h.per_physics_step]
-    layer_p.reset(*np.array([p.start_commands[C.PURSUER] for p in plans]).T)
-    layer_e.reset(*np.array([p.start_commands[C.EVADER] for p in plans]).T)
-
-    # --- latency FIFO and measurement noise (the plans')
-    lat = np.array([p.latency_steps for p in plans], dtype=np.intp)
-    depth = int(lat.max()) + 1
+    controllers = [_Controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
     act_cols = np.concatenate([P.actuators, E.actuators])
-    fifo = np.repeat(ctrl[:, act_cols][None], depth, axis=0)  # (depth, n, 4)
-    noise = None
-    if any(p.noise is not None for p in plans):
-        noise = np.zeros((int(n_max.max()), n, 6))
-        for i, p in enumerate(plans):
-            if p.noise is not None:
-                noise[: n_max[i], i] = p.noise
+    measured = any(p.measured_opponent_speed for p in plans)
 
     # --- metrics accumulated online
     status: list[str | None] = [None] * n
@@ -343,102 +240,88 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     rho_max_seen = np.full(n, -np.inf)
     final = np.full((n, 3), np.nan)
     acc = {name: np.zeros(n) for name in PHYSICAL_METRICS}  # online reductions
-    sat_any = np.zeros(n, dtype=bool)
     n_samples = np.zeros(n, dtype=np.intp)
     active = np.ones(n, dtype=bool)
-    rho_prev = np.zeros(n)
-    polar_true, polar_meas = PolarTracker().update_array, PolarTracker().update_array
+    rho_prev = [0.0] * n
+    polar = [None] * n  # (rho, delta, gamma) of the current sample
+    sat = np.zeros(n, dtype=bool)
     wq_p = np.concatenate([P.wheel_qvel, E.wheel_qvel])
     touch = [_BatchTouch(batch, i, P.chassis_geom, E.chassis_geom) for i in range(n)]
     bad_warnings = list(rules.DIVERGENCE_WARNINGS)
+    pa, ea = int(P.qpos), int(E.qpos)
+    atan2, isfinite = math.atan2, math.isfinite
+    end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
 
     k = 0
-    while active.any():
+    while True:
         t = k * dt_c
-        q, v = qpos, qvel
-        xp, yp, thp = q[:, P.qpos], q[:, P.qpos + 1], _yaw(q, P.qpos)
-        xe, ye, the = q[:, E.qpos], q[:, E.qpos + 1], _yaw(q, E.qpos)
-        with np.errstate(invalid="ignore"):
-            rho, delta, gamma = polar_true(xp, yp, thp, xe, ye, the)
-        if noise is not None:
-            z = noise[min(k, noise.shape[0] - 1)]
-            rho_m, delta_m, gamma_m = polar_meas(
-                xp + z[:, 0], yp + z[:, 1], thp + z[:, 2], xe + z[:, 3], ye + z[:, 4], the + z[:, 5]
-            )
-        else:
-            rho_m, delta_m, gamma_m = rho, delta, gamma
-        # --- the end checks (pe_mujoco.episode.rules), on the sampled true state
-        finite = np.isfinite(rho + gamma)
-        bad = (warning[:, bad_warnings, 1] > 0).any(axis=1) | ~finite
-        done = np.zeros(n, dtype=bool)
-        for i in np.flatnonzero(active):
-            st = rules.end_status(plans[i], k, rho[i], bad[i], touch[i])
+        ai = np.flatnonzero(active)
+        Q = qpos.tolist()
+        V = qvel.tolist() if measured else None
+        bad = (warning[:, bad_warnings, 1] > 0).any(axis=1).tolist()
+        running, out, sampled = [], [], []
+        # --- per episode, the serial kernel's step (rules.end_status on the true sample,
+        # then the controller on the measured one): Python floats, the math module
+        for i in ai.tolist():
+            q = Q[i]
+            w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
+            thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
+            the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            c = controllers[i]
+            xp, yp, xe, ye = q[pa], q[pa + 1], q[ea], q[ea + 1]
+            rho, delta, gamma = c.polar(xp, yp, thp, xe, ye, the)
+            finite = isfinite(rho + gamma)
+            st = end_status(c.plan, k, rho, bad[i] or not finite, touch[i])
             if st is None:
+                polar[i] = (rho, delta, gamma)
+                cmd, sat_i = c.command(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
+                                       V[i] if measured else None)  # fmt: skip
+                running.append(i)
+                sampled.append(i)
+                out.append(cmd)
+                sat[i] = sat_i
+                rho_prev[i] = rho
                 continue
-            done[i] = True
             status[i] = st
             end_time[i] = t
-            if st == rules.DIVERGED:  # MuJoCo's reset state: not a sample of this run
-                message[i] = rules.divergence_message(finite[i], warning[i, bad_warnings, 1])
-                active[i] = False
-            else:
-                te = rules.event_time(plans[i], st, k, rho_prev[i], rho[i])
-                t_event[i] = np.nan if te is None else te
-        ai = np.flatnonzero(active)
-        if ai.size == 0:
-            break
-        # --- sampled metrics
-        n_samples[ai] += 1
-        np.minimum.at(rho_min_seen, ai, rho[ai])
-        np.maximum.at(rho_max_seen, ai, rho[ai])
-        slip = np.maximum(
-            np.abs(_lateral(q, v, P.qpos, P.qvel)), np.abs(_lateral(q, v, E.qpos, E.qvel))
-        )
-        final[ai] = np.stack([rho[ai], delta[ai], gamma[ai]], axis=1)
-        # --- laws (on measured errors) and wheel layers
-        meas_speed = None
-        if meas_ix.size:
-            # the opponent's measured planar speed (agent pursuer: evader's speed)
-            ve = np.hypot(v[:, E.qvel], v[:, E.qvel + 1])
-            vp = np.hypot(v[:, P.qvel], v[:, P.qvel + 1])
-            meas_speed = np.where(is_pursuit, ve, vp)
-        with np.errstate(all="ignore"):
-            va, wa = _eval(agent_groups, n, t, rho_m, delta_m, gamma_m, meas_speed)
-            vo, wo = _eval(opp_groups, n, t, rho_m, delta_m, gamma_m)
-            if table_ix.size:
-                vo[table_ix], wo[table_ix] = table[k, table_ix, 0], table[k, table_ix, 1]
-            vp_cmd = np.where(is_pursuit, va, vo)
-            wp_cmd = np.where(is_pursuit, wa, wo)
-            ve_cmd = np.where(is_pursuit, vo, va)
-            we_cmd = np.where(is_pursuit, wo, wa)
-        running = active & ~done
-        wheel = v[:, wq_p]
-        if running.any():
-            with np.errstate(all="ignore"):
-                lpl, lpr, sat_p = layer_p(vp_cmd, wp_cmd)
-                lel, ler, sat_e = layer_e(ve_cmd, we_cmd)
-            fifo[k % depth] = np.stack([lpl, lpr, lel, ler], axis=1)
-            applied = fifo[(k - lat) % depth, np.arange(n)]
-            ri = np.flatnonzero(running)
-            c = ctrl[ri]
-            c[:, act_cols] = applied[ri]
-            ctrl[ri] = c
-            sat_any = running & (sat_p | sat_e)
-        else:
+            active[i] = False
+            if st == DIVERGED:  # MuJoCo's reset state: not a sample of this run
+                message[i] = rules.divergence_message(finite, warning[i, bad_warnings, 1])
+                continue
+            polar[i] = (rho, delta, gamma)
+            sampled.append(i)
+            te = event_time(c.plan, st, k, rho_prev[i], rho)
+            t_event[i] = np.nan if te is None else te
+        # --- sampled metrics (every episode sampled at k, the last sample included)
+        ai = np.array(sampled, dtype=np.intp)
+        if ai.size:
+            pol = np.array([polar[i] for i in sampled])
+            n_samples[ai] += 1
+            rho_min_seen[ai] = np.minimum(rho_min_seen[ai], pol[:, 0])
+            rho_max_seen[ai] = np.maximum(rho_max_seen[ai], pol[:, 0])
+            final[ai] = pol
+        ri = np.array(running, dtype=np.intp)
+        if ri.size:
+            ctrl[ri[:, None], act_cols] = out
+        if ai.size:
+            q, v = qpos, qvel
+            slip = np.maximum(
+                np.abs(_lateral(q, v, P.qpos, P.qvel)), np.abs(_lateral(q, v, E.qpos, E.qvel))
+            )
             sat_any = np.zeros(n, dtype=bool)
-        tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - wheel), -tau_max[:, None],
-                             tau_max[:, None]))  # fmt: skip
-        series = {"lateral_slip_m_s": slip, "saturated": sat_any, "wheel_torque_nm": tau.max(1)}
-        for name, mt in PHYSICAL_METRICS.items():  # pe_mujoco.metrics' reductions, online
-            x = series[mt.series][ai]
-            if mt.reduce == "peak_abs":
-                acc[name][ai] = np.maximum(acc[name][ai], np.abs(x))
-            else:
-                acc[name][ai] += x > 0
-        for h in hooks:
-            h.control_step(k, batch, ai)
-        active &= ~done
-        ri = np.flatnonzero(active)
+            sat_any[ri] = sat[ri]
+            tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - v[:, wq_p]),
+                                 -tau_max[:, None], tau_max[:, None]))  # fmt: skip
+            series = {"lateral_slip_m_s": slip, "saturated": sat_any, "wheel_torque_nm": tau.max(1)}
+            for name, mt in PHYSICAL_METRICS.items():  # pe_mujoco.metrics' reductions, online
+                x = series[mt.series][ai]
+                if mt.reduce == "peak_abs":
+                    acc[name][ai] = np.maximum(acc[name][ai], np.abs(x))
+                else:
+                    acc[name][ai] += x > 0
+            for h in hooks:
+                h.control_step(k, batch, ai)
         if ri.size == 0:
             break
         stepped[:] = False
@@ -459,7 +342,6 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 active[i] = False
                 stepped[i] = False
         monitor.record(history, stepped)
-        rho_prev = rho
         k += 1
 
     wall = time.perf_counter() - t_wall0
