@@ -5,19 +5,21 @@ share a compiled model (same :func:`model_key`: pass-through, patch geometry and
 sub-steps) as one :class:`mujoco.batch.Batch`. Each episode's decisions come from its
 :class:`pe_mujoco.episode.EpisodePlan` (capture radius, control grid, start state, seeded
 noise, latency, opponent table) and its end checks from :mod:`pe_mujoco.episode.rules`,
-exactly as in the serial kernel (pe_mujoco.mujoco_sim); what differs is only that the loop
-runs over arrays:
+exactly as in the serial kernel (pe_mujoco.mujoco_sim). What is batched:
 
-* model fields given per simulation through ``Batch.expand``: floor and patch friction
-  (``geom_friction``), torque limit (``actuator_forcerange``), wheel-speed limit
-  (``actuator_ctrlrange``), servo gain kv (``actuator_gainprm`` / ``actuator_biasprm``);
-* the controller, vectorised over the batch: polar errors with unwrapping
-  (``PolarTracker.update_array``), the agent's law and the opponent's strategy (grouped by
-  equal law objects, each group one numpy call; time-only opponents from the plans'
-  tables), the wheel layer (hold compensation, ROS-style acceleration/jerk limits, inverse
-  kinematics with the IK radius/track scales, the three saturation policies with
-  anti-windup) written for arrays, the latency FIFO per episode. Tests compare it with the
-  serial kernel and the composer task.
+* the physics: ``Batch.step`` over the running simulations, with the model fields given per
+  simulation through ``Batch.expand``: floor and patch friction (``geom_friction``), torque
+  limit (``actuator_forcerange``), wheel-speed limit (``actuator_ctrlrange``), servo gain kv
+  (``actuator_gainprm`` / ``actuator_biasprm``);
+* the metrics (slip, torque, saturation, plausibility), accumulated over arrays.
+
+What is not: each episode's controller is the serial kernel's, built from the plan the same
+way and stepped on the same Python floats (:class:`_Controller`: PolarTracker.update, the
+laws' ``command_scalar``, one WheelLayer per robot, the latency ring), because numpy's
+vectorised atan2, hypot, tanh... differ from the math module's by an ulp, and the
+half-global law's branch (cos gamma > 0) turns an ulp into a different run. A batched
+episode's set points and states are therefore bit-identical to ``pe-mujoco run``'s
+(tests/test_batch_mujoco.py), and a sweep row replays to the same status and numbers.
 
 Per episode :func:`run_batch` returns a dict of metrics (see :data:`METRIC_KEYS`): status
 ("captured", "safety_breach", "contact", "time_limit", "diverged", "error"), capture or
@@ -107,8 +109,10 @@ class _Controller:
     an ulp, and the half-global law's branches turn an ulp into another run).
     """
 
-    __slots__ = ("plan", "polar", "polar_meas", "noise", "table", "agent", "opponent",
-                 "measured", "layer_a", "layer_o", "fifo", "lat", "depth", "p_first", "o_v")  # fmt: skip
+    __slots__ = (
+        "plan", "polar", "polar_meas", "noise", "table", "agent", "opponent", "measured",
+        "layer_a", "layer_o", "fifo", "lat", "depth", "p_first", "o_v",
+    )  # fmt: skip
 
     def __init__(self, plan, robots: dict, ctrl_row: np.ndarray) -> None:
         self.plan = plan

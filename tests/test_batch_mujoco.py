@@ -3,28 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
-from controllers.wheels import SATURATION_POLICIES, saturate_wheels
-from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch, saturate_wheels_batch
+from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch
 from pe_mujoco.config import MujocoConfig
+from pe_mujoco.episode.hooks import BatchHook, EpisodeHook
 from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.mujoco_sim import Episode, physical_summary
 from pe_mujoco.plausibility import FIGURES
+from pe_mujoco.registry import LAWS, OPPONENTS
 from pe_mujoco.scenarios import get_scenario
-
-
-def test_vectorised_saturation_equals_scalar():
-    rng = np.random.default_rng(0)
-    wl, wr = rng.uniform(-60, 60, 400), rng.uniform(-60, 60, 400)
-    for code, pol in enumerate(("clip", "scale", "steer-first")):
-        assert pol == SATURATION_POLICIES[code]
-        bl, br, bs = saturate_wheels_batch(wl, wr, 25.0, code)
-        for i in range(wl.size):
-            sl, sr, ss = saturate_wheels(wl[i], wr[i], 25.0, pol)
-            assert (bl[i], br[i], bs[i]) == (sl, sr, ss)
 
 
 def _scenarios():
@@ -123,3 +114,97 @@ def test_serial_latency_and_noise_match_batch(ov):
     assert r["final_delta"] == pytest.approx(tr.delta[-1], abs=1e-9)
     assert r["min_range"] == pytest.approx(tr.rho.min(), abs=1e-9)
     assert abs(tr.delta[-1] - nominal.delta[-1]) > 1e-6  # the option changes the run
+
+
+class _SerialStates(EpisodeHook):
+    """qpos and the wheel set points (ctrl) at every control sample of a serial run."""
+
+    def start(self, plan, sp):
+        self.rows = []
+
+    def control_step(self, k, sp):
+        self.rows.append(np.concatenate([sp.data.qpos, sp.data.ctrl]))
+
+
+class _BatchStates(BatchHook):
+    """The same, per episode of a batch."""
+
+    def start(self, plans, batch, sp):
+        self.qpos, self.ctrl = batch.bind("qpos"), batch.bind("ctrl")
+        self.rows = [[] for _ in plans]
+
+    def control_step(self, k, batch, ids):
+        for i in ids:
+            self.rows[i].append(np.concatenate([self.qpos[i], self.ctrl[i]]))
+
+
+#: Opponent parameters for the cases below (every registered kind, short periods).
+_OPPONENT = {
+    "sinusoids": {"opponent.sin_terms": [[1.0, 0.7]], "opponent.cos_terms": [[0.5, 0.3]]},
+    "tanh-los": {"opponent.switch_off_time": 1.2},
+    "constant": {"opponent.omega0": 0.8},
+    "bang-bang": {"opponent.amplitude": 1.0, "opponent.period": 1.0},
+    "random": {},
+    "knots": {"opponent.knots": [0.5, -1.0, 1.5], "opponent.knot_dt": 0.8},
+}
+_NOISY = {"mujoco.pose_noise_m": 0.02, "mujoco.heading_noise_rad": 0.02, "mujoco.latency_steps": 2}
+#: (base, law, opponent, overrides): every law in every role, every opponent, and the options
+#: that reach the controller (noise, latency, measured speed, rate limits, policies, IK scale).
+_CASES = [
+    ("pursuit-case2", "global", "sinusoids", _NOISY),
+    ("pursuit-case2", "half-global", "tanh-los", {**_NOISY, "evader.y": -3.0,
+                                                  "pursuer.theta": 2.4}),
+    ("pursuit-case2", "half-global", "knots", {"evader.y": -2.5, "pursuer.theta": 2.7,
+                                               "mujoco.measured_opponent_speed": True,
+                                               "mujoco.saturation_policy": "steer-first"}),
+    ("pursuit-case2", "pure-pursuit", "constant", {"mujoco.max_linear_acceleration": 1.0,
+                                                   "mujoco.max_angular_jerk": 30.0,
+                                                   "mujoco.hold_compensation": False}),
+    ("pursuit-case2", "global", "random", {**_NOISY, "mujoco.measured_opponent_speed": True,
+                                           "mujoco.floor_friction": 0.3}),
+    ("evasion-case1", "global", "tanh-los", {**_NOISY, "mujoco.saturation_policy": "clip"}),
+    ("evasion-case1", "global", "bang-bang", {"mujoco.ik_radius_scale": 1.05}),
+]  # fmt: skip
+
+
+def _event_time(tr) -> float:
+    t = tr.meta["event_time"]
+    return math.nan if t is None else t
+
+
+def _assert_row_is_serial_run(r, tr):
+    """A batched metrics row holds the serial run's status and numbers, exactly."""
+    assert r["status"] == tr.status
+    assert r["end_time"] == tr.t[-1]
+    np.testing.assert_array_equal(r["event_time"], _event_time(tr))
+    assert (r["min_range"], r["max_range"]) == (tr.rho.min(), tr.rho.max())
+    assert (r["final_rho"], r["final_delta"], r["final_gamma"]) == (
+        tr.rho[-1], tr.delta[-1], tr.gamma[-1]
+    )  # fmt: skip
+    ps = physical_summary(tr)
+    for key in PHYSICAL_METRICS:
+        assert r[key] == ps[key], key
+    for key in FIGURES:  # contact plausibility: from sensor histories in the batch
+        assert r[key] == pytest.approx(ps[key], rel=1e-9, abs=1e-12), key
+
+
+def test_every_law_and_opponent_batched_is_the_serial_run_to_the_bit():
+    """Each batched episode (every registered law and role, every opponent, noise, latency
+    and the wheel layer's options on) has, at every control sample, the qpos and set points
+    of the serial kernel `pe-mujoco run --model mujoco` uses, to the bit; its row holds the
+    serial run's status and numbers."""
+    assert {c[2] for c in _CASES} == set(OPPONENTS) == set(_OPPONENT)
+    roles = {("pursuit" if c[0].startswith("pursuit") else "evasion", c[1]) for c in _CASES}
+    assert roles == {(role, kind) for kind, e in LAWS.items() for role in e.roles}
+    scs = [get_scenario(base, {"capture_radius": 0.1, "t_final": 2.5, "law.kind": law,
+                               "opponent.kind": opp, **_OPPONENT[opp], **ov})
+           for base, law, opp, ov in _CASES]  # fmt: skip
+    hook = _BatchStates()
+    rows = run_batch([BatchEpisode(s, seed=7) for s in scs], hooks=[hook])
+    for i, (s, r) in enumerate(zip(scs, rows, strict=True)):
+        rec = _SerialStates()
+        tr = Episode(s, seed=7, hooks=[rec]).run()
+        if s.law.kind == "half-global":  # the law's discontinuous continuation is exercised
+            assert (np.cos(tr.gamma) <= 0.0).any()
+        np.testing.assert_array_equal(np.array(hook.rows[i]), np.array(rec.rows), err_msg=_CASES[i])
+        _assert_row_is_serial_run(r, tr)
