@@ -1,0 +1,81 @@
+"""Every MuJoCo sweep row replays with `pe-mujoco run` to the same status and numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+import textwrap
+
+import numpy as np
+
+from pe_mujoco.cli import main
+from pe_mujoco.metrics import PHYSICAL_METRICS
+from pe_mujoco.runs import run_model
+from pe_mujoco.sweep import load_spec, read_results, resolve, run_sweep
+from pe_mujoco.trajectory import Trajectory
+
+#: Three laws from favourable and unfavourable headings (the half-global law outside its
+#: domain), with seeded pose noise and actuation latency on.
+SPEC = """
+name = "replay"
+base = "pursuit-case2"
+models = ["mujoco"]
+seeds = [3]
+[set]
+capture_radius = 0.3
+t_final = 2.5
+"ic.rho0" = 1.5
+"ic.delta0" = "pi"
+"mujoco.pose_noise_m" = 0.02
+"mujoco.heading_noise_rad" = 0.02
+"mujoco.latency_steps" = 2
+[grid]
+"law.kind" = ["global", "half-global", "pure-pursuit"]
+"ic.gamma0" = ["-2*pi/3", "pi/6", "5*pi/6"]
+"""
+
+
+def _same(a: float, b) -> bool:
+    b = math.nan if b is None else float(b)
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+def test_mujoco_sweep_rows_replay_with_run(tmp_path, capsys):
+    p = tmp_path / "replay.toml"
+    p.write_text(textwrap.dedent(SPEC))
+    spec = load_spec(p)
+    run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    cols = read_results(tmp_path / "out")
+    assert len(cols["episode_id"]) == 9
+    statuses = set()
+    for _, t in resolve(spec):
+        j = int(np.flatnonzero(cols["episode_id"] == t.episode_id)[0])
+        traj, s = run_model(t.scenario, "mujoco", seed=t.seed)  # what `pe-mujoco run` runs
+        statuses.add(s["status"])
+        assert cols["status"][j] == s["status"], t.scenario.law.kind
+        assert _same(cols["capture_time"][j], s["capture_time"])
+        assert cols["end_time"][j] == s["duration"] == traj.t[-1]
+        assert (cols["min_range"][j], cols["max_range"][j]) == (s["min_range"], s["max_range"])
+        assert (cols["delta_end"][j], cols["gamma_end"][j]) == (traj.delta[-1], traj.gamma[-1])
+        for key in PHYSICAL_METRICS:
+            assert cols[key][j] == s[key], key
+    assert statuses == {"captured", "time_limit"}  # both outcomes are replayed
+    # one row through the command line: the half-global law from gamma0 = 5 pi / 6, the
+    # resolved poses (the ic.* keys are the sweep's) and the spec's other keys as --set
+    tasks = {t.episode_id: t for _, t in resolve(spec)}
+    j = int(np.flatnonzero((cols["law"] == "half-global") & (cols["gamma0"] > 2.0))[0])
+    sc = tasks[cols["episode_id"][j]].scenario
+    sets = [f"{k}={v}" for k, v in spec.fixed.items() if not k.startswith("ic.")]
+    sets += [f"{r}.{a}={getattr(getattr(sc, r), a)!r}" for r in ("pursuer", "evader")
+             for a in ("x", "y", "theta")]  # fmt: skip
+    sets.append("law.kind=half-global")
+    out = tmp_path / "run"
+    args = ["run", "pursuit-case2", "--model", "mujoco", "--seed", str(int(cols["seed"][j]))]
+    main([*args, *(a for kv in sets for a in ("--set", kv)), "--out", str(out)])
+    capsys.readouterr()
+    s = json.loads((out / "summary.json").read_text())
+    traj = Trajectory.load(out / "trajectory.npz")
+    assert cols["status"][j] == s["status"]
+    assert _same(cols["capture_time"][j], s["capture_time"])
+    assert (cols["min_range"][j], cols["delta_end"][j]) == (s["min_range"], traj.delta[-1])
+    assert cols["peak_wheel_torque_nm"][j] == s["peak_wheel_torque_nm"]
