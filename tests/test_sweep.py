@@ -247,6 +247,11 @@ def test_ctrl_c_stops_promptly_and_resume_completes(tmp_path):
     text = (REPO / "experiments" / "studies" / "globality.toml").read_text()
     text = text.replace('models = ["kinematic", "mujoco"]', 'models = ["mujoco"]')
     text = text.replace('"law.kind" = ["global", "half-global"]', '"law.kind" = ["global"]')
+    # shorter episodes (rho0 2 m, t_final 10 s): the first rows come within seconds even on a
+    # loaded machine, and the resume stays short
+    text = text.replace("t_final = 40.0", "t_final = 10.0").replace(
+        '"ic.rho0" = 5.0', '"ic.rho0" = 2.0'
+    )
     spec = tmp_path / "globality_mujoco.toml"
     spec.write_text(text)
     out = tmp_path / "sw"
@@ -254,11 +259,13 @@ def test_ctrl_c_stops_promptly_and_resume_completes(tmp_path):
            "--workers", "2"]  # fmt: skip
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     csv_path = out / "results.csv"
-    deadline = time.time() + 60
-    while time.time() < deadline:
+    deadline = time.time() + 240
+    while time.time() < deadline and p.poll() is None:
         if csv_path.exists() and len(csv_path.read_text().splitlines()) > 1:
             break
         time.sleep(0.1)
+    assert p.poll() is None, "the sweep finished before it could be interrupted"
+    assert csv_path.exists() and len(csv_path.read_text().splitlines()) > 1, "no row in 240 s"
     p.send_signal(signal.SIGINT)
     t0 = time.time()
     p.wait(timeout=20)

@@ -173,3 +173,29 @@ def test_a_non_finite_integrator_state_is_a_diverged_row_not_an_error(monkeypatc
     monkeypatch.setattr(kinematic._ClosedLoop, "commands", nan_after_1s)
     (row,) = _run_kinematic([t])
     assert row["status"] == "diverged" and "non-finite state after t = 0.9" in row["message"]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_moves_as_episodes_of_a_mujoco_batch_finish(workers):
+    """One MuJoCo task of three episodes that end at different times: the worker reports
+    1, then 2 finished episodes inside the running task before its result arrives."""
+    from pe_mujoco.sweep import parse_spec, resolve
+    from pe_mujoco.sweep.backends import _local_results
+
+    spec = parse_spec(
+        {
+            "name": "p",
+            "base": "pursuit-case2",
+            "models": ["mujoco"],
+            "set": {"capture_radius": 0.1},
+            "grid": {"t_final": [0.2, 0.4, 0.8]},  # one batch, three end times
+        }
+    )
+    tasks = [("mujoco", [t for _, t in resolve(spec)], 1)]  # (model, episodes, threads)
+    heard, results = [], []
+    for res in _local_results(iter(tasks), workers, on_progress=heard.append):
+        results.append((list(heard), res))
+    ((before, res),) = results
+    assert sorted(m["end_time"] for _, m in res) == pytest.approx([0.2, 0.4, 0.8])
+    assert [n for n in before if n] == [1, 2]  # inside the task, as each finished
+    assert heard[-1] == 0  # nothing in flight once the result is out

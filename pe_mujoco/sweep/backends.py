@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from pe_mujoco.scenarios import ScenarioError
+from pe_mujoco.sweep import execute
 from pe_mujoco.sweep.execute import run_task
 
 #: Seconds to wait for a Ray cluster's address to answer before giving up.
@@ -125,7 +126,12 @@ def _worker_main(conn, close: list, parent: int, fn: Callable = run_task) -> Non
             if msg is None:
                 break
             key, task = msg
-            conn.send((key, fn(task)))
+            execute.progress_sink = lambda n, key=key: conn.send(("progress", key, n))
+            try:
+                res = fn(task)
+            finally:
+                execute.progress_sink = None
+            conn.send((key, res))
     except (EOFError, OSError):  # parent gone (BrokenPipe, reset): nothing to report to
         pass
 
@@ -188,7 +194,11 @@ def _lost(job: _Job, reason: str, retries: int) -> list[tuple[str, dict]]:
 
 
 def _local_results(
-    tasks: Iterable, workers: int, retries: int = TASK_RETRIES, fn: Callable = run_task
+    tasks: Iterable,
+    workers: int,
+    retries: int = TASK_RETRIES,
+    fn: Callable = run_task,
+    on_progress: Callable[[int], None] | None = None,
 ):
     """Run ``tasks`` on ``workers`` local processes, yielding each result as it finishes.
 
@@ -200,6 +210,10 @@ def _local_results(
     error) the parent kills them at once, so an interrupted sweep stops promptly; every
     finished row is already in the table.
 
+    ``on_progress(n)``, if given, hears how many episodes have finished inside the tasks
+    still running (not yet yielded), as workers report them (a MuJoCo batch, a serial
+    kinematic task), so a bar can move inside a long task.
+
     ``fn`` runs one task (default :func:`run_task`); a task is (kind, [item, ...], extra) with
     items that have an ``episode_id`` (the falsifier passes its own evaluation function and
     candidates, and turns the (episode_id, error) pairs of a lost task into its rows).
@@ -209,7 +223,14 @@ def _local_results(
     it = iter(tasks)
     if workers <= 1:
         for t in it:
-            yield fn(t)
+            execute.progress_sink = on_progress
+            try:
+                res = fn(t)
+            finally:
+                execute.progress_sink = None
+            if on_progress is not None:
+                on_progress(0)
+            yield res
         return
     import multiprocessing as mp
     from multiprocessing.connection import wait
@@ -221,6 +242,7 @@ def _local_results(
     more = True
 
     ahead: list = []  # the next task, drawn while the workers run
+    partial: dict[int, int] = {}  # job key -> episodes its worker reported finished
 
     def draw() -> None:
         nonlocal more
@@ -265,11 +287,21 @@ def _local_results(
                 res = None
                 if w.conn.poll():
                     try:
-                        key, res = w.conn.recv()
+                        msg = w.conn.recv()
                     except (EOFError, OSError):
-                        res = None
+                        msg = None
+                    if msg is not None and msg[0] == "progress":
+                        partial[w.job.key] = msg[2]
+                        if on_progress is not None:
+                            on_progress(sum(partial.values()))
+                        continue
+                    if msg is not None:
+                        key, res = msg
+                partial.pop(w.job.key, None)
                 if res is not None:
                     feed(w)  # keep the worker busy while the caller writes the rows
+                    if on_progress is not None:
+                        on_progress(sum(partial.values()))
                     yield res
                     continue
                 # the worker died holding its job

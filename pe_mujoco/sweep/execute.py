@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from pe_mujoco.episode.hooks import BatchHook
 from pe_mujoco.sweep.resolution import EpisodeTask, batch_key
 
 
@@ -82,6 +84,8 @@ def _run_kinematic_serial(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
 
     out = []
     for t in tasks:
+        if out and progress_sink is not None:
+            progress_sink(len(out))
         t0 = time.perf_counter()
         try:
             with np.errstate(all="ignore"):
@@ -134,11 +138,37 @@ def _serial_verdicts(sc, tr) -> dict[str, dict[str, Any]]:
     return out
 
 
+#: Set by a worker process around each task (pe_mujoco.sweep.backends): called with how many
+#: of the task's episodes have finished, as they finish, so that the sweep's progress moves
+#: inside a long MuJoCo batch rather than once per task. None: nobody listens.
+progress_sink: Callable[[int], None] | None = None
+
+
+class _BatchProgress(BatchHook):
+    """Reports to :data:`progress_sink` each time episodes of the batch finish (the batched
+    kernel's control_step sees the episodes still sampled)."""
+
+    def __init__(self, report: Callable[[int], None]) -> None:
+        self.report = report
+        self.n = 0
+        self.done = 0
+
+    def start(self, plans, batch, sp) -> None:
+        self.n = len(plans)
+
+    def control_step(self, k: int, batch, ids) -> None:
+        done = self.n - len(ids)
+        if done != self.done:
+            self.done = done
+            self.report(done)
+
+
 def _run_mujoco(tasks: list[EpisodeTask], nthread: int) -> list[dict[str, Any]]:
     from pe_mujoco.batch_mujoco import BatchEpisode, run_batch
 
     eps = [BatchEpisode(t.scenario, t.config, t.seed) for t in tasks]
-    return run_batch(eps, nthread=nthread)
+    hooks = [_BatchProgress(progress_sink)] if progress_sink is not None else []
+    return run_batch(eps, nthread=nthread, hooks=hooks)
 
 
 def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]:

@@ -182,10 +182,19 @@ def run_sweep(
                     bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]",
                 )
         n_run = 0
+        in_flight = [0]  # episodes finished inside the tasks still running
+
+        def in_task(n: int) -> None:
+            in_flight[0] = n
+            bar.n = n_run + n
+            bar.refresh()
+
         results = (
             _ray_results(task_stream(), address, workers)
             if backend == "ray"
-            else _local_results(task_stream(), workers)
+            else _local_results(
+                task_stream(), workers, on_progress=in_task if bar is not None else None
+            )
         )
         try:
             for res in results:
@@ -199,7 +208,8 @@ def run_sweep(
                     eta.done(r["model"], r["t_final"], r["wall_time_s"])
                 if bar is not None:
                     bar.set_postfix_str(eta.text(workers), refresh=False)
-                    bar.update(len(rows))
+                    bar.n = n_run + in_flight[0]  # in_flight: none of these rows
+                    bar.refresh()
                 if on_rows is not None:
                     on_rows(n_run)
         finally:
