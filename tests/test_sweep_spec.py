@@ -112,7 +112,7 @@ def test_eta_is_per_model_and_unknown_until_each_model_has_a_timing():
         eta.add("mujoco", 20.0)
     for _ in range(10):  # all cheap kinematic episodes done first
         eta.done("kinematic", 20.0, 0.01)
-    assert eta.seconds(2) is None and eta.text(2) == ", ETA ?"
+    assert eta.seconds(2) is None and eta.text(2) == "ETA ?"
     eta.done("mujoco", 20.0, 4.0)  # 0.2 wall s per simulated s
     assert eta.seconds(2) == pytest.approx(9 * 20.0 * 0.2 / 2)
-    assert eta.text(2) == ", ETA 0:18"
+    assert eta.text(2) == "ETA 0:18"

@@ -71,9 +71,9 @@ class _Eta:
     def text(self, workers: int) -> str:
         s = self.seconds(workers)
         if s is None:
-            return ", ETA ?"
+            return "ETA ?"
         m, sec = divmod(int(round(s)), 60)
-        return f", ETA {m // 60}:{m % 60:02d}:{sec:02d}" if m >= 60 else f", ETA {m}:{sec:02d}"
+        return f"ETA {m // 60}:{m % 60:02d}:{sec:02d}" if m >= 60 else f"ETA {m}:{sec:02d}"
 
 
 def check_workers(workers: int | None) -> int:
