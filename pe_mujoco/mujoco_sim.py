@@ -33,6 +33,7 @@ figures.
 from __future__ import annotations
 
 import math
+import signal
 
 import mujoco
 import numpy as np
@@ -46,7 +47,7 @@ from pe_mujoco.config import (  # noqa: F401 - re-exported
     mujoco_config,
 )
 from pe_mujoco.episode import rules
-from pe_mujoco.episode.plan import build_plan
+from pe_mujoco.episode.plan import PLAN_BLOCK, build_plan
 from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.metrics import PHYSICAL_METRICS, reduce_series
 from pe_mujoco.plausibility import PlausibilityHook, figures_of
@@ -59,12 +60,17 @@ class Episode:
 
     ``physics`` (a (dm_control Physics, ScenePhysics) pair from :func:`build_physics`) may
     be passed to reuse a compiled model; it must have been built from the same config.
-    ``hooks`` are :class:`pe_mujoco.episode.EpisodeHook` observers.
+    ``hooks`` are :class:`pe_mujoco.episode.EpisodeHook` observers. ``log_dir``: a folder
+    where a run of more than :data:`SPILL_SAMPLES` control samples streams its logs
+    (:class:`LogSpill`), so its memory does not grow with t_final; the returned
+    Trajectory's series are then read-only memory maps of files in ``log_dir`` (keep the
+    folder while the Trajectory is used; :func:`pe_mujoco.runs.run_to_dir` removes it once
+    ``trajectory.npz`` is written).
     """
 
     def __init__(
         self, scenario, config: MujocoConfig | None = None, seed: int = 0, physics=None,
-        hooks=(),
+        hooks=(), log_dir=None,
     ) -> None:  # fmt: skip
         cfg = mujoco_config(scenario) if config is None else config
         self.dm_physics, self.sp = build_physics(cfg) if physics is None else physics
@@ -74,28 +80,37 @@ class Episode:
         wl_cfg = cfg.wheel_layer_config()
         self.layers = {role: WheelLayer(wl_cfg) for role in C.ROLES}
         self.agent, self.opponent = self.plan.agent, self.plan.opponent
-        # contact plausibility is measured in every run (pe_mujoco.plausibility)
-        self.hooks = [PlausibilityHook(), *hooks]
+        self.log_dir = log_dir
+        self.user_hooks = list(hooks)
 
     def reset(self) -> None:
         """The plan's start state (both robots at their poses, rolling unless at rest)."""
         self.plan.start(self.sp, self.layers)
 
-    def run(self) -> Trajectory:
+    def run(self, interruptible: bool = False) -> Trajectory:
+        """Run to the end status. ``interruptible``: Ctrl-C (KeyboardInterrupt) ends the run
+        with status ``interrupted`` and the samples completed so far (else it propagates)."""
         self.reset()
         plan, sp = self.plan, self.sp
         m, d = sp.model, sp.data
         nsub, dt_c, n_max = plan.nsub, plan.control_dt, plan.n_samples
+        spill = None
+        if self.log_dir is not None and n_max > SPILL_SAMPLES:
+            spill = LogSpill(self.log_dir)
+        # contact plausibility is measured in every run (pe_mujoco.plausibility)
+        self.hooks = [PlausibilityHook(log=spill), *self.user_hooks]
 
-        # logs: preallocated for LOG_CHUNK samples, doubled when full (up to n_max), so
-        # memory follows the samples actually logged, not t_final
-        cap = min(n_max, LOG_CHUNK)
+        # logs: LOG_CHUNK samples; in memory they double when full (up to n_max), so memory
+        # follows the samples actually logged, not t_final; spilled, each full chunk is
+        # reduced to the trajectory's series and appended to the files, then reused
+        cap = LOG_CHUNK if spill is not None else min(n_max, LOG_CHUNK)
         POL = np.empty((cap, 3))
         QPOS = np.empty((cap, m.nq))
         QVEL = np.empty((cap, m.nv))
         CMD = np.empty((cap, 4))  # agent v, omega; opponent v, omega (law outputs)
         CTRL = np.empty((cap, m.nu))
         SAT = np.zeros((cap, 2))  # agent, opponent
+        series = _Series(self)
 
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
         A, O = sp.robots[plan.agent_role], sp.robots[plan.opponent_role]
@@ -104,7 +119,9 @@ class Episode:
         o_v, o_v1 = O.qvel, O.qvel + 1
         layer_a, layer_o = self.layers[plan.agent_role], self.layers[plan.opponent_role]
         agent_cmd, opp_cmd = plan.agent_command, plan.opponent_command
-        opp_table = None if plan.open_loop is None else plan.open_loop.tolist()
+        # the plan's opponent table and noise, PLAN_BLOCK samples at a time
+        blk = PLAN_BLOCK
+        opp_table = plan.opponent_block(0, blk).tolist() if plan.has_open_loop else None
         measured = plan.measured_opponent_speed
         polar = PolarTracker().update
         atan2, hypot, isfinite = math.atan2, math.hypot, math.isfinite
@@ -119,9 +136,9 @@ class Episode:
         depth = lat + 1
         fifo = [(ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])] * depth
         # measurement noise on (x_p, y_p, yaw_p, x_e, y_e, yaw_e), seeded by the plan
-        noisy = plan.noise is not None
+        noisy = plan.has_noise
         if noisy:
-            NOISE = plan.noise.tolist()
+            NOISE = plan.noise_block(0, blk).tolist()
             polar_meas = PolarTracker().update
         hooks = self.hooks
         phys_hooks = [h for h in hooks if h.per_physics_step]
@@ -129,104 +146,238 @@ class Episode:
             h.start(plan, sp)
 
         status = None
-        rho_prev = 0.0
-        k = 0
-        while True:
-            if k == cap:
-                cap = min(n_max, 2 * cap)
-                POL, QPOS, QVEL, CMD, CTRL, SAT = (
-                    _grown(a, cap) for a in (POL, QPOS, QVEL, CMD, CTRL, SAT)
-                )
-            t = k * dt_c
-            q = qpos.tolist()
-            w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
-            thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
-            the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            rho, delta, gamma = polar(q[pa], q[pa + 1], thp, q[ea], q[ea + 1], the)
-            QPOS[k] = qpos
-            QVEL[k] = qvel
-            POL[k] = (rho, delta, gamma)
-            bad = w0.number or w1.number or w2.number or w3.number
-            status = end_status(plan, k, rho, bad or not isfinite(rho + gamma), touching)
-            if status == DIVERGED:  # no laws on MuJoCo's reset state
-                break
-            # --- laws, on the measured errors
-            if noisy:
-                z = NOISE[k]
-                rho_m, delta_m, gamma_m = polar_meas(
-                    q[pa] + z[0], q[pa + 1] + z[1], thp + z[2],
-                    q[ea] + z[3], q[ea + 1] + z[4], the + z[5],
-                )  # fmt: skip
-            else:
-                rho_m, delta_m, gamma_m = rho, delta, gamma
-            if measured:
-                va, wa = agent_cmd(
-                    t, rho_m, delta_m, gamma_m, opponent_speed=hypot(qvel[o_v], qvel[o_v1])
-                )
-            else:
-                va, wa = agent_cmd(t, rho_m, delta_m, gamma_m)
-            if opp_table is None:
-                vo, wo = opp_cmd(t, rho_m, delta_m, gamma_m)
-            else:
-                vo, wo = opp_table[k]
-            CMD[k] = (va, wa, vo, wo)
-            if status is not None:
-                CTRL[k] = ctrl
-                for h in hooks:
-                    h.control_step(k, sp)
-                break
-            ca = layer_a(va, wa)  # plain floats already (command_scalar, opp_table)
-            co = layer_o(vo, wo)
-            if lat:
-                fifo[k % depth] = (ca.w_left, ca.w_right, co.w_left, co.w_right)
-                wl_a, wr_a, wl_o, wr_o = fifo[(k - lat) % depth]
-            else:
-                wl_a, wr_a, wl_o, wr_o = ca.w_left, ca.w_right, co.w_left, co.w_right
-            ctrl[a_ctrl] = wl_a
-            ctrl[a_ctrl + 1] = wr_a
-            ctrl[o_ctrl] = wl_o
-            ctrl[o_ctrl + 1] = wr_o
-            CTRL[k] = ctrl
-            if ca.saturated:
-                SAT[k, 0] = 1.0
-            if co.saturated:
-                SAT[k, 1] = 1.0
-            if hooks:
-                for h in hooks:
-                    h.control_step(k, sp)
-            if phys_hooks:
-                for _ in range(nsub):
-                    step(m, d)
-                    for h in phys_hooks:
-                        h.physics_step(sp)
-            else:
-                step(m, d, nsub)
-            rho_prev = rho
-            k += 1
+        rho = rho_prev = 0.0
+        k = 0  # control sample
+        j = 0  # its row in the logs (k - base)
+        base = 0  # first sample of the logs (spilled: samples before it are on disk)
+        kb = 0  # first sample of the plan's current block
+        try:
+            while True:
+                if j == cap:
+                    if spill is None:
+                        with _no_sigint():
+                            cap = min(n_max, 2 * cap)
+                            POL, QPOS, QVEL, CMD, CTRL, SAT = (
+                                _grown(a, cap) for a in (POL, QPOS, QVEL, CMD, CTRL, SAT)
+                            )
+                    else:
+                        with _no_sigint():  # a chunk is written whole
+                            spill.write(series(base, cap, POL, QPOS, QVEL, CMD, CTRL, SAT))
+                            base += cap
+                            j = 0
+                            SAT[:] = 0.0
+                i = k - kb
+                if i == blk:
+                    kb, i = k, 0
+                    if opp_table is not None:
+                        opp_table = plan.opponent_block(k, k + blk).tolist()
+                    if noisy:
+                        NOISE = plan.noise_block(k, k + blk).tolist()
+                t = k * dt_c
+                q = qpos.tolist()
+                w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
+                thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
+                the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                rho, delta, gamma = polar(q[pa], q[pa + 1], thp, q[ea], q[ea + 1], the)
+                QPOS[j] = qpos
+                QVEL[j] = qvel
+                POL[j] = (rho, delta, gamma)
+                bad = w0.number or w1.number or w2.number or w3.number
+                status = end_status(plan, k, rho, bad or not isfinite(rho + gamma), touching)
+                if status == DIVERGED:  # no laws on MuJoCo's reset state
+                    break
+                # --- laws, on the measured errors
+                if noisy:
+                    z = NOISE[i]
+                    rho_m, delta_m, gamma_m = polar_meas(
+                        q[pa] + z[0], q[pa + 1] + z[1], thp + z[2],
+                        q[ea] + z[3], q[ea + 1] + z[4], the + z[5],
+                    )  # fmt: skip
+                else:
+                    rho_m, delta_m, gamma_m = rho, delta, gamma
+                if measured:
+                    va, wa = agent_cmd(
+                        t, rho_m, delta_m, gamma_m, opponent_speed=hypot(qvel[o_v], qvel[o_v1])
+                    )
+                else:
+                    va, wa = agent_cmd(t, rho_m, delta_m, gamma_m)
+                if opp_table is None:
+                    vo, wo = opp_cmd(t, rho_m, delta_m, gamma_m)
+                else:
+                    vo, wo = opp_table[i]
+                CMD[j] = (va, wa, vo, wo)
+                if status is not None:
+                    CTRL[j] = ctrl
+                    for h in hooks:
+                        h.control_step(k, sp)
+                    break
+                ca = layer_a(va, wa)  # plain floats already (command_scalar, opp_table)
+                co = layer_o(vo, wo)
+                if lat:
+                    fifo[k % depth] = (ca.w_left, ca.w_right, co.w_left, co.w_right)
+                    wl_a, wr_a, wl_o, wr_o = fifo[(k - lat) % depth]
+                else:
+                    wl_a, wr_a, wl_o, wr_o = ca.w_left, ca.w_right, co.w_left, co.w_right
+                ctrl[a_ctrl] = wl_a
+                ctrl[a_ctrl + 1] = wr_a
+                ctrl[o_ctrl] = wl_o
+                ctrl[o_ctrl + 1] = wr_o
+                CTRL[j] = ctrl
+                if ca.saturated:
+                    SAT[j, 0] = 1.0
+                if co.saturated:
+                    SAT[j, 1] = 1.0
+                if hooks:
+                    for h in hooks:
+                        h.control_step(k, sp)
+                if phys_hooks:
+                    for _ in range(nsub):
+                        step(m, d)
+                        for h in phys_hooks:
+                            h.physics_step(sp)
+                else:
+                    step(m, d, nsub)
+                rho_prev = rho
+                k += 1
+                j += 1
+        except KeyboardInterrupt:
+            if not interruptible or k == 0:
+                raise
+            status = rules.INTERRUPTED
+            k -= 1  # samples 0 .. k - 1 are complete; sample k may not be
 
         t_event = rules.event_time(plan, status, k, rho_prev, rho)
         # a diverged sample holds MuJoCo's reset state (both robots at the origin): not logged
         n = max(1, k) if status == rules.DIVERGED else k + 1
-        T = np.arange(n) * dt_c
-        if plan.is_pursuit:
-            SAT = SAT[:, [0, 1]]
+        last = series(base, n - base, POL, QPOS, QVEL, CMD, CTRL, SAT)
+        if spill is None:
+            arrays = last
         else:
-            CMD = CMD[:, [2, 3, 0, 1]]
-            SAT = SAT[:, [1, 0]]
-        traj = self._trajectory(n, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event)
+            spill.write(last)
+            arrays = spill.arrays()
+        traj = self._trajectory(arrays, series, status, t_event)
         for h in hooks:
             for key, value in h.finish(n).items():
                 if isinstance(value, np.ndarray) and value.ndim and len(value) == n:
                     traj.extra[key] = value
                 else:
                     traj.meta.setdefault("hooks", {})[key] = value
+        if spill is not None:
+            traj.meta["log_dir"] = str(spill.folder)
         return traj
 
-    def _trajectory(self, n, T, POL, QPOS, QVEL, CMD, CTRL, SAT, status, t_event):
+    def _trajectory(self, arrays: dict, series, status, t_event) -> Trajectory:
         sc, sp, cfg = self.scenario, self.sp, self.config
-        warnings = sp.warnings()
-        T, POL, QPOS, QVEL, CMD, CTRL, SAT = (a[:n] for a in (T, POL, QPOS, QVEL, CMD, CTRL, SAT))
+        T = arrays["t"]
+        captured, breached = rules.outcome(status, sc.role)
+        breached = breached or series.breached
+        extra = {k[len(_EXTRA) :]: v for k, v in arrays.items() if k.startswith(_EXTRA)}
+        fields = {k: v for k, v in arrays.items() if not k.startswith(_EXTRA)}
+        return Trajectory(
+            **fields,
+            role=sc.role,
+            captured=captured,
+            capture_time=float(t_event) if captured else None,
+            safety_violated=breached,
+            breach_time=float(t_event) if status == rules.SAFETY_BREACH else None,
+            status=status,
+            extra=extra,
+            meta={
+                "model": "mujoco",
+                "scenario": sc.name,
+                "seed": self.seed,
+                "control_rate_hz": cfg.control_rate_hz,
+                "timestep_s": sp.timestep,
+                "substeps": self.nsub,
+                "end_time": float(T[-1]),
+                "event_time": None if t_event is None else float(t_event),
+                "mujoco_config": cfg.as_dict(),
+                "warnings": sp.warnings(),
+            },
+        )
+
+
+#: Control samples the logs start with (64 s at 100 Hz, ~3 MB); they double when full, or,
+#: spilled, are written out and reused.
+LOG_CHUNK = 6400
+#: Runs of more control samples than this (2000 s at 100 Hz) stream their logs to
+#: ``log_dir`` when one is given (pe-mujoco run gives the run's folder).
+SPILL_SAMPLES = 200_000
+#: Key prefix of the Trajectory.extra series in the kernel's series dicts (as in the .npz).
+_EXTRA = "extra__"
+
+
+class _no_sigint:
+    """Ctrl-C held back (delivered on exit) while a log chunk is grown or written."""
+
+    def __enter__(self):
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+    def __exit__(self, *exc):
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _grown(a: np.ndarray, rows: int) -> np.ndarray:
+    out = np.zeros((rows, *a.shape[1:]))
+    out[: len(a)] = a
+    return out
+
+
+class _Unwrap:
+    """``np.unwrap`` of a series given in consecutive chunks, bit for bit the same as one
+    call on the whole series (the carried correction continues the same running sum)."""
+
+    def __init__(self) -> None:
+        self.last = None  # last raw value of the previous chunk
+        self.corr = 0.0  # last cumulative correction (rad)
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        if p.size == 0:
+            return p.copy()
+        first = self.last is None
+        x = p if first else np.concatenate(([self.last], p))
+        dd = np.diff(x)
+        period = 2 * math.pi
+        ddmod = np.mod(dd + math.pi, period) - math.pi
+        np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
+        ph = ddmod - dd
+        np.copyto(ph, 0, where=abs(dd) < math.pi)
+        up = np.array(p, dtype=float)
+        if first:
+            cs = ph.cumsum()
+            up[1:] = p[1:] + cs
+        else:
+            cs = np.concatenate(([self.corr], ph)).cumsum()[1:]
+            up[:] = p + cs
+        if cs.size:
+            self.corr = cs[-1]
+        self.last = p[-1]
+        return up
+
+
+class _Series:
+    """The Trajectory's series of a block of the kernel's logs (rows 0 .. rows - 1 of the
+    log arrays, samples base ..): elementwise, with the yaw unwrapped across blocks, so the
+    series of a run logged in chunks equal those of the run logged at once."""
+
+    def __init__(self, ep: Episode) -> None:
+        self.ep = ep
+        self.yaw = {role: _Unwrap() for role in C.ROLES}
+        self.breached = False  # rho <= rho_min at some sample (evasion)
+
+    def __call__(self, base, rows, POL, QPOS, QVEL, CMD, CTRL, SAT) -> dict[str, np.ndarray]:
+        ep = self.ep
+        sc, sp, cfg, plan = ep.scenario, ep.sp, ep.config, ep.plan
+        POL, QPOS, QVEL, CMD, CTRL, SAT = (a[:rows] for a in (POL, QPOS, QVEL, CMD, CTRL, SAT))
+        T = np.arange(base, base + rows) * plan.control_dt
+        if plan.is_pursuit:
+            SAT = SAT[:, [0, 1]]
+        else:
+            CMD = CMD[:, [2, 3, 0, 1]]
+            SAT = SAT[:, [1, 0]]
         extra: dict[str, np.ndarray] = {}
         poses = {}
         kv, tau_max = cfg.motor_kv, cfg.torque_limit_nm
@@ -234,7 +385,9 @@ class Episode:
             r = sp.robots[role]
             a, v = r.qpos, r.qvel
             qw, qx, qy, qz = (QPOS[:, a + j] for j in range(3, 7))
-            yaw = np.unwrap(np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
+            yaw = self.yaw[role](
+                np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+            )
             poses[role] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
             vx, vy, vz = QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]
             fwd = (
@@ -260,50 +413,86 @@ class Episode:
             extra[f"{role}_yaw_rate_rad_s"] = QVEL[:, v + 5].copy()
             extra[f"{role}_roll_pitch_rad"] = np.stack([roll, pitch], axis=1)
         rho, delta, gamma = POL[:, 0].copy(), POL[:, 1].copy(), POL[:, 2].copy()
-        reo = np.asarray(self.agent.reorientation_error(rho, delta, gamma), dtype=float)
-        captured, breached = rules.outcome(status, sc.role)
-        if sc.role == "evasion" and sc.rho_min is not None:
-            breached = breached or bool(np.any(rho <= sc.rho_min))
-        return Trajectory(
-            t=T.copy(),
-            pursuer_pose=poses[C.PURSUER],
-            evader_pose=poses[C.EVADER],
-            rho=rho,
-            delta=delta,
-            gamma=gamma,
-            cmd_pursuer=CMD[:, 0:2].copy(),
-            cmd_evader=CMD[:, 2:4].copy(),
-            reorientation_error=np.broadcast_to(reo, T.shape).copy(),
-            role=sc.role,
-            captured=captured,
-            capture_time=float(t_event) if captured else None,
-            safety_violated=breached,
-            breach_time=float(t_event) if status == rules.SAFETY_BREACH else None,
-            status=status,
-            extra=extra,
-            meta={
-                "model": "mujoco",
-                "scenario": sc.name,
-                "seed": self.seed,
-                "control_rate_hz": cfg.control_rate_hz,
-                "timestep_s": sp.timestep,
-                "substeps": self.nsub,
-                "end_time": float(T[-1]),
-                "event_time": None if t_event is None else float(t_event),
-                "mujoco_config": cfg.as_dict(),
-                "warnings": warnings,
-            },
-        )
+        reo = np.asarray(ep.agent.reorientation_error(rho, delta, gamma), dtype=float)
+        if sc.role == "evasion" and sc.rho_min is not None and rows:
+            self.breached = self.breached or bool(np.any(rho <= sc.rho_min))
+        out = {
+            "t": T,
+            "pursuer_pose": poses[C.PURSUER],
+            "evader_pose": poses[C.EVADER],
+            "rho": rho,
+            "delta": delta,
+            "gamma": gamma,
+            "cmd_pursuer": CMD[:, 0:2].copy(),
+            "cmd_evader": CMD[:, 2:4].copy(),
+            "reorientation_error": np.broadcast_to(reo, T.shape).copy(),
+        }
+        out.update({_EXTRA + k: v for k, v in extra.items()})
+        return out
 
 
-#: Control samples the logs start with (64 s at 100 Hz, ~3 MB); they double when full.
-LOG_CHUNK = 6400
+class LogSpill:
+    """A run's logs streamed to files in ``folder``: one raw float64 file per series
+    (``<name>.f64``, rows appended in order), written a block at a time and read back as
+    read-only memory maps. What a block appends is committed only once every series has it,
+    so a run interrupted mid-write keeps its complete samples."""
 
+    def __init__(self, folder) -> None:
+        from pathlib import Path
 
-def _grown(a: np.ndarray, rows: int) -> np.ndarray:
-    out = np.zeros((rows, *a.shape[1:]))
-    out[: len(a)] = a
-    return out
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._files: dict = {}
+        self._tail: dict[str, tuple] = {}
+        self._rows: dict[str, int] = {}  # committed rows per series
+        self._blocks: list[str] = []  # the series written by write()
+
+    def _file(self, name: str, tail: tuple):
+        f = self._files.get(name)
+        if f is None:
+            f = self._files[name] = open(self.folder / f"{name}.f64", "wb")  # noqa: SIM115
+            self._tail[name], self._rows[name] = tail, 0
+        return f
+
+    def append(self, name: str, values: np.ndarray) -> None:
+        """Append rows to one series (a hook's series: committed at once)."""
+        values = np.ascontiguousarray(values, dtype=float)
+        self._file(name, values.shape[1:]).write(values.tobytes())
+        self._rows[name] += len(values)
+
+    def write(self, block: dict[str, np.ndarray]) -> None:
+        """Append one block of rows to each of its series, committed together."""
+        for name, values in block.items():
+            values = np.ascontiguousarray(values, dtype=float)
+            if name not in self._files:
+                self._blocks.append(name)
+            f = self._file(name, values.shape[1:])
+            f.seek(self._rows[name] * 8 * math.prod(self._tail[name]))
+            f.truncate()
+            f.write(values.tobytes())
+        for name, values in block.items():
+            self._rows[name] += len(values)
+
+    def series(self, name: str, n: int, fill: float = math.nan) -> np.ndarray:
+        """Series ``name`` as n rows (memory-mapped; padded with ``fill`` when shorter)."""
+        f = self._files[name]
+        if self._rows[name] < n:
+            self.append(name, np.full((n - self._rows[name], *self._tail[name]), fill))
+        f.flush()
+        return np.memmap(f.name, dtype=float, mode="r", shape=(n, *self._tail[name]))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every series written by :meth:`write`, memory-mapped, at their committed rows."""
+        out = {}
+        for name in self._blocks:
+            self._files[name].flush()
+            shape = (self._rows[name], *self._tail[name])
+            out[name] = np.memmap(self._files[name].name, dtype=float, mode="r", shape=shape)
+        return out
+
+    def close(self) -> None:
+        for f in self._files.values():
+            f.close()
 
 
 class _Touch:
@@ -317,14 +506,17 @@ class _Touch:
 
 
 def simulate_mujoco(
-    scenario, seed: int = 0, config: MujocoConfig | None = None, hooks=()
-) -> Trajectory:
+    scenario, seed: int = 0, config: MujocoConfig | None = None, hooks=(), log_dir=None,
+    interruptible: bool = False,
+) -> Trajectory:  # fmt: skip
     """Run ``scenario`` on the MuJoCo robots; see the module docstring for ``extra``.
 
     ``config`` overrides ``scenario.mujoco``. Deterministic: ``seed`` draws the measurement
     noise (seeded opponents take the scenario's own seed) and is recorded in ``meta``.
+    ``log_dir`` and ``interruptible``: see :class:`Episode` and :meth:`Episode.run`.
     """
-    return Episode(scenario, config=config, seed=seed, hooks=hooks).run()
+    ep = Episode(scenario, config=config, seed=seed, hooks=hooks, log_dir=log_dir)
+    return ep.run(interruptible=interruptible)
 
 
 def physical_summary(traj: Trajectory) -> dict[str, float]:

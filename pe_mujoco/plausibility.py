@@ -140,10 +140,19 @@ class PlausibilityHook(EpisodeHook):
     per robot, the series :data:`SERIES` on the control grid (Trajectory.extra, so rerun
     recordings show them; sample k holds the interval (k-1, k], sample 0 is NaN)."""
 
+    def __init__(self, log=None) -> None:
+        #: where the series go in a run whose logs stream to disk (the serial kernel's
+        #: spill: ``append(name, values)`` and ``series(name, n)``), else kept in memory
+        self.log = log
+
     def start(self, plan, sp) -> None:
         self.monitor = PlausibilityMonitor(sp.model, series=True)
         self._record = self.monitor.record
         self._history = sp.data.history
+        if self.log is not None:
+            for name in SERIES:  # sample 0 holds no interval
+                self.log.append(name, np.full(1, np.nan))
+            self.monitor.series_sink = self.log.append
 
     def control_step(self, k: int, sp) -> None:
         if k:
@@ -151,7 +160,11 @@ class PlausibilityHook(EpisodeHook):
 
     def finish(self, n: int) -> dict:
         out: dict = {"plausibility": self.monitor.results()[0]}
-        for name, values in (self.monitor.series or {}).items():
+        for name in SERIES:
+            if self.log is not None:
+                out[name] = self.log.series(name, n, fill=np.nan)
+                continue
+            values = self.monitor.series_values(name)
             x = np.full(n, np.nan)
             m = min(len(values), n - 1)
             x[1 : 1 + m] = values[:m]
@@ -233,8 +246,10 @@ class PlausibilityMonitor:
         self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False
     ) -> None:
         self.layout = _Layout(model)
-        # per record (control interval) series of simulation 0, for recordings: {name: [..]}
+        # per record (control interval) series of simulation 0, for recordings: {name: list
+        # of float arrays, one per flush}, or handed to series_sink(name, values) when set
         self.series = {name: [] for name in SERIES} if series else None
+        self.series_sink = None
         self.dt = float(model.opt.timestep)
         self.nsim = int(nsim)
         self._buf = np.zeros((chunk, self.nsim, int(model.nhistory)))
@@ -255,6 +270,15 @@ class PlausibilityMonitor:
             }
             for role in C.ROLES
         }
+
+    def _put_series(self, name: str, values: np.ndarray) -> None:
+        self.series[name].append(values)
+
+    def series_values(self, name: str) -> np.ndarray:
+        """The series ``name`` recorded so far (not those handed to ``series_sink``)."""
+        self._flush()
+        parts = self.series[name]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def record(self, history, active=None) -> None:
         """Buffer one control step's sensor history (``active``: (nsim,) bool mask of the
@@ -299,9 +323,10 @@ class PlausibilityMonitor:
             sy = v[..., 1] + r * w[..., 0]
             slip = np.where(loaded & Mf[..., None], np.hypot(sx, sy), 0.0)
             if self.series is not None:
-                self.series[f"{role}_wheel_load_min_n"].extend(Fw[:, 0].min(axis=(1, 2)))
-                self.series[f"{role}_caster_load_max_n"].extend(Fc[:, 0].max(axis=(1, 2)))
-                self.series[f"{role}_contact_slip_max_m_s"].extend(slip[:, 0].max(axis=(1, 2)))
+                put = self.series_sink or self._put_series
+                put(f"{role}_wheel_load_min_n", Fw[:, 0].min(axis=(1, 2)))
+                put(f"{role}_caster_load_max_n", Fc[:, 0].max(axis=(1, 2)))
+                put(f"{role}_contact_slip_max_m_s", slip[:, 0].max(axis=(1, 2)))
             a["peak_slip"] = np.maximum(a["peak_slip"], slip.max(axis=(0, 2, 3)))
             # normal contact power, in time order, then the largest rise of its integral
             P = np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0)  # (k, S, n)

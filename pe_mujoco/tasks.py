@@ -213,9 +213,9 @@ class _PursuitEvasionTask(composer.Task):
         sp = self._sp
         p, e = sp.pose_world(C.PURSUER), sp.pose_world(C.EVADER)
         self._true = self._polar.update(*p, *e)
-        noise = self._plan.noise
+        noise = self._plan.noise_row(self._k)
         if noise is not None:
-            z = noise[self._k].tolist()
+            z = noise.tolist()
             p = (p[0] + z[0], p[1] + z[1], p[2] + z[2])
             e = (e[0] + z[3], e[1] + z[4], e[2] + z[5])
             self._meas[:] = self._polar_meas.update(*p, *e)

@@ -31,6 +31,9 @@ TIME_LIMIT = "time_limit"
 DIVERGED = "diverged"
 ERROR = "error"
 STATUSES = (CAPTURED, SAFETY_BREACH, CONTACT, TIME_LIMIT, DIVERGED, ERROR)
+#: A serial run stopped by Ctrl-C (``Episode.run(interruptible=True)``, ``pe-mujoco run``):
+#: the samples computed so far are kept. Never a sweep row's status.
+INTERRUPTED = "interrupted"
 
 _W = mujoco.mjtWarning
 #: MuJoCo warnings after which it has reset the simulation (or rejected a control).
