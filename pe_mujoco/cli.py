@@ -15,7 +15,11 @@ import warnings
 from pathlib import Path
 
 from pe_mujoco.errors import UserError
-from pe_mujoco.runs import run_model, run_to_dir  # noqa: F401 - the run service, re-exported
+from pe_mujoco.runs import (  # noqa: F401 - the run service, re-exported
+    long_run_line,
+    run_model,
+    run_to_dir,
+)
 from pe_mujoco.scenarios import (
     PAPER_CASES,
     Scenario,
@@ -106,6 +110,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         if path is not None:
             _writable_folder(flag, Path(path).parent)
     _writable_folder("--out", out)
+    note = long_run_line(s, args.model, out, long=args.long)
+    if note:
+        print(f"pe-mujoco: {note}", file=sys.stderr)
     run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video,
                video_options=opts)  # fmt: skip
     return 0
@@ -262,6 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--camera", default="top",
                     help="video camera: top (tracking, top-down), chase (behind the pursuer), "
                     "or a model camera name (default top)")  # fmt: skip
+    sp.add_argument("--long", action="store_true",
+                    help="run a MuJoCo run of more than 1e7 control samples (1e5 s at 100 Hz), "
+                    "which is refused otherwise with its estimated time and disk; its logs "
+                    "stream to DIR and Ctrl-C keeps what was computed")  # fmt: skip
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser(

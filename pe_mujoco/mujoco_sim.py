@@ -301,9 +301,9 @@ class Episode:
 #: Control samples the logs start with (64 s at 100 Hz, ~3 MB); they double when full, or,
 #: spilled, are written out and reused.
 LOG_CHUNK = 6400
-#: Runs of more control samples than this (2000 s at 100 Hz) stream their logs to
+#: Runs of more control samples than this (1000 s at 100 Hz) stream their logs to
 #: ``log_dir`` when one is given (pe-mujoco run gives the run's folder).
-SPILL_SAMPLES = 200_000
+SPILL_SAMPLES = 100_000
 #: Key prefix of the Trajectory.extra series in the kernel's series dicts (as in the .npz).
 _EXTRA = "extra__"
 
@@ -385,9 +385,7 @@ class _Series:
             r = sp.robots[role]
             a, v = r.qpos, r.qvel
             qw, qx, qy, qz = (QPOS[:, a + j] for j in range(3, 7))
-            yaw = self.yaw[role](
-                np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-            )
+            yaw = self.yaw[role](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
             poses[role] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
             vx, vy, vz = QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]
             fwd = (

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from pe_mujoco.config import effective_scenario
+from pe_mujoco.episode.rules import INTERRUPTED
 from pe_mujoco.errors import UserError
 from pe_mujoco.scenarios import Scenario
 
@@ -51,9 +52,15 @@ def _mujoco_sim():
     return mujoco_sim
 
 
-def run_model(scenario: Scenario, model: str, seed: int = 0, progress: bool = False):
+def run_model(
+    scenario: Scenario, model: str, seed: int = 0, progress: bool = False, log_dir=None,
+    interruptible: bool = False,
+):  # fmt: skip
     """Simulate ``scenario`` in 'kinematic' or 'mujoco'; returns (Trajectory, summary dict).
-    ``progress``: a MuJoCo run shows a progress bar with an ETA when stderr is a terminal."""
+    ``progress``: a MuJoCo run shows a progress bar with an ETA when stderr is a terminal.
+    ``log_dir``: where a long MuJoCo run streams its logs (pe_mujoco.mujoco_sim.Episode);
+    ``interruptible``: Ctrl-C ends a MuJoCo run with status ``interrupted``, keeping the
+    samples computed so far."""
     from pe_mujoco.summary import summarize
 
     if model == "kinematic":
@@ -68,11 +75,52 @@ def run_model(scenario: Scenario, model: str, seed: int = 0, progress: bool = Fa
         from pe_mujoco.progress import ProgressHook
 
         hooks.append(ProgressHook(f"{scenario.name} [mujoco]"))
-    traj = mujoco_sim.simulate_mujoco(scenario, seed=seed, hooks=hooks)
+    traj = mujoco_sim.simulate_mujoco(
+        scenario, seed=seed, hooks=hooks, log_dir=log_dir, interruptible=interruptible
+    )
     summary = summarize(scenario, traj, "mujoco")
     summary.update(mujoco_sim.physical_summary(traj))
     summary["warnings"] = traj.meta.get("warnings", {})
     return traj, summary
+
+
+#: MuJoCo runs of more control samples than this (1e5 s at 100 Hz) need an explicit
+#: ``long=True`` (``pe-mujoco run --long``): :func:`long_run_line` says what they cost first.
+LONG_RUN_SAMPLES = 10_000_000
+#: Disk a MuJoCo run needs per control sample while it writes trajectory.npz: its streamed
+#: logs (45 float64 series, 360 B) plus the compressed .npz (276 B measured at 2000 s).
+DISK_BYTES_PER_SAMPLE = 640
+#: Simulated seconds per wall-clock second of a serial MuJoCo run (148 measured for
+#: evasion-case1 at t_final = 20000 s on a quiet 2-core machine), for the estimate only.
+SIM_RATE = 150.0
+
+
+def long_run_line(scenario: Scenario, model: str, out: Path, long: bool = False) -> str | None:
+    """For a MuJoCo run of more than :data:`LONG_RUN_SAMPLES` control samples: without
+    ``long``, a UserError whose one line gives the samples, the estimated wall time and the
+    disk it needs (and has free under ``out``); with ``long``, that line as a note (None for
+    shorter runs or the kinematic model)."""
+    import shutil
+
+    if model == "kinematic":
+        return None
+    sc = effective_scenario(scenario)
+    n = int(sc.t_final * sc.mujoco.control_rate_hz) + 1
+    if n <= LONG_RUN_SAMPLES:
+        return None
+    need = n * DISK_BYTES_PER_SAMPLE
+    probe = next((p for p in (out, *out.parents) if p.exists()), Path("."))
+    free = shutil.disk_usage(probe).free
+    hours = sc.t_final / SIM_RATE / 3600
+    line = (f"t_final = {sc.t_final:g} s is {n:,} MuJoCo control samples: about "
+            f"{hours:,.1f} h at ~{SIM_RATE:g} simulated s per s, and about {need / 1e9:,.0f} GB "
+            f"of logs on disk ({free / 1e9:,.0f} GB free under {str(probe)!r})")  # fmt: skip
+    if not long:
+        raise UserError(f"{line}; pass --long to run it anyway (it shows progress and an ETA, "
+                        "and Ctrl-C keeps what was computed)")  # fmt: skip
+    if need > free:
+        line += "; it will fail when the disk is full: Ctrl-C before that keeps what was computed"
+    return line
 
 
 def run_to_dir(
@@ -96,9 +144,12 @@ def run_to_dir(
         scenario = effective_scenario(scenario)
     results: dict[str, Any] = {}
     trajs = {}
+    logs = []  # folders of streamed logs, removed once everything is written
     for m in models:
         d = out / m if model == "both" else out
-        traj, summary = run_model(scenario, m, seed=scenario.seed, progress=not quiet)
+        logs.append(d / LOG_FOLDER)
+        traj, summary = run_model(scenario, m, seed=scenario.seed, progress=not quiet,
+                                  log_dir=logs[-1], interruptible=True)  # fmt: skip
         d.mkdir(parents=True, exist_ok=True)
         traj.save(d / "trajectory.npz")
         write_json(d / "summary.json", summary)
@@ -118,6 +169,11 @@ def run_to_dir(
                 line = console_line(summary)
                 if line:
                     print(f"{scenario.name} [mujoco]: {line}")
+        if traj.status == INTERRUPTED:
+            _remove_logs(logs)
+            print(f"{scenario.name} [{m}]: interrupted at t = {traj.t[-1]:.2f} s: the "
+                  f"{len(traj.t):,} samples computed are in {d}", file=sys.stderr)  # fmt: skip
+            raise KeyboardInterrupt
     if not quiet:
         _print_hypotheses(scenario.name, results)
     if model == "both":
@@ -126,6 +182,8 @@ def run_to_dir(
         comp = compare(trajs["kinematic"], trajs["mujoco"])
         write_json(out / "comparison.json", comp)
         results["comparison"] = comp
+    # figures, recordings and videos of a long run show at most FIGURE_SAMPLES samples
+    trajs = {k: t.decimated(FIGURE_SAMPLES) for k, t in trajs.items()}
     if plot:
         from pe_mujoco.plots import figure_bounds, plot_run
 
@@ -148,4 +206,20 @@ def run_to_dir(
         render_video(scenario, trajs[key], video, model_name=name, **(video_options or {}))
         if not quiet:
             print(f"video -> {video}")
+    _remove_logs(logs)
     return results
+
+
+#: The folder (inside a run's folder) a long MuJoCo run streams its logs to until
+#: ``trajectory.npz`` is written (pe_mujoco.mujoco_sim.LogSpill).
+LOG_FOLDER = ".trajectory-log"
+#: Samples a figure, recording or video shows at most (a longer run is decimated for them;
+#: trajectory.npz and summary.json keep every sample).
+FIGURE_SAMPLES = 200_000
+
+
+def _remove_logs(folders) -> None:
+    import shutil
+
+    for f in folders:
+        shutil.rmtree(f, ignore_errors=True)

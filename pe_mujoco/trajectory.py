@@ -9,11 +9,18 @@ saturation flags, lateral slip), each with leading dimension len(t).
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import mmap
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+#: The per-sample series of a Trajectory (besides ``extra``), as saved in the .npz.
+_SERIES = ("t", "pursuer_pose", "evader_pose", "rho", "delta", "gamma", "cmd_pursuer",
+           "cmd_evader", "reorientation_error")  # fmt: skip
 
 
 @dataclass
@@ -45,20 +52,7 @@ class Trajectory:
     def save(self, path: str | Path) -> Path:
         """Write an .npz with every array; scalars and meta as JSON in key ``info``."""
         path = Path(path)
-        arrays = {
-            k: getattr(self, k)
-            for k in (
-                "t",
-                "pursuer_pose",
-                "evader_pose",
-                "rho",
-                "delta",
-                "gamma",
-                "cmd_pursuer",
-                "cmd_evader",
-                "reorientation_error",
-            )
-        }
+        arrays = {k: getattr(self, k) for k in _SERIES}
         arrays.update({f"extra__{k}": v for k, v in self.extra.items()})
         info = {
             "role": self.role,
@@ -69,7 +63,16 @@ class Trajectory:
             "status": self.status,
             "meta": self.meta,
         }
-        np.savez_compressed(path, info=np.array(json.dumps(info)), **arrays)
+        arrays = {"info": np.array(json.dumps(info)), **arrays}
+        if not any(isinstance(a, np.memmap) for a in arrays.values()):
+            np.savez_compressed(path, **arrays)
+            return path
+        # a long run's series memory-mapped from its streamed logs (pe_mujoco.mujoco_sim
+        # .LogSpill): the same .npz (deflated .npy members), read from the files in blocks
+        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name, a in arrays.items():
+                with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
+                    _write_npy(f, a)
         return path
 
     @classmethod
@@ -80,6 +83,19 @@ class Trajectory:
             extra = {k[len("extra__") :]: z[k] for k in z.files if k.startswith("extra__")}
         return cls(**kw, extra=extra, **info)
 
+    def decimated(self, max_samples: int) -> Trajectory:
+        """This trajectory with at most ``max_samples`` samples (every s-th one and the last;
+        itself when it is that short), for figures and recordings of long runs."""
+        n = len(self.t)
+        if n <= max_samples:
+            return self
+        stride = -(-n // max(1, max_samples - 1))
+        ix = np.unique(np.append(np.arange(0, n, stride), n - 1))
+        pick = {k: np.asarray(getattr(self, k)[ix]) for k in _SERIES}
+        extra = {k: np.asarray(v[ix]) for k, v in self.extra.items()}
+        meta = {**self.meta, "decimated_stride": int(stride)}
+        return dataclasses.replace(self, **pick, extra=extra, meta=meta)
+
     def at(self, times: np.ndarray, name: str) -> np.ndarray:
         """Linear interpolation of a series (``pursuer_pose``, ``rho``, ...) at ``times`` (s)."""
         y = getattr(self, name) if hasattr(self, name) else self.extra[name]
@@ -87,3 +103,25 @@ class Trajectory:
         if y.ndim == 1:
             return np.interp(times, self.t, y)
         return np.stack([np.interp(times, self.t, y[:, j]) for j in range(y.shape[1])], axis=1)
+
+
+#: Bytes of a memory-mapped series read at a time when saving (pe_mujoco.trajectory.save).
+_SAVE_BLOCK = 16 * 2**20
+
+
+def _write_npy(f, a: np.ndarray) -> None:
+    """``a`` as an .npy stream into the open file ``f``; a memory map (C order, from its
+    file) is read a block at a time with ``np.fromfile``, so neither the process's memory
+    nor its mapped pages grow with the series."""
+    direct = isinstance(a, np.memmap) and isinstance(a.base, mmap.mmap)  # not a view of one
+    if not (direct and a.filename and a.flags.c_contiguous):
+        np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
+        return
+    np.lib.format.write_array_header_1_0(f, np.lib.format.header_data_from_array_1_0(a))
+    row = a.dtype.itemsize * (int(np.prod(a.shape[1:])) if a.ndim > 1 else 1)
+    rows = max(1, _SAVE_BLOCK // max(1, row))
+    for i in range(0, len(a), rows):
+        m = min(rows, len(a) - i)
+        block = np.fromfile(a.filename, dtype=a.dtype, count=m * row // a.dtype.itemsize,
+                            offset=a.offset + i * row)  # fmt: skip
+        f.write(block.tobytes())
