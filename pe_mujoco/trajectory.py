@@ -106,7 +106,7 @@ class Trajectory:
 
 
 #: Bytes of a memory-mapped series read at a time when saving (pe_mujoco.trajectory.save).
-_SAVE_BLOCK = 16 * 2**20
+_SAVE_BLOCK = 2**20
 
 
 def _write_npy(f, a: np.ndarray) -> None:
@@ -124,4 +124,4 @@ def _write_npy(f, a: np.ndarray) -> None:
         m = min(rows, len(a) - i)
         block = np.fromfile(a.filename, dtype=a.dtype, count=m * row // a.dtype.itemsize,
                             offset=a.offset + i * row)  # fmt: skip
-        f.write(block.tobytes())
+        f.write(memoryview(block))

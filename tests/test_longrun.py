@@ -1,0 +1,222 @@
+"""Long single runs: a plan sized to nothing, logs streamed to disk with the same numbers,
+Ctrl-C keeping what was computed, runs above 1e7 samples refused without --long, and the
+memory of a streamed run flat in t_final."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pe_mujoco import mujoco_sim
+from pe_mujoco.cli import main
+from pe_mujoco.episode import build_plan, rules
+from pe_mujoco.episode import plan as plan_mod
+from pe_mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.trajectory import _SERIES, Trajectory
+
+NOISE = {"mujoco.pose_noise_m": 0.004, "mujoco.heading_noise_rad": 0.002}
+
+
+def _old_noise(plan):
+    """The plan's noise as it was drawn before blocks: one draw over the whole grid."""
+    cfg = plan.config
+    std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], 2)
+    return np.random.default_rng(plan.seed).normal(size=(plan.n_samples, 6)) * std
+
+
+def _old_table(plan):
+    """The opponent table as it was built before blocks: the strategy over the whole grid."""
+    n = plan.n_samples
+    t = np.arange(n) * plan.control_dt
+    v, w = plan.opponent.command(t, np.ones(n), np.zeros(n), np.zeros(n))
+    return np.stack(np.broadcast_arrays(v, w, t)[:2], axis=1).astype(float)
+
+
+@pytest.mark.parametrize("seed", [0, 3, 12345])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"mujoco.pose_noise_m": 0.01},
+        {"mujoco.heading_noise_rad": 0.003, "mujoco.latency_steps": 3},
+        NOISE,
+    ],
+)
+def test_noise_blocks_equal_one_draw_over_the_grid(seed, overrides):
+    plan = build_plan(get_scenario("evasion-case1", {"t_final": 70.0, **overrides}), seed=seed)
+    ref = _old_noise(plan)
+    edges = [0, 1, 2, 999, 3001, 3002, 5555, plan.n_samples + 50]
+    got = np.concatenate([plan.noise_block(a, b) for a, b in zip(edges, edges[1:], strict=False)])
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(plan.noise_block(4000, 4100), ref[4000:4100])  # backwards
+    np.testing.assert_array_equal(plan.noise, ref)
+    for k in (6999, 0, 1234, 7000):  # any order, from the cached blocks
+        np.testing.assert_array_equal(plan.noise_row(k), ref[k])
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("pursuit-case1", {}),  # sinusoids
+        ("pursuit-case2", {}),
+        ("evasion-case1", {"opponent.kind": "random", "opponent.omega_bound": 0.8}),
+        (
+            "evasion-case1",
+            {"opponent.kind": "bang-bang", "opponent.amplitude": 0.5, "opponent.period": 3.3},
+        ),  # fmt: skip
+        ("pursuit-case1", {"opponent.kind": "constant", "opponent.omega0": 0.2}),
+    ],
+)
+def test_opponent_blocks_equal_the_table_over_the_grid(name, overrides):
+    plan = build_plan(get_scenario(name, {"t_final": 90.0, **overrides}), seed=1)
+    assert plan.has_open_loop
+    ref = _old_table(plan)
+    edges = [0, 7, 10_000 - 1, 10_001, 4321 + 3000, plan.n_samples]
+    edges = sorted(set(edges))
+    got = np.concatenate(
+        [plan.opponent_block(a, b) for a, b in zip(edges, edges[1:], strict=False)]
+    )
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(plan.open_loop, ref)
+    for k in (8999, 3, 8999):
+        assert plan.opponent_at(k, 1.0, 0.0, 0.0) == tuple(ref[k])
+
+
+def test_a_plan_of_1e7_seconds_allocates_nothing_sized_to_t_final():
+    sc = get_scenario("evasion-case1", {"t_final": 1e7, **NOISE})
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    plan = build_plan(sc, seed=2)
+    plan.noise_row(0), plan.opponent_at(0, 1.0, 0.0, 0.0)
+    wall = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert plan.n_samples == 1_000_000_001
+    assert peak < 5e6 and wall < 2.0  # one block of 10,000 rows, not 1e9
+
+
+def test_unwrap_in_chunks_is_np_unwrap_bit_for_bit():
+    rng = np.random.default_rng(0)
+    p = np.cumsum(rng.normal(scale=1.5, size=5000))
+    p = (p + np.pi) % (2 * np.pi) - np.pi  # wrapped, with many jumps
+    p[100] = np.pi  # boundary values
+    p[101] = -np.pi
+    ref = np.unwrap(p)
+    u = mujoco_sim._Unwrap()
+    parts = [
+        u(p[a:b]) for a, b in zip([0, 1, 1, 2, 777, 3000], [1, 1, 2, 777, 3000, 5000], strict=True)
+    ]
+    np.testing.assert_array_equal(np.concatenate(parts), ref)
+
+
+class _CtrlC(EpisodeHook):
+    """Raises KeyboardInterrupt at control sample ``at`` (as Ctrl-C would)."""
+
+    def __init__(self, at: int) -> None:
+        self.at = at
+
+    def control_step(self, k, sp):
+        if k == self.at:
+            raise KeyboardInterrupt
+
+
+def _same(a: Trajectory, b: Trajectory, n: int | None = None) -> None:
+    n = len(b.t) if n is None else n
+    for k in _SERIES:
+        np.testing.assert_array_equal(np.asarray(getattr(a, k)), getattr(b, k)[:n], err_msg=k)
+    assert a.extra.keys() == b.extra.keys()
+    for k in b.extra:
+        np.testing.assert_array_equal(np.asarray(a.extra[k]), b.extra[k][:n], err_msg=k)
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    """Spill above 100 samples, in chunks of 333, plan blocks of 250: many of each."""
+    monkeypatch.setattr(mujoco_sim, "LOG_CHUNK", 333)
+    monkeypatch.setattr(mujoco_sim, "SPILL_SAMPLES", 100)
+    monkeypatch.setattr(mujoco_sim, "PLAN_BLOCK", 250)
+    monkeypatch.setattr(plan_mod, "PLAN_BLOCK", 250)
+
+
+def test_streamed_logs_equal_the_run_in_memory(tmp_path, small_chunks):
+    sc = get_scenario("pursuit-case1", {"mujoco.latency_steps": 2, **NOISE})
+    ref = mujoco_sim.simulate_mujoco(sc, seed=5)  # no log folder: in memory
+    assert not isinstance(ref.rho, np.memmap) and ref.status == "captured"
+    tr = mujoco_sim.simulate_mujoco(sc, seed=5, log_dir=tmp_path / "log")
+    assert isinstance(tr.rho, np.memmap) and tr.meta["log_dir"] == str(tmp_path / "log")
+    assert (tr.status, tr.capture_time) == (ref.status, ref.capture_time)
+    _same(tr, ref)
+    # trajectory.npz written from the files, read back as one written from memory
+    tr.save(tmp_path / "a.npz")
+    ref.save(tmp_path / "b.npz")
+    a, b = Trajectory.load(tmp_path / "a.npz"), Trajectory.load(tmp_path / "b.npz")
+    _same(a, b)
+    assert {k: v for k, v in a.meta.items() if k != "log_dir"} == b.meta
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_ctrl_c_keeps_the_samples_computed(tmp_path, small_chunks, streamed):
+    sc = get_scenario("evasion-case1", {"t_final": 20.0, **NOISE})
+    ref = mujoco_sim.simulate_mujoco(sc, seed=1)
+    log = tmp_path / "log" if streamed else None
+    with pytest.raises(KeyboardInterrupt):  # not interruptible: it propagates
+        mujoco_sim.simulate_mujoco(sc, seed=1, hooks=[_CtrlC(700)], log_dir=log)
+    tr = mujoco_sim.simulate_mujoco(sc, seed=1, hooks=[_CtrlC(1000)], log_dir=log,
+                                    interruptible=True)  # fmt: skip
+    assert tr.status == rules.INTERRUPTED and len(tr.t) == 1000
+    assert not tr.captured and not tr.safety_violated
+    _same(tr, ref, 1000)
+
+
+def test_run_refuses_1e7_seconds_in_one_line_without_long(tmp_path, capsys):
+    t0 = time.perf_counter()
+    rc = main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=1e7",
+               "--out", str(tmp_path / "o")])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and time.perf_counter() - t0 < 5.0
+    assert len(err.splitlines()) == 1 and "1,000,000,001 MuJoCo control samples" in err
+    assert "GB of logs on disk" in err and " h at " in err and "--long" in err
+    assert not (tmp_path / "o" / "trajectory.npz").exists()
+
+
+def test_run_streams_a_long_run_and_removes_its_log_folder(tmp_path, monkeypatch):
+    monkeypatch.setattr(mujoco_sim, "SPILL_SAMPLES", 300)
+    monkeypatch.setattr(mujoco_sim, "LOG_CHUNK", 128)
+    out = tmp_path / "o"
+    assert main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=8",
+                 "--out", str(out)]) == 0  # fmt: skip
+    tr = Trajectory.load(out / "trajectory.npz")
+    assert len(tr.t) == 801 and tr.status == "time_limit"
+    assert not (out / ".trajectory-log").exists()
+
+
+def test_decimated_keeps_the_ends_and_at_most_the_samples():
+    t = np.arange(1001) * 0.01
+    z = np.zeros((1001, 2))
+    tr = Trajectory(t, np.zeros((1001, 3)), np.zeros((1001, 3)), t, t, t, z, z, t, "pursuit",
+                    extra={"x": t})  # fmt: skip
+    d = tr.decimated(100)
+    assert len(d.t) <= 100 and d.t[0] == 0 and d.t[-1] == t[-1] and d.meta["decimated_stride"]
+    np.testing.assert_array_equal(d.extra["x"], d.t)
+    assert tr.decimated(2000) is tr
+
+
+@pytest.mark.slow
+def test_streamed_run_memory_is_flat_in_t_final():
+    """2000 s and 3000 s (200k / 300k samples, ~2 min on 2 shared cores): peak resident
+    memory within the bench's bound of the memory before the run, and not growing."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+    import bench_longrun
+
+    rows = [bench_longrun.measure(tf) for tf in (2000.0, 3000.0)]
+    for r in rows:
+        assert r["streamed"] and r["status"] == "time_limit"
+        assert r["peak_save_mb"] - r["base_mb"] <= bench_longrun.BOUND_MB, r
+    growth = [r["peak_save_mb"] - r["base_mb"] for r in rows]
+    assert math.isclose(growth[0], growth[1], abs_tol=10.0), growth
