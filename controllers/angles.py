@@ -31,6 +31,9 @@ WRAP_SNAP_RAD = 1e-9
 
 def wrap_to_pi(angle):
     """Wrap angle(s) in rad to (-pi, pi]; values within WRAP_SNAP_RAD of -pi map to +pi."""
+    if type(angle) is float:  # a Python float: the same arithmetic, ~10x faster
+        w = (angle + math.pi) % TWO_PI - math.pi  # float % is np.mod: fmod, sign of TWO_PI
+        return w + TWO_PI if w <= -math.pi + WRAP_SNAP_RAD else w
     a = np.asarray(angle, dtype=float)
     w = np.mod(a + np.pi, TWO_PI) - np.pi  # in [-pi, pi)
     w = np.where(w <= -np.pi + WRAP_SNAP_RAD, w + TWO_PI, w)
@@ -41,7 +44,14 @@ def polar_errors_wrapped(pursuer_pose, evader_pose):
     """(rho, delta, gamma) of eq. (2) with delta and gamma each wrapped to (-pi, pi].
 
     Poses are (..., 3) arrays (x m, y m, theta rad). This is the initial-value convention.
+    Two tuples (one pose pair, e.g. a scenario's start) return Python floats.
     """
+    if type(pursuer_pose) is tuple and type(evader_pose) is tuple:
+        # one pose pair: the same operations on floats (~10x faster than 0-d arrays)
+        (xp, yp, thp), (xe, ye, the) = pursuer_pose, evader_pose
+        dx, dy = float(xp) - float(xe), float(yp) - float(ye)
+        delta = wrap_to_pi(float(np.arctan2(dy, dx)) + math.pi - float(the))
+        return float(np.hypot(dx, dy)), delta, wrap_to_pi(delta + float(the) - float(thp))
     p = np.asarray(pursuer_pose, dtype=float)
     e = np.asarray(evader_pose, dtype=float)
     dx = p[..., 0] - e[..., 0]

@@ -42,3 +42,24 @@ def test_polar_tracker_array_form_equals_scalar_form():
         got = np.array(vec.update_array(*p.T, *e.T)).T
         want = np.array([s.update(*p[i], *e[i]) for i, s in enumerate(scalar)])
         assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_one_pose_pair_as_floats_is_the_array_form_to_the_bit():
+    """The Python-float path of polar_errors_wrapped and wrap_to_pi (a scenario's start) gives
+    exactly the numpy path's numbers, including angles at and next to +-pi (the snap)."""
+    from controllers.angles import WRAP_SNAP_RAD, wrap_to_pi
+
+    rng = np.random.default_rng(3)
+    P = rng.uniform(-20, 20, (2000, 3))
+    E = rng.uniform(-20, 20, (2000, 3))
+    P[:, 2] *= 3.0  # headings beyond +-2 pi
+    E[:5] = P[:5] + [[3.0, 0.0, 0.0]]  # gamma0 = pi exactly, the paper's pursuit case 2
+    rho, d, g = polar_errors_wrapped(P, E)
+    for i in range(len(P)):
+        got = polar_errors_wrapped(tuple(map(float, P[i])), tuple(map(float, E[i])))
+        assert all(type(x) is float for x in got)
+        assert got == (rho[i], d[i], g[i]), i
+    edges = [math.pi, -math.pi, -math.pi + WRAP_SNAP_RAD, -math.pi + 2 * WRAP_SNAP_RAD,
+             3 * math.pi, -3 * math.pi, 0.0, -0.0, 1e-300, 7.0, -7.0, 1e6 + 0.1]  # fmt: skip
+    for a in edges + list(rng.uniform(-50, 50, 2000)):
+        assert wrap_to_pi(float(a)) == wrap_to_pi(np.array(a)), a

@@ -3,6 +3,7 @@ and its stable identity."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -13,7 +14,6 @@ from typing import Any
 from pe_mujoco.scenarios import (
     Pose,
     ScenarioError,
-    _plain,
     apply_overrides,
     load_scenario_dict,
     scenario_from_dict,
@@ -46,17 +46,46 @@ class EpisodeTask:
 
 def episode_id(scenario_dict: dict, model: str, options: dict, seed: int) -> str:
     """Stable identity of an episode: hash of its resolved parameters and seed."""
+    return _digest(_payload(scenario_dict, model, options, seed))
+
+
+def _payload(scenario_dict: dict, model: str, options: dict, seed: int) -> str:
     d = dict(scenario_dict)
     d.pop("name", None)
     d.pop("description", None)
-    payload = json.dumps(
-        {"scenario": d, "model": model, "episode": options, "seed": seed},
-        sort_keys=True,
-        default=_json_default,
-        separators=(",", ":"),
-    )
+    return _dumps({"scenario": d, "model": model, "episode": options, "seed": seed})
+
+
+def _dumps(x: Any) -> str:
+    return json.dumps(x, sort_keys=True, default=_json_default, separators=(",", ":"))
+
+
+def _digest(payload: str) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
+
+class _StartIds:
+    """:func:`episode_id` of episodes that differ only in their start poses, without encoding
+    the whole scenario each time: the payload's JSON is cut once around the two poses (JSON
+    encodes a dict as the concatenation of its items, so the pieces are exact), and each id
+    then encodes only two small pose dicts. Same ids as :func:`episode_id`."""
+
+    _MARK = {"pursuer": "\x00pursuer", "evader": "\x00evader"}
+
+    def __init__(self, hashed: dict, model: str, options: dict, seed: int) -> None:
+        text = _payload({**hashed, **self._MARK}, model, options, seed)
+        cuts = sorted((text.index(_dumps(m)), k, len(_dumps(m))) for k, m in self._MARK.items())
+        self.order = [k for _, k, _ in cuts]
+        (i0, _, n0), (i1, _, n1) = cuts
+        self.parts = (text[:i0], text[i0 + n0 : i1], text[i1 + n1 :])
+
+    def __call__(self, poses: dict[str, dict]) -> str:
+        a, b, c = self.parts
+        return _digest(a + _dumps(poses[self.order[0]]) + b + _dumps(poses[self.order[1]]) + c)
+
+
+#: Pose's fields in order: what Scenario.to_dict writes for a pose
+POSE_KEYS = tuple(f.name for f in dataclasses.fields(Pose))
 
 #: The MuJoCo options old sweep specs gave as ``episode.*`` keys.
 NOISE_OPTIONS = ("latency_steps", "pose_noise_m", "heading_noise_rad")
@@ -73,6 +102,7 @@ class _Base:
     options: dict[str, Any]
     group: str
     theta_e: float
+    start_ids: _StartIds  # the episode id for other start poses
 
 
 class Resolver:
@@ -111,7 +141,7 @@ class Resolver:
             if len(self._cache) >= self.CACHE:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[key] = base
-        sc, theta_e, hashed = base.scenario, base.theta_e, base.hashed
+        sc, theta_e = base.scenario, base.theta_e
         if ic:
             rho0, d0, g0 = sc.initial_errors
             rho0 = to_float("ic.rho0", ic.get("ic.rho0", rho0))
@@ -124,8 +154,13 @@ class Resolver:
             pursuer = Pose(rho0 * math.cos(lam), rho0 * math.sin(lam), d0 + theta_e - g0)
             evader = Pose(0.0, 0.0, theta_e)
             sc = sc.with_start(pursuer, evader)
-            hashed = {**hashed, "pursuer": _plain(pursuer), "evader": _plain(evader)}
-        eid = episode_id(hashed, model, base.options, seed)
+            # Scenario.to_dict's poses (Pose's fields, in order), without its generic walk
+            eid = base.start_ids(
+                {"pursuer": dict(zip(POSE_KEYS, pursuer.as_tuple(), strict=True)),
+                 "evader": dict(zip(POSE_KEYS, evader.as_tuple(), strict=True))}
+            )  # fmt: skip
+        else:
+            eid = episode_id(base.hashed, model, base.options, seed)
         config = sc.mujoco if model == "mujoco" else None
         return EpisodeTask(eid, model, sc, seed, config, float(theta_e), base.group)
 
@@ -169,7 +204,14 @@ class Resolver:
             # hashed where the old episode.* options were, so old specs' ids still resume
             options = {k: getattr(sc.mujoco, k) for k in NOISE_OPTIONS}
             hashed["mujoco"] = {k: v for k, v in hashed["mujoco"].items() if k not in NOISE_OPTIONS}
-        return _Base(sc, hashed, options, batch_key(hashed), float(sc.evader.theta))
+        return _Base(
+            sc,
+            hashed,
+            options,
+            batch_key(hashed),
+            float(sc.evader.theta),
+            _StartIds(hashed, model, options, seed),
+        )
 
 
 def batch_key(scenario_dict: dict[str, Any]) -> str:
