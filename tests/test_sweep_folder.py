@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -100,21 +101,34 @@ def test_two_concurrent_sweep_processes_one_refused(tmp_path):
     assert len(ids) == len(set(ids)) == 4
 
 
+def _deny_writes(monkeypatch, path) -> None:
+    """os.access answers "not writable" for ``path``, as it does for a user without write
+    permission (root, who runs CI, may write anywhere, so the real check cannot fail)."""
+    real = os.access
+
+    def access(p, mode, *args, **kwargs):
+        if Path(p) == Path(path) and mode & os.W_OK:
+            return False
+        return real(p, mode, *args, **kwargs)
+
+    monkeypatch.setattr(os, "access", access)
+
+
 @pytest.mark.parametrize(
     "case",
     ["under_a_file", "unwritable", "readonly_table", "proc"],
 )
-def test_output_folder_mistakes_are_one_line_before_computing(tmp_path, capsys, case):
+def test_output_folder_mistakes_are_one_line_before_computing(tmp_path, capsys, monkeypatch, case):
     if case == "under_a_file":
         (tmp_path / "file").write_text("x")
         out, word = tmp_path / "file" / "o", "cannot create"
     elif case == "unwritable":
-        if os.geteuid() == 0:
-            pytest.skip("root writes anywhere")
         out = tmp_path / "ro"
         out.mkdir()
         out.chmod(0o500)
         word = "not writable"
+        if os.access(out, os.W_OK):  # root writes anywhere: the OS answers as for a user
+            _deny_writes(monkeypatch, out)
     elif case == "readonly_table":
         out = tmp_path / "o"
         assert _run(tmp_path, SPEC, "--out", str(out)) == 0
@@ -123,8 +137,8 @@ def test_output_folder_mistakes_are_one_line_before_computing(tmp_path, capsys, 
         (out / "results.csv").write_text("\n".join(lines[:2]) + "\n")  # 1 of 4 rows left
         (out / "results.csv").chmod(0o444)
         word = "not writable"
-        if os.access(out / "results.csv", os.W_OK):
-            pytest.skip("root writes anywhere")
+        if os.access(out / "results.csv", os.W_OK):  # root: as for a user
+            _deny_writes(monkeypatch, out / "results.csv")
     else:
         out, word = "/proc/x", "cannot create"
     t0 = time.perf_counter()
