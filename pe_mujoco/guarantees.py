@@ -645,52 +645,82 @@ class StreamingVerdicts:
     def _bounds(s: Scenario):
         return theorem_bounds(s)
 
-    def _update(self, g: str, idx, t, margin, scale) -> None:
+    # The running worst margin, its time and the first violation of every guarantee are
+    # kept compacted over the episodes of the last call's ``idx`` (simulate_batch passes the
+    # same array until an episode ends) and written back to the full arrays when it changes.
+    def _switch(self, idx) -> None:
+        self._flush()
+        self._idx = idx
+        self._c = {g: [self.m[g][idx], self.tw[g][idx], self.tf[g][idx]] for g in self.names}
+        if self.role == "pursuit":
+            T1 = self.T1[idx]
+            b = self.b0
+            L = (3.0 + 2.0 * b.epsilon) * b.evader_speed
+            self._per = (T1, self.T2[idx], self.rho0[idx], self.rho0[idx] + L * T1,
+                         self.mr[idx], self.gt0[idx], self.mgt[idx])  # fmt: skip
+        else:
+            self._per = (self.rl[idx], self.Te[idx])
+
+    def _flush(self) -> None:
+        idx = getattr(self, "_idx", None)
+        if idx is None:
+            return
+        for g, (m, tw, tf) in self._c.items():
+            self.m[g][idx], self.tw[g][idx], self.tf[g][idx] = m, tw, tf
+
+    def _update(self, g: str, t, margin, scale) -> None:
+        """Running worst (smallest) margin and its time; the first time the margin is below
+        -NUMERIC_TOL * max(1, |scale|): a violation. Non-finite margins are not measured."""
+        c = self._c[g]
         margin = np.where(np.isfinite(margin), margin, np.inf)
-        m = self.m[g]
-        better = margin < m[idx]
-        j = idx[better]
-        m[j] = margin[better]
-        self.tw[g][j] = np.broadcast_to(t, idx.shape)[better]
-        bad = (margin < -self.tol * np.maximum(1.0, np.abs(scale))) & np.isnan(self.tf[g][idx])
-        self.tf[g][idx[bad]] = np.broadcast_to(t, idx.shape)[bad]
+        better = margin < c[0]
+        c[0] = np.where(better, margin, c[0])
+        c[1] = np.where(better, t, c[1])
+        bad = margin < -self.tol  # necessary: the threshold is at most -NUMERIC_TOL
+        if bad.any():
+            bad = (margin < -self.tol * np.maximum(1.0, np.abs(scale))) & np.isnan(c[2])
+            c[2] = np.where(bad, t, c[2])
 
     def __call__(self, idx, t, rho, delta, gamma, cp, ce) -> None:
         if not self.ok:
             return
-        t = np.asarray(t, dtype=float)
-        v = np.broadcast_to(np.asarray((cp if self.role == "pursuit" else ce)[0], float), idx.shape)
+        if idx is not getattr(self, "_idx", None):
+            self._switch(idx)
+        t = np.broadcast_to(np.asarray(t, dtype=float), idx.shape)
+        v = np.asarray((cp if self.role == "pursuit" else ce)[0], float)
         sp = np.minimum(v - self.vmin, self.vmax - v)
-        self._update("speed_bounds", idx, t, sp, self.vmax)
+        self._update("speed_bounds", t, np.broadcast_to(sp, idx.shape), self.vmax)
         if self.role == "pursuit":
             b = self.b0
+            T1, T2, r0, r1, mr, gt0, mgt = self._per
             L = (3.0 + 2.0 * b.epsilon) * b.evader_speed
             q2 = 0.5 * b.epsilon * b.evader_speed
-            T1, T2, r0 = self.T1[idx], self.T2[idx], self.rho0[idx]
-            rb = np.where(t < T1, r0 + L * t, r0 + L * T1 - q2 * (t - T1))
+            rb = np.where(t < T1, r0 + L * t, r1 - q2 * (t - T1))
             rb = np.where(t <= T2, rb, np.nan)
-            self._update("range_majorant", idx, t, rb - rho, rb)
-            self._update("max_range", idx, t, self.mr[idx] - rho, self.mr[idx])
+            self._update("range_majorant", t, rb - rho, rb)
+            self._update("max_range", t, mr - rho, mr)
             agt = np.abs(np.asarray(self.agent.reorientation_error(rho, delta, gamma)))
             if b.k > 0:
                 e = np.exp(-b.k * t)
-                maj = e * self.gt0[idx] + b.b / b.k * (1.0 - e)
-                self._update("gamma_tilde_majorant", idx, t, maj - agt, maj)
-            self._update("gamma_tilde_bound", idx, t, self.mgt[idx] - agt, self.mgt[idx])
+                maj = e * gt0 + b.b / b.k * (1.0 - e)
+                self._update("gamma_tilde_majorant", t, maj - agt, maj)
+            self._update("gamma_tilde_bound", t, mgt - agt, mgt)
         else:
             b = self.b0
-            grow = 0.5 * b.epsilon * b.pursuer_speed * np.maximum(t - self.Te[idx], 0.0)
-            lo = b.rho_min + self.rl[idx] + grow
-            self._update("range_minorant", idx, t, rho - lo, lo)
+            rl, Te = self._per
+            grow = 0.5 * b.epsilon * b.pursuer_speed * np.maximum(t - Te, 0.0)
+            lo = b.rho_min + rl + grow
+            self._update("range_minorant", t, rho - lo, lo)
             # rho <= rho_min is a breach even at zero margin: count it below the tolerance
             m = rho - b.rho_min
             m = np.where(m <= 0, np.minimum(m, -2.0 * self.tol * max(1.0, b.rho_min)), m)
-            self._update("safety_margin", idx, t, m, b.rho_min)
+            self._update("safety_margin", t, m, b.rho_min)
 
     def results(self, i: int) -> dict[str, dict[str, float]]:
         """{guarantee: {margin, worst_time, first_violation_time, within}} of episode i."""
         if not self.ok:
             return {}
+        self._flush()
         out = {}
         for g in self.names:
             m = self.m[g][i]

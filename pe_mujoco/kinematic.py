@@ -23,6 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from controllers.angles import wrap_to_pi
+from pe_mujoco.registry import OPPONENTS
 from pe_mujoco.scenarios import Scenario
 from pe_mujoco.trajectory import Trajectory
 
@@ -226,10 +227,19 @@ def simulate_batch(
     Finished episodes (capture, breach) leave the arrays, so the cost follows the episodes
     still running. Crossings are located by cubic Hermite interpolation of rho.
 
+    Cost: per step, four evaluations of the closed loop; the law's finite differences for
+    the stiffness ride along with the one at the step's end (one call on a (3, n) stack:
+    laws broadcast), which also gives the observer its commands. That end evaluation is at
+    the step's end time except on a step that ends on a switching time, where the next
+    step starts from the strategy's right-hand value (t + 1e-9) and the observer and the
+    stiffness are evaluated apart at the switching time itself, as before.
+
     ``observer(idx, t, rho, delta, gamma, (v_p, w_p), (v_e, w_e))``, if given, sees every
     accepted step of the running episodes (``idx``: their indices in the caller's order;
     arrays over them), including t = 0 and the step that ends each episode: the time series
-    for per-sample checks (pe_mujoco.guarantees) without a Trajectory per episode.
+    for per-sample checks (pe_mujoco.guarantees) without a Trajectory per episode. The
+    arrays it gets are not modified afterwards (it may keep them); ``idx`` is the same
+    object from call to call until an episode ends.
 
     ``opponent``: a vectorised strategy with one row per episode and ``take(ix)`` (e.g.
     :class:`controllers.strategies.KnotTurnRateBatch`) replacing the scenario's, so episodes
@@ -249,136 +259,206 @@ def simulate_batch(
     N = y0.shape[0]
     OD = np.broadcast_to(np.atleast_1d(off_d), (N,)).astype(float)
     OG = np.broadcast_to(np.atleast_1d(off_g), (N,)).astype(float)
-    f = _ClosedLoop(scenario, OD, OG)
+    agent = scenario.make_agent()
     opp_all = opponent
-    if opp_all is not None:
-        f.opponent = opp_all
-    agent = f.agent
+    if opp_all is None:
+        opp = scenario.make_opponent()
+        # a strategy of time only gives the same command at the two mid-step stages
+        time_only = OPPONENTS[scenario.opponent.kind].time_only
+    else:
+        opp, time_only = opp_all, False
     is_pursuit = scenario.role == "pursuit"
     rc = scenario.capture_radius
     rmin = scenario.rho_min if scenario.role == "evasion" else -np.inf
     r_off = 0.0 if is_pursuit else scenario.rho_min
     t_final = float(scenario.t_final)
     breaks = np.array([*scenario.breakpoints(), t_final, np.inf])
+    fixed = dt is not None
+    fd = 1e-6
+    h_floor = min(min_dt, max_dt)
 
-    def rhs(t, Y):
-        (vp, wp), (ve, we) = f.commands(t, Y)
-        cp, sp = np.cos(Y[:, 2]), np.sin(Y[:, 2])
-        ce, se = np.cos(Y[:, 5]), np.sin(Y[:, 5])
-        dxp, dyp, dxe, dye = vp * cp, vp * sp, ve * ce, ve * se
-        dx, dy = Y[:, 0] - Y[:, 3], Y[:, 1] - Y[:, 4]
-        lam_dot = (dx * (dyp - dye) - dy * (dxp - dxe)) / (dx * dx + dy * dy)
+    # The state of the running episodes is (7, n): rows x_p, y_p, theta_p, x_e, y_e,
+    # theta_e, lambda (contiguous per quantity); od, og their angle offsets.
+    def errors(Y, od, og):
+        dx, dy = Y[0] - Y[3], Y[1] - Y[4]
+        lp = Y[6] + np.pi
+        return dx, dy, np.hypot(dx, dy), lp - Y[5] + od, lp - Y[2] + og
+
+    def derivative(Y, dx, dy, vp, wp, ve, we):
+        """dY/dt (7, n) from the commands, and the relative velocity (m/s)."""
         out = np.empty_like(Y)
-        out[:, 0], out[:, 1], out[:, 2], out[:, 3] = dxp, dyp, wp, dxe
-        out[:, 4], out[:, 5], out[:, 6] = dye, we, lam_dot
-        return out, vp, ve
+        th = Y[2]
+        dxp = np.multiply(vp, np.cos(th), out=out[0])
+        dyp = np.multiply(vp, np.sin(th), out=out[1])
+        out[2] = wp
+        th = Y[5]
+        dxe = np.multiply(ve, np.cos(th), out=out[3])
+        dye = np.multiply(ve, np.sin(th), out=out[4])
+        out[5] = we
+        ddx, ddy = dxp - dxe, dyp - dye
+        np.divide(dx * ddy - dy * ddx, dx * dx + dy * dy, out=out[6])
+        return out, ddx, ddy
 
-    def rho_and_rate(Y, dY):
-        dx, dy = Y[:, 0] - Y[:, 3], Y[:, 1] - Y[:, 4]
-        r = np.hypot(dx, dy)
-        return r, (dx * (dY[:, 0] - dY[:, 3]) + dy * (dY[:, 1] - dY[:, 4])) / r
+    def stage(t, Y, od, og, opp, o=None):
+        """dY/dt at (t, Y); o: the opponent's command if already known (time only)."""
+        dx, dy, rho, delta, gamma = errors(Y, od, og)
+        a = agent.command(t, rho, delta, gamma)
+        if o is None:
+            o = opp.command(t, rho, delta, gamma)
+        (vp, wp), (ve, we) = (a, o) if is_pursuit else (o, a)
+        return derivative(Y, dx, dy, vp, wp, ve, we)[0], o
 
-    def stiffness(t, Y, vp, ve, r):
-        """Local stiffness (1/s); a law discontinuous at the state (the two finite
-        differences disagree) is not resolved below ``jump_dt``."""
-        rho_, d_, g_ = f.errors(Y)
-        fd = 1e-6
-        w0 = np.asarray(agent.command(t, rho_, d_, g_)[1])
-        if is_pursuit:
-            w1 = np.asarray(agent.command(t, rho_, d_, g_ + fd)[1])
-            w2 = np.asarray(agent.command(t, rho_, d_, g_ + 2 * fd)[1])
+    def at_end(tn, Y, od, og, opp, o=None):
+        """The closed loop at the step's end (tn, Y): errors, commands and, adaptive, the
+        law's omega at the angle + fd and + 2 fd (rows 1, 2 of the agent's stacked call);
+        o: the opponent's command if already known (time only)."""
+        dx, dy, rho, delta, gamma = errors(Y, od, og)
+        w3 = None
+        if fixed:
+            a = agent.command(tn, rho, delta, gamma)
         else:
-            w1 = np.asarray(agent.command(t, rho_, d_ + fd, g_)[1])
-            w2 = np.asarray(agent.command(t, rho_, d_ + 2 * fd, g_)[1])
-        lam1 = np.abs(w1 - w0) / fd
-        lam2 = np.abs(w2 - w0) / (2 * fd)
-        jump = np.abs(lam1 - lam2) > 0.25 * np.maximum(lam1, lam2) + 1.0
-        lam = np.where(jump, 1.0 / jump_dt, np.maximum(lam1, lam2))
+            n = rho.shape[0]
+            S = np.empty((3, n))
+            x = gamma if is_pursuit else delta
+            S[0] = x
+            np.add(x, fd, out=S[1])
+            np.add(x, 2 * fd, out=S[2])
+            v3, w3 = agent.command(tn, rho, delta, S) if is_pursuit else agent.command(
+                tn, rho, S, gamma)  # fmt: skip
+            # a law's omega that does not depend on the stacked angle comes back (n,)
+            w3 = np.broadcast_to(w3, (3, n))
+            v3 = np.asarray(v3)
+            a = (v3[0] if v3.ndim == 2 else v3, w3[0])
+        if o is None:
+            o = opp.command(tn, rho, delta, gamma)
+        cp, ce = (a, o) if is_pursuit else (o, a)
+        return dx, dy, rho, delta, gamma, cp, ce, w3
+
+    def stiffness(w3, vp, ve, r):
+        """Local stiffness (1/s) from omega at the angle, + fd, + 2 fd; a law discontinuous
+        at the state (the two finite differences disagree) is not resolved below
+        ``jump_dt``."""
+        w0 = w3[0]
+        lam1 = np.abs(w3[1] - w0) / fd
+        lam2 = np.abs(w3[2] - w0) / (2 * fd)
+        big = np.maximum(lam1, lam2)
+        jump = np.abs(lam1 - lam2) > 0.25 * big + 1.0
+        lam = np.where(jump, 1.0 / jump_dt, big)
         return lam + (np.abs(vp) + np.abs(ve)) / np.maximum(r - r_off, 1e-12), jump
 
-    # Compacted arrays of the running episodes; `idx` maps them to the caller's order.
     t_cap = np.full(N, np.nan)
     t_div = np.full(N, np.nan)  # last finite time of a diverged episode
     breached = np.zeros(N, dtype=bool)
-    y_end = y0.copy()
+    y_end = y0.T.copy()
     rmin_seen = np.empty(N)
     rmax_seen = np.empty(N)
+    # Compacted arrays of the running episodes; `idx` maps them to the caller's order.
     idx = np.arange(N)
-    y = y0
+    y = np.ascontiguousarray(y0.T)
     t = np.zeros(N)
-    k1, vp, ve = rhs(t, y)
-    rho, rdot = rho_and_rate(y, k1)
+    od, og = OD, OG
+    if opp_all is not None:
+        opp = opp_all.take(idx)
+    dx, dy, rho, delta, gamma, cp, ce, w3 = at_end(t, y, od, og, opp)
+    (vp, wp), (ve, we) = cp, ce
+    k1, ddx, ddy = derivative(y, dx, dy, vp, wp, ve, we)
+    rdot = (dx * ddx + dy * ddy) / rho
+    if not fixed:
+        lam, jump = stiffness(w3, vp, ve, rho)
     rmin_run, rmax_run = rho.copy(), rho.copy()
-    fixed = dt is not None
-
-    def observe(idx, t, y):
-        cp, ce = f.commands(t, y)
-        observer(idx, t, *f.errors(y), cp, ce)
-
+    nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
     if observer is not None:
-        observe(idx, t, y)
+        observer(idx, t, rho, delta, gamma, cp, ce)
     while idx.size:
-        f.off_d, f.off_g = OD[idx], OG[idx]
-        if opp_all is not None:
-            f.opponent = opp_all.take(idx)
-        nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
         if fixed:
             h = np.full(idx.size, dt)
         else:
-            lam, jump = stiffness(t, y, vp, ve, rho)
-            h = np.clip(rk_limit / lam, min(min_dt, max_dt), max_dt)
+            h = np.minimum(np.maximum(rk_limit / lam, h_floor), max_dt)  # np.clip, cheaper
             # the floor must not take a smooth stiff loop (high gains: k >~ 2800 1/s) past
             # RK4's stability limit (h lam < 2.78): there the step follows the stiffness
             h = np.where(jump, h, np.minimum(h, _RK4_STABLE / lam))
         on_break = t + h >= nb - 1e-9  # snap onto a switching time or t_final
-        h = np.maximum(np.where(on_break, nb - t, h), 1e-12)
-        h2 = (0.5 * h)[:, None]
-        hc = h[:, None]
-        tn = np.where(on_break, nb, t + h)
-        k2 = rhs(t + 0.5 * h, y + h2 * k1)[0]
-        k3 = rhs(t + 0.5 * h, y + h2 * k2)[0]
+        any_break = on_break.any()
+        if any_break:
+            h = np.where(on_break, nb - t, h)
+        h = np.maximum(h, 1e-12)
+        tn = np.where(on_break, nb, t + h) if any_break else t + h
+        h2 = 0.5 * h
+        tm = t + h2
+        k2, ok = stage(tm, k1 * h2 + y, od, og, opp)
+        k3 = stage(tm, k2 * h2 + y, od, og, opp, ok if time_only else None)[0]
         # a step ending on a switching time sees the strategy from the left there
-        k4 = rhs(np.where(on_break, nb - 1e-9, tn), y + hc * k3)[0]
-        yn = y + hc / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        k1n, vpn, ven = rhs(np.where(on_break, nb + 1e-9, tn), yn)
-        r1, rd1 = rho_and_rate(yn, k1n)
+        k4, ok = stage(np.where(on_break, nb - 1e-9, tn) if any_break else tn, k3 * h + y,
+                       od, og, opp)  # fmt: skip
+        # y + h / 6 (k1 + 2 k2 + 2 k3 + k4), in that order of operations
+        yn = np.multiply(k2, 2.0)
+        yn += k1
+        k3 *= 2.0
+        yn += k3
+        yn += k4
+        yn *= h / 6.0
+        yn += y
+        reuse = ok if time_only and not any_break else None  # the same time as k4's
+        dx, dy, r1, delta, gamma, cp, ce, w3 = at_end(tn, yn, od, og, opp, reuse)
         if observer is not None:
-            observe(idx, tn, yn)
+            observer(idx, tn, r1, delta, gamma, cp, ce)
+        if any_break:
+            # the next step starts from the strategy's right-hand value at a switching time
+            tk = np.where(on_break, nb + 1e-9, tn)
+            a = agent.command(tk, r1, delta, gamma)
+            ok = opp.command(tk, r1, delta, gamma)
+            (vpn, wpn), (ven, wen) = (a, ok) if is_pursuit else (ok, a)
+            nb = breaks[np.searchsorted(breaks, tn + 1e-12, side="right")]
+        else:
+            (vpn, wpn), (ven, wen) = cp, ce
+        k1n, ddx, ddy = derivative(yn, dx, dy, vpn, wpn, ven, wen)
+        rd1 = (dx * ddx + dy * ddy) / r1
+        if not fixed:
+            lam, jump = stiffness(w3, vpn, ven, r1)
         np.minimum(rmin_run, r1, out=rmin_run)
         np.maximum(rmax_run, r1, out=rmax_run)
         hit = r1 <= rc
-        brk = (r1 <= rmin) & ~hit
-        # a non-finite state (an integrator failure) ends the episode: diverged, never an
-        # index error on a NaN time
-        bad = ~(np.isfinite(yn).all(axis=1) & np.isfinite(tn) & np.isfinite(r1))
+        brk = None if is_pursuit else (r1 <= rmin) & ~hit  # no breach in pursuit
+        # a non-finite state (an integrator failure: a NaN step gives a NaN state too) ends
+        # the episode: diverged, never an index error on a NaN time
+        bad = ~(np.isfinite(yn).all(axis=0) & np.isfinite(r1))
         if bad.any():
             hit &= ~bad
-            brk &= ~bad
+            if brk is not None:
+                brk &= ~bad
             t_div[idx[bad]] = t[bad]
-        out = hit | brk | bad | (tn >= t_final - 1e-12)
+        event = hit if brk is None else hit | brk
+        out = event | bad | (tn >= t_final - 1e-12)
         if out.any():
-            j = np.flatnonzero(hit | brk)
+            j = np.flatnonzero(event)
             if j.size:
-                level = np.where(hit[j], rc, rmin)
+                hj = hit[j]
+                level = rc if brk is None else np.where(hj, rc, rmin)
                 s = _hermite_roots(rho[j], rdot[j], r1[j], rd1[j], h[j], level)
-                jc = j[hit[j]]
-                t_cap[idx[jc]] = t[jc] + h[jc] * s[hit[j]]
+                jc = j[hj]
+                t_cap[idx[jc]] = t[jc] + h[jc] * s[hj]
                 rmin_run[jc] = rc
-                breached[idx[j[brk[j]]]] = True
+                if brk is not None:
+                    breached[idx[j[brk[j]]]] = True
             o = np.flatnonzero(out)
-            y_end[idx[o]] = yn[o]
+            y_end[:, idx[o]] = yn[:, o]
             rmin_seen[idx[o]] = rmin_run[o]
             rmax_seen[idx[o]] = rmax_run[o]
-            keep = ~out
+            keep = np.flatnonzero(~out)
             idx = idx[keep]
-            y, k1, t, rho, rdot = yn[keep], k1n[keep], tn[keep], r1[keep], rd1[keep]
-            vp, ve = _take(vpn, keep), _take(ven, keep)
+            y, k1 = yn[:, keep], k1n[:, keep]
+            t, rho, rdot, nb = tn[keep], r1[keep], rd1[keep], nb[keep]
+            od, og = od[keep], og[keep]
+            if not fixed:
+                lam, jump = lam[keep], jump[keep]
             rmin_run, rmax_run = rmin_run[keep], rmax_run[keep]
+            if opp_all is not None:
+                opp = opp_all.take(idx)
         else:
-            y, k1, t, rho, rdot, vp, ve = yn, k1n, tn, r1, rd1, vpn, ven
-    f.off_d, f.off_g = OD, OG
-    rho_f, delta_f, gamma_f = f.errors(y_end)
-    final = np.stack([rho_f, delta_f, gamma_f], axis=1)
+            y, k1, t, rho, rdot = yn, k1n, tn, r1, rd1
+    rho_f = np.hypot(y_end[0] - y_end[3], y_end[1] - y_end[4])
+    lp = y_end[6] + np.pi
+    final = np.stack([rho_f, lp - y_end[5] + OD, lp - y_end[2] + OG], axis=1)
     return BatchResult(
         captured=~np.isnan(t_cap),
         capture_time=t_cap,
@@ -395,31 +475,32 @@ def simulate_batch(
 _RK4_STABLE = 2.0
 
 
-def _take(a, keep):
-    a = np.asarray(a)
-    return a[keep] if a.ndim else a
-
-
 def _hermite_roots(r0, d0, r1, d1, h, level):
-    """Fractions s in [0, 1] where the cubic Hermite interpolants of rho cross ``level``
-    (vectorised bisection, 50 halvings)."""
-
-    def p(s):
-        s2, s3 = s * s, s * s * s
-        return (
-            (2 * s3 - 3 * s2 + 1) * r0
-            + (s3 - 2 * s2 + s) * h * d0
-            + (-2 * s3 + 3 * s2) * r1
-            + (s3 - s2) * h * d1
-            - level
-        )
-
-    lo = np.zeros_like(r0)
-    hi = np.ones_like(r0)
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        pos = p(mid) > 0
-        lo = np.where(pos, mid, lo)
-        hi = np.where(pos, hi, mid)
-    s = 0.5 * (lo + hi)
-    return np.where(p(np.zeros_like(r0)) <= 0, 0.0, s)
+    """Fractions s in [0, 1] where the cubic Hermite interpolants of rho (values r0, r1 m,
+    rates d0, d1 m/s at the ends of steps of h s) cross ``level`` (m), from above (r0 >
+    level >= r1; 0 where r0 <= level already): Newton's method on the cubic, kept inside the
+    bracket where the sign changes (a bisection step when Newton would leave it), to
+    machine precision."""
+    a0, a1 = r0 - level, r1 - level
+    m0, m1 = h * d0, h * d1
+    # p(s) = a0 + m0 s + c2 s^2 + c3 s^3, p(0) = a0 > 0 >= p(1) = a1
+    c2 = 3.0 * (a1 - a0) - 2.0 * m0 - m1
+    c3 = 2.0 * (a0 - a1) + m0 + m1
+    lo = np.zeros_like(a0)
+    hi = np.ones_like(a0)
+    with np.errstate(all="ignore"):
+        s = np.clip(a0 / (a0 - a1), 0.0, 1.0)  # the secant's root
+        s = np.where(np.isfinite(s), s, 0.5)
+        for _ in range(100):
+            p = ((c3 * s + c2) * s + m0) * s + a0
+            pos = p > 0
+            lo = np.where(pos, s, lo)
+            hi = np.where(pos, hi, s)
+            sn = s - p / ((3.0 * c3 * s + 2.0 * c2) * s + m0)
+            sn = np.where((sn > lo) & (sn < hi), sn, 0.5 * (lo + hi))
+            sn = np.where(p == 0, s, sn)
+            done = np.abs(sn - s) <= 1e-15
+            s = sn
+            if done.all():
+                break
+    return np.where(a0 <= 0, 0.0, s)

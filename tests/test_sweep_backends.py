@@ -157,20 +157,20 @@ t_final = 5.0
 
 def test_a_non_finite_integrator_state_is_a_diverged_row_not_an_error(monkeypatch):
     """Whatever still goes wrong in the batch integrator is recorded as `diverged` with the
-    reason (here: a NaN injected into the closed loop's right-hand side)."""
-    from pe_mujoco import kinematic
+    reason (here: a NaN injected into the pursuit law's turn rate after t = 1 s)."""
+    from controllers.pursuit import PursuitLaw
     from pe_mujoco.sweep import Resolver, parse_spec
     from pe_mujoco.sweep.execute import _run_kinematic
 
     spec = parse_spec({"base": "pursuit-case2", "set": {"t_final": 2.0}})
     t = Resolver(spec)({"model": "kinematic", "seed": 0})
-    real = kinematic._ClosedLoop.commands
+    real = PursuitLaw.command
 
-    def nan_after_1s(self, tt, Y):
-        (vp, wp), (ve, we) = real(self, tt, Y)
-        return (vp, np.where(np.asarray(tt) > 1.0, np.nan, wp)), (ve, we)
+    def nan_after_1s(self, tt, rho, delta, gamma, opponent_speed=None):
+        v, w = real(self, tt, rho, delta, gamma, opponent_speed)
+        return v, np.where(np.asarray(tt) > 1.0, np.nan, w)
 
-    monkeypatch.setattr(kinematic._ClosedLoop, "commands", nan_after_1s)
+    monkeypatch.setattr(PursuitLaw, "command", nan_after_1s)
     (row,) = _run_kinematic([t])
     assert row["status"] == "diverged" and "non-finite state after t = 0.9" in row["message"]
 
