@@ -5,14 +5,18 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pe_mujoco.cli import main
 from pe_mujoco.metrics import PHYSICAL_METRICS
 from pe_mujoco.runs import run_model
 from pe_mujoco.sweep import load_spec, read_results, resolve, run_sweep
 from pe_mujoco.trajectory import Trajectory
+
+REPO = Path(__file__).resolve().parents[1]
 
 #: Three laws from favourable and unfavourable headings (the half-global law outside its
 #: domain), with seeded pose noise and actuation latency on.
@@ -79,3 +83,24 @@ def test_mujoco_sweep_rows_replay_with_run(tmp_path, capsys):
     assert _same(cols["capture_time"][j], s["capture_time"])
     assert (cols["min_range"][j], cols["delta_end"][j]) == (s["min_range"], traj.delta[-1])
     assert cols["peak_wheel_torque_nm"][j] == s["peak_wheel_torque_nm"]
+
+
+@pytest.mark.slow
+def test_globality_rows_that_differed_replay_exactly():
+    """The half-global globality episodes whose batched rows differed from the serial run
+    before the batch ran the serial controller (40 s each: two changed outcome, one capture
+    time moved by 0.87 s) now replay to the bit."""
+    from pe_mujoco.sweep import execute
+
+    spec = load_spec(REPO / "experiments" / "studies" / "globality.toml")
+    picked = {("-2*pi/3", "-5*pi/6"), ("-2*pi/3", "-2*pi/3"), ("-5*pi/6", "-5*pi/6")}
+    tasks = [t for p, t in resolve(spec) if t.model == "mujoco" and p["law.kind"] == "half-global"
+             and (p["ic.delta0"], p["ic.gamma0"]) in picked]  # fmt: skip
+    assert len(tasks) == 3
+    rows = dict(execute.run_task(("mujoco", tasks, 1)))  # the sweep's batched worker
+    for t in tasks:
+        r = rows[t.episode_id]
+        traj, s = run_model(t.scenario, "mujoco", seed=t.seed)
+        assert r["status"] == s["status"]
+        assert _same(r["event_time"] if r["captured"] else math.nan, s["capture_time"])
+        assert (r["min_range"], r["final_delta"]) == (s["min_range"], traj.delta[-1])
