@@ -165,6 +165,24 @@ class _Controller:
         return out, ca.saturated or co.saturated
 
 
+#: Compiled scenes kept per process, by model_key (a worker's next task reuses its model):
+#: everything a config changes beyond its model_key is given per simulation
+#: (:func:`_expand_model_fields`), and ``mujoco.batch.Batch`` runs on a copy of the model.
+_SCENES: dict[tuple, tuple] = {}
+_SCENES_KEPT = 4
+
+
+def _scene(config: MujocoConfig) -> ScenePhysics:
+    """The ScenePhysics of ``config``'s model_key, compiled once per process (building
+    the dm_control scene costs ~0.1 s, a tenth of a worker's 8-episode task)."""
+    key = model_key(config)
+    if key not in _SCENES:
+        if len(_SCENES) >= _SCENES_KEPT:
+            _SCENES.pop(next(iter(_SCENES)))
+        _SCENES[key] = build_physics(config)  # (dm_control Physics: owns the model, sp)
+    return _SCENES[key][1]
+
+
 def _lateral(q, v, a, dv):
     w, x, y, z = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
     vx, vy, vz = v[:, dv], v[:, dv + 1], v[:, dv + 2]
@@ -207,7 +225,7 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     t_wall0 = time.perf_counter()
     n = len(episodes)
     cfgs = [e.config for e in episodes]
-    dm_physics, sp = build_physics(cfgs[0])
+    sp = _scene(cfgs[0])
     m = sp.model
     plans = [build_plan(e.scenario, e.config, e.seed, sp.timestep) for e in episodes]
     dt_c = plans[0].control_dt
@@ -385,7 +403,6 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     for h in hooks:
         for row, extra in zip(out, h.finish(n_samples), strict=True):
             row.update(extra)
-    del dm_physics
     return out
 
 

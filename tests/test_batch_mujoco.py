@@ -149,7 +149,8 @@ _OPPONENT = {
 }
 _NOISY = {"mujoco.pose_noise_m": 0.02, "mujoco.heading_noise_rad": 0.02, "mujoco.latency_steps": 2}
 #: (base, law, opponent, overrides): every law in every role, every opponent, and the options
-#: that reach the controller (noise, latency, measured speed, rate limits, policies, IK scale).
+#: that reach the controller (noise, latency, measured speed, rate limits, policies, IK scale)
+#: or the model fields each simulation of a batch gets its own of (friction, servo, limits).
 _CASES = [
     ("pursuit-case2", "global", "sinusoids", _NOISY),
     ("pursuit-case2", "half-global", "tanh-los", {**_NOISY, "evader.y": -3.0,
@@ -159,7 +160,10 @@ _CASES = [
                                                "mujoco.saturation_policy": "steer-first"}),
     ("pursuit-case2", "pure-pursuit", "constant", {"mujoco.max_linear_acceleration": 1.0,
                                                    "mujoco.max_angular_jerk": 30.0,
-                                                   "mujoco.hold_compensation": False}),
+                                                   "mujoco.hold_compensation": False,
+                                                   "mujoco.motor_kv": 12.0,
+                                                   "mujoco.torque_limit_nm": 4.0,
+                                                   "mujoco.wheel_speed_limit_rad_s": 18.0}),
     ("pursuit-case2", "global", "random", {**_NOISY, "mujoco.measured_opponent_speed": True,
                                            "mujoco.floor_friction": 0.3}),
     ("evasion-case1", "global", "tanh-los", {**_NOISY, "mujoco.saturation_policy": "clip"}),
@@ -208,3 +212,18 @@ def test_every_law_and_opponent_batched_is_the_serial_run_to_the_bit():
             assert (np.cos(tr.gamma) <= 0.0).any()
         np.testing.assert_array_equal(np.array(hook.rows[i]), np.array(rec.rows), err_msg=_CASES[i])
         _assert_row_is_serial_run(r, tr)
+
+
+def test_a_kept_scene_gives_the_run_of_a_freshly_built_one():
+    """run_batch keeps each process's compiled scene by model_key: an episode run on the
+    scene another config compiled is still its serial run (every config value beyond the
+    model_key is given per simulation)."""
+    short = {"capture_radius": 0.1, "t_final": 1.5, "evader.y": -3.0}
+    b = get_scenario("pursuit-case2", short)
+    a = get_scenario("pursuit-case2", {**short, "mujoco.floor_friction": 0.4,
+                                       "mujoco.motor_kv": 12.0, "mujoco.torque_limit_nm": 5.0,
+                                       "mujoco.wheel_speed_limit_rad_s": 15.0})  # fmt: skip
+    assert model_key(a.mujoco) == model_key(b.mujoco)
+    run_batch([BatchEpisode(b)])  # compiles b's scene and keeps it
+    (ra,) = run_batch([BatchEpisode(a)])  # runs on b's scene
+    _assert_row_is_serial_run(ra, Episode(a).run())
