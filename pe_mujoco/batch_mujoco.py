@@ -183,10 +183,81 @@ def _scene(config: MujocoConfig) -> ScenePhysics:
     return _SCENES[key][1]
 
 
-def _lateral(q, v, a, dv):
-    w, x, y, z = q[:, a + 3], q[:, a + 4], q[:, a + 5], q[:, a + 6]
-    vx, vy, vz = v[:, dv], v[:, dv + 1], v[:, dv + 2]
-    return 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
+class _PhysicalMetrics:
+    """:data:`pe_mujoco.metrics.PHYSICAL_METRICS` of every episode of a batch, online.
+
+    :meth:`record` buffers one control sample's columns (freejoint quaternion and linear
+    velocity, wheel set points and speeds, the saturation flags); every ``chunk`` samples
+    (and in :meth:`results`) the buffer is reduced at once: a few numpy calls per chunk
+    instead of per sample. The series are mujoco_sim's ``extra`` ones, with the same
+    arithmetic: each axle's lateral slip (m/s, the chassis y axis dotted with the linear
+    velocity), the wheel torque at the start of each hold (kv times the speed error, clipped
+    to the torque limit, N m) and the saturation flag; peaks and fractions over the samples.
+    """
+
+    def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64) -> None:
+        robots = (sp.pursuer, sp.evader)
+        n = len(kv)
+        self.qcols = np.array([r.qpos + j for r in robots for j in range(3, 7)], np.intp)
+        self.vcols = np.array([r.qvel + j for r in robots for j in range(3)], np.intp)
+        self.wcols = np.concatenate([r.wheel_qvel for r in robots])
+        self.acols = np.concatenate([r.actuators for r in robots])
+        self.kv, self.tau_max = np.asarray(kv)[:, None], np.asarray(tau_max)[:, None]
+        self.Q = np.zeros((chunk, n, 8))
+        self.V = np.zeros((chunk, n, 6))
+        self.W = np.zeros((chunk, n, 4))
+        self.C = np.zeros((chunk, n, 4))
+        self.sat = np.zeros((chunk, n), dtype=bool)
+        self.sampled = np.zeros((chunk, n), dtype=bool)
+        self.j = 0
+        self.acc = {name: np.zeros(n) for name in PHYSICAL_METRICS}
+
+    def record(self, qpos, qvel, ctrl, sampled, running, saturated) -> None:
+        """One control sample: the state, the set points just written, the indices of the
+        episodes sampled (the last sample included) and running, and running's flags."""
+        j = self.j
+        np.take(qpos, self.qcols, axis=1, out=self.Q[j])
+        np.take(qvel, self.vcols, axis=1, out=self.V[j])
+        np.take(qvel, self.wcols, axis=1, out=self.W[j])
+        np.take(ctrl, self.acols, axis=1, out=self.C[j])
+        self.sampled[j, sampled] = True
+        self.sat[j, running] = saturated
+        self.j = j + 1
+        if self.j == len(self.Q):
+            self._flush()
+
+    def _flush(self) -> None:
+        k = self.j
+        if k == 0:
+            return
+        Q = self.Q[:k].reshape(k, -1, 2, 4)
+        V = self.V[:k].reshape(k, -1, 2, 3)
+        w, x, y, z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
+        vx, vy, vz = V[..., 0], V[..., 1], V[..., 2]
+        lat = 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
+        tau = np.clip(self.kv * (self.C[:k] - self.W[:k]), -self.tau_max, self.tau_max)
+        series = {"lateral_slip_m_s": np.abs(lat).max(-1), "saturated": self.sat[:k],
+                  "wheel_torque_nm": np.abs(tau).max(-1)}  # fmt: skip
+        m = self.sampled[:k]
+        for name, mt in PHYSICAL_METRICS.items():
+            x = series[mt.series]
+            if mt.reduce == "peak_abs":
+                peak = np.where(m, np.abs(x), 0.0).max(axis=0)
+                self.acc[name] = np.maximum(self.acc[name], peak)
+            else:
+                self.acc[name] = self.acc[name] + ((x > 0) & m).sum(axis=0)
+        self.sampled[:k] = False
+        self.sat[:k] = False
+        self.j = 0
+
+    def results(self, n_samples) -> dict[str, np.ndarray]:
+        """{metric: (nsim,) value}: peaks, and fractions of each episode's samples."""
+        self._flush()
+        out = {}
+        for name, mt in PHYSICAL_METRICS.items():
+            v = self.acc[name]
+            out[name] = v / np.maximum(1, n_samples) if mt.reduce == "fraction" else v
+        return out
 
 
 def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoConfig]) -> None:
@@ -236,14 +307,13 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     warning = batch.warning
 
     P, E = sp.pursuer, sp.evader
-    kv = np.array([c.motor_kv for c in cfgs])
-    tau_max = np.array([c.torque_limit_nm for c in cfgs])
 
     # --- the plans' start states; each episode's controller as the serial kernel's
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
     monitor = PlausibilityMonitor(m, nsim=n)  # every physics step, from sensor histories
+    physical = _PhysicalMetrics(sp, [c.motor_kv for c in cfgs], [c.torque_limit_nm for c in cfgs])
     history = batch.bind("history")
     stepped = np.zeros(n, dtype=bool)
     for h in hooks:
@@ -253,23 +323,19 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     act_cols = np.concatenate([P.actuators, E.actuators])
     measured = any(p.measured_opponent_speed for p in plans)
 
-    # --- metrics accumulated online
+    # --- per episode: end, sampled figures (Python floats, as the serial kernel's logs)
     status: list[str | None] = [None] * n
     message = [""] * n
-    t_event = np.full(n, np.nan)
-    end_time = np.zeros(n)
-    rho_min_seen = np.full(n, np.inf)
-    rho_max_seen = np.full(n, -np.inf)
-    final = np.full((n, 3), np.nan)
-    acc = {name: np.zeros(n) for name in PHYSICAL_METRICS}  # online reductions
-    n_samples = np.zeros(n, dtype=np.intp)
-    active = np.ones(n, dtype=bool)
+    t_event = [math.nan] * n
+    end_time = [0.0] * n
+    rho_min_seen = [math.inf] * n
+    rho_max_seen = [-math.inf] * n
+    final = [(math.nan, math.nan, math.nan)] * n
+    n_samples = [0] * n
     rho_prev = [0.0] * n
-    polar = [None] * n  # (rho, delta, gamma) of the current sample
-    sat = np.zeros(n, dtype=bool)
-    wq_p = np.concatenate([P.wheel_qvel, E.wheel_qvel])
+    active = list(range(n))
     touch = [_BatchTouch(batch, i, P.chassis_geom, E.chassis_geom) for i in range(n)]
-    bad_warnings = list(rules.DIVERGENCE_WARNINGS)
+    bad_warnings = np.array(rules.DIVERGENCE_WARNINGS, dtype=np.intp)
     pa, ea = int(P.qpos), int(E.qpos)
     atan2, isfinite = math.atan2, math.isfinite
     end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
@@ -277,14 +343,13 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     k = 0
     while True:
         t = k * dt_c
-        ai = np.flatnonzero(active)
         Q = qpos.tolist()
         V = qvel.tolist() if measured else None
-        bad = (warning[:, bad_warnings, 1] > 0).any(axis=1).tolist()
-        running, out, sampled = [], [], []
+        bad = warning[:, bad_warnings, 1].any(axis=1).tolist()  # counters, >= 0
+        running, out, sat, sampled = [], [], [], []
         # --- per episode, the serial kernel's step (rules.end_status on the true sample,
         # then the controller on the measured one): Python floats, the math module
-        for i in ai.tolist():
+        for i in active:
             q = Q[i]
             w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
             thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -295,59 +360,42 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
             rho, delta, gamma = c.polar(xp, yp, thp, xe, ye, the)
             finite = isfinite(rho + gamma)
             st = end_status(c.plan, k, rho, bad[i] or not finite, touch[i])
-            if st is None:
-                polar[i] = (rho, delta, gamma)
-                cmd, sat_i = c.command(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
-                                       V[i] if measured else None)  # fmt: skip
-                running.append(i)
-                sampled.append(i)
-                out.append(cmd)
-                sat[i] = sat_i
-                rho_prev[i] = rho
-                continue
-            status[i] = st
-            end_time[i] = t
-            active[i] = False
             if st == DIVERGED:  # MuJoCo's reset state: not a sample of this run
+                status[i], end_time[i] = st, t
                 message[i] = rules.divergence_message(finite, warning[i, bad_warnings, 1])
                 continue
-            polar[i] = (rho, delta, gamma)
             sampled.append(i)
+            n_samples[i] += 1
+            if rho < rho_min_seen[i]:
+                rho_min_seen[i] = rho
+            if rho > rho_max_seen[i]:
+                rho_max_seen[i] = rho
+            final[i] = (rho, delta, gamma)
+            if st is None:
+                cmd, saturated = c.command(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
+                                           V[i] if measured else None)  # fmt: skip
+                running.append(i)
+                out.append(cmd)
+                sat.append(saturated)
+                rho_prev[i] = rho
+                continue
+            status[i], end_time[i] = st, t
             te = event_time(c.plan, st, k, rho_prev[i], rho)
-            t_event[i] = np.nan if te is None else te
-        # --- sampled metrics (every episode sampled at k, the last sample included)
-        ai = np.array(sampled, dtype=np.intp)
-        if ai.size:
-            pol = np.array([polar[i] for i in sampled])
-            n_samples[ai] += 1
-            rho_min_seen[ai] = np.minimum(rho_min_seen[ai], pol[:, 0])
-            rho_max_seen[ai] = np.maximum(rho_max_seen[ai], pol[:, 0])
-            final[ai] = pol
-        ri = np.array(running, dtype=np.intp)
-        if ri.size:
-            ctrl[ri[:, None], act_cols] = out
-        if ai.size:
-            q, v = qpos, qvel
-            slip = np.maximum(
-                np.abs(_lateral(q, v, P.qpos, P.qvel)), np.abs(_lateral(q, v, E.qpos, E.qvel))
-            )
-            sat_any = np.zeros(n, dtype=bool)
-            sat_any[ri] = sat[ri]
-            tau = np.abs(np.clip(kv[:, None] * (ctrl[:, act_cols] - v[:, wq_p]),
-                                 -tau_max[:, None], tau_max[:, None]))  # fmt: skip
-            series = {"lateral_slip_m_s": slip, "saturated": sat_any, "wheel_torque_nm": tau.max(1)}
-            for name, mt in PHYSICAL_METRICS.items():  # pe_mujoco.metrics' reductions, online
-                x = series[mt.series][ai]
-                if mt.reduce == "peak_abs":
-                    acc[name][ai] = np.maximum(acc[name][ai], np.abs(x))
-                else:
-                    acc[name][ai] += x > 0
-            for h in hooks:
-                h.control_step(k, batch, ai)
-        if ri.size == 0:
+            t_event[i] = math.nan if te is None else te
+        if running:
+            ctrl[np.array(running)[:, None], act_cols] = out
+        if sampled:
+            physical.record(qpos, qvel, ctrl, sampled, running, sat)
+            if hooks:
+                ai = np.array(sampled, dtype=np.intp)
+                for h in hooks:
+                    h.control_step(k, batch, ai)
+        if not running:
             break
+        ri = np.array(running, dtype=np.intp)
         stepped[:] = False
         stepped[ri] = True
+        active = running
         try:
             if phys_hooks:
                 for _ in range(nsub):
@@ -357,18 +405,21 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
             else:
                 batch.step(ids=ri, nstep=nsub)
         except SimulationError as err:
-            for i in err.ids:
+            failed = {int(i) for i in err.ids}
+            for i in failed:
                 status[i] = rules.ERROR
-                message[i] = batch.error(int(i)) or str(err)
+                message[i] = batch.error(i) or str(err)
                 end_time[i] = t
-                active[i] = False
                 stepped[i] = False
+            active = [i for i in running if i not in failed]
         monitor.record(history, stepped)
         k += 1
 
     wall = time.perf_counter() - t_wall0
+    n_samples = np.array(n_samples, dtype=np.intp)
     share = n_samples / max(1, int(n_samples.sum()))
     plausibility = monitor.results()
+    figures = physical.results(n_samples)
     out = []
     for i in range(n):
         warn = {
@@ -386,15 +437,10 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 "end_time": float(end_time[i]),
                 "min_range": float(rho_min_seen[i]) if n_samples[i] else math.nan,
                 "max_range": float(rho_max_seen[i]) if n_samples[i] else math.nan,
-                "final_rho": float(final[i, 0]),
-                "final_delta": float(final[i, 1]),
-                "final_gamma": float(final[i, 2]),
-                **{
-                    name: float(
-                        acc[name][i] / (max(1, n_samples[i]) if mt.reduce == "fraction" else 1)
-                    )
-                    for name, mt in PHYSICAL_METRICS.items()
-                },
+                "final_rho": float(final[i][0]),
+                "final_delta": float(final[i][1]),
+                "final_gamma": float(final[i][2]),
+                **{name: float(v[i]) for name, v in figures.items()},
                 "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
                 "wall_time_s": float(wall * share[i]),
                 **plausibility[i],
