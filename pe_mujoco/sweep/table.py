@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import operator
 import os
 import time
 from collections.abc import Iterable
@@ -29,7 +30,10 @@ class ResultsTable:
         # pyarrow formats the rows (see _csv_rows); its one-off import and the set-up of its
         # first CSV write (~0.8 s together on this machine) are paid here, once per sweep, not
         # counted in write_seconds, which measures what writing rows costs.
-        _csv_rows([{"episode_id": ""}], columns)
+        # (each column kind has its own first-call set-up in pyarrow: warm the float, bool,
+        # int and string paths)
+        kinds = (0.0, True, 0, "")
+        _csv_rows([{c: kinds[i % 4] for i, c in enumerate(columns)}], columns)
 
         if self.path.exists() and not os.access(self.path, os.W_OK):
             raise ScenarioError(
@@ -93,12 +97,18 @@ def _csv_rows(rows: list[dict[str, Any]], columns: list[str]) -> str:
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
+    try:  # column by column through one transpose (each row has every column)
+        by_column = list(zip(*map(operator.itemgetter(*columns), rows), strict=True))
+    except KeyError:  # a row without some column: "" there
+        by_column = [[r.get(c, "") for r in rows] for c in columns]
+    if not rows:
+        by_column = [[] for _ in columns]
     arrays = []
-    for c in columns:
-        vals = [r.get(c, "") for r in rows]
-        kinds = {type(v) for v in vals}
-        if kinds == {float}:
-            arrays.append(pa.array(vals, type=pa.float64(), from_pandas=True))
+    for vals in map(list, by_column):
+        kinds = set(map(type, vals))
+        if kinds == {float}:  # NaN as null: a mask is cheaper than from_pandas's scan
+            x = np.array(vals, dtype=float)
+            arrays.append(pa.array(x, mask=np.isnan(x)))
         elif kinds == {bool}:
             arrays.append(pa.array(vals, type=pa.bool_()))
         elif kinds == {int}:
