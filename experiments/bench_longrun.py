@@ -65,6 +65,12 @@ def child(t_final: float, case: str, in_memory: bool) -> dict:
         tr.save(Path(tmp) / "trajectory.npz")
         peak_save = _peak_mb()
         npz = (Path(tmp) / "trajectory.npz").stat().st_size
+        # then summary.json's figures, computed on the memory-mapped series (their pages
+        # count in the resident memory while read: file-backed, the kernel may drop them)
+        from pe_mujoco.summary import summarize
+
+        summarize(sc, tr, "mujoco"), mujoco_sim.physical_summary(tr)
+        peak_summary = _peak_mb()
     return {
         "t_final": t_final,
         "samples": int(tr.t.size),
@@ -73,6 +79,7 @@ def child(t_final: float, case: str, in_memory: bool) -> dict:
         "base_mb": base,
         "peak_sim_mb": peak_sim,
         "peak_save_mb": peak_save,
+        "peak_summary_mb": peak_summary,
         "npz_bytes": npz,
         "streamed": log is not None and isinstance(tr.rho, __import__("numpy").memmap),
     }
@@ -112,7 +119,8 @@ def main(argv=None) -> list[dict]:
             f"status {r['status']}; before {r['base_mb']:.0f} MB, peak {r['peak_sim_mb']:.0f} "
             f"MB after the run, {r['peak_save_mb']:.0f} MB after trajectory.npz "
             f"({r['npz_bytes'] / 2**20:.0f} MB): +{grow:.0f} MB, bound "
-            f"{r['bound_mb']:.0f} MB: {verdict}"
+            f"{r['bound_mb']:.0f} MB: {verdict}; then summary.json's figures on the "
+            f"memory-mapped series: peak {r['peak_summary_mb']:.0f} MB (not bounded)"
         )
         rows.append(r)
     return rows

@@ -10,6 +10,8 @@ Status vocabulary (:data:`STATUSES`):
                     model default, both robots at the origin, which would read rho = 0 as a
                     capture) or the sampled state is not finite
     error           the physics step raised (batched runs; the message is recorded)
+    interrupted     Ctrl-C ended a serial run (``pe-mujoco run``): the samples before it
+                    are kept (:data:`INTERRUPTED`, not in :data:`STATUSES`: never a sweep row)
 
 The checks run on the true (not the measured) state at each control sample k, in one order
 (:func:`end_status`): diverged, captured, safety_breach, contact, time_limit. Capture and
