@@ -186,14 +186,21 @@ def test_run_refuses_1e7_seconds_in_one_line_without_long(tmp_path, capsys):
 
 
 def test_run_streams_a_long_run_and_removes_its_log_folder(tmp_path, monkeypatch):
+    from pe_mujoco import runs
+    from pe_mujoco.recording import read_recording
+
     monkeypatch.setattr(mujoco_sim, "SPILL_SAMPLES", 300)
     monkeypatch.setattr(mujoco_sim, "LOG_CHUNK", 128)
+    monkeypatch.setattr(runs, "FIGURE_SAMPLES", 200)  # figure and recording decimated
     out = tmp_path / "o"
-    assert main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=8",
-                 "--out", str(out)]) == 0  # fmt: skip
-    tr = Trajectory.load(out / "trajectory.npz")
-    assert len(tr.t) == 801 and tr.status == "time_limit"
-    assert not (out / ".trajectory-log").exists()
+    assert main(["run", "evasion-case1", "--model", "both", "--set", "t_final=8", "--out",
+                 str(out), "--plot", "--rrd", str(tmp_path / "r.rrd")]) == 0  # fmt: skip
+    tr = Trajectory.load(out / "mujoco" / "trajectory.npz")
+    assert len(tr.t) == 801 and tr.status == "time_limit"  # every sample kept
+    assert not (out / "mujoco" / ".trajectory-log").exists()
+    assert (out / "figure.png").stat().st_size > 0
+    rho = read_recording(tmp_path / "r.rrd", "/plots/range/mujoco")["/plots/range/mujoco"]
+    assert len(rho["sim_time"]) <= 200 and rho["sim_time"][-1] == pytest.approx(8.0)
 
 
 def test_decimated_keeps_the_ends_and_at_most_the_samples():
