@@ -199,3 +199,25 @@ def test_progress_moves_as_episodes_of_a_mujoco_batch_finish(workers):
     assert sorted(m["end_time"] for _, m in res) == pytest.approx([0.2, 0.4, 0.8])
     assert [n for n in before if n] == [1, 2]  # inside the task, as each finished
     assert heard[-1] == 0  # nothing in flight once the result is out
+
+
+def test_the_sweep_bar_moves_per_episode_and_never_steps_back(tmp_path, capsys):
+    """Three MuJoCo tasks of two episodes each on two workers: the bar shows counts
+    from 0 to 6 in order (per episode, not per task), never a smaller one after a larger."""
+    import re
+
+    from pe_mujoco.sweep import parse_spec
+
+    spec = parse_spec(
+        {
+            "name": "bar",
+            "base": "pursuit-case2",
+            "models": ["mujoco"],
+            "set": {"capture_radius": 0.1},
+            "grid": {"t_final": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]},
+        }
+    )
+    run_sweep(spec, tmp_path / "o", workers=2, progress=True)
+    shown = [int(n) for n in re.findall(r"\| *(\d+)/6 ", capsys.readouterr().err)]
+    assert shown == sorted(shown) and shown[-1] == 6, shown
+    assert len(set(shown)) >= 5, shown  # more than the two per-task steps

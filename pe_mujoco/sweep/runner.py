@@ -185,9 +185,12 @@ def run_sweep(
         in_flight = [0]  # episodes finished inside the tasks still running
 
         def in_task(n: int) -> None:
+            # heard just before a finished task's rows arrive (without that task's share):
+            # the bar never steps back; the rows then make it exact
             in_flight[0] = n
-            bar.n = n_run + n
-            bar.refresh()
+            if n_run + n > bar.n:
+                bar.n = n_run + n
+                bar.refresh()
 
         results = (
             _ray_results(task_stream(), address, workers)
