@@ -49,6 +49,7 @@ from pe_mujoco.config import (  # noqa: F401 - re-exported
 from pe_mujoco.episode import rules
 from pe_mujoco.episode.plan import PLAN_BLOCK, build_plan
 from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
+from pe_mujoco.errors import UserError
 from pe_mujoco.metrics import PHYSICAL_METRICS, reduce_series
 from pe_mujoco.plausibility import PlausibilityHook, figures_of
 from pe_mujoco.trajectory import Trajectory
@@ -264,6 +265,7 @@ class Episode:
                 else:
                     traj.meta.setdefault("hooks", {})[key] = value
         if spill is not None:
+            spill.close()  # the series stay memory-mapped
             traj.meta["log_dir"] = str(spill.folder)
         return traj
 
@@ -455,35 +457,54 @@ class LogSpill:
     def append(self, name: str, values: np.ndarray) -> None:
         """Append rows to one series (a hook's series: committed at once)."""
         values = np.ascontiguousarray(values, dtype=float)
-        self._file(name, values.shape[1:]).write(values.tobytes())
+        try:
+            self._file(name, values.shape[1:]).write(values.tobytes())
+        except OSError as e:
+            raise self._error(e) from None
         self._rows[name] += len(values)
 
     def write(self, block: dict[str, np.ndarray]) -> None:
         """Append one block of rows to each of its series, committed together."""
-        for name, values in block.items():
-            values = np.ascontiguousarray(values, dtype=float)
-            if name not in self._files:
-                self._blocks.append(name)
-            f = self._file(name, values.shape[1:])
-            f.seek(self._rows[name] * 8 * math.prod(self._tail[name]))
-            f.truncate()
-            f.write(values.tobytes())
+        try:
+            for name, values in block.items():
+                values = np.ascontiguousarray(values, dtype=float)
+                if name not in self._files:
+                    self._blocks.append(name)
+                f = self._file(name, values.shape[1:])
+                f.seek(self._rows[name] * 8 * math.prod(self._tail[name]))
+                f.truncate()
+                f.write(values.tobytes())
+        except OSError as e:
+            raise self._error(e) from None
         for name, values in block.items():
             self._rows[name] += len(values)
+
+    def _error(self, e: OSError) -> UserError:
+        """A failed write (a full disk): one line naming the folder and how far it got."""
+        done = min((self._rows[n] for n in self._blocks if n in self._rows), default=0)
+        return UserError(f"cannot write the run's streamed logs to {str(self.folder)!r} "
+                         f"after {done:,} control samples: {e.strerror or e}; free disk "
+                         "space or shorten t_final")  # fmt: skip
 
     def series(self, name: str, n: int, fill: float = math.nan) -> np.ndarray:
         """Series ``name`` as n rows (memory-mapped; padded with ``fill`` when shorter)."""
         f = self._files[name]
         if self._rows[name] < n:
             self.append(name, np.full((n - self._rows[name], *self._tail[name]), fill))
-        f.flush()
+        self._flush(f)
         return np.memmap(f.name, dtype=float, mode="r", shape=(n, *self._tail[name]))
+
+    def _flush(self, f) -> None:
+        try:
+            f.flush()
+        except OSError as e:
+            raise self._error(e) from None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every series written by :meth:`write`, memory-mapped, at their committed rows."""
         out = {}
         for name in self._blocks:
-            self._files[name].flush()
+            self._flush(self._files[name])
             shape = (self._rows[name], *self._tail[name])
             out[name] = np.memmap(self._files[name].name, dtype=float, mode="r", shape=shape)
         return out

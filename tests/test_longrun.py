@@ -4,7 +4,11 @@ memory of a streamed run flat in t_final."""
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import signal
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -18,6 +22,7 @@ from pe_mujoco.cli import main
 from pe_mujoco.episode import build_plan, rules
 from pe_mujoco.episode import plan as plan_mod
 from pe_mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.errors import UserError
 from pe_mujoco.scenarios import get_scenario
 from pe_mujoco.trajectory import _SERIES, Trajectory
 
@@ -174,6 +179,15 @@ def test_ctrl_c_keeps_the_samples_computed(tmp_path, small_chunks, streamed):
     _same(tr, ref, 1000)
 
 
+def test_a_full_disk_is_one_line_naming_the_folder(tmp_path, small_chunks):
+    log = tmp_path / "log"
+    log.mkdir()
+    (log / "rho.f64").symlink_to("/dev/full")  # every write: ENOSPC
+    with pytest.raises(UserError, match=r"cannot write the run's streamed logs to .*log.* "
+                       r"after [\d,]+ control samples: .+; free disk space"):  # fmt: skip
+        mujoco_sim.simulate_mujoco(get_scenario("evasion-case1", {"t_final": 5.0}), log_dir=log)
+
+
 def test_run_refuses_1e7_seconds_in_one_line_without_long(tmp_path, capsys):
     t0 = time.perf_counter()
     rc = main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=1e7",
@@ -227,3 +241,30 @@ def test_streamed_run_memory_is_flat_in_t_final():
         assert r["peak_save_mb"] - r["base_mb"] <= bench_longrun.BOUND_MB, r
     growth = [r["peak_save_mb"] - r["base_mb"] for r in rows]
     assert math.isclose(growth[0], growth[1], abs_tol=10.0), growth
+
+
+@pytest.mark.slow
+def test_sigint_to_pe_mujoco_run_keeps_what_was_computed(tmp_path):
+    """A real Ctrl-C (SIGINT) to ``pe-mujoco run`` once its logs stream (~15 s): exit 130,
+    trajectory.npz and summary.json with status interrupted, the log folder removed."""
+    out = tmp_path / "o"
+    repo = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": repo, "MUJOCO_GL": "egl"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pe_mujoco.cli", "run", "evasion-case1", "--model", "mujoco",
+         "--set", "t_final=5000", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    rho = out / ".trajectory-log" / "rho.f64"
+    deadline = time.time() + 180
+    while time.time() < deadline and not (rho.exists() and rho.stat().st_size > 0):
+        time.sleep(0.2)
+    assert rho.exists(), "the run never streamed its first chunk"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    tr = Trajectory.load(out / "trajectory.npz")
+    assert tr.status == rules.INTERRUPTED and len(tr.t) >= mujoco_sim.LOG_CHUNK
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+    assert f"the {len(tr.t):,} samples computed are in" in err
+    assert not (out / ".trajectory-log").exists()
