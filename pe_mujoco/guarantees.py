@@ -606,7 +606,12 @@ def _static_applies(scenario: Scenario) -> bool | None:
 class StreamingVerdicts:
     """Signal verdicts of N episodes that share gains (a kinematic sweep batch), updated step
     by step from ``simulate_batch``'s observer: running worst margin, its time and the first
-    violation, without keeping the series. Same comparisons as controllers.verdicts."""
+    violation, without keeping the series. Same comparisons as controllers.verdicts.
+
+    The running state (worst margin, its time, first violation: three rows per guarantee)
+    and the per-episode bounds are (rows, N) arrays; while the observer's ``idx`` stays the
+    same array (simulate_batch passes the same one until an episode ends) they are worked on
+    compacted over it, written back in one scatter when it changes and before results()."""
 
     def __init__(self, scenarios: list[Scenario]) -> None:
         from controllers.verdicts import NUMERIC_TOL
@@ -619,117 +624,135 @@ class StreamingVerdicts:
         self.ok = all(b is not None for b in bs)
         if not self.ok:
             return
-        b0 = bs[0]
+        b0 = self.b0 = bs[0]
         n = len(scenarios)
         self.names = [g for g in GUARANTEES[self.role] if g != "capture_by_T2"]
-        self.m = {g: np.full(n, np.inf) for g in self.names}
-        self.tw = {g: np.full(n, np.nan) for g in self.names}
-        self.tf = {g: np.full(n, np.nan) for g in self.names}
+        self.row = {g: i for i, g in enumerate(self.names)}
+        G = len(self.names)
+        self.state = np.full((3 * G, n), np.nan)  # worst margin, its time, first violation
+        self.state[:G] = np.inf
         self.vmin, self.vmax = b0.speed_min, b0.speed_max
         if self.role == "pursuit":
-            self.rho0 = np.array([b.rho0 for b in bs])
-            self.gt0 = np.array([b.gamma_tilde0 for b in bs])
-            self.T1 = np.array([np.nan if b.T1 is None else b.T1 for b in bs])
-            self.T2 = np.array([np.nan if b.T2 is None else b.T2 for b in bs])
-            self.mr = np.array([b.max_range for b in bs])
-            self.mgt = np.array(
-                [np.inf if b.max_gamma_tilde is None else b.max_gamma_tilde for b in bs]
-            )
-            self.b0 = b0
+            rho0 = np.array([b.rho0 for b in bs])
+            T1 = np.array([np.nan if b.T1 is None else b.T1 for b in bs])
+            L = (3.0 + 2.0 * b0.epsilon) * b0.evader_speed
+            self.const = np.stack([
+                T1,
+                np.array([np.nan if b.T2 is None else b.T2 for b in bs]),
+                rho0,
+                rho0 + L * T1,  # the majorant's value at T1
+                np.array([b.max_range for b in bs]),
+                np.array([b.gamma_tilde0 for b in bs]),
+                np.array([np.inf if b.max_gamma_tilde is None else b.max_gamma_tilde
+                          for b in bs]),
+            ])  # fmt: skip
         else:
-            self.rl = np.array([np.nan if b.r_lower is None else b.r_lower for b in bs])
-            self.Te = np.array([np.nan if b.T_eta is None else b.T_eta for b in bs])
-            self.b0 = b0
+            self.const = np.stack([
+                np.array([np.nan if b.r_lower is None else b.r_lower for b in bs]),
+                np.array([np.nan if b.T_eta is None else b.T_eta for b in bs]),
+            ])  # fmt: skip
+        self._idx = None
 
     @staticmethod
     def _bounds(s: Scenario):
         return theorem_bounds(s)
 
-    # The running worst margin, its time and the first violation of every guarantee are
-    # kept compacted over the episodes of the last call's ``idx`` (simulate_batch passes the
-    # same array until an episode ends) and written back to the full arrays when it changes.
     def _switch(self, idx) -> None:
         self._flush()
         self._idx = idx
-        self._c = {g: [self.m[g][idx], self.tw[g][idx], self.tf[g][idx]] for g in self.names}
-        if self.role == "pursuit":
-            T1 = self.T1[idx]
-            b = self.b0
-            L = (3.0 + 2.0 * b.epsilon) * b.evader_speed
-            self._per = (T1, self.T2[idx], self.rho0[idx], self.rho0[idx] + L * T1,
-                         self.mr[idx], self.gt0[idx], self.mgt[idx])  # fmt: skip
-        else:
-            self._per = (self.rl[idx], self.Te[idx])
+        self._c = self.state.take(idx, axis=1)  # 2x faster than [:, idx]
+        self._k = self.const.take(idx, axis=1)
 
     def _flush(self) -> None:
-        idx = getattr(self, "_idx", None)
-        if idx is None:
-            return
-        for g, (m, tw, tf) in self._c.items():
-            self.m[g][idx], self.tw[g][idx], self.tf[g][idx] = m, tw, tf
+        if self._idx is not None:
+            self.state[:, self._idx] = self._c
 
-    def _update(self, g: str, t, margin, scale) -> None:
-        """Running worst (smallest) margin and its time; the first time the margin is below
-        -NUMERIC_TOL * max(1, |scale|): a violation. Non-finite margins are not measured."""
-        c = self._c[g]
-        margin = np.where(np.isfinite(margin), margin, np.inf)
-        better = margin < c[0]
-        c[0] = np.where(better, margin, c[0])
-        c[1] = np.where(better, t, c[1])
-        bad = margin < -self.tol  # necessary: the threshold is at most -NUMERIC_TOL
+    def _update(self, t, M, scales) -> None:
+        """Running worst (smallest) margin and its time, for every guarantee at once (M:
+        margins (guarantees, n)); the first time a margin is below -NUMERIC_TOL * max(1,
+        |its scale|): a violation. Non-finite margins are not measured."""
+        G = len(self.names)
+        c = self._c
+        M = np.where(np.isfinite(M), M, np.inf)
+        better = M < c[:G]
+        np.copyto(c[:G], M, where=better)
+        np.copyto(c[G : 2 * G], t, where=better)
+        bad = M < -self.tol  # necessary: the threshold is at most -NUMERIC_TOL
         if bad.any():
-            bad = (margin < -self.tol * np.maximum(1.0, np.abs(scale))) & np.isnan(c[2])
-            c[2] = np.where(bad, t, c[2])
+            for i in np.flatnonzero(bad.any(axis=1)):
+                thr = -self.tol * np.maximum(1.0, np.abs(scales[i]))
+                first = (M[i] < thr) & np.isnan(c[2 * G + i])
+                np.copyto(c[2 * G + i], t, where=first)
 
     def __call__(self, idx, t, rho, delta, gamma, cp, ce) -> None:
         if not self.ok:
             return
-        if idx is not getattr(self, "_idx", None):
+        if idx is not self._idx:
             self._switch(idx)
-        t = np.broadcast_to(np.asarray(t, dtype=float), idx.shape)
+        t = np.asarray(t, dtype=float)
+        row = self.row
+        M = np.empty((len(self.names), idx.size))  # margins, one row per guarantee
+        scales: list = [None] * len(self.names)
         v = np.asarray((cp if self.role == "pursuit" else ce)[0], float)
-        sp = np.minimum(v - self.vmin, self.vmax - v)
-        self._update("speed_bounds", t, np.broadcast_to(sp, idx.shape), self.vmax)
+        i = row["speed_bounds"]
+        np.minimum(v - self.vmin, self.vmax - v, out=M[i])
+        scales[i] = self.vmax
         if self.role == "pursuit":
             b = self.b0
-            T1, T2, r0, r1, mr, gt0, mgt = self._per
+            T1, T2, r0, r1, mr, gt0, mgt = self._k
             L = (3.0 + 2.0 * b.epsilon) * b.evader_speed
             q2 = 0.5 * b.epsilon * b.evader_speed
             rb = np.where(t < T1, r0 + L * t, r1 - q2 * (t - T1))
             rb = np.where(t <= T2, rb, np.nan)
-            self._update("range_majorant", t, rb - rho, rb)
-            self._update("max_range", t, mr - rho, mr)
+            i = row["range_majorant"]
+            np.subtract(rb, rho, out=M[i])
+            scales[i] = rb
+            i = row["max_range"]
+            np.subtract(mr, rho, out=M[i])
+            scales[i] = mr
             agt = np.abs(np.asarray(self.agent.reorientation_error(rho, delta, gamma)))
+            i = row["gamma_tilde_majorant"]
             if b.k > 0:
                 e = np.exp(-b.k * t)
                 maj = e * gt0 + b.b / b.k * (1.0 - e)
-                self._update("gamma_tilde_majorant", t, maj - agt, maj)
-            self._update("gamma_tilde_bound", t, mgt - agt, mgt)
+                np.subtract(maj, agt, out=M[i])
+                scales[i] = maj
+            else:
+                M[i] = np.inf  # no exponential majorant: not measured
+            i = row["gamma_tilde_bound"]
+            np.subtract(mgt, agt, out=M[i])
+            scales[i] = mgt
         else:
             b = self.b0
-            rl, Te = self._per
+            rl, Te = self._k
             grow = 0.5 * b.epsilon * b.pursuer_speed * np.maximum(t - Te, 0.0)
             lo = b.rho_min + rl + grow
-            self._update("range_minorant", t, rho - lo, lo)
+            i = row["range_minorant"]
+            np.subtract(rho, lo, out=M[i])
+            scales[i] = lo
             # rho <= rho_min is a breach even at zero margin: count it below the tolerance
             m = rho - b.rho_min
-            m = np.where(m <= 0, np.minimum(m, -2.0 * self.tol * max(1.0, b.rho_min)), m)
-            self._update("safety_margin", t, m, b.rho_min)
+            i = row["safety_margin"]
+            M[i] = np.where(m <= 0, np.minimum(m, -2.0 * self.tol * max(1.0, b.rho_min)), m)
+            scales[i] = b.rho_min
+        self._update(t, M, scales)
 
     def results(self, i: int) -> dict[str, dict[str, float]]:
         """{guarantee: {margin, worst_time, first_violation_time, within}} of episode i."""
         if not self.ok:
             return {}
         self._flush()
+        G = len(self.names)
+        col = self.state[:, i]
         out = {}
-        for g in self.names:
-            m = self.m[g][i]
+        for j, g in enumerate(self.names):
+            m = col[j]
             if not math.isfinite(m):
                 continue
-            tf = self.tf[g][i]
+            tf = col[2 * G + j]
             out[g] = {
                 "margin": float(m),
-                "worst_time": float(self.tw[g][i]),
+                "worst_time": float(col[G + j]),
                 "first_violation_time": None if math.isnan(tf) else float(tf),
                 "within": bool(math.isnan(tf)),
             }

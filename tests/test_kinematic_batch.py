@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pe_mujoco.guarantees import StreamingVerdicts
-from pe_mujoco.kinematic import _hermite_roots, simulate_batch
+from pe_mujoco.kinematic import _cos_sin, _hermite_roots, simulate_batch
 from pe_mujoco.registry import LAWS
 from pe_mujoco.scenarios import get_scenario
 
@@ -68,6 +68,19 @@ def test_hermite_roots_of_non_monotone_cubics_are_roots():
     assert np.all((s >= 0) & (s <= 1))
     scale = np.abs(r0) + np.abs(r1) + h * (np.abs(d0) + np.abs(d1))
     assert np.max(np.abs(_cubic(r0, d0, r1, d1, h, level, s)) / scale) < 1e-14
+
+
+def test_headings_cos_sin_from_the_half_angle_tangent():
+    """The headings' cos and sin (from tan(theta / 2)) are within 2.3e-16 of numpy's over
+    a million angles up to 1e4 rad, at +-pi and 0 included; non-finite stays non-finite."""
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.uniform(-1e4, 1e4, 500_000), rng.uniform(-4, 4, 500_000),
+                        [np.pi, -np.pi, 0.0, np.pi / 2, 2 * np.pi]])  # fmt: skip
+    c, s = _cos_sin(x)
+    assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
+    assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16
+    with np.errstate(invalid="ignore"):  # as np.cos(inf)
+        assert not np.isfinite(_cos_sin(np.array([np.nan, np.inf]))).any()
 
 
 @pytest.mark.parametrize(
