@@ -270,9 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="video camera: top (tracking, top-down), chase (behind the pursuer), "
                     "or a model camera name (default top)")  # fmt: skip
     sp.add_argument("--long", action="store_true",
-                    help="run a MuJoCo run of more than 1e7 control samples (1e5 s at 100 Hz), "
-                    "which is refused otherwise with its estimated time and disk; its logs "
-                    "stream to DIR and Ctrl-C keeps what was computed")  # fmt: skip
+                    help="run a run of more than 1e7 samples (1e5 s at 100 Hz), which is "
+                    "refused otherwise with what it costs (MuJoCo: estimated time and disk, "
+                    "its logs stream to DIR and Ctrl-C keeps what was computed; kinematic: "
+                    "the memory its trajectory needs)")  # fmt: skip
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser(

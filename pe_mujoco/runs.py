@@ -84,43 +84,61 @@ def run_model(
     return traj, summary
 
 
-#: MuJoCo runs of more control samples than this (1e5 s at 100 Hz) need an explicit
+#: Runs of more samples than this (1e5 s at 100 Hz, MuJoCo control or kinematic) need an explicit
 #: ``long=True`` (``pe-mujoco run --long``): :func:`long_run_line` says what they cost first.
 LONG_RUN_SAMPLES = 10_000_000
 #: Disk a MuJoCo run needs per control sample while it writes trajectory.npz: its streamed
 #: logs (45 float64 series, 360 B) plus the compressed .npz (276 B measured at 2000 s).
 DISK_BYTES_PER_SAMPLE = 640
+#: Memory a kinematic run's trajectory takes per sample (256 B measured at 2000 s): it is
+#: held in memory, not streamed.
+KINEMATIC_BYTES_PER_SAMPLE = 256
 #: Simulated seconds per wall-clock second of a serial MuJoCo run (148 measured for
 #: evasion-case1 at t_final = 20000 s on a quiet 2-core machine), for the estimate only.
 SIM_RATE = 150.0
 
 
 def long_run_line(scenario: Scenario, model: str, out: Path, long: bool = False) -> str | None:
-    """For a MuJoCo run of more than :data:`LONG_RUN_SAMPLES` control samples: without
-    ``long``, a UserError whose one line gives the samples, the estimated wall time and the
-    disk it needs (and has free under ``out``); with ``long``, that line as a note (None for
-    shorter runs or the kinematic model)."""
+    """For a run of more than :data:`LONG_RUN_SAMPLES` samples: without ``long``, a
+    UserError whose one line gives the samples and what they cost (MuJoCo: the estimated
+    wall time and the disk its streamed logs need, and have free under ``out``; kinematic:
+    the memory its trajectory needs, which is not streamed); with ``long``, that line as a
+    note (None for shorter runs)."""
+    import os
     import shutil
 
-    if model == "kinematic":
+    parts, suggest = [], []
+    if model in ("kinematic", "both"):
+        n = int(scenario.t_final / scenario.sample_dt) + 1
+        if n > LONG_RUN_SAMPLES:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+            parts.append(f"{n:,} kinematic samples (sample_dt = {scenario.sample_dt:g} s), held "
+                         f"in memory: about {n * KINEMATIC_BYTES_PER_SAMPLE / 1e9:,.0f} GB "
+                         f"({avail / 1e9:,.0f} GB available)")  # fmt: skip
+            dt = scenario.t_final / LONG_RUN_SAMPLES
+            suggest.append(f"--set sample_dt={dt:.3g}")
+    if model in ("mujoco", "both"):
+        sc = effective_scenario(scenario)
+        n = int(sc.t_final * sc.mujoco.control_rate_hz) + 1
+        if n > LONG_RUN_SAMPLES:
+            need = n * DISK_BYTES_PER_SAMPLE
+            probe = next((p for p in (out, *out.parents) if p.exists()), Path("."))
+            free = shutil.disk_usage(probe).free
+            hours = sc.t_final / SIM_RATE / 3600
+            parts.append(f"{n:,} MuJoCo control samples: about {hours:,.1f} h at ~{SIM_RATE:g} "
+                         f"simulated s per s, and about {need / 1e9:,.0f} GB of logs on disk "
+                         f"({free / 1e9:,.0f} GB free under {str(probe)!r})")  # fmt: skip
+            if need > free:
+                suggest.append("the MuJoCo run will fail when the disk is full")
+    if not parts:
         return None
-    sc = effective_scenario(scenario)
-    n = int(sc.t_final * sc.mujoco.control_rate_hz) + 1
-    if n <= LONG_RUN_SAMPLES:
-        return None
-    need = n * DISK_BYTES_PER_SAMPLE
-    probe = next((p for p in (out, *out.parents) if p.exists()), Path("."))
-    free = shutil.disk_usage(probe).free
-    hours = sc.t_final / SIM_RATE / 3600
-    line = (f"t_final = {sc.t_final:g} s is {n:,} MuJoCo control samples: about "
-            f"{hours:,.1f} h at ~{SIM_RATE:g} simulated s per s, and about {need / 1e9:,.0f} GB "
-            f"of logs on disk ({free / 1e9:,.0f} GB free under {str(probe)!r})")  # fmt: skip
+    line = f"t_final = {scenario.t_final:g} s is " + "; and ".join(parts)
     if not long:
-        raise UserError(f"{line}; pass --long to run it anyway (it shows progress and an ETA, "
-                        "and Ctrl-C keeps what was computed)")  # fmt: skip
-    if need > free:
-        line += "; it will fail when the disk is full: Ctrl-C before that keeps what was computed"
-    return line
+        hint = "".join(f" (or {s})" for s in suggest if s.startswith("--set"))
+        how = (" (it shows progress and an ETA, and Ctrl-C keeps what was computed)"
+               if model != "kinematic" else "")  # fmt: skip
+        raise UserError(f"{line}; pass --long to run it anyway{hint}{how}")
+    return "; ".join([line, *(s for s in suggest if not s.startswith("--set"))])
 
 
 def run_to_dir(

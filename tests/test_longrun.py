@@ -197,6 +197,11 @@ def test_run_refuses_1e7_seconds_in_one_line_without_long(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "1,000,000,001 MuJoCo control samples" in err
     assert "GB of logs on disk" in err and " h at " in err and "--long" in err
     assert not (tmp_path / "o" / "trajectory.npz").exists()
+    # the kinematic model's trajectory is held in memory: refused likewise, with a sample_dt
+    assert main(["run", "evasion-case1", "--set", "t_final=1e7", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "1,000,000,001 kinematic samples" in err
+    assert "GB (" in err and "--set sample_dt=1" in err
 
 
 def test_run_streams_a_long_run_and_removes_its_log_folder(tmp_path, monkeypatch):
