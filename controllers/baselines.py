@@ -18,6 +18,7 @@ State, units: rho (m), delta and gamma (rad, continuous representatives); output
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +72,27 @@ class HalfGlobalPursuit:
         w_out = self.c * gt / (cg * cg + 1e-12) / rho  # sec^2 stays finite at cos = 0
         w = np.clip(np.where(inside, w_in, w_out), -self.omega_cap, self.omega_cap)
         return (v if v.ndim else float(v)), (w if w.ndim else float(w))
+
+    def command_scalar(self, t, rho, delta, gamma, opponent_speed=None) -> tuple[float, float]:
+        """:meth:`command` for Python floats (the simulation hot loop), equal to it bit for bit:
+        the same numpy tan and cos (on a float they are the array loops :meth:`command` runs),
+        the same float arithmetic in the same order, min/max for where/minimum/clip. A
+        degenerate input (rho = 0, a non-finite value) takes :meth:`command` itself."""
+        v_e = self.evader_speed if opponent_speed is None else opponent_speed
+        cg = float(np.cos(gamma))
+        gt = float(np.tan(gamma)) + self.c0 * delta
+        try:
+            if cg > 0.0:
+                v = min((1 + self.epsilon) * v_e / cg, self.v_max)
+                w = self.c * gt / (cg * cg) / rho
+            else:
+                v = self.v_max
+                w = self.c * gt / (cg * cg + 1e-12) / rho
+        except ZeroDivisionError:
+            return self.command(t, rho, delta, gamma, opponent_speed)
+        if not (math.isfinite(w) and math.isfinite(v)):
+            return self.command(t, rho, delta, gamma, opponent_speed)
+        return v, max(-self.omega_cap, min(self.omega_cap, w))
 
     def reorientation_error(self, rho, delta, gamma):
         """tan(gamma) + c0 delta (-), NaN outside the domain."""

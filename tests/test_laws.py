@@ -315,3 +315,24 @@ def test_scalar_fast_paths_equal_array_laws():
             assert law.command_scalar(t, rho, d, g) == pytest.approx(
                 tuple(float(x) for x in law.command(t, rho, d, g)), rel=1e-12, abs=1e-12
             )
+
+
+def test_half_global_scalar_path_is_its_command_to_the_bit():
+    """HalfGlobalPursuit.command_scalar (the MuJoCo loops' form since the batch runs the
+    serial controller) returns command's floats exactly, inside and outside the domain, at
+    its edge cos(gamma) = 0 and with a measured opponent speed: adding it changed no run."""
+    from controllers.baselines import HalfGlobalPursuit
+
+    rng = np.random.default_rng(5)
+    for law in (HalfGlobalPursuit(), HalfGlobalPursuit(1.3, 0.4, 0.7, 2.0, 4.0, 3.0)):
+        g = rng.uniform(-9.0, 9.0, 3000)
+        g[:500] = np.pi / 2 + rng.normal(0.0, 1e-9, 500) * rng.integers(-3, 4, 500)
+        for rho, d, gi, sp in zip(rng.uniform(1e-3, 30, 3000), rng.uniform(-9, 9, 3000), g,
+                                  rng.uniform(0.5, 2.0, 3000), strict=True):  # fmt: skip
+            args = (0.0, float(rho), float(d), float(gi))
+            assert law.command_scalar(*args) == law.command(*args)
+            assert law.command_scalar(*args, float(sp)) == law.command(*args, float(sp))
+    with np.errstate(divide="ignore"):  # rho = 0: command's inf, clipped to omega_cap
+        assert HalfGlobalPursuit().command_scalar(0.0, 0.0, 0.1, 0.2) == (
+            HalfGlobalPursuit().command(0.0, 0.0, 0.1, 0.2)
+        )
