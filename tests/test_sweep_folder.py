@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pe_mujoco.cli import main
@@ -167,3 +169,40 @@ def test_run_out_mistakes_are_one_line_before_computing(tmp_path, capsys, out):
     assert main(["run", "pursuit-case1", "--model", "mujoco", "--out", out]) == 2
     assert time.perf_counter() - t0 < 3.0  # refused before the 18 s MuJoCo run
     _one_line_error(capsys, "cannot create the folder")
+
+
+def test_fast_table_reader_equals_the_csv_module_reader(tmp_path):
+    """read_results' pyarrow path gives the csv-module reader's columns exactly: quoted
+    messages with commas, quotes and newlines, NaN and empty cells, a swept column of
+    numbers and one of words, a torn last line (dropped by both)."""
+    from pe_mujoco.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS
+    from pe_mujoco.sweep.table import ResultsTable, _read_arrow, _read_python
+
+    columns = [*PARAM_COLUMNS, "p:law.k", "p:law.kind", *METRIC_COLUMNS]
+    table = ResultsTable(tmp_path / "results.csv", columns)
+    rng = np.random.default_rng(0)
+    rows = []
+    for i in range(40):
+        r = {c: float(rng.normal()) for c in columns}
+        r.update(episode_id=f"{i:016x}", sweep="s", model="mujoco", role="pursuit",
+                 law="global", opponent="sinusoids", saturation_policy="steer-first",
+                 status="captured" if i % 3 else "error", warnings="", implausible="",
+                 message='bad, "quoted"\nline' if i % 4 == 0 else "",
+                 captured=bool(i % 2), safety_breached=False, conditions_hold=True,
+                 seed=i, latency_steps=i % 3, **{"p:law.k": repr(0.1 * i),
+                 "p:law.kind": "global" if i % 2 else "half-global"})  # fmt: skip
+        r["k"] = math.nan if i % 5 == 0 else r["k"]
+        rows.append(r)
+    table.append(rows)
+    with open(tmp_path / "results.csv", "a") as f:
+        f.write("deadbeef00000000,s,mujoco,3")  # a killed run's torn line
+    fast, ref = _read_arrow(tmp_path / "results.csv"), _read_python(tmp_path / "results.csv")
+    assert list(fast) == list(ref) == columns
+    for c in columns:
+        assert fast[c].dtype == ref[c].dtype, c
+        if ref[c].dtype.kind == "f":
+            np.testing.assert_array_equal(fast[c], ref[c], err_msg=c)
+        else:
+            assert list(fast[c]) == list(ref[c]), c
+    assert len(ref["episode_id"]) == 40 and ref["message"][0] == 'bad, "quoted"\nline'
+    assert np.isnan(ref["k"][0]) and ref["p:law.k"].dtype == float

@@ -150,6 +150,14 @@ def read_results(path: str | Path) -> dict[str, np.ndarray]:
         p = p / "results.csv"
     if not p.is_file():
         raise ScenarioError(f"no results table at {str(p)!r}: run 'pe-mujoco sweep' first")
+    try:
+        return _read_arrow(p)
+    except Exception:  # noqa: BLE001 - anything pyarrow refuses: the reference reader decides
+        return _read_python(p)
+
+
+def _read_python(p: Path) -> dict[str, np.ndarray]:
+    """:func:`read_results` row by row with the csv module (the reference semantics)."""
     with open(p, newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None) or []
@@ -168,6 +176,60 @@ def read_results(path: str | Path) -> dict[str, np.ndarray]:
                 cols[name] = np.array([float(v) if v else math.nan for v in vals])
             except ValueError:
                 cols[name] = np.array(vals, dtype=object)
+    return cols
+
+
+def _read_arrow(p: Path) -> dict[str, np.ndarray]:
+    """:func:`_read_python`'s columns through pyarrow's CSV reader, ~20x faster (a sweep
+    converts its whole table to Parquet when it ends): known columns parsed to their type,
+    swept-parameter columns (``p:...``) as text then float where every cell parses, as there;
+    rows of the wrong length (a torn line) skipped, as there."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    with open(p, newline="") as f:
+        header = next(csv.reader(f), None) or []
+    types: dict[str, Any] = {}
+    for name in header:
+        if name in _STR_COLUMNS or name.startswith("p:"):
+            types[name] = pa.string()
+        elif name in _BOOL_COLUMNS:
+            types[name] = pa.bool_()
+        elif name in _INT_COLUMNS:
+            types[name] = pa.int64()
+        else:
+            types[name] = pa.float64()
+    table = pacsv.read_csv(
+        p,
+        parse_options=pacsv.ParseOptions(
+            newlines_in_values=True, invalid_row_handler=lambda row: "skip"
+        ),
+        convert_options=pacsv.ConvertOptions(
+            column_types=types,
+            strings_can_be_null=False,
+            true_values=["true"],
+            false_values=["false"],
+        ),
+    )
+    if table.column_names != header:
+        raise ValueError("columns differ from the header")
+    cols: dict[str, np.ndarray] = {}
+    for name in header:
+        col = table.column(name)
+        if name in _BOOL_COLUMNS:
+            cols[name] = np.array(col.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+        elif name in _INT_COLUMNS:
+            cols[name] = np.array(col.fill_null(-1).to_numpy(zero_copy_only=False), dtype=int)
+        elif name in _STR_COLUMNS:
+            cols[name] = np.array(col.to_pylist(), dtype=object)
+        elif name.startswith("p:"):
+            vals = col.to_pylist()
+            try:
+                cols[name] = np.array([float(v) if v else math.nan for v in vals])
+            except ValueError:
+                cols[name] = np.array(vals, dtype=object)
+        else:
+            cols[name] = np.array(col.to_numpy(zero_copy_only=False), dtype=float)
     return cols
 
 
