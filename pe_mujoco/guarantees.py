@@ -652,6 +652,7 @@ class StreamingVerdicts:
                 np.array([np.nan if b.T_eta is None else b.T_eta for b in bs]),
             ])  # fmt: skip
         self._idx = None
+        self._cols: list | None = None  # state per episode, as floats, once results() asks
 
     @staticmethod
     def _bounds(s: Scenario):
@@ -664,7 +665,7 @@ class StreamingVerdicts:
         self._k = self.const.take(idx, axis=1)
 
     def _flush(self) -> None:
-        if self._idx is not None:
+        if self._idx is not None and self._cols is None:
             self.state[:, self._idx] = self._c
 
     def _update(self, t, M, scales) -> None:
@@ -689,6 +690,7 @@ class StreamingVerdicts:
             return
         if idx is not self._idx:
             self._switch(idx)
+        self._cols = None  # results() reads the state again
         t = np.asarray(t, dtype=float)
         row = self.row
         M = np.empty((len(self.names), idx.size))  # margins, one row per guarantee
@@ -741,9 +743,11 @@ class StreamingVerdicts:
         """{guarantee: {margin, worst_time, first_violation_time, within}} of episode i."""
         if not self.ok:
             return {}
-        self._flush()
+        if self._cols is None:
+            self._flush()
+            self._cols = self.state.T.tolist()
         G = len(self.names)
-        col = self.state[:, i]
+        col = self._cols[i]
         out = {}
         for j, g in enumerate(self.names):
             m = col[j]

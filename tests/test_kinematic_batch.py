@@ -152,7 +152,7 @@ def test_observer_sees_the_commands_at_the_observed_state(name, overrides):
 def test_streaming_verdicts_compaction_is_transparent():
     """StreamingVerdicts keeps its running state compacted while simulate_batch passes the
     same ``idx``: the verdicts equal those of an observer handed a fresh copy of ``idx``
-    every step (the state written back and gathered again each time)."""
+    every step (the state written back and gathered again each time), read mid-run too."""
     sc = get_scenario("pursuit-case1", {"capture_radius": 0.1, "t_final": 30.0})
     rng = np.random.default_rng(4)
     n = 40
@@ -160,8 +160,16 @@ def test_streaming_verdicts_compaction_is_transparent():
     E = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-3, 3, n)], 1)
     a = StreamingVerdicts([sc] * n)
     b = StreamingVerdicts([sc] * n)
+    calls = []
+
+    def fresh_idx(idx, *rest):
+        b(idx.copy(), *rest)
+        calls.append(1)
+        if len(calls) % 50 == 0:
+            b.results(0)  # read mid-run: written back, then observed further
+
     simulate_batch(sc, P, E, observer=a)
-    simulate_batch(sc, P, E, observer=lambda idx, *rest: b(idx.copy(), *rest))
+    simulate_batch(sc, P, E, observer=fresh_idx)
     got = [a.results(i) for i in range(n)]
     assert got == [b.results(i) for i in range(n)]
     assert all(len(r) == 4 for r in got)  # speed, range majorant, max range, gamma_tilde bound
