@@ -117,9 +117,11 @@ class _Controller:
     def __init__(self, plan, robots: dict, ctrl_row: np.ndarray) -> None:
         self.plan = plan
         self.polar = PolarTracker().update
-        self.polar_meas = None if plan.noise is None else PolarTracker().update
-        self.noise = None if plan.noise is None else plan.noise.tolist()
-        self.table = None if plan.open_loop is None else plan.open_loop.tolist()
+        # the plan draws its noise and opponent table on request (each access of .noise or
+        # .open_loop draws the whole grid): once each, and only where there is one
+        self.polar_meas = PolarTracker().update if plan.has_noise else None
+        self.noise = plan.noise.tolist() if plan.has_noise else None
+        self.table = plan.open_loop.tolist() if plan.has_open_loop else None
         self.agent, self.opponent = plan.agent_command, plan.opponent_command
         self.measured = plan.measured_opponent_speed
         wl_cfg = plan.config.wheel_layer_config()
