@@ -592,7 +592,9 @@ def static_applies(scenario: Scenario) -> bool | None:
     """The hypotheses a sweep row can check without the run's series: the sufficient
     conditions, and the opponent strategy's turn-rate bound <= omega_M (strategies move at
     constant speed by construction). None for laws without a theorem."""
-    return scenario.derived("static_applies", lambda: _static_applies(scenario))
+    return scenario.derived(
+        "static_applies", lambda: _static_applies(scenario), start_free=scenario.role == "pursuit"
+    )
 
 
 def _static_applies(scenario: Scenario) -> bool | None:

@@ -186,15 +186,16 @@ class Scenario:
         rho, d, g = polar_errors_wrapped(self.pursuer.as_tuple(), self.evader.as_tuple())
         return float(rho), float(d), float(g)
 
-    def derived(self, key: str, compute: Callable[[], Any]) -> Any:
+    def derived(self, key: str, compute: Callable[[], Any], start_free: bool = False) -> Any:
         """``compute()``, computed once per scenario and kept under ``key``: for values derived
         from the (immutable) fields only, e.g. the initial errors, the theorem's conditions and
         bounds, which a sweep row asks for several times. A changed copy
-        (``dataclasses.replace``, :meth:`with_start`) starts with nothing kept."""
+        (``dataclasses.replace``) starts with nothing kept; :meth:`with_start` keeps the values
+        marked ``start_free`` (independent of the start poses)."""
         memo = self.__dict__.setdefault("_derived", {})  # not a field: frozen fields only
         if key not in memo:
-            memo[key] = compute()
-        return memo[key]
+            memo[key] = (compute(), start_free)
+        return memo[key][0]
 
     @property
     def opponent_speed(self) -> float:
@@ -218,7 +219,8 @@ class Scenario:
     def conditions(self) -> ConditionReport | None:
         """The theorem's sufficient conditions for the global law, else None (computed once
         per scenario: :meth:`derived`)."""
-        return self.derived("conditions", self._conditions)
+        # Theorem 2's conditions do not involve the start; Theorem 3's involve rho0
+        return self.derived("conditions", self._conditions, start_free=self.role == "pursuit")
 
     def _conditions(self) -> ConditionReport | None:
         if self.law.kind != "global":
@@ -314,10 +316,11 @@ class Scenario:
         rho0), so a sweep over initial conditions does not rebuild and re-validate the whole
         scenario for every episode. Same result as :meth:`validate` on the new scenario."""
         sc = dataclasses.replace(self, pursuer=pursuer, evader=evader)
+        kept = {k: v for k, v in self.__dict__.get("_derived", {}).items() if v[1]}
+        if kept:
+            sc.__dict__["_derived"] = kept
         sc._check_start_range()
-        if sc.role == "pursuit":  # Theorem 2's conditions do not involve the start
-            sc.derived("conditions", self.conditions)
-        else:
+        if sc.role == "evasion":
             try:
                 sc.conditions()
             except ScenarioError:

@@ -88,7 +88,14 @@ def test_two_concurrent_sweep_processes_one_refused(tmp_path):
     import sys
 
     spec_path = tmp_path / "f.toml"
-    spec_path.write_text(SPEC.replace("t_final = 2.0", "t_final = 20.0"))
+    # four evasion episodes that run to a long t_final (~2 s each): the first sweep still
+    # holds the folder when the second process has started (sweeps are fast now)
+    spec_path.write_text(
+        SPEC.replace('base = "pursuit-case2"', 'base = "evasion-case1"')
+        .replace("capture_radius = 0.1\nt_final = 2.0", "t_final = 20000.0\nsample_dt = 1.0")
+        .replace('"ic.rho0" = [1.0, 2.0]', '"ic.rho0" = [8.0, 9.0]')
+    )
+    assert "20000" in spec_path.read_text() and "8.0" in spec_path.read_text()
     cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec_path), "--out",
            str(tmp_path / "o"), "--workers", "1", "--no-progress"]  # fmt: skip
     a = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)

@@ -11,6 +11,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
+from pe_mujoco.guarantees import static_applies
 from pe_mujoco.scenarios import (
     Pose,
     ScenarioError,
@@ -199,6 +200,9 @@ class Resolver:
                     **_conservative(sc, to_float("gains.margin", margin)),
                 }
                 sc = scenario_from_dict(data, spec.name)
+        # start-free facts every row asks for, kept by Scenario.with_start for the episodes
+        # that share this base (pe_mujoco.guarantees: the theorem's static hypotheses)
+        static_applies(sc)
         hashed, options = sc.to_dict(), {}
         if model == "mujoco":
             # hashed where the old episode.* options were, so old specs' ids still resume

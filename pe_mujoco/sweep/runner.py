@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from pe_mujoco.guarantees import theorem_bounds
 from pe_mujoco.scenarios import ScenarioError
 from pe_mujoco.sweep.backends import _local_results, _ray_results, start_ray
 from pe_mujoco.sweep.execute import KINEMATIC_CHUNK, make_tasks
@@ -145,6 +146,9 @@ def run_sweep(
         def chunk_tasks(chunk):
             for p, t in chunk:
                 pending[t.episode_id] = (param_row(spec, p, t), t)
+                # once, before the task ships: the worker's streamed verdicts and this row's
+                # T2 / max-range bound then share one computation (Scenario.derived)
+                theorem_bounds(t.scenario)
             yield from make_tasks([t for _, t in chunk], workers)
 
         def task_stream():
