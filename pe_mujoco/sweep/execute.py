@@ -199,10 +199,19 @@ def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]
 
 #: Most episodes in one kinematic task: a batch's cost per episode falls with its size (the
 #: integrator's per-step overhead is shared) until the arrays outgrow the caches.
-KINEMATIC_CHUNK = 2500
+KINEMATIC_CHUNK = 5000
 #: Kinematic groups smaller than this run on the serial integrator, one episode at a time
 #: (a batch's cost is nearly that of its longest episode: a batch of one costs ~7 serial runs).
 SERIAL_BELOW = 8
+
+
+def kinematic_task_size(n: int, workers: int, chunk: int = KINEMATIC_CHUNK) -> int:
+    """Episodes per task for ``n`` kinematic episodes that batch together: a whole number of
+    tasks per worker, none above ``chunk``, so no worker is left idle while another runs a
+    last task (10k episodes, 2 workers: 2 x 5000, not 5000 + 5000 split 3 ways)."""
+    workers = max(1, workers)
+    n_tasks = workers * math.ceil(max(1, n) / (workers * chunk))
+    return max(SERIAL_BELOW, math.ceil(max(1, n) / n_tasks))
 
 
 def make_tasks(
@@ -238,11 +247,7 @@ def make_tasks(
             serial.extend(group)
             continue
         else:
-            # a whole number of tasks per worker, none above kinematic_chunk: no worker is
-            # left idle while another runs a last task (10k episodes, 2 workers: 4 x 2500,
-            # not 5 x 2000)
-            n_tasks = workers * math.ceil(len(group) / (workers * kinematic_chunk))
-            per = max(SERIAL_BELOW, math.ceil(len(group) / n_tasks))
+            per = kinematic_task_size(len(group), workers, kinematic_chunk)
         for i in range(0, len(group), per):
             tasks.append((key[0], group[i : i + per], 1))
     # serial episodes: about four tasks per worker, so they spread and the bar moves

@@ -12,7 +12,7 @@ from pathlib import Path
 from pe_mujoco.guarantees import theorem_bounds
 from pe_mujoco.scenarios import ScenarioError
 from pe_mujoco.sweep.backends import _local_results, _ray_results, start_ray
-from pe_mujoco.sweep.execute import KINEMATIC_CHUNK, make_tasks
+from pe_mujoco.sweep.execute import kinematic_task_size, make_tasks
 from pe_mujoco.sweep.folder import SweepFolder
 from pe_mujoco.sweep.resolution import Resolver, check_values, iter_resolved
 from pe_mujoco.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS, metric_row, param_row
@@ -149,10 +149,25 @@ def run_sweep(
                 # once, before the task ships: the worker's streamed verdicts and this row's
                 # T2 / max-range bound then share one computation (Scenario.derived)
                 theorem_bounds(t.scenario)
-            yield from make_tasks([t for _, t in chunk], workers)
+            # the first chunks are one task each (see task_stream); later ones are cut for
+            # all the workers, in tasks of the sweep's kinematic task size
+            first = n_chunks < workers and len(chunk) <= per_task
+            yield from make_tasks(
+                [t for _, t in chunk], 1 if first else workers, kinematic_chunk=per_task
+            )
+
+        # Pipelined start: the first `workers` chunks hold one kinematic task each (the size
+        # that splits the whole sweep evenly over the workers, kinematic_task_size), so the
+        # first worker starts after one task's worth of resolution and the parent resolves
+        # the next while it runs; then chunks of about CHUNK episodes
+        todo = max(0, n_expanded - len(done))
+        todo = todo if limit is None else min(todo, limit)
+        per_task = kinematic_task_size(todo, workers)
+        n_chunks = 0
 
         def task_stream():
-            chunk, n_chunks = [], 0
+            nonlocal n_chunks
+            chunk = []
             for p, t in iter_resolved(spec, resolver):
                 count["total"] += 1
                 if t.episode_id in done:
@@ -163,11 +178,10 @@ def run_sweep(
                     count["queued"] += 1
                     eta.add(t.model, t.scenario.t_final)
                     chunk.append((p, t))
-                    # the first chunk small (a task per worker): the workers start while the
-                    # parent resolves the rest
-                    if len(chunk) >= (CHUNK if n_chunks else workers * KINEMATIC_CHUNK):
-                        n_chunks += 1
+                    size = per_task if n_chunks < workers else max(1, CHUNK // per_task) * per_task
+                    if len(chunk) >= size:
                         yield from chunk_tasks(chunk)
+                        n_chunks += 1
                         chunk = []
             yield from chunk_tasks(chunk)
 
@@ -176,8 +190,6 @@ def run_sweep(
         if progress:
             from tqdm import tqdm
 
-            todo = max(0, n_expanded - len(done))
-            todo = todo if limit is None else min(todo, limit)
             if todo:
                 bar = tqdm(
                     total=todo,

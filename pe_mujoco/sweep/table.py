@@ -27,13 +27,7 @@ class ResultsTable:
         self.columns = columns
         self.done: set[str] = set()
         self.write_seconds = 0.0
-        # pyarrow formats the rows (see _csv_rows); its one-off import and the set-up of its
-        # first CSV write (~0.8 s together on this machine) are paid here, once per sweep, not
-        # counted in write_seconds, which measures what writing rows costs.
-        # (each column kind has its own first-call set-up in pyarrow: warm the float, bool,
-        # int and string paths)
-        kinds = (0.0, True, 0, "")
-        _csv_rows([{c: kinds[i % 4] for i, c in enumerate(columns)}], columns)
+        self._warm = False
 
         if self.path.exists() and not os.access(self.path, os.W_OK):
             raise ScenarioError(
@@ -74,7 +68,19 @@ class ResultsTable:
                 self.done.add(row[i])
         return True
 
+    def _warm_up(self) -> None:
+        """pyarrow formats the rows (see _csv_rows); its one-off import (pandas with it) and
+        the first-call set-up of each column kind (~0.3-0.8 s together on this machine) are
+        paid once per sweep, at the first append: the parent is idle then, waiting for the
+        workers, rather than before they start. Not counted in write_seconds, which measures
+        what writing rows costs."""
+        kinds = (0.0, True, 0, "")
+        _csv_rows([{c: kinds[i % 4] for i, c in enumerate(self.columns)}], self.columns)
+        self._warm = True
+
     def append(self, rows: Iterable[dict[str, Any]]) -> None:
+        if not self._warm:
+            self._warm_up()
         t0 = time.perf_counter()
         rows = list(rows)
         text = _csv_rows(rows, self.columns)
