@@ -249,6 +249,12 @@ def test_streamed_run_memory_is_flat_in_t_final():
 
 
 @pytest.mark.slow
+def _default_sigint() -> None:
+    """In the child: Ctrl-C as a terminal delivers it. A test runner started in the
+    background (``cmd &``) runs with SIGINT ignored, which its children would inherit."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_to_pe_mujoco_run_keeps_what_was_computed(tmp_path):
     """A real Ctrl-C (SIGINT) to ``pe-mujoco run`` once its logs stream (~15 s): exit 130,
     trajectory.npz and summary.json with status interrupted, the log folder removed."""
@@ -259,6 +265,7 @@ def test_sigint_to_pe_mujoco_run_keeps_what_was_computed(tmp_path):
         [sys.executable, "-m", "pe_mujoco.cli", "run", "evasion-case1", "--model", "mujoco",
          "--set", "t_final=5000", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        preexec_fn=_default_sigint,
     )  # fmt: skip
     rho = out / ".trajectory-log" / "rho.f64"
     deadline = time.time() + 180

@@ -257,7 +257,14 @@ def test_ctrl_c_stops_promptly_and_resume_completes(tmp_path):
     out = tmp_path / "sw"
     cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec), "--out", str(out),
            "--workers", "2"]  # fmt: skip
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    # SIGINT as a terminal delivers it, even where the test runner was started in the
+    # background (``cmd &`` runs with SIGINT ignored, and children inherit that)
+    def default_sigint():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=default_sigint)  # fmt: skip
     csv_path = out / "results.csv"
     deadline = time.time() + 240
     while time.time() < deadline and p.poll() is None:
