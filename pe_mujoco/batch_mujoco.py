@@ -13,9 +13,10 @@ exactly as in the serial kernel (pe_mujoco.mujoco_sim). What is batched:
   (``actuator_gainprm`` / ``actuator_biasprm``);
 * the metrics (slip, torque, saturation, plausibility), accumulated over arrays.
 
-What is not: each episode's controller is the serial kernel's, built from the plan the same
-way and stepped on the same Python floats (:class:`_Controller`: PolarTracker.update, the
-laws' ``command_scalar``, one WheelLayer per robot, the latency ring), because numpy's
+What is not: each episode's controller is the serial kernel's own, built from the plan
+and stepped on the same Python floats (:class:`pe_mujoco.episode.controller.Controller`:
+PolarTracker.update, the laws' ``command_scalar``, one WheelLayer per robot, the latency
+ring, the plan's noise and opponent table in blocks), because numpy's
 vectorised atan2, hypot, tanh... differ from the math module's by an ulp, and the
 half-global law's branch (cos gamma > 0) turns an ulp into a different run. A batched
 episode's set points and states are therefore bit-identical to ``pe-mujoco run``'s
@@ -43,10 +44,10 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
-from controllers.angles import PolarTracker
 from pe_mujoco import constants as C
 from pe_mujoco.config import MujocoConfig
 from pe_mujoco.episode import rules
+from pe_mujoco.episode.controller import Controller
 from pe_mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.episode.scene import build_physics
 from pe_mujoco.metrics import PHYSICAL_METRICS
@@ -96,75 +97,16 @@ def model_key(config: MujocoConfig) -> tuple:
     return (bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
 
 
-class _Controller:
-    """One episode's controller inside the batch, built from its plan exactly as the serial
-    kernel (pe_mujoco.mujoco_sim.Episode.run) builds its own: a PolarTracker for the true
-    and one for the measured errors, the plan's laws (``command_scalar`` where it exists),
-    the opponent's table as Python floats, one :class:`pe_mujoco.wheel_layer.WheelLayer`
-    per robot reset to the plan's start commands and the latency ring of set points.
-
-    :meth:`command` is the serial loop's controller step, the same calls in the same order
-    on the same Python floats, so a batched episode's set points equal the serial kernel's
-    to the bit (numpy's vectorised atan2, tanh, hypot... differ from the math module's by
-    an ulp, and the half-global law's branches turn an ulp into another run).
-    """
-
-    __slots__ = (
-        "plan", "polar", "polar_meas", "noise", "table", "agent", "opponent", "measured",
-        "layer_a", "layer_o", "fifo", "lat", "depth", "p_first", "o_v",
-    )  # fmt: skip
-
-    def __init__(self, plan, robots: dict, ctrl_row: np.ndarray) -> None:
-        self.plan = plan
-        self.polar = PolarTracker().update
-        # the plan draws its noise and opponent table on request (each access of .noise or
-        # .open_loop draws the whole grid): once each, and only where there is one
-        self.polar_meas = PolarTracker().update if plan.has_noise else None
-        self.noise = plan.noise.tolist() if plan.has_noise else None
-        self.table = plan.open_loop.tolist() if plan.has_open_loop else None
-        self.agent, self.opponent = plan.agent_command, plan.opponent_command
-        self.measured = plan.measured_opponent_speed
-        wl_cfg = plan.config.wheel_layer_config()
-        self.layer_a, self.layer_o = WheelLayer(wl_cfg), WheelLayer(wl_cfg)
-        self.layer_a.reset(*plan.start_commands[plan.agent_role])
-        self.layer_o.reset(*plan.start_commands[plan.opponent_role])
-        a, o = robots[plan.agent_role].actuators, robots[plan.opponent_role].actuators
-        self.lat = plan.latency_steps
-        self.depth = self.lat + 1
-        self.fifo = [(ctrl_row[a[0]], ctrl_row[a[1]], ctrl_row[o[0]], ctrl_row[o[1]])] * self.depth
-        self.p_first = plan.is_pursuit  # the agent is the pursuer: set points in (P, E) order
-        self.o_v = int(robots[plan.opponent_role].qvel)
-
-    def command(self, k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma, qvel_row):
-        """(pursuer left, right, evader left, right) set points (rad/s) held over the next
-        interval and whether either wheel layer saturated, for control sample k at time t
-        (s) with the sampled poses and true errors (rho, delta, gamma)."""
-        if self.noise is not None:
-            z = self.noise[k]
-            rho_m, delta_m, gamma_m = self.polar_meas(
-                xp + z[0], yp + z[1], thp + z[2], xe + z[3], ye + z[4], the + z[5]
-            )
-        else:
-            rho_m, delta_m, gamma_m = rho, delta, gamma
-        if self.measured:
-            o_v = self.o_v
-            speed = math.hypot(qvel_row[o_v], qvel_row[o_v + 1])
-            va, wa = self.agent(t, rho_m, delta_m, gamma_m, opponent_speed=speed)
-        else:
-            va, wa = self.agent(t, rho_m, delta_m, gamma_m)
-        if self.table is None:
-            vo, wo = self.opponent(t, rho_m, delta_m, gamma_m)
-        else:
-            vo, wo = self.table[k]
-        ca = self.layer_a(va, wa)
-        co = self.layer_o(vo, wo)
-        out = (ca.w_left, ca.w_right, co.w_left, co.w_right)
-        if self.lat:
-            self.fifo[k % self.depth] = out
-            out = self.fifo[(k - self.lat) % self.depth]
-        if not self.p_first:
-            out = (out[2], out[3], out[0], out[1])
-        return out, ca.saturated or co.saturated
+def _controller(plan, robots: dict, ctrl_row: np.ndarray) -> Controller:
+    """The serial kernel's controller of one batched episode: its own wheel layers reset to
+    the plan's start commands, the latency ring filled with the start set points."""
+    wl_cfg = plan.config.wheel_layer_config()
+    layers = {role: WheelLayer(wl_cfg) for role in (plan.agent_role, plan.opponent_role)}
+    for role, layer in layers.items():
+        layer.reset(*plan.start_commands[role])
+    a, o = robots[plan.agent_role].actuators, robots[plan.opponent_role].actuators
+    start = (ctrl_row[a[0]], ctrl_row[a[1]], ctrl_row[o[0]], ctrl_row[o[1]])
+    return Controller(plan, layers, start, robots[plan.opponent_role].qvel)
 
 
 #: Compiled scenes kept per process, by model_key (a worker's next task reuses its model):
@@ -321,7 +263,8 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     for h in hooks:
         h.start(plans, batch, sp)
     phys_hooks = [h for h in hooks if h.per_physics_step]
-    controllers = [_Controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
+    controllers = [_controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
+    p_first = [p.is_pursuit for p in plans]  # the agent is the pursuer: set points in (P, E)
     act_cols = np.concatenate([P.actuators, E.actuators])
     measured = any(p.measured_opponent_speed for p in plans)
 
@@ -374,11 +317,12 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 rho_max_seen[i] = rho
             final[i] = (rho, delta, gamma)
             if st is None:
-                cmd, saturated = c.command(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
-                                           V[i] if measured else None)  # fmt: skip
+                va, wa, vo, wo = c.commands(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
+                                            V[i] if measured else None)  # fmt: skip
+                wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = c.set_points(k, va, wa, vo, wo)
                 running.append(i)
-                out.append(cmd)
-                sat.append(saturated)
+                out.append((wl_a, wr_a, wl_o, wr_o) if p_first[i] else (wl_o, wr_o, wl_a, wr_a))
+                sat.append(sat_a or sat_o)
                 rho_prev[i] = rho
                 continue
             status[i], end_time[i] = st, t

@@ -38,7 +38,6 @@ import signal
 import mujoco
 import numpy as np
 
-from controllers.angles import PolarTracker
 from pe_mujoco import constants as C
 from pe_mujoco.config import (  # noqa: F401 - re-exported
     MujocoConfig,
@@ -47,7 +46,8 @@ from pe_mujoco.config import (  # noqa: F401 - re-exported
     mujoco_config,
 )
 from pe_mujoco.episode import rules
-from pe_mujoco.episode.plan import PLAN_BLOCK, build_plan
+from pe_mujoco.episode.controller import Controller
+from pe_mujoco.episode.plan import build_plan
 from pe_mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.errors import UserError
 from pe_mujoco.metrics import PHYSICAL_METRICS, reduce_series
@@ -117,30 +117,18 @@ class Episode:
         A, O = sp.robots[plan.agent_role], sp.robots[plan.opponent_role]
         pa, ea = sp.pursuer.qpos, sp.evader.qpos
         a_ctrl, o_ctrl = A.ctrl_slice.start, O.ctrl_slice.start
-        o_v, o_v1 = O.qvel, O.qvel + 1
-        layer_a, layer_o = self.layers[plan.agent_role], self.layers[plan.opponent_role]
-        agent_cmd, opp_cmd = plan.agent_command, plan.opponent_command
-        # the plan's opponent table and noise, PLAN_BLOCK samples at a time
-        blk = PLAN_BLOCK
-        opp_table = plan.opponent_block(0, blk).tolist() if plan.has_open_loop else None
-        measured = plan.measured_opponent_speed
-        polar = PolarTracker().update
-        atan2, hypot, isfinite = math.atan2, math.hypot, math.isfinite
+        # the controller step (measured errors, laws, wheel layers, latency ring), the
+        # batched kernel's too; the latency ring starts filled with the rolling set points
+        start = (ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])
+        controller = Controller(plan, self.layers, start, O.qvel)
+        polar, commands, set_points = controller.polar, controller.commands, controller.set_points
+        atan2, isfinite = math.atan2, math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
         touching = _Touch(d, sp.pursuer.chassis_geom, sp.evader.chassis_geom)
         # rules.diverged in plain Python: the divergence warnings' counters (live views)
         w0, w1, w2, w3 = (d.warning[w] for w in rules.DIVERGENCE_WARNINGS)
 
-        # actuation latency: a ring of set points, filled with the initial rolling ones
-        lat = plan.latency_steps
-        depth = lat + 1
-        fifo = [(ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])] * depth
-        # measurement noise on (x_p, y_p, yaw_p, x_e, y_e, yaw_e), seeded by the plan
-        noisy = plan.has_noise
-        if noisy:
-            NOISE = plan.noise_block(0, blk).tolist()
-            polar_meas = PolarTracker().update
         hooks = self.hooks
         phys_hooks = [h for h in hooks if h.per_physics_step]
         for h in hooks:
@@ -151,7 +139,6 @@ class Episode:
         k = 0  # control sample
         j = 0  # its row in the logs (k - base)
         base = 0  # first sample of the logs (spilled: samples before it are on disk)
-        kb = 0  # first sample of the plan's current block
         try:
             while True:
                 if j == cap:
@@ -167,20 +154,14 @@ class Episode:
                             base += cap
                             j = 0
                             SAT[:] = 0.0
-                i = k - kb
-                if i == blk:
-                    kb, i = k, 0
-                    if opp_table is not None:
-                        opp_table = plan.opponent_block(k, k + blk).tolist()
-                    if noisy:
-                        NOISE = plan.noise_block(k, k + blk).tolist()
                 t = k * dt_c
                 q = qpos.tolist()
                 w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
                 thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
                 w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
                 the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-                rho, delta, gamma = polar(q[pa], q[pa + 1], thp, q[ea], q[ea + 1], the)
+                xp, yp, xe, ye = q[pa], q[pa + 1], q[ea], q[ea + 1]
+                rho, delta, gamma = polar(xp, yp, thp, xe, ye, the)
                 QPOS[j] = qpos
                 QVEL[j] = qvel
                 POL[j] = (rho, delta, gamma)
@@ -188,46 +169,23 @@ class Episode:
                 status = end_status(plan, k, rho, bad or not isfinite(rho + gamma), touching)
                 if status == DIVERGED:  # no laws on MuJoCo's reset state
                     break
-                # --- laws, on the measured errors
-                if noisy:
-                    z = NOISE[i]
-                    rho_m, delta_m, gamma_m = polar_meas(
-                        q[pa] + z[0], q[pa + 1] + z[1], thp + z[2],
-                        q[ea] + z[3], q[ea + 1] + z[4], the + z[5],
-                    )  # fmt: skip
-                else:
-                    rho_m, delta_m, gamma_m = rho, delta, gamma
-                if measured:
-                    va, wa = agent_cmd(
-                        t, rho_m, delta_m, gamma_m, opponent_speed=hypot(qvel[o_v], qvel[o_v1])
-                    )
-                else:
-                    va, wa = agent_cmd(t, rho_m, delta_m, gamma_m)
-                if opp_table is None:
-                    vo, wo = opp_cmd(t, rho_m, delta_m, gamma_m)
-                else:
-                    vo, wo = opp_table[i]
+                # --- laws (on the measured errors), wheel layers, latency: the controller
+                va, wa, vo, wo = commands(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma, qvel)
                 CMD[j] = (va, wa, vo, wo)
                 if status is not None:
                     CTRL[j] = ctrl
                     for h in hooks:
                         h.control_step(k, sp)
                     break
-                ca = layer_a(va, wa)  # plain floats already (command_scalar, opp_table)
-                co = layer_o(vo, wo)
-                if lat:
-                    fifo[k % depth] = (ca.w_left, ca.w_right, co.w_left, co.w_right)
-                    wl_a, wr_a, wl_o, wr_o = fifo[(k - lat) % depth]
-                else:
-                    wl_a, wr_a, wl_o, wr_o = ca.w_left, ca.w_right, co.w_left, co.w_right
+                wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = set_points(k, va, wa, vo, wo)
                 ctrl[a_ctrl] = wl_a
                 ctrl[a_ctrl + 1] = wr_a
                 ctrl[o_ctrl] = wl_o
                 ctrl[o_ctrl + 1] = wr_o
                 CTRL[j] = ctrl
-                if ca.saturated:
+                if sat_a:
                     SAT[j, 0] = 1.0
-                if co.saturated:
+                if sat_o:
                     SAT[j, 1] = 1.0
                 if hooks:
                     for h in hooks:

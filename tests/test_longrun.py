@@ -20,6 +20,7 @@ import pytest
 from pe_mujoco import mujoco_sim
 from pe_mujoco.cli import main
 from pe_mujoco.episode import build_plan, rules
+from pe_mujoco.episode import controller as controller_mod
 from pe_mujoco.episode import plan as plan_mod
 from pe_mujoco.episode.hooks import EpisodeHook
 from pe_mujoco.errors import UserError
@@ -145,7 +146,7 @@ def small_chunks(monkeypatch):
     """Spill above 100 samples, in chunks of 333, plan blocks of 250: many of each."""
     monkeypatch.setattr(mujoco_sim, "LOG_CHUNK", 333)
     monkeypatch.setattr(mujoco_sim, "SPILL_SAMPLES", 100)
-    monkeypatch.setattr(mujoco_sim, "PLAN_BLOCK", 250)
+    monkeypatch.setattr(controller_mod, "PLAN_BLOCK", 250)  # the kernels' controller step
     monkeypatch.setattr(plan_mod, "PLAN_BLOCK", 250)
 
 
