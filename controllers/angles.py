@@ -120,22 +120,3 @@ class PolarTracker:
         self._delta = d
         self._gamma = g
         return rho, d, g
-
-    def update_array(self, xp, yp, thp, xe, ye, the):
-        """:meth:`update` for arrays (one pair of robots per element, e.g. a batch of
-        episodes): the same formulas elementwise, numpy instead of math."""
-        dx = xp - xe
-        dy = yp - ye
-        rho = np.hypot(dx, dy)
-        delta_raw = np.arctan2(dy, dx) + np.pi - the
-        gamma_raw = delta_raw + the - thp
-        if self._delta is None:
-            d = wrap_to_pi(delta_raw)
-            g = wrap_to_pi(gamma_raw)
-        else:
-            d0, g0 = self._delta, self._gamma
-            d = d0 + ((delta_raw - d0 + np.pi) % TWO_PI - np.pi)
-            g = g0 + ((gamma_raw - g0 + np.pi) % TWO_PI - np.pi)
-        self._delta = d
-        self._gamma = g
-        return rho, d, g

@@ -30,20 +30,6 @@ def test_polar_tracker_update_matches_wrap_and_unwrap():
     assert got[:, 2] == pytest.approx(np.unwrap(g), abs=1e-9)
 
 
-def test_polar_tracker_array_form_equals_scalar_form():
-    """update_array (the batched kernel) is update (the serial kernel) elementwise."""
-    rng = np.random.default_rng(2)
-    scalar = [PolarTracker() for _ in range(6)]
-    vec = PolarTracker()
-    p, e = rng.normal(0, 3, (6, 3)), rng.normal(0, 3, (6, 3))
-    for _ in range(200):
-        p += rng.normal(0, 0.05, (6, 3))
-        e += rng.normal(0, 0.05, (6, 3))
-        got = np.array(vec.update_array(*p.T, *e.T)).T
-        want = np.array([s.update(*p[i], *e[i]) for i, s in enumerate(scalar)])
-        assert got == pytest.approx(want, abs=1e-12)
-
-
 def test_one_pose_pair_as_floats_is_the_array_form_to_the_bit():
     """The Python-float path of polar_errors_wrapped and wrap_to_pi (a scenario's start) gives
     exactly the numpy path's numbers, including angles at and next to +-pi (the snap)."""
