@@ -2,7 +2,7 @@
 
 In one process: (1) a bare ``mj_step`` loop (one call per physics step, nothing else) on the
 compiled pursuit/evasion scene, robots rolling; (2) the full episode loop of
-:func:`pe_mujoco.mujoco_sim.simulate_mujoco` (laws, opponent, polar errors, wheel layers,
+:func:`pe_mujoco.engines.mujoco.serial.simulate_mujoco` (laws, opponent, polar errors, wheel layers,
 logging) for the same number of physics steps. Prints both throughputs (physics steps per
 second of wall time) and their ratio; the target is a ratio >= 0.8.
 
@@ -18,8 +18,8 @@ import time
 
 import mujoco
 
-from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 def bare_steps_per_s(scenario, n_steps: int) -> float:

@@ -24,9 +24,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pe_mujoco.falsify import load_spec  # noqa: E402
-from pe_mujoco.falsify.search import run_search  # noqa: E402
-from pe_mujoco.falsify.spec import Problem  # noqa: E402
+from pe_mujoco.studies.falsify import load_spec  # noqa: E402
+from pe_mujoco.studies.falsify.search import run_search  # noqa: E402
+from pe_mujoco.studies.falsify.spec import Problem  # noqa: E402
 
 STUDIES = ROOT / "experiments" / "studies"
 

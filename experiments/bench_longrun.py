@@ -5,7 +5,7 @@
 
 For each t_final (s), in a fresh process, runs CASE in MuJoCo as ``pe-mujoco run`` does
 (evasion runs to t_final: no capture): the serial kernel streams its logs to a folder
-(pe_mujoco.mujoco_sim.LogSpill, runs above SPILL_SAMPLES control samples), then
+(pe_mujoco.engines.mujoco.serial.LogSpill, runs above SPILL_SAMPLES control samples), then
 ``trajectory.npz`` is written from them. It prints the peak resident memory (ru_maxrss)
 after the simulation and after the .npz, against the bound
 
@@ -50,8 +50,8 @@ def _peak_mb() -> float:
 
 def child(t_final: float, case: str, in_memory: bool) -> dict:
     """One measurement in this process (a fresh one: ru_maxrss only grows)."""
-    from pe_mujoco import mujoco_sim
-    from pe_mujoco.scenarios import get_scenario
+    from pe_mujoco.engines.mujoco import serial as mujoco_sim
+    from pe_mujoco.spec.scenarios import get_scenario
 
     sc = get_scenario(case, {"t_final": t_final})
     mujoco_sim.simulate_mujoco(get_scenario(case, {"t_final": 0.05}))  # warm: imports
@@ -67,7 +67,7 @@ def child(t_final: float, case: str, in_memory: bool) -> dict:
         npz = (Path(tmp) / "trajectory.npz").stat().st_size
         # then summary.json's figures, computed on the memory-mapped series (their pages
         # count in the resident memory while read: file-backed, the kernel may drop them)
-        from pe_mujoco.summary import summarize
+        from pe_mujoco.theory.summary import summarize
 
         summarize(sc, tr, "mujoco"), mujoco_sim.physical_summary(tr)
         peak_summary = _peak_mb()

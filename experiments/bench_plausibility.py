@@ -3,7 +3,8 @@
 Interleaved, best of N (robust to other load on a shared machine): (1) a bare ``mj_step``
 loop on the compiled scene (the sensors, plausibility ones included, are computed inside
 mj_step in every loop); (2) the serial episode loop without the plausibility hook; (3) the
-episode loop as shipped (:class:`pe_mujoco.plausibility.PlausibilityHook`: one copy of the
+episode loop as shipped (:class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityHook`: one copy
+of the
 sensor history per control step, vectorised reductions every 256 control steps). Prints
 physics steps per second and the ratios; the target is episode loop (3) >= 0.8 x bare.
 
@@ -17,9 +18,9 @@ import time
 
 import mujoco
 
-from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config
-from pe_mujoco.plausibility import PlausibilityHook
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook
+from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 def _episode(scenario, with_hook: bool) -> tuple[float, int]:

@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.mujoco_sim import Episode
-from pe_mujoco.sweep import parse_spec, read_results, resolve, run_sweep
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.engines.mujoco.serial import Episode
+from pe_mujoco.studies.sweep import parse_spec, read_results, resolve, run_sweep
 
 
 def _spec(model: str, n: int, t_final: float, base: str = "pursuit-case2"):
@@ -90,7 +90,7 @@ def bench_kinematic(n: int, workers: int, t_final: float = 100.0, check: int = 1
 
 def bench_gains(n: int, workers: int) -> dict:
     """A sweep over law.k (each episode its own kinematic group), now and as before."""
-    from pe_mujoco.sweep import execute
+    from pe_mujoco.studies.sweep import execute
 
     spec = parse_spec(
         {

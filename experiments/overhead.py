@@ -4,7 +4,7 @@
     ``record_run`` (the median of ``--repeats`` runs each, after one warm-up run that pays
     the imports and rerun's start-up); prints both and the overhead ratio
     record / simulate. Target: <= 10 %.
-(b) Video: frames/s of :func:`pe_mujoco.video.render_frames` at the chosen resolution
+(b) Video: frames/s of :func:`pe_mujoco.outputs.video.render_frames` at the chosen resolution
     (steady state, after the first frame), of a whole :func:`render_video` (scene build,
     rendering and H.264 encoding), and, with ``--quality``, of rendering with the model's
     shadows and 4x multisampling for comparison. Target: >= 60 frames/s at 640x480.
@@ -33,14 +33,14 @@ REPO = Path(__file__).resolve().parent.parent
 if str(REPO) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(REPO))
 
-from pe_mujoco.scenarios import PAPER_CASES  # noqa: E402
+from pe_mujoco.spec.scenarios import PAPER_CASES  # noqa: E402
 
 
 def measure_rerun(case: str, repeats: int, t_final: float | None = None) -> dict[str, float]:
     """Median wall times (s) of simulate_mujoco and of record_run, and their ratio."""
-    from pe_mujoco.mujoco_sim import simulate_mujoco
-    from pe_mujoco.recording import record_run
-    from pe_mujoco.scenarios import get_scenario
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
+    from pe_mujoco.outputs.recording import record_run
+    from pe_mujoco.spec.scenarios import get_scenario
 
     overrides: dict[str, Any] = {} if t_final is None else {"t_final": t_final}
     scenario = get_scenario(case, overrides)
@@ -80,15 +80,15 @@ def measure_video(
     """Frames/s of rendering (steady state), of a whole video, and optionally high quality."""
     import numpy as np
 
-    from pe_mujoco.mujoco_sim import simulate_mujoco
-    from pe_mujoco.scenarios import get_scenario
-    from pe_mujoco.video import (
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
+    from pe_mujoco.outputs.video import (
         HIGH_QUALITY,
         RenderSettings,
         frame_times,
         render_frames,
         render_video,
     )
+    from pe_mujoco.spec.scenarios import get_scenario
 
     fps = 30.0
     t_final = max(n_frames / fps, 0.1)

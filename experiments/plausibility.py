@@ -1,7 +1,8 @@
 """Contact plausibility of MuJoCo runs: the monitor's figures and an independent check.
 
 For each scenario (and floor friction) prints the figures of
-:class:`pe_mujoco.plausibility.PlausibilityMonitor` (sensor histories, every physics step)
+:class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityMonitor` (sensor histories, every physics
+step)
 and, with ``--check``, the same figures measured independently: the run is replayed one
 physics step at a time with the episode's own wheel set points, reading ``data.contact`` and
 ``mj_contactForce`` after every step (wheel and caster normal forces, contact-point
@@ -17,9 +18,9 @@ from __future__ import annotations
 
 import argparse
 
-from pe_mujoco.mujoco_sim import Episode, mujoco_config
-from pe_mujoco.plausibility import figures_of, replay_contacts
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco.plausibility import figures_of, replay_contacts
+from pe_mujoco.engines.mujoco.serial import Episode, mujoco_config
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 def _row(label, fig) -> str:

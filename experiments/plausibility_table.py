@@ -1,7 +1,7 @@
 """The before/after table of contact plausibility (issue 10): one line per situation.
 
 Runs, serially, each situation the issue measured on the old model and prints the
-:class:`pe_mujoco.plausibility.PlausibilityMonitor` figures (every physics step):
+:class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityMonitor` figures (every physics step):
 
 * the four paper cases, nominal (mu = 1, robots at speed, pass-through, 0.1 m capture);
 * pursuit-case1 with the paper's gains at speed, floor friction mu = 0.3 ... 0.05;
@@ -23,10 +23,10 @@ import argparse
 
 import numpy as np
 
-from pe_mujoco import constants as C
-from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config
-from pe_mujoco.plausibility import drive_straight, figures_of
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco.plausibility import drive_straight, figures_of
+from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.scenarios import get_scenario
 
 THEOREM2 = {"law.epsilon": 0.5, "law.c0": 1.0, "law.c": 0.75, "law.k": 18.0,
             "law.eta": 0.5 / 6.0, "omega_max": 1.0, "t_final": 60.0,
@@ -50,7 +50,7 @@ def _run(case, over):
 
 
 def _straight(patches, x0, seconds):
-    from pe_mujoco.config import MujocoConfig
+    from pe_mujoco.spec.config import MujocoConfig
 
     _, sp = build_physics(MujocoConfig(pass_through=True, low_friction_patches=patches))
     sp.set_planar_state(C.PURSUER, (x0, 0.0, 0.0), 1.0, 0.0)

@@ -4,7 +4,7 @@
 
 Runs each case in the kinematic reference and in MuJoCo (MuJoCo's capture-radius floor for
 both, as ``pe-mujoco run --model both`` does) and prints the markdown table of
-:func:`pe_mujoco.guarantees.verdict_markdown`: whether the theorem applies, each guarantee's
+:func:`pe_mujoco.theory.guarantees.verdict_markdown`: whether the theorem applies, each guarantee's
 verdict (signed margin, first violation) and the causes measured in MuJoCo.
 """
 
@@ -15,10 +15,10 @@ import sys
 import warnings
 from pathlib import Path
 
-from pe_mujoco.config import effective_scenario
-from pe_mujoco.guarantees import verdict_markdown
-from pe_mujoco.runs import run_model
-from pe_mujoco.scenarios import PAPER_CASES, get_scenario
+from pe_mujoco.spec.config import effective_scenario
+from pe_mujoco.spec.scenarios import PAPER_CASES, get_scenario
+from pe_mujoco.studies.runs import run_model
+from pe_mujoco.theory.guarantees import verdict_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = tuple(str(p) for p in sorted((ROOT / "experiments" / "examples").glob("*.toml")))

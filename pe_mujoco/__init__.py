@@ -2,7 +2,7 @@
 
 ``pe_mujoco.load(name, **overrides)`` returns a dm_control composer Environment for any
 scenario, like ``dm_control.suite.load``; the kinematic reference is
-``pe_mujoco.kinematic.simulate(pe_mujoco.scenarios.get_scenario(name))``.
+``pe_mujoco.engines.kinematic.simulate(pe_mujoco.spec.scenarios.get_scenario(name))``.
 """
 
 from __future__ import annotations
@@ -30,16 +30,18 @@ def load(name: str, **overrides):
     scenario's strategy. Observations (``polar_errors`` rho, delta, gamma; both poses and
     body velocities; ``opponent_speed``; ``time``), reward (pursuit: closing speed plus a
     capture bonus; evasion: separation beyond rho_min, a breach penalty) and termination
-    (capture, breach, chassis contact, time limit): see :mod:`pe_mujoco.tasks`
-    (``help(pe_mujoco.tasks)``). The paper's law as a policy to compare against:
-    :func:`pe_mujoco.tasks.law_policy`. Example (the README has a longer one)::
+    (capture, breach, chassis contact, time limit): see :mod:`pe_mujoco.engines.mujoco.tasks`
+    (``help(pe_mujoco.engines.mujoco.tasks)``). The paper's law as a policy to compare against:
+    :func:`pe_mujoco.engines.mujoco.tasks.law_policy`. Example (the README has a longer one)::
 
         env = pe_mujoco.load("pursuit-case1", law__k=0.5, t_final=5.0)
-        policy = pe_mujoco.tasks.law_policy(env)
+        policy = pe_mujoco.engines.mujoco.tasks.law_policy(env)
         ts = env.reset()
         while not ts.last():
             ts = env.step(policy(ts))
     """
-    from pe_mujoco.tasks import load as _load  # lazy: keeps dm_control out of kinematic use
+    from pe_mujoco.engines.mujoco.tasks import (
+        load as _load,  # lazy: keeps dm_control out of kinematic use
+    )
 
     return _load(name, **overrides)

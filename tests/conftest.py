@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.spec.scenarios import get_scenario
 
 #: Overrides that make a built-in case a 1 s test episode (100 control steps).
 SHORT = {"t_final": 1.0, "capture_radius": 0.1, "mujoco.pass_through": True}

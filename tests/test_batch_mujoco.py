@@ -1,4 +1,4 @@
-"""Batched MuJoCo episodes (pe_mujoco.batch_mujoco) against the serial Episode loop."""
+"""Batched MuJoCo episodes (pe_mujoco.engines.mujoco.batch) against the serial Episode loop."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from pe_mujoco.batch_mujoco import BatchEpisode, model_key, run_batch
-from pe_mujoco.config import MujocoConfig
-from pe_mujoco.episode.hooks import BatchHook, EpisodeHook
-from pe_mujoco.metrics import PHYSICAL_METRICS
-from pe_mujoco.mujoco_sim import Episode, physical_summary
-from pe_mujoco.plausibility import FIGURES
-from pe_mujoco.registry import LAWS, OPPONENTS
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco.batch import BatchEpisode, model_key, run_batch
+from pe_mujoco.engines.mujoco.episode.hooks import BatchHook, EpisodeHook
+from pe_mujoco.engines.mujoco.plausibility import FIGURES
+from pe_mujoco.engines.mujoco.serial import Episode, physical_summary
+from pe_mujoco.spec.config import MujocoConfig
+from pe_mujoco.spec.metrics import PHYSICAL_METRICS
+from pe_mujoco.spec.registry import LAWS, OPPONENTS
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 def _scenarios():

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from pe_mujoco.cli import main
-from pe_mujoco.trajectory import Trajectory
+from pe_mujoco.cli.main import main
+from pe_mujoco.spec.trajectory import Trajectory
 
 SUMMARY_KEYS = {
     "scenario", "model", "captured", "capture_time", "safety_violated", "min_range",
@@ -100,7 +100,7 @@ period = 4.0
 )
 def test_bad_input_one_line_exit_2(args, needle, tmp_path):
     p = subprocess.run(
-        [sys.executable, "-m", "pe_mujoco.cli", *args, "--out", str(tmp_path)],
+        [sys.executable, "-m", "pe_mujoco.cli.main", *args, "--out", str(tmp_path)],
         capture_output=True,
         text=True,
     )
@@ -114,14 +114,14 @@ def test_bad_input_one_line_exit_2(args, needle, tmp_path):
 def test_malformed_file(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("role = 'pursuit'\n[law\nk=1\n")
-    p = subprocess.run([sys.executable, "-m", "pe_mujoco.cli", "run", str(f)],
+    p = subprocess.run([sys.executable, "-m", "pe_mujoco.cli.main", "run", str(f)],
                        capture_output=True, text=True)  # fmt: skip
     assert p.returncode == 2 and "malformed TOML" in p.stderr
 
 
 @pytest.mark.parametrize("cmd", [[], ["run"], ["list"], ["reproduce"], ["show"]])
 def test_help(cmd):
-    p = subprocess.run([sys.executable, "-m", "pe_mujoco.cli", *cmd, "--help"],
+    p = subprocess.run([sys.executable, "-m", "pe_mujoco.cli.main", *cmd, "--help"],
                        capture_output=True, text=True)  # fmt: skip
     assert p.returncode == 0 and "usage" in p.stdout
 
@@ -129,8 +129,8 @@ def test_help(cmd):
 def test_only_user_errors_exit_2(monkeypatch, capsys):
     """A UserError is bad input (exit 2, one line); any other exception, even a ValueError,
     is a bug and propagates with its traceback."""
-    import pe_mujoco.cli as cli
-    from pe_mujoco.errors import UserError
+    import pe_mujoco.cli.main as cli
+    from pe_mujoco.spec.errors import UserError
 
     def boom(exc):
         def cmd(args):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pe_mujoco.cli import main
+from pe_mujoco.cli.main import main
 
 
 def _err_lines(capsys) -> list[str]:
@@ -80,8 +80,8 @@ def test_help_names_the_defaults(capsys):
 
 
 def test_comparison_does_not_call_a_contact_a_capture():
-    from pe_mujoco.compare import compare
-    from pe_mujoco.trajectory import Trajectory
+    from pe_mujoco.spec.trajectory import Trajectory
+    from pe_mujoco.theory.compare import compare
 
     def traj(status: str, t_end: float) -> Trajectory:
         t = np.linspace(0.0, t_end, 50)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from pe_mujoco.config import MujocoConfig, capture_radius, effective_scenario
-from pe_mujoco.errors import UserError
-from pe_mujoco.scenarios import ScenarioError, get_scenario
+from pe_mujoco.spec.config import MujocoConfig, capture_radius, effective_scenario
+from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.scenarios import ScenarioError, get_scenario
 
 
 def test_mujoco_config_from_dict():

@@ -1,5 +1,5 @@
 """One episode definition: the composer task, the serial kernel and the batched kernel run
-the same episode (pe_mujoco.episode), options included."""
+the same episode (pe_mujoco.engines.mujoco.episode), options included."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from pe_mujoco.batch_mujoco import BatchEpisode, run_batch
-from pe_mujoco.episode import build_plan, rules
-from pe_mujoco.errors import ActionError
-from pe_mujoco.mujoco_sim import simulate_mujoco
-from pe_mujoco.scenarios import get_scenario
-from pe_mujoco.tasks import law_policy, load
+from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
+from pe_mujoco.engines.mujoco.episode import build_plan, rules
+from pe_mujoco.engines.mujoco.serial import simulate_mujoco
+from pe_mujoco.engines.mujoco.tasks import law_policy, load
+from pe_mujoco.spec.errors import ActionError
+from pe_mujoco.spec.scenarios import get_scenario
 
 #: Every option the serial loop has, at once: actuation latency, pose and heading noise, the
 #: opponent's measured speed, and a saturation policy with a wheel-speed limit that binds.
@@ -116,7 +116,7 @@ def test_task_starts_without_torque_kick_and_runs_the_plans_steps():
 def test_hooks_see_every_step_and_change_nothing(short):
     """One hook each: a per-physics-step observer in both kernels sees every step; the runs
     are unchanged (stepping one physics step at a time is the same mj_step)."""
-    from pe_mujoco.episode.hooks import BatchHook, EpisodeHook
+    from pe_mujoco.engines.mujoco.episode.hooks import BatchHook, EpisodeHook
 
     class Count(EpisodeHook):
         per_physics_step = True

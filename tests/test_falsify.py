@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from controllers.strategies import KnotTurnRate
-from pe_mujoco.cli import main
-from pe_mujoco.falsify import falsify, load_spec
-from pe_mujoco.falsify.properties import Signals
-from pe_mujoco.falsify.search import run_search
-from pe_mujoco.falsify.spec import Problem
-from pe_mujoco.runs import run_model
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.cli.main import main
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.studies.falsify import falsify, load_spec
+from pe_mujoco.studies.falsify.properties import Signals
+from pe_mujoco.studies.falsify.search import run_search
+from pe_mujoco.studies.falsify.spec import Problem
+from pe_mujoco.studies.runs import run_model
 
 # A short pursuit whose gains meet Theorem 2 (eta_max(0.5) = 0.155, c0 omega_M/eta = 3.2 < k).
 SCENARIO = """

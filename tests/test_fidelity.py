@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pe_mujoco.compare import compare
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.mujoco_sim import physical_summary, simulate_mujoco
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.engines.mujoco.serial import physical_summary, simulate_mujoco
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.theory.compare import compare
 
 NOMINAL = {"capture_radius": 0.1, "mujoco.pass_through": True}
 PATH_TOL_M = 0.1

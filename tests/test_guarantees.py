@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from controllers.verdicts import capture_verdict, signal_verdict, speed_verdict
-from pe_mujoco.guarantees import guarantees_block, hypothesis_line, verdict_lines
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.scenarios import get_scenario
-from pe_mujoco.summary import theorem_bounds
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.theory.guarantees import guarantees_block, hypothesis_line, verdict_lines
+from pe_mujoco.theory.summary import theorem_bounds
 
 ROOT = Path(__file__).resolve().parents[1]
 PURSUIT_T2 = str(ROOT / "experiments" / "examples" / "pursuit-theorem2-random.toml")
@@ -91,8 +91,8 @@ def test_theorem2_example_kinematic_every_guarantee_holds():
     assert g["realisability"]["pursuer"]["peak_demanded_turn_rate"] > env["turn_rate_limit"]
     lines = verdict_lines("kinematic", g)
     assert len(lines) == 1 and "all 6 decided guarantees held" in lines[0]
-    # the figure marks T2 (pe_mujoco.plots: a vertical line, or written off scale)
-    from pe_mujoco.plots import figure_bounds, make_run_figure
+    # the figure marks T2 (pe_mujoco.outputs.plots: a vertical line, or written off scale)
+    from pe_mujoco.outputs.plots import figure_bounds, make_run_figure
 
     fb = figure_bounds(s, {"kinematic": traj})
     assert fb["T2"] == pytest.approx(g["verdicts"]["capture_by_T2"]["bound"])
@@ -144,7 +144,7 @@ def test_too_fast_opponent_exceeds_an_evaluated_bound_as_a_comparison():
 
 @pytest.mark.slow
 def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
-    from pe_mujoco.cli import main
+    from pe_mujoco.cli.main import main
 
     # An 11 rad/s wheel limit (1.1 m/s): the robots start at their saturated wheel speeds
     # (physics.planar_start), so the limit must bind over the run, not only at t = 0 (the
@@ -168,7 +168,7 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     brk = [ln for ln in lines if ln.startswith("mujoco: safety margin rho > rho_min broken: ")]
     assert len(brk) == 1 and "evader saturated" in brk[0] and " m at t = " in brk[0]
     # the rerun recording: a WARN event at each first violation, with the console text
-    from pe_mujoco.recording import read_recording
+    from pe_mujoco.outputs.recording import read_recording
 
     ev = read_recording(rrd, prefix="/events/mujoco/verdicts")["/events/mujoco/verdicts"]
     assert set(np.ravel(ev["TextLog:level"])) == {"WARN"}
@@ -177,8 +177,8 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     i = texts.index(brk[0])
     assert ev["sim_time"][i] == pytest.approx(v["first_violation_time"])
     # the figure: the violation marked on rho(t), the breach named a breach
-    from pe_mujoco.plots import figure_bounds, make_run_figure
-    from pe_mujoco.trajectory import Trajectory
+    from pe_mujoco.outputs.plots import figure_bounds, make_run_figure
+    from pe_mujoco.spec.trajectory import Trajectory
 
     traj = Trajectory.load(tmp_path / "trajectory.npz")
     s = get_scenario(EVASION_T3, {"t_final": 6.0, "mujoco.wheel_speed_limit_rad_s": 11.0})
@@ -194,7 +194,7 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
 
 
 def test_cli_prints_verdicts_and_one_hypothesis_line(tmp_path, capsys):
-    from pe_mujoco.cli import main
+    from pe_mujoco.cli.main import main
 
     rc = main(
         [
@@ -237,7 +237,7 @@ def test_sweep_verdict_columns_match_the_trajectory_verdicts(tmp_path):
     """Streamed kinematic sweep margins equal those of simulate() + guarantees_block."""
     import textwrap
 
-    from pe_mujoco.sweep import load_spec, read_results, resolve, run_sweep
+    from pe_mujoco.studies.sweep import load_spec, read_results, resolve, run_sweep
 
     p = tmp_path / "v.toml"
     p.write_text(textwrap.dedent(SWEEP))
@@ -259,7 +259,7 @@ def test_sweep_verdict_columns_match_the_trajectory_verdicts(tmp_path):
                 tol = 2e-3 * max(1.0, abs(v["bound"]))
             assert cols[f"{name}_margin"][j] == pytest.approx(v["margin"], abs=tol), name
     # the report's table of guarantees kept, by model and by the swept parameter
-    from pe_mujoco.report import write_report
+    from pe_mujoco.studies.sweep.report import write_report
 
     md = (write_report(tmp_path / "out") / "report.md").read_text()
     assert "## Guarantees kept, by model\n" in md

@@ -68,7 +68,9 @@ def test_no_import_cycle_inside_pe_mujoco():
     """Modules form a DAG: a lower layer never reaches back to a higher one (e.g. the CLI
     and the report both call the run service; neither imports the other)."""
     graph = _package_import_graph()
-    assert "pe_mujoco.cli" in graph and "pe_mujoco.scenarios" in graph  # the walk found them
+    assert (
+        "pe_mujoco.cli.main" in graph and "pe_mujoco.spec.scenarios" in graph
+    )  # the walk found them
     state: dict[str, int] = {}  # 1 on the stack, 2 done
     cycles = []
 
@@ -85,3 +87,47 @@ def test_no_import_cycle_inside_pe_mujoco():
         if m not in state:
             visit(m, [])
     assert not cycles, cycles
+
+
+#: The floors of pe_mujoco/, lowest first (README "Layout"). A module may import its own
+#: package and any lower floor; engines and theory share a floor and never import each other
+#: (an engine makes trajectories and physical metrics, the theory judges them).
+LAYERS = {
+    "pe_mujoco.spec": 1,
+    "pe_mujoco.engines": 2,
+    "pe_mujoco.theory": 2,
+    "pe_mujoco.outputs": 3,
+    "pe_mujoco.studies": 4,
+    "pe_mujoco.cli": 5,
+}
+
+
+def _layer_of(module: str) -> str:
+    for pkg in LAYERS:
+        if module == pkg or module.startswith(pkg + "."):
+            return pkg
+    raise AssertionError(f"{module} is in no layer: add its package to LAYERS (and the README)")
+
+
+def test_every_module_lives_in_one_layer_package():
+    graph = _package_import_graph()
+    top = sorted(m for m in graph if m.count(".") == 1 and m not in LAYERS)
+    assert not top, f"modules on pe_mujoco/'s landing, outside every layer: {top}"
+    for m in graph:
+        if m != "pe_mujoco":  # the package's facade (load, __version__) stands above the house
+            _layer_of(m)
+
+
+def test_imports_only_go_down_the_layers():
+    """Every import, at top level or inside a function, goes to the module's own layer
+    package or a lower floor; none goes up, and none goes sideways between engines and theory."""
+    bad = []
+    for m, deps in sorted(_package_import_graph().items()):
+        if m == "pe_mujoco":
+            continue
+        here = _layer_of(m)
+        for d in sorted(deps):
+            there = _layer_of(d)
+            if there != here and LAYERS[there] >= LAYERS[here]:
+                bad.append(f"{m} -> {d} ({here} may not import {there})")
+    assert not bad, "\n".join(bad)

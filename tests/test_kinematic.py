@@ -7,8 +7,8 @@ import pytest
 
 from controllers.bounds import evasion_bounds, pursuit_bounds
 from controllers.conditions import conservative_evasion_gains, conservative_pursuit_gains
-from pe_mujoco.kinematic import simulate, simulate_batch
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.kinematic import simulate, simulate_batch
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 @pytest.mark.parametrize("name", ["pursuit-case1", "pursuit-case2"])

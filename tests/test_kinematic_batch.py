@@ -1,4 +1,4 @@
-"""The kinematic batch integrator's shortcuts (pe_mujoco.kinematic.simulate_batch): the
+"""The kinematic batch integrator's shortcuts (pe_mujoco.engines.kinematic.simulate_batch): the
 capture-time root finder, the stacked finite-difference call, the commands the observer
 sees and the streamed verdicts' compacted state."""
 
@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pe_mujoco.guarantees import StreamingVerdicts
-from pe_mujoco.kinematic import _cos_sin, _hermite_roots, simulate_batch
-from pe_mujoco.registry import LAWS
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.kinematic import _cos_sin, _hermite_roots, simulate_batch
+from pe_mujoco.spec.registry import LAWS
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.theory.guarantees import StreamingVerdicts
 
 
 def _cubic(r0, d0, r1, d1, h, level, s):

@@ -34,8 +34,8 @@ from controllers.pursuit import (
     pursuit_law,
 )
 from controllers.strategies import RandomSmooth, Sinusoids
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 # --- angles ------------------------------------------------------------------------------

@@ -17,15 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco import mujoco_sim
-from pe_mujoco.cli import main
-from pe_mujoco.episode import build_plan, rules
-from pe_mujoco.episode import controller as controller_mod
-from pe_mujoco.episode import plan as plan_mod
-from pe_mujoco.episode.hooks import EpisodeHook
-from pe_mujoco.errors import UserError
-from pe_mujoco.scenarios import get_scenario
-from pe_mujoco.trajectory import _SERIES, Trajectory
+from pe_mujoco.cli.main import main
+from pe_mujoco.engines.mujoco import serial as mujoco_sim
+from pe_mujoco.engines.mujoco.episode import build_plan, rules
+from pe_mujoco.engines.mujoco.episode import controller as controller_mod
+from pe_mujoco.engines.mujoco.episode import plan as plan_mod
+from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.spec.trajectory import _SERIES, Trajectory
 
 NOISE = {"mujoco.pose_noise_m": 0.004, "mujoco.heading_noise_rad": 0.002}
 
@@ -206,8 +206,8 @@ def test_run_refuses_1e7_seconds_in_one_line_without_long(tmp_path, capsys):
 
 
 def test_run_streams_a_long_run_and_removes_its_log_folder(tmp_path, monkeypatch):
-    from pe_mujoco import runs
-    from pe_mujoco.recording import read_recording
+    from pe_mujoco.outputs.recording import read_recording
+    from pe_mujoco.studies import runs
 
     monkeypatch.setattr(mujoco_sim, "SPILL_SAMPLES", 300)
     monkeypatch.setattr(mujoco_sim, "LOG_CHUNK", 128)
@@ -263,7 +263,7 @@ def test_sigint_to_pe_mujoco_run_keeps_what_was_computed(tmp_path):
     repo = str(Path(__file__).resolve().parents[1])
     env = {**os.environ, "PYTHONPATH": repo, "MUJOCO_GL": "egl"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pe_mujoco.cli", "run", "evasion-case1", "--model", "mujoco",
+        [sys.executable, "-m", "pe_mujoco.cli.main", "run", "evasion-case1", "--model", "mujoco",
          "--set", "t_final=5000", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         preexec_fn=_default_sigint,

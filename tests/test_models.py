@@ -1,4 +1,4 @@
-"""The MJCF models compile, step without MuJoCo warnings and match pe_mujoco.constants."""
+"""The MJCF models compile, step without MuJoCo warnings and match pe_mujoco.spec.constants."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from dm_control import mjcf
 
-from pe_mujoco import constants as C
-from pe_mujoco.arena import FrictionPatch, build_scene
-from pe_mujoco.mujoco_sim import MujocoConfig, build_physics
-from pe_mujoco.physics import ScenePhysics
+from pe_mujoco.engines.mujoco.arena import FrictionPatch, build_scene
+from pe_mujoco.engines.mujoco.physics import ScenePhysics
+from pe_mujoco.engines.mujoco.serial import MujocoConfig, build_physics
+from pe_mujoco.spec import constants as C
 
 
 def _step_scene(sp: ScenePhysics, seconds: float, seed: int = 0) -> None:

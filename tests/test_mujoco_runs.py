@@ -7,9 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from pe_mujoco.cli import main
-from pe_mujoco.compare import compare
-from pe_mujoco.mujoco_sim import (
+from pe_mujoco.cli.main import main
+from pe_mujoco.engines.mujoco.serial import (
     Episode,
     build_physics,
     effective_scenario,
@@ -17,7 +16,8 @@ from pe_mujoco.mujoco_sim import (
     physical_summary,
     simulate_mujoco,
 )
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.theory.compare import compare
 
 
 def test_divergence_is_reported_not_a_capture():

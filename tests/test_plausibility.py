@@ -9,11 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from pe_mujoco import constants as C
-from pe_mujoco.config import MujocoConfig
-from pe_mujoco.errors import ConfigError
-from pe_mujoco.mujoco_sim import Episode, build_physics, mujoco_config, physical_summary
-from pe_mujoco.plausibility import (
+from pe_mujoco.engines.mujoco.plausibility import (
     ENVELOPE,
     FIGURES,
     drive_straight,
@@ -21,7 +17,11 @@ from pe_mujoco.plausibility import (
     replay_contacts,
     verdict,
 )
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config, physical_summary
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.config import MujocoConfig
+from pe_mujoco.spec.errors import ConfigError
+from pe_mujoco.spec.scenarios import get_scenario
 
 G = 9.81
 STATIC = 0.5 * C.ROBOT_MASS_KG * G  # N per driven wheel

@@ -1,4 +1,4 @@
-"""Paper-style run figure (pe_mujoco/plots.py) on small synthetic trajectories."""
+"""Paper-style run figure (pe_mujoco/outputs/plots.py) on small synthetic trajectories."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from controllers.angles import polar_errors_wrapped
-from pe_mujoco.plots import make_run_figure, plot_run
-from pe_mujoco.trajectory import Trajectory
+from pe_mujoco.outputs.plots import make_run_figure, plot_run
+from pe_mujoco.spec.trajectory import Trajectory
 
 
 def _synthetic(role: str = "pursuit", n: int = 400, wobble: float = 0.0) -> Trajectory:
@@ -110,9 +110,9 @@ def test_single_run_has_no_difference_row_and_no_phantom_entries() -> None:
 
 def test_bound_times_and_majorant_over_the_whole_axis() -> None:
     """T1/T2 marked, rho_bar(t) drawn up to the longest run (here the MuJoCo one)."""
-    from pe_mujoco.kinematic import simulate
-    from pe_mujoco.plots import figure_bounds
-    from pe_mujoco.scenarios import get_scenario
+    from pe_mujoco.engines.kinematic import simulate
+    from pe_mujoco.outputs.plots import figure_bounds
+    from pe_mujoco.spec.scenarios import get_scenario
 
     s = get_scenario("pursuit-case1", {"law.k": 30.0, "capture_radius": 0.1})
     kin = simulate(s)
@@ -145,9 +145,9 @@ def test_breach_is_labelled_and_a_spinning_angle_is_wrapped() -> None:
 
 
 def test_bound_note_names_the_failing_condition() -> None:
-    from pe_mujoco.kinematic import simulate
-    from pe_mujoco.plots import figure_bounds
-    from pe_mujoco.scenarios import get_scenario
+    from pe_mujoco.engines.kinematic import simulate
+    from pe_mujoco.outputs.plots import figure_bounds
+    from pe_mujoco.spec.scenarios import get_scenario
 
     s = get_scenario("pursuit-case1", {"t_final": 2.0})
     b = figure_bounds(s, {"kinematic": simulate(s)})

@@ -6,9 +6,9 @@ import io
 
 import numpy as np
 
-from pe_mujoco import mujoco_sim
-from pe_mujoco.progress import ProgressHook
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.mujoco import serial as mujoco_sim
+from pe_mujoco.engines.mujoco.progress import ProgressHook
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 def test_logs_grow_in_chunks_and_match_a_single_allocation(monkeypatch):

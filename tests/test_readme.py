@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from pe_mujoco.cli import build_parser, main
+from pe_mujoco.cli.main import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -95,7 +95,13 @@ def test_help_of_load_points_to_the_task_docs():
     import pe_mujoco
 
     doc = pe_mujoco.load.__doc__
-    for words in ("law__k=0.5", "pe_mujoco.tasks", "reward", "termination", "law_policy"):
+    for words in (
+        "law__k=0.5",
+        "pe_mujoco.engines.mujoco.tasks",
+        "reward",
+        "termination",
+        "law_policy",
+    ):
         assert words in doc, words
-    tasks_doc = __import__("pe_mujoco.tasks", fromlist=["x"]).__doc__
+    tasks_doc = __import__("pe_mujoco.engines.mujoco.tasks", fromlist=["x"]).__doc__
     assert "Observables" in tasks_doc and "Reward" in tasks_doc and "Termination" in tasks_doc

@@ -11,8 +11,8 @@ import rerun as rr
 from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.recording import (
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.outputs.recording import (
     APP_ID,
     TIMELINE,
     _Batch,
@@ -20,8 +20,8 @@ from pe_mujoco.recording import (
     record_run,
     yaw_to_quaternion_xyzw,
 )
-from pe_mujoco.scenarios import get_scenario
-from pe_mujoco.trajectory import Trajectory
+from pe_mujoco.spec.scenarios import get_scenario
+from pe_mujoco.spec.trajectory import Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def runs():
     """pursuit-case1 cut to 3 s: kinematic reference and MuJoCo run."""
-    from pe_mujoco.mujoco_sim import simulate_mujoco
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
 
     scenario = get_scenario("pursuit-case1", {"t_final": 3.0})
     return scenario, {"kinematic": simulate(scenario), "mujoco": simulate_mujoco(scenario)}

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from controllers.policy import Law, Strategy
-from pe_mujoco.registry import LAWS, OPPONENTS
-from pe_mujoco.scenarios import LAW_KINDS, OPPONENT_KINDS, get_scenario
+from pe_mujoco.spec.registry import LAWS, OPPONENTS
+from pe_mujoco.spec.scenarios import LAW_KINDS, OPPONENT_KINDS, get_scenario
 
 #: Parameters each opponent kind needs beyond the defaults.
 OPPONENT_PARAMS = {

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import textwrap
 
-from pe_mujoco.report import write_report
-from pe_mujoco.sweep import load_spec, run_sweep
+from pe_mujoco.studies.sweep import load_spec, run_sweep
+from pe_mujoco.studies.sweep.report import write_report
 
 SPEC = """
 name = "r"

@@ -11,10 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco.reproduce import reproduce
+from pe_mujoco.studies.reproduce import reproduce
 
 VOID = {"meta", "img", "br", "hr", "link", "input", "source"}
-CASE1 = Path(__file__).resolve().parents[1] / "pe_mujoco" / "scenarios" / "pursuit-case1.toml"
+CASE1 = (
+    Path(__file__).resolve().parents[1] / "pe_mujoco" / "spec" / "builtin" / "pursuit-case1.toml"
+)
 
 
 class _Checker(HTMLParser):
@@ -87,7 +89,7 @@ def test_page_renders_in_headless_chromium(report, tmp_path):
     in the screenshot only if the PNG was found and decoded."""
     from PIL import Image
 
-    from pe_mujoco.plots import MODEL_STYLES
+    from pe_mujoco.outputs.plots import MODEL_STYLES
 
     shot = tmp_path / "page.png"
     cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu",

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from pe_mujoco import reproduce as R
-from pe_mujoco.reproduce import CSV_COLUMNS, reproduce
+from pe_mujoco.studies import reproduce as R
+from pe_mujoco.studies.reproduce import CSV_COLUMNS, reproduce
 
 
 def _csv(path):
@@ -83,7 +83,7 @@ def test_kinematic_report_when_mujoco_is_unavailable(tmp_path, monkeypatch):
 
 
 def test_failed_mujoco_run_falls_back_to_kinematic(tmp_path, monkeypatch):
-    from pe_mujoco import mujoco_sim
+    from pe_mujoco.engines.mujoco import serial as mujoco_sim
 
     def boom(*args, **kwargs):
         raise RuntimeError("simulated failure")

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.mujoco_sim import effective_scenario, simulate_mujoco
-from pe_mujoco.scenarios import get_scenario
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.engines.mujoco.serial import effective_scenario, simulate_mujoco
+from pe_mujoco.spec.scenarios import get_scenario
 
 G = 9.81
 EPS = 0.05  # m/s: lateral slip speed taken as "sliding" (creep is < 0.01 m/s here)

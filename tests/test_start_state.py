@@ -1,5 +1,5 @@
 """Starting at speed stays inside the robot's envelope: the start command is what the wheel
-layer realises (pe_mujoco.wheel_layer.WheelLayer.steady_command)."""
+layer realises (pe_mujoco.engines.mujoco.wheel_layer.WheelLayer.steady_command)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from controllers.wheels import SATURATION_POLICIES, unicycle_to_wheels
-from pe_mujoco import constants as C
-from pe_mujoco.mujoco_sim import Episode
-from pe_mujoco.scenarios import get_scenario
-from pe_mujoco.wheel_layer import WheelLayer, WheelLayerConfig
+from pe_mujoco.engines.mujoco.serial import Episode
+from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, WheelLayerConfig
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.scenarios import get_scenario
 
 
 @pytest.mark.parametrize("policy", SATURATION_POLICIES)

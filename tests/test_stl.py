@@ -1,4 +1,4 @@
-"""STL properties (pe_mujoco.stl, rtamt dense time): robustness against closed forms on a
+"""STL properties (pe_mujoco.spec.stl, rtamt dense time): robustness against closed forms on a
 synthetic signal, a bad formula as one error line, properties in a scenario's summary."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from pe_mujoco.stl import SIGNALS, SpecificationError, check_formulas, robustness
+from pe_mujoco.spec.stl import SIGNALS, SpecificationError, check_formulas, robustness
 
 T = np.linspace(0.0, 30.0, 3001)
 RHO = 10.0 - 0.5 * T + np.sin(T)  # decreasing with a ripple
@@ -44,7 +44,7 @@ def test_bad_formula_is_one_clear_error_line():
 
 
 def test_scenario_properties_in_summary_and_console(tmp_path, capsys):
-    from pe_mujoco.cli import main
+    from pe_mujoco.cli.main import main
 
     rc = main(["run", "pursuit-case1", "--model", "kinematic", "--set", "t_final=3.0",
                "--set", 'stl=["always (rho >= 14)", "eventually[0:2] (rho <= 14.5)"]',

@@ -1,4 +1,4 @@
-"""Sweep specification, expansion, resume and backends (pe_mujoco.sweep)."""
+"""Sweep specification, expansion, resume and backends (pe_mujoco.studies.sweep)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco.cli import main
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.scenarios import ScenarioError
-from pe_mujoco.sweep import (
+from pe_mujoco.cli.main import main
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.spec.scenarios import ScenarioError
+from pe_mujoco.studies.sweep import (
     Resolver,
     expand_params,
     load_spec,
@@ -164,7 +164,7 @@ def test_interrupted_sweep_resumes_without_loss_or_repeat(tmp_path):
 
 
 def test_failed_episode_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
-    from pe_mujoco.sweep import execute as sw
+    from pe_mujoco.studies.sweep import execute as sw
 
     def flaky(real):
         def run(tasks):
@@ -255,7 +255,7 @@ def test_ctrl_c_stops_promptly_and_resume_completes(tmp_path):
     spec = tmp_path / "globality_mujoco.toml"
     spec.write_text(text)
     out = tmp_path / "sw"
-    cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec), "--out", str(out),
+    cmd = [sys.executable, "-m", "pe_mujoco.cli.main", "sweep", str(spec), "--out", str(out),
            "--workers", "2"]  # fmt: skip
 
     # SIGINT as a terminal delivers it, even where the test runner was started in the

@@ -1,4 +1,4 @@
-"""The local backend survives dead workers (pe_mujoco.sweep.backends)."""
+"""The local backend survives dead workers (pe_mujoco.studies.sweep.backends)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from pe_mujoco.sweep import load_spec, read_results, run_sweep
+from pe_mujoco.studies.sweep import load_spec, read_results, run_sweep
 
 # 6 kinematic groups (one per gain) x 4 starts: several tasks for 2 workers
 SPEC = """
@@ -66,7 +66,7 @@ def test_sigkill_of_a_worker_mid_sweep_completes_every_episode_once(tmp_path):
 
 
 def test_an_episode_that_always_kills_its_worker_is_recorded_with_the_reason(tmp_path, monkeypatch):
-    from pe_mujoco.sweep import execute
+    from pe_mujoco.studies.sweep import execute
 
     def crashing(real):
         def run(tasks):  # like a segfault inside the simulator, for some starts only
@@ -101,7 +101,7 @@ def test_workers_orphaned_by_a_killed_parent_stop_silently(tmp_path):
     spec = tmp_path / "w.toml"
     spec.write_text(textwrap.dedent(SPEC).replace("t_final = 4.0", "t_final = 30.0"))
     out = tmp_path / "o"
-    cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec), "--out", str(out),
+    cmd = [sys.executable, "-m", "pe_mujoco.cli.main", "sweep", str(spec), "--out", str(out),
            "--workers", "2", "--no-progress"]  # fmt: skip
     err = open(tmp_path / "err.txt", "w")
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
@@ -129,8 +129,8 @@ def test_workers_orphaned_by_a_killed_parent_stop_silently(tmp_path):
 def test_high_gain_kinematic_rows_capture_like_the_serial_integrator(tmp_path):
     """k = 3000 1/s: the batch integrator's 1 ms floor used to take RK4 past its stability
     limit (NaN, then an IndexError row); now it steps with the stiffness and captures."""
-    from pe_mujoco.kinematic import simulate
-    from pe_mujoco.sweep import resolve
+    from pe_mujoco.engines.kinematic import simulate
+    from pe_mujoco.studies.sweep import resolve
 
     p = tmp_path / "k.toml"
     p.write_text(HIGH_GAIN)
@@ -159,8 +159,8 @@ def test_a_non_finite_integrator_state_is_a_diverged_row_not_an_error(monkeypatc
     """Whatever still goes wrong in the batch integrator is recorded as `diverged` with the
     reason (here: a NaN injected into the pursuit law's turn rate after t = 1 s)."""
     from controllers.pursuit import PursuitLaw
-    from pe_mujoco.sweep import Resolver, parse_spec
-    from pe_mujoco.sweep.execute import _run_kinematic
+    from pe_mujoco.studies.sweep import Resolver, parse_spec
+    from pe_mujoco.studies.sweep.execute import _run_kinematic
 
     spec = parse_spec({"base": "pursuit-case2", "set": {"t_final": 2.0}})
     t = Resolver(spec)({"model": "kinematic", "seed": 0})
@@ -179,8 +179,8 @@ def test_a_non_finite_integrator_state_is_a_diverged_row_not_an_error(monkeypatc
 def test_progress_moves_as_episodes_of_a_mujoco_batch_finish(workers):
     """One MuJoCo task of three episodes that end at different times: the worker reports
     1, then 2 finished episodes inside the running task before its result arrives."""
-    from pe_mujoco.sweep import parse_spec, resolve
-    from pe_mujoco.sweep.backends import _local_results
+    from pe_mujoco.studies.sweep import parse_spec, resolve
+    from pe_mujoco.studies.sweep.backends import _local_results
 
     spec = parse_spec(
         {
@@ -206,7 +206,7 @@ def test_the_sweep_bar_moves_per_episode_and_never_steps_back(tmp_path, capsys):
     from 0 to 6 in order (per episode, not per task), never a smaller one after a larger."""
     import re
 
-    from pe_mujoco.sweep import parse_spec
+    from pe_mujoco.studies.sweep import parse_spec
 
     spec = parse_spec(
         {

@@ -1,5 +1,5 @@
 """An output folder belongs to one spec, one sweep at a time; every mistake is one line, exit
-2, before anything is computed (pe_mujoco.sweep.folder, pe_mujoco.sweep.runner)."""
+2, before anything is computed (pe_mujoco.studies.sweep.folder, pe_mujoco.studies.sweep.runner)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco.cli import main
-from pe_mujoco.sweep import SweepFolder, load_spec, read_results
+from pe_mujoco.cli.main import main
+from pe_mujoco.studies.sweep import SweepFolder, load_spec, read_results
 
 SPEC = """name = "f"
 base = "pursuit-case2"
@@ -96,7 +96,7 @@ def test_two_concurrent_sweep_processes_one_refused(tmp_path):
         .replace('"ic.rho0" = [1.0, 2.0]', '"ic.rho0" = [8.0, 9.0]')
     )
     assert "20000" in spec_path.read_text() and "8.0" in spec_path.read_text()
-    cmd = [sys.executable, "-m", "pe_mujoco.cli", "sweep", str(spec_path), "--out",
+    cmd = [sys.executable, "-m", "pe_mujoco.cli.main", "sweep", str(spec_path), "--out",
            str(tmp_path / "o"), "--workers", "1", "--no-progress"]  # fmt: skip
     a = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 30
@@ -182,8 +182,8 @@ def test_fast_table_reader_equals_the_csv_module_reader(tmp_path):
     """read_results' pyarrow path gives the csv-module reader's columns exactly: quoted
     messages with commas, quotes and newlines, NaN and empty cells, a swept column of
     numbers and one of words, a torn last line (dropped by both)."""
-    from pe_mujoco.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS
-    from pe_mujoco.sweep.table import ResultsTable, _read_arrow, _read_python
+    from pe_mujoco.studies.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS
+    from pe_mujoco.studies.sweep.table import ResultsTable, _read_arrow, _read_python
 
     columns = [*PARAM_COLUMNS, "p:law.k", "p:law.kind", *METRIC_COLUMNS]
     table = ResultsTable(tmp_path / "results.csv", columns)

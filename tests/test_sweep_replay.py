@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco.cli import main
-from pe_mujoco.metrics import PHYSICAL_METRICS
-from pe_mujoco.runs import run_model
-from pe_mujoco.sweep import load_spec, read_results, resolve, run_sweep
-from pe_mujoco.trajectory import Trajectory
+from pe_mujoco.cli.main import main
+from pe_mujoco.spec.metrics import PHYSICAL_METRICS
+from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.studies.runs import run_model
+from pe_mujoco.studies.sweep import load_spec, read_results, resolve, run_sweep
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -90,7 +90,7 @@ def test_globality_rows_that_differed_replay_exactly():
     """The half-global globality episodes whose batched rows differed from the serial run
     before the batch ran the serial controller (40 s each: two changed outcome, one capture
     time moved by 0.87 s) now replay to the bit."""
-    from pe_mujoco.sweep import execute
+    from pe_mujoco.studies.sweep import execute
 
     spec = load_spec(REPO / "experiments" / "studies" / "globality.toml")
     picked = {("-2*pi/3", "-5*pi/6"), ("-2*pi/3", "-2*pi/3"), ("-5*pi/6", "-5*pi/6")}

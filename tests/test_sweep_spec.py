@@ -1,5 +1,6 @@
 """Spec and option mistakes: one line, exit 2, found before anything is computed; the
-episode count is known before expansion (pe_mujoco.sweep.spec, pe_mujoco.sweep.runner)."""
+episode count is known before expansion (pe_mujoco.studies.sweep.spec,
+pe_mujoco.studies.sweep.runner)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import tracemalloc
 
 import pytest
 
-from pe_mujoco.cli import main
-from pe_mujoco.sweep import count_episodes, expand_params, iter_params, parse_spec
+from pe_mujoco.cli.main import main
+from pe_mujoco.studies.sweep import count_episodes, expand_params, iter_params, parse_spec
 
 BASE = 'base = "pursuit-case2"\n'
 
@@ -104,7 +105,7 @@ def test_count_is_exact_and_expansion_streams():
 
 
 def test_eta_is_per_model_and_unknown_until_each_model_has_a_timing():
-    from pe_mujoco.sweep.runner import _Eta
+    from pe_mujoco.studies.sweep.runner import _Eta
 
     eta = _Eta()
     for _ in range(10):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import SHORT
 
-from pe_mujoco.tasks import EvasionTask, PursuitTask, law_policy, load
+from pe_mujoco.engines.mujoco.tasks import EvasionTask, PursuitTask, law_policy, load
 
 
 @pytest.mark.parametrize("name", ["pursuit-case1", "evasion-case1"])

@@ -3,8 +3,8 @@ holds on the ideal closed loop, over seeded random starts on the whole circle, r
 that satisfy the sufficient conditions and random admissible opponents (issue 9).
 
 Each theorem gets 8 batches x 25 starts = 200 episodes of the batched RK4
-(pe_mujoco.kinematic.simulate_batch, its observer giving the time series), judged by the
-production path: Trajectory -> pe_mujoco.guarantees.guarantees_block. A failure here is a bug
+(pe_mujoco.engines.kinematic.simulate_batch, its observer giving the time series), judged by the
+production path: Trajectory -> pe_mujoco.theory.guarantees.guarantees_block. A failure here is a bug
 in our code or a counterexample to the theorem, never a tolerance to widen.
 """
 
@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from controllers.conditions import c0_star, eta_max
-from pe_mujoco.guarantees import guarantees_block
-from pe_mujoco.kinematic import simulate_batch
-from pe_mujoco.scenarios import OpponentConfig, Pose, get_scenario
-from pe_mujoco.summary import theorem_bounds
-from pe_mujoco.trajectory import Trajectory
+from pe_mujoco.engines.kinematic import simulate_batch
+from pe_mujoco.spec.scenarios import OpponentConfig, Pose, get_scenario
+from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.theory.guarantees import guarantees_block
+from pe_mujoco.theory.summary import theorem_bounds
 
 BATCHES, PER_BATCH = 8, 25
 

@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pe_mujoco.kinematic import simulate
-from pe_mujoco.scenarios import get_scenario
-from pe_mujoco.video import (
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.outputs.video import (
     END_HOLD_S,
     RenderSettings,
     Replay,
@@ -21,6 +20,7 @@ from pe_mujoco.video import (
     render_frames,
     render_video,
 )
+from pe_mujoco.spec.scenarios import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 NO_TRAILS = RenderSettings(trails=False, overlay=False, floor_grid=False)
@@ -29,7 +29,7 @@ NO_TRAILS = RenderSettings(trails=False, overlay=False, floor_grid=False)
 @pytest.fixture(scope="module")
 def run():
     """pursuit-case1 cut to 2 s on the MuJoCo robots."""
-    from pe_mujoco.mujoco_sim import simulate_mujoco
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
 
     scenario = get_scenario("pursuit-case1", {"t_final": 2.0})
     return scenario, simulate_mujoco(scenario)
@@ -74,7 +74,7 @@ def test_speed_and_default_playback():
 
 
 def test_overlay_fonts_and_nice_lengths():
-    from pe_mujoco import overlay as ov
+    from pe_mujoco.outputs import overlay as ov
 
     assert [ov.nice_length(x) for x in (0.7, 1.0, 3.0, 7.0, 160 / 3.0)] == [0.5, 1, 2, 5, 50]
     assert [ov.nice_at_least(x) for x in (0.7, 1.0, 3.0, 7.0, 13.0)] == [1, 1, 5, 10, 20]
@@ -91,7 +91,7 @@ def _bright(img: np.ndarray) -> np.ndarray:
 def test_frame_has_overlay_scale_bar_and_grid(run):
     """Read the pixels where the overlay must be: the dark text box top left with white text,
     its status line changing at capture, the white scale bar bottom left, grid lines."""
-    from pe_mujoco import overlay as ov
+    from pe_mujoco.outputs import overlay as ov
 
     scenario, tr = run
     tr.status, tr.captured, tr.capture_time = "captured", True, float(tr.t[-1])  # for the test
@@ -176,8 +176,8 @@ def test_both_robots_stay_in_view_and_move(run, camera):
 
 @pytest.mark.rendering
 def test_top_view_projection_matches_the_rendered_robot(run):
-    from pe_mujoco import constants as C
-    from pe_mujoco.video import OffscreenRenderer, _scene_physics
+    from pe_mujoco.outputs.video import OffscreenRenderer, _scene_physics
+    from pe_mujoco.spec import constants as C
 
     scenario, tr = run
     _, sp = _scene_physics(scenario)

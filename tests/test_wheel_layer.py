@@ -1,11 +1,12 @@
-"""The wheel layer (pe_mujoco.wheel_layer): IK round trip, saturation, hold compensation."""
+"""The wheel layer (pe_mujoco.engines.mujoco.wheel_layer): IK round trip, saturation, hold
+compensation."""
 
 from __future__ import annotations
 
 import pytest
 
 from controllers.wheels import wheels_to_unicycle
-from pe_mujoco.wheel_layer import WheelLayer, WheelLayerConfig
+from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, WheelLayerConfig
 
 
 def test_wheel_layer_ik_round_trip():

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from controllers.wheels import WheelGeometry, unicycle_to_wheels
-from pe_mujoco import constants as C
-from pe_mujoco.mujoco_sim import MujocoConfig, build_physics
+from pe_mujoco.engines.mujoco.serial import MujocoConfig, build_physics
+from pe_mujoco.spec import constants as C
 
 GEOM = WheelGeometry(C.ROLLING_RADIUS_M, C.TRACK_M)
 

@@ -12,7 +12,7 @@ are a grid of (delta0, gamma0) over the whole circle at rho0 = 3 m. Each run's p
 demand max_t (|v| + |omega| b/2)/r is compared with the wheel-speed limit (25 rad/s: top
 speed 2.5 m/s, 12.5 rad/s on the spot), over the run up to capture (0.1 m) or 15 s.
 Part 2 (MuJoCo): seeded random starts on the whole circle at one point inside and one outside
-the line; the guarantees broken per run (pe_mujoco.guarantees) and their measured causes.
+the line; the guarantees broken per run (pe_mujoco.theory.guarantees) and their measured causes.
 Writes envelope.png and results.json in --out.
 """
 
@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from controllers.conditions import c0_star, eta_max
-from pe_mujoco import constants as C
-from pe_mujoco.guarantees import robot_envelope
-from pe_mujoco.kinematic import simulate_batch
-from pe_mujoco.scenarios import OpponentConfig, Pose, get_scenario
+from pe_mujoco.engines.kinematic import simulate_batch
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.scenarios import OpponentConfig, Pose, get_scenario
+from pe_mujoco.theory.guarantees import robot_envelope
 
 OMEGA_M = (0.1, 0.25, 0.5, 1.0, 2.0)
 EPSILON = (0.2, 0.5, 1.0)
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['approach_peak_wheel_demand_max']:.3g}) rad/s", file=sys.stderr)  # fmt: skip
     # MuJoCo on either side of the line (eps = 0.5): the largest omega_M with every start
     # inside, and the next one up
-    from pe_mujoco.runs import run_model
+    from pe_mujoco.studies.runs import run_model
 
     rows05 = [r for r in table if r["epsilon"] == 0.5]
     inside = [r["omega_M"] for r in rows05 if r["approach_inside_fraction"] == 1.0]

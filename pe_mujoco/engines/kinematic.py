@@ -1,0 +1,537 @@
+"""Exact kinematic reference: the ideal closed loop of two unicycles, eq. (unicycle).
+
+State: pursuer pose (x_p, y_p, theta_p), evader pose (x_e, y_e, theta_e) in m and rad, plus
+the line-of-sight angle lambda = atan2(y_p - y_e, x_p - x_e) integrated as a state, so that
+delta = lambda + pi - theta_e and gamma = lambda + pi - theta_p are continuous representatives
+(eq. (2)) at every evaluation, RK stage or event iteration alike. The constant 2 pi n offsets
+are fixed at t = 0 so that delta0 and gamma0 lie in (-pi, pi].
+
+:func:`simulate` integrates adaptively (scipy DOP853, rtol 1e-10) with event location for
+capture (rho <= capture_radius) and, in evasion, a safety breach (rho <= rho_min), and
+resamples on a uniform grid. :func:`simulate_batch` is a vectorised RK4 for many initial
+conditions at once (Monte Carlo, sweeps), with a per-episode step set by the closed loop's
+stiffness, locating capture by cubic Hermite interpolation.
+numpy/scipy only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from controllers.angles import wrap_to_pi
+from pe_mujoco.spec.registry import OPPONENTS
+from pe_mujoco.spec.scenarios import Scenario
+from pe_mujoco.spec.trajectory import Trajectory
+
+RTOL = 1e-10
+ATOL = 1e-10
+
+
+def _initial_state(pursuer_pose, evader_pose):
+    """(state with lambda, delta offset, gamma offset) for poses (..., 3)."""
+    p = np.asarray(pursuer_pose, dtype=float)
+    e = np.asarray(evader_pose, dtype=float)
+    lam = np.arctan2(p[..., 1] - e[..., 1], p[..., 0] - e[..., 0])
+    delta_raw = lam + np.pi - e[..., 2]
+    delta0 = wrap_to_pi(delta_raw)
+    gamma0 = wrap_to_pi(delta0 + e[..., 2] - p[..., 2])
+    off_d = delta0 - delta_raw
+    off_g = gamma0 - (lam + np.pi - p[..., 2])
+    y0 = np.concatenate([p, e, np.asarray(lam)[..., None]], axis=-1)
+    return y0, off_d, off_g
+
+
+class _ClosedLoop:
+    """Right-hand side of the two-unicycle closed loop for one scenario."""
+
+    def __init__(self, scenario: Scenario, off_d, off_g):
+        self.role = scenario.role
+        self.agent = scenario.make_agent()
+        self.opponent = scenario.make_opponent()
+        self.off_d = off_d
+        self.off_g = off_g
+
+    def errors(self, y):
+        """(rho, delta, gamma) from state(s) y (..., 7)."""
+        dx = y[..., 0] - y[..., 3]
+        dy = y[..., 1] - y[..., 4]
+        rho = np.hypot(dx, dy)
+        lam = y[..., 6]
+        delta = lam + np.pi - y[..., 5] + self.off_d
+        gamma = lam + np.pi - y[..., 2] + self.off_g
+        return rho, delta, gamma
+
+    def commands(self, t, y):
+        """((v_p, w_p), (v_e, w_e)) at state(s) y."""
+        rho, delta, gamma = self.errors(y)
+        a = self.agent.command(t, rho, delta, gamma)
+        o = self.opponent.command(t, rho, delta, gamma)
+        return (a, o) if self.role == "pursuit" else (o, a)
+
+    def __call__(self, t, y):
+        (vp, wp), (ve, we) = self.commands(t, y)
+        cp, sp = math.cos(y[2]), math.sin(y[2])
+        ce, se = math.cos(y[5]), math.sin(y[5])
+        dxp, dyp = vp * cp, vp * sp
+        dxe, dye = ve * ce, ve * se
+        dx, dy = y[0] - y[3], y[1] - y[4]
+        lam_dot = (dx * (dyp - dye) - dy * (dxp - dxe)) / (dx * dx + dy * dy)
+        return np.array([dxp, dyp, wp, dxe, dye, we, lam_dot])
+
+
+def simulate(scenario: Scenario) -> Trajectory:
+    """Integrate the ideal closed loop of ``scenario`` until capture, breach or t_final.
+
+    Returns a Trajectory sampled every ``scenario.sample_dt`` s, plus the exact end point.
+    """
+    y0, off_d, off_g = _initial_state(scenario.pursuer.as_tuple(), scenario.evader.as_tuple())
+    f = _ClosedLoop(scenario, float(off_d), float(off_g))
+
+    def capture(t, y):
+        return math.hypot(y[0] - y[3], y[1] - y[4]) - scenario.capture_radius
+
+    capture.terminal = True
+    capture.direction = -1
+    events = [capture]
+    if scenario.role == "evasion":
+
+        def breach(t, y):
+            return math.hypot(y[0] - y[3], y[1] - y[4]) - scenario.rho_min
+
+        breach.terminal = True
+        breach.direction = -1
+        events.append(breach)
+
+    # Integrate piecewise between the strategy's switching times so no step straddles one.
+    edges = [0.0, *scenario.breakpoints(), scenario.t_final]
+    sols, y, status, t_end = [], y0, "time_limit", scenario.t_final
+    for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
+        sol = solve_ivp(
+            f, (t0, t1), y, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True, events=events
+        )
+        if sol.status == -1:
+            raise RuntimeError(
+                f"{scenario.name}: integration failed at t={sol.t[-1]:.6g}: {sol.message}"
+            )
+        sols.append(sol)
+        y = sol.y[:, -1]
+        if sol.status == 1:  # a terminal event
+            t_end = float(sol.t[-1])
+            status = "captured" if len(sol.t_events[0]) else "safety_breach"
+            break
+
+    n = int(math.floor(t_end / scenario.sample_dt + 1e-9))
+    t = np.arange(n + 1) * scenario.sample_dt
+    if t[-1] < t_end - 1e-12:
+        t = np.append(t, t_end)
+    else:
+        t[-1] = t_end
+    Y = np.empty((t.size, 7))
+    starts = [s.t[0] for s in sols]
+    idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(sols) - 1)
+    for i, s in enumerate(sols):
+        m = idx == i
+        if m.any():
+            Y[m] = s.sol(np.clip(t[m], s.t[0], s.t[-1])).T
+    Y[-1] = y  # exact end state (event location)
+    return _to_trajectory(scenario, f, t, Y, status)
+
+
+def _to_trajectory(scenario: Scenario, f: _ClosedLoop, t, Y, status: str) -> Trajectory:
+    rho, delta, gamma = f.errors(Y)
+    (vp, wp), (ve, we) = f.commands(t, Y)
+    bc = np.broadcast_to
+    cmd_p = np.stack([bc(vp, t.shape), bc(wp, t.shape)], axis=1).astype(float)
+    cmd_e = np.stack([bc(ve, t.shape), bc(we, t.shape)], axis=1).astype(float)
+    reo = np.asarray(f.agent.reorientation_error(rho, delta, gamma), dtype=float)
+    captured = status == "captured"
+    breached = status == "safety_breach"
+    if scenario.role == "evasion" and not breached:
+        breached = bool(np.any(rho <= scenario.rho_min))
+    return Trajectory(
+        t=t,
+        pursuer_pose=Y[:, 0:3].copy(),
+        evader_pose=Y[:, 3:6].copy(),
+        rho=rho,
+        delta=delta,
+        gamma=gamma,
+        cmd_pursuer=cmd_p,
+        cmd_evader=cmd_e,
+        reorientation_error=bc(reo, t.shape).copy(),
+        role=scenario.role,
+        captured=captured,
+        capture_time=float(t[-1]) if captured else None,
+        safety_violated=breached,
+        breach_time=float(t[-1]) if status == "safety_breach" else None,
+        status=status,
+        meta={"model": "kinematic", "scenario": scenario.name, "integrator": "DOP853"},
+    )
+
+
+@dataclass
+class BatchResult:
+    """Per-episode results of :func:`simulate_batch` (arrays of length N)."""
+
+    captured: np.ndarray  # bool
+    capture_time: np.ndarray  # s, NaN if not captured
+    breached: np.ndarray  # bool, rho <= rho_min (evasion)
+    min_range: np.ndarray  # m
+    max_range: np.ndarray  # m
+    final_errors: np.ndarray  # (N, 3) rho, delta, gamma at capture or t_final
+    #: s, NaN unless the state became non-finite: the last time it was finite
+    diverged_time: np.ndarray | None = None
+
+
+def simulate_batch(
+    scenario: Scenario,
+    pursuer_poses,
+    evader_poses,
+    dt: float | None = None,
+    *,
+    max_dt: float = 0.02,
+    rk_limit: float = 0.3,
+    jump_dt: float = 1e-3,
+    min_dt: float = 1e-3,
+    observer=None,
+    opponent=None,
+) -> BatchResult:
+    """RK4 of ``scenario``'s closed loop for N initial pose pairs at once.
+
+    ``pursuer_poses`` and ``evader_poses`` are (N, 3) arrays (m, m, rad).
+
+    Step size, per episode (each episode carries its own time):
+
+    - ``dt`` given (s): fixed step ``dt``. It must resolve the c/rho gain near capture
+      (dt * c / capture_radius < 2.7 for RK4); 1 ms gives capture times within 0.1% of
+      :func:`simulate` on the paper's cases.
+    - ``dt=None`` (default): adaptive, h = clip(rk_limit / lambda, min_dt, max_dt), lambda the
+      local stiffness of the closed loop: |d omega / d angle| of the agent's law (finite
+      difference on gamma in pursuit, delta in evasion: the c/rho, c/(rho - rho_min) and k
+      terms and any clipping) plus (v_p + v_e)/rho. RK4 is stable for h lambda < 2.78;
+      rk_limit = 0.3 keeps a factor 9 and gives capture times within 1e-5 relative of
+      :func:`simulate` (tests/test_kinematic.py, tests/test_sweep.py). The step is cut so
+      that no step straddles a switching time of the opponent's strategy, nor t_final.
+      Where the agent's law is discontinuous (the half-global law outside its domain,
+      where it can chatter) the step is ``rk_limit * jump_dt`` rather than resolving the
+      jump. The step never goes below ``min_dt`` (1 ms, RK4-stable up to a stiffness of
+      2800 1/s): a stiff loop that does not capture (the half-global law sliding outside
+      its domain) then costs no more than the fixed 1 ms step. A smooth loop stiffer than
+      that (gains k >~ 2800 1/s) steps below the floor, at h = 2 / lambda, so RK4 stays
+      stable; an episode whose state still becomes non-finite ends there
+      (``diverged_time``, ``final_errors`` NaN).
+
+    Finished episodes (capture, breach) leave the arrays, so the cost follows the episodes
+    still running. Crossings are located by cubic Hermite interpolation of rho.
+
+    Cost: per step, four evaluations of the closed loop; the law's finite differences for
+    the stiffness ride along with the one at the step's end (one call on a (3, n) stack:
+    laws broadcast), which also gives the observer its commands and the next step its k1.
+    The step's end is evaluated at the step's end time except on a step that ends on a
+    switching time, where the next step starts from the strategy's right-hand value
+    (t + 1e-9) and its k1 is evaluated apart. A time-only opponent (the registry's
+    ``time_only``) is evaluated once for both mid-step stages and once for the end. At a
+    few thousand episodes numpy's per-call overhead is about half the cost, so the cost
+    per episode falls with the batch size (2000 episodes of 100 s pursuit: ~0.5 ms each
+    on this 2-core machine); the headings' cos and sin come from tan(theta / 2)
+    (:func:`_cos_sin`, within 2.3e-16 of np.cos, np.sin, a third of their cost).
+
+    ``observer(idx, t, rho, delta, gamma, (v_p, w_p), (v_e, w_e))``, if given, sees every
+    accepted step of the running episodes (``idx``: their indices in the caller's order;
+    arrays over them), including t = 0 and the step that ends each episode: the time series
+    for per-sample checks (pe_mujoco.theory.guarantees) without a Trajectory per episode. The
+    arrays it gets are not modified afterwards (it may keep them); ``idx`` is the same
+    object from call to call until an episode ends.
+
+    ``opponent``: a vectorised strategy with one row per episode and ``take(ix)`` (e.g.
+    :class:`controllers.strategies.KnotTurnRateBatch`) replacing the scenario's, so episodes
+    with different opponent inputs run together (the falsifier's populations); the
+    scenario's breakpoints must cover its switching times.
+    """
+    if dt is not None and not dt > 0:
+        raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0 (s) or None (adaptive)")
+    if not max_dt > 0:
+        raise ValueError(f"max_dt={max_dt!r} is out of range: allowed max_dt > 0 (s)")
+    if not jump_dt > 0:
+        raise ValueError(f"jump_dt={jump_dt!r} is out of range: allowed jump_dt > 0 (s)")
+    if not 0 < rk_limit <= 2.5:
+        raise ValueError(f"rk_limit={rk_limit!r} is out of range: allowed 0 < rk_limit <= 2.5")
+    y0, off_d, off_g = _initial_state(pursuer_poses, evader_poses)
+    y0 = np.atleast_2d(y0).astype(float)
+    N = y0.shape[0]
+    OD = np.broadcast_to(np.atleast_1d(off_d), (N,)).astype(float)
+    OG = np.broadcast_to(np.atleast_1d(off_g), (N,)).astype(float)
+    agent = scenario.make_agent()
+    opp_all = opponent
+    if opp_all is None:
+        opp = scenario.make_opponent()
+        # a strategy of time only gives the same command at the two mid-step stages
+        time_only = OPPONENTS[scenario.opponent.kind].time_only
+    else:
+        opp, time_only = opp_all, False
+    is_pursuit = scenario.role == "pursuit"
+    rc = scenario.capture_radius
+    rmin = scenario.rho_min if scenario.role == "evasion" else -np.inf
+    r_off = 0.0 if is_pursuit else scenario.rho_min
+    t_final = float(scenario.t_final)
+    breaks = np.array([*scenario.breakpoints(), t_final, np.inf])
+    fixed = dt is not None
+    fd = 1e-6
+    h_floor = min(min_dt, max_dt)
+
+    # The state of the running episodes is (7, n): rows x_p, y_p, theta_p, x_e, y_e,
+    # theta_e, lambda (contiguous per quantity); O (2, n) their delta and gamma offsets.
+    # Pairs of rows go through numpy as one (2, n) view: fewer calls, each one's cost is
+    # mostly its overhead at a few thousand episodes.
+    def errors(Y, O):
+        """(dx, dy) (2, n) m, rho^2 m^2, rho m, (delta, gamma) (2, n) rad."""
+        D = Y[0:2] - Y[3:5]
+        DD = D * D
+        r2 = np.add(DD[0], DD[1])
+        return D, r2, np.sqrt(r2), (Y[6] + np.pi) - Y[5::-3] + O  # rows 5, 2: delta, gamma
+
+    def derivative(Y, D, r2, vp, wp, ve, we):
+        """dY/dt (7, n) from the commands, and the relative velocity (2, n) (m/s)."""
+        out = np.empty_like(Y)
+        c, s = _cos_sin(Y[2:6:3])  # theta_p, theta_e (rows 2, 5)
+        out[1], out[4] = vp, ve
+        np.multiply(out[1:5:3], c, out=out[0:4:3])  # v cos theta (rows 0, 3)
+        out[1:5:3] *= s  # v sin theta (rows 1, 4)
+        out[2], out[5] = wp, we
+        dV = out[0:2] - out[3:5]
+        P = D * dV[::-1]  # dx ddy, dy ddx
+        np.divide(np.subtract(P[0], P[1]), r2, out=out[6])
+        return out, dV
+
+    def stage(t, Y, O, opp, o=None):
+        """dY/dt at (t, Y); o: the opponent's command if already known (time only)."""
+        D, r2, rho, A = errors(Y, O)
+        delta, gamma = A
+        a = agent.command(t, rho, delta, gamma)
+        if o is None:
+            o = opp.command(t, rho, delta, gamma)
+        (vp, wp), (ve, we) = (a, o) if is_pursuit else (o, a)
+        return derivative(Y, D, r2, vp, wp, ve, we)[0], o
+
+    def at_end(tn, Y, O, opp, o=None):
+        """The closed loop at the step's end (tn, Y): errors, commands and, adaptive, the
+        law's omega at the angle + fd and + 2 fd (rows 1, 2 of the agent's stacked call);
+        o: the opponent's command if already known (time only)."""
+        D, r2, rho, A = errors(Y, O)
+        delta, gamma = A
+        w3 = None
+        if fixed:
+            a = agent.command(tn, rho, delta, gamma)
+        else:
+            n = rho.shape[0]
+            S = np.empty((3, n))
+            x = gamma if is_pursuit else delta
+            S[0] = x
+            np.add(x, fd, out=S[1])
+            np.add(x, 2 * fd, out=S[2])
+            v3, w3 = agent.command(tn, rho, delta, S) if is_pursuit else agent.command(
+                tn, rho, S, gamma)  # fmt: skip
+            # a law's omega that does not depend on the stacked angle comes back (n,)
+            w3 = np.asarray(w3)
+            if w3.ndim < 2:
+                w3 = np.broadcast_to(w3, (3, n))
+            v3 = np.asarray(v3)
+            a = (v3[0] if v3.ndim == 2 else v3, w3[0])
+        if o is None:
+            o = opp.command(tn, rho, delta, gamma)
+        cp, ce = (a, o) if is_pursuit else (o, a)
+        return D, r2, rho, delta, gamma, cp, ce, w3
+
+    def stiffness(w3, vp, ve, r):
+        """Local stiffness (1/s) from omega at the angle, + fd, + 2 fd; a law discontinuous
+        at the state (the two finite differences disagree) is not resolved below
+        ``jump_dt``."""
+        w0 = w3[0]
+        lam1 = np.abs(w3[1] - w0) / fd
+        lam2 = np.abs(w3[2] - w0) / (2 * fd)
+        big = np.maximum(lam1, lam2)
+        jump = np.abs(lam1 - lam2) > 0.25 * big + 1.0
+        lam = np.where(jump, 1.0 / jump_dt, big)
+        return lam + (np.abs(vp) + np.abs(ve)) / np.maximum(r - r_off, 1e-12), jump
+
+    t_cap = np.full(N, np.nan)
+    t_div = np.full(N, np.nan)  # last finite time of a diverged episode
+    breached = np.zeros(N, dtype=bool)
+    y_end = y0.T.copy()
+    rmin_seen = np.empty(N)
+    rmax_seen = np.empty(N)
+    # Compacted arrays of the running episodes; `idx` maps them to the caller's order.
+    idx = np.arange(N)
+    y = np.ascontiguousarray(y0.T)
+    t = np.zeros(N)
+    O = np.stack([OD, OG])
+    if opp_all is not None:
+        opp = opp_all.take(idx)
+    D, r2, rho, delta, gamma, cp, ce, w3 = at_end(t, y, O, opp)
+    (vp, wp), (ve, we) = cp, ce
+    k1, dV = derivative(y, D, r2, vp, wp, ve, we)
+    P = D * dV
+    rdot = np.add(P[0], P[1]) / rho
+    if not fixed:
+        lam, jump = stiffness(w3, vp, ve, rho)
+    rmin_run, rmax_run = rho.copy(), rho.copy()
+    nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
+    if observer is not None:
+        observer(idx, t, rho, delta, gamma, cp, ce)
+    while idx.size:
+        if fixed:
+            h = np.full(idx.size, dt)
+        else:
+            h = np.minimum(np.maximum(rk_limit / lam, h_floor), max_dt)  # np.clip, cheaper
+            # the floor must not take a smooth stiff loop (high gains: k >~ 2800 1/s) past
+            # RK4's stability limit (h lam < 2.78): there the step follows the stiffness
+            h = np.where(jump, h, np.minimum(h, _RK4_STABLE / lam))
+        on_break = t + h >= nb - 1e-9  # snap onto a switching time or t_final
+        any_break = on_break.any()
+        if any_break:
+            h = np.where(on_break, nb - t, h)
+        h = np.maximum(h, 1e-12)
+        tn = np.where(on_break, nb, t + h) if any_break else t + h
+        h2 = 0.5 * h
+        tm = t + h2
+        k2, ok = stage(tm, k1 * h2 + y, O, opp)
+        k3 = stage(tm, k2 * h2 + y, O, opp, ok if time_only else None)[0]
+        # a step ending on a switching time sees the strategy from the left there
+        k4, ok = stage(np.where(on_break, nb - 1e-9, tn) if any_break else tn, k3 * h + y,
+                       O, opp)  # fmt: skip
+        # y + h / 6 (k1 + 2 k2 + 2 k3 + k4), in that order of operations
+        yn = np.multiply(k2, 2.0)
+        yn += k1
+        k3 *= 2.0
+        yn += k3
+        yn += k4
+        yn *= h / 6.0
+        yn += y
+        reuse = ok if time_only and not any_break else None  # the same time as k4's
+        D, r2, r1, delta, gamma, cp, ce, w3 = at_end(tn, yn, O, opp, reuse)
+        if observer is not None:
+            observer(idx, tn, r1, delta, gamma, cp, ce)
+        if any_break:
+            # the next step starts from the strategy's right-hand value at a switching time
+            tk = np.where(on_break, nb + 1e-9, tn)
+            a = agent.command(tk, r1, delta, gamma)
+            ok = opp.command(tk, r1, delta, gamma)
+            (vpn, wpn), (ven, wen) = (a, ok) if is_pursuit else (ok, a)
+            nb = breaks[np.searchsorted(breaks, tn + 1e-12, side="right")]
+        else:
+            (vpn, wpn), (ven, wen) = cp, ce
+        k1n, dV = derivative(yn, D, r2, vpn, wpn, ven, wen)
+        P = D * dV
+        rd1 = np.add(P[0], P[1]) / r1
+        if not fixed:
+            lam, jump = stiffness(w3, vpn, ven, r1)
+        np.minimum(rmin_run, r1, out=rmin_run)
+        np.maximum(rmax_run, r1, out=rmax_run)
+        hit = r1 <= rc
+        brk = None if is_pursuit else (r1 <= rmin) & ~hit  # no breach in pursuit
+        # a non-finite state (an integrator failure: a NaN step gives a NaN state too) ends
+        # the episode: diverged, never an index error on a NaN time
+        bad = ~(np.isfinite(yn).all(axis=0) & np.isfinite(r1))
+        if bad.any():
+            hit &= ~bad
+            if brk is not None:
+                brk &= ~bad
+            t_div[idx[bad]] = t[bad]
+        event = hit if brk is None else hit | brk
+        out = event | bad | (tn >= t_final - 1e-12)
+        if out.any():
+            j = np.flatnonzero(event)
+            if j.size:
+                hj = hit[j]
+                level = rc if brk is None else np.where(hj, rc, rmin)
+                s = _hermite_roots(rho[j], rdot[j], r1[j], rd1[j], h[j], level)
+                jc = j[hj]
+                t_cap[idx[jc]] = t[jc] + h[jc] * s[hj]
+                rmin_run[jc] = rc
+                if brk is not None:
+                    breached[idx[j[brk[j]]]] = True
+            o = np.flatnonzero(out)
+            io = idx[o]
+            y_end[:, io] = yn[:, o]
+            rmin_seen[io] = rmin_run[o]
+            rmax_seen[io] = rmax_run[o]
+            keep = np.flatnonzero(~out)
+            idx = idx[keep]
+            y, k1 = yn.take(keep, axis=1), k1n.take(keep, axis=1)  # 2x faster than [:, keep]
+            t, rho, rdot, nb = tn[keep], r1[keep], rd1[keep], nb[keep]
+            O = O.take(keep, axis=1)
+            if not fixed:
+                lam, jump = lam[keep], jump[keep]
+            rmin_run, rmax_run = rmin_run[keep], rmax_run[keep]
+            if opp_all is not None:
+                opp = opp_all.take(idx)
+        else:
+            y, k1, t, rho, rdot = yn, k1n, tn, r1, rd1
+    _, _, rho_f, A = errors(y_end, np.stack([OD, OG]))
+    final = np.stack([rho_f, A[0], A[1]], axis=1)
+    return BatchResult(
+        captured=~np.isnan(t_cap),
+        capture_time=t_cap,
+        breached=breached,
+        min_range=rmin_seen,
+        max_range=rmax_seen,
+        final_errors=final,
+        diverged_time=t_div,
+    )
+
+
+#: RK4's step limit h * lambda on a stiff real mode (the stability boundary is 2.785; 2.0
+#: keeps a margin and damps that mode by |R(-2)| = 1/3 per step).
+_RK4_STABLE = 2.0
+
+
+def _cos_sin(theta):
+    """(cos, sin) of an array of angles (rad) from u = tan(theta / 2): cos = (1 - u^2) /
+    (1 + u^2), sin = 2 u / (1 + u^2). Within 2.3e-16 of np.cos, np.sin (a test checks), at
+    a third of their cost: numpy's tan is vectorised, its float64 sin and cos are not."""
+    u = np.tan(0.5 * theta)
+    u2 = u * u
+    q = 1.0 / (1.0 + u2)
+    return (1.0 - u2) * q, (u + u) * q
+
+
+def _hermite_roots(r0, d0, r1, d1, h, level):
+    """Fractions s in [0, 1] where the cubic Hermite interpolants of rho (values r0, r1 m,
+    rates d0, d1 m/s at the ends of steps of h s) cross ``level`` (m, scalar or per step),
+    from above (r0 > level >= r1; 0 where r0 <= level already): Newton's method on the
+    cubic, kept inside the bracket where the sign changes (a bisection step when Newton
+    would leave it), to machine precision. A few episodes end per step: plain floats."""
+    lv = np.broadcast_to(level, np.shape(r0))
+    rows = zip(*(np.asarray(a, float).tolist() for a in (r0, d0, r1, d1, h, lv)), strict=True)
+    return np.array([_hermite_root(*row) for row in rows], dtype=float)
+
+
+def _hermite_root(r0, d0, r1, d1, h, level):
+    a0, a1 = r0 - level, r1 - level
+    if not a0 > 0:
+        return 0.0
+    m0, m1 = h * d0, h * d1
+    # p(s) = a0 + m0 s + c2 s^2 + c3 s^3, p(0) = a0 > 0 >= p(1) = a1
+    c2 = 3.0 * (a1 - a0) - 2.0 * m0 - m1
+    c3 = 2.0 * (a0 - a1) + m0 + m1
+    lo, hi = 0.0, 1.0
+    s = min(max(a0 / (a0 - a1), 0.0), 1.0)  # the secant's root (a0 - a1 >= a0 > 0)
+    for _ in range(100):
+        p = ((c3 * s + c2) * s + m0) * s + a0
+        if p == 0:
+            return s
+        if p > 0:
+            lo = s
+        else:
+            hi = s
+        dp = (3.0 * c3 * s + 2.0 * c2) * s + m0
+        sn = s - p / dp if dp != 0 else math.nan
+        if not lo < sn < hi:
+            sn = 0.5 * (lo + hi)
+        if abs(sn - s) <= 1e-15:
+            return sn
+        s = sn
+    return s

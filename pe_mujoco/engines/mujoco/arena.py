@@ -1,0 +1,203 @@
+"""The field: models/arena.xml with two robots attached and optional low-friction patches.
+
+:class:`PursuitEvasionArena` is a composer arena. :func:`build_scene` returns the arena with
+a pursuer and an evader attached as free bodies (one robot file, attached twice), the floor's
+friction set, low-friction patches added and, for pass-through runs, robot-robot contact
+switched off. Units: SI (m, rad); friction coefficients are dimensionless.
+
+Low-friction patches are flush with the floor (an oil film, a wet or icy stretch): their top
+is the floor's plane z = 0. So that a wheel on a patch touches the patch only (the patch's
+friction is then the contact's; the floor and patches have priority over the wheels), a scene
+with patches collides with the floor through boxes that tile the plane around the patches
+(:func:`floor_tiles`, top at z = 0) instead of the infinite plane, which is then only drawn.
+A wheel crossing a patch edge touches both boxes, each with its share of the load, at the
+same height: no step, no jolt. Patches may not overlap.
+
+:func:`home_qpos` is the scene's ``home`` keyframe: both robots upright at their static
+ride height (suspension at its preloaded equilibrium), pursuer at the origin, evader 1 m to
+its left, at rest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import composer
+
+from pe_mujoco.engines.mujoco.robot import DiffDriveRobot
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.config import FrictionPatch  # noqa: F401 - re-exported: arena.FrictionPatch
+
+#: Half thickness (m) of the patch and floor-tile boxes; their top is the floor plane z = 0.
+TILE_HALF_THICKNESS_M = 0.05
+#: Half extent (m) of the tiled floor (evasion runs end ~220 m apart; the plane is 300 m).
+TILE_EXTENT_M = 1000.0
+#: Home poses (x m, y m, yaw rad) of the scene's ``home`` keyframe.
+HOME_POSES = {C.PURSUER: (0.0, 0.0, 0.0), C.EVADER: (0.0, 1.0, 0.0)}
+
+
+def floor_tiles(patches, extent: float = TILE_EXTENT_M) -> list[tuple[float, float, float, float]]:
+    """Axis-aligned rectangles (cx, cy, hx, hy) (m) that tile [-extent, extent]^2 minus the
+    patches: the cells of the grid through every patch edge that no patch covers."""
+    xs = sorted(
+        {
+            -extent,
+            extent,
+            *(p.center_xy[0] + s * p.half_size_xy[0] for p in patches for s in (-1, 1)),
+        }
+    )
+    ys = sorted({-extent, extent, *(p.center_xy[1] + s * p.half_size_xy[1]
+                                    for p in patches for s in (-1, 1))})  # fmt: skip
+    tiles = []
+    for x0, x1 in zip(xs[:-1], xs[1:], strict=True):
+        for y0, y1 in zip(ys[:-1], ys[1:], strict=True):
+            cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+            covered = any(
+                abs(cx - p.center_xy[0]) < p.half_size_xy[0]
+                and abs(cy - p.center_xy[1]) < p.half_size_xy[1]
+                for p in patches
+            )
+            if not covered:
+                tiles.append((cx, cy, 0.5 * (x1 - x0), 0.5 * (y1 - y0)))
+    return tiles
+
+
+def check_patches(patches) -> None:
+    """ValueError when two patches overlap (one floor point would have two frictions)."""
+    for i, a in enumerate(patches):
+        for j in range(i):
+            b = patches[j]
+            if all(
+                abs(a.center_xy[k] - b.center_xy[k]) < a.half_size_xy[k] + b.half_size_xy[k]
+                for k in (0, 1)
+            ):
+                raise ValueError(
+                    f"mujoco.low_friction_patches: patches {j} and {i} overlap: allowed "
+                    "disjoint rectangles (edges may touch)"
+                )
+
+
+class PursuitEvasionArena(composer.Arena):
+    """models/arena.xml: floor, lights, an overview camera that follows both robots."""
+
+    def _build(self, floor_friction: float = C.FLOOR_FRICTION, patches=(), name="pe_arena"):
+        super()._build(name=name, xml_path=str(C.ARENA_XML))
+        root = self._mjcf_root
+        self._floor = root.find("geom", C.FLOOR_GEOM)
+        self._floor.friction = (float(floor_friction), 0.005, 0.0001)
+        self._camera_target = root.find("body", C.CAMERA_TARGET_BODY)
+        self._camera = root.find("camera", C.OVERVIEW_CAMERA)
+        self._camera_offset = np.array(self._camera.pos, dtype=float)
+        self._patches = []
+        self._tiles = []
+        check_patches(patches)
+        z = -TILE_HALF_THICKNESS_M  # box centres: tops at the floor plane z = 0
+        for i, patch in enumerate(patches):
+            cx, cy = patch.center_xy
+            hx, hy = patch.half_size_xy
+            geom = root.worldbody.add(
+                "geom",
+                name=f"{C.PATCH_PREFIX}{i}",
+                dclass="ground",
+                type="box",
+                size=(hx, hy, TILE_HALF_THICKNESS_M),
+                pos=(cx, cy, z),
+                friction=(float(patch.friction), 0.005, 0.0001),
+                material=C.PATCH_MATERIAL,
+            )
+            self._patches.append(geom)
+        if patches:
+            # the plane is drawn only; the tiles around the patches are the floor's contact
+            self._floor.contype = 0
+            self._floor.conaffinity = 0
+            for i, (cx, cy, hx, hy) in enumerate(floor_tiles(patches)):
+                tile = root.worldbody.add(
+                    "geom",
+                    name=f"{C.FLOOR_TILE_PREFIX}{i}",
+                    dclass="ground",
+                    type="box",
+                    size=(hx, hy, TILE_HALF_THICKNESS_M),
+                    pos=(cx, cy, z),
+                    friction=(float(floor_friction), 0.005, 0.0001),
+                    rgba=(0.0, 0.0, 0.0, 0.0),
+                    group=3,
+                )
+                self._tiles.append(tile)
+
+    @property
+    def floor(self):
+        return self._floor
+
+    @property
+    def patches(self):
+        return tuple(self._patches)
+
+    @property
+    def floor_tiles(self):
+        """Floor collision boxes around the patches (empty without patches)."""
+        return tuple(self._tiles)
+
+    def update_camera(self, physics, pursuer_xy, evader_xy) -> None:
+        """Centre the overview camera on the robots' midpoint, zoomed to their separation."""
+        p = np.asarray(pursuer_xy, dtype=float)
+        e = np.asarray(evader_xy, dtype=float)
+        mid = 0.5 * (p + e)
+        sep = float(np.hypot(*(p - e)))
+        physics.bind(self._camera_target).mocap_pos = (mid[0], mid[1], 0.0)
+        scale = max(0.4, 0.9 * sep / np.hypot(*self._camera_offset[1:]) + 0.25)
+        physics.bind(self._camera).pos = self._camera_offset * scale
+
+
+def build_scene(
+    floor_friction: float = C.FLOOR_FRICTION,
+    patches=(),
+    pass_through: bool = False,
+    motor_kv: float | None = None,
+    torque_limit_nm: float | None = None,
+    wheel_speed_limit_rad_s: float | None = None,
+    history_samples: int = 1,
+):
+    """Arena with both robots attached as free bodies; returns (arena, {role: robot}).
+
+    ``history_samples``: how many past physics steps the plausibility sensors keep in
+    MuJoCo's sensor history (``nsample``); the episode loops set it to the physics steps per
+    control step so that :class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityMonitor` sees
+    every step.
+
+    ``pass_through`` removes chassis-chassis contact between the robots (they still touch
+    the floor), so a law can be followed below the contact distance. ``motor_kv`` (N m s/rad),
+    ``torque_limit_nm`` (N m) and ``wheel_speed_limit_rad_s`` (rad/s) override the actuator
+    gain, forcerange and ctrlrange of both robots (None keeps models/robot.xml's).
+    """
+    arena = PursuitEvasionArena(floor_friction=floor_friction, patches=tuple(patches))
+    robots = {}
+    for role in C.ROLES:
+        robot = DiffDriveRobot(role=role)
+        if pass_through:
+            robot.chassis_geom.conaffinity = C.CHASSIS_CONAFFINITY_PASS_THROUGH
+        for name in C.PLAUSIBILITY_SENSORS:
+            sensor = robot.mjcf_model.find("sensor", name)
+            sensor.nsample = int(history_samples)
+            sensor.interp = "zoh"
+        for act in robot.actuators:
+            if motor_kv is not None:
+                act.kv = float(motor_kv)
+            if torque_limit_nm is not None:
+                act.forcerange = (-float(torque_limit_nm), float(torque_limit_nm))
+            if wheel_speed_limit_rad_s is not None:
+                w = float(wheel_speed_limit_rad_s)
+                act.ctrlrange = (-w, w)
+        arena.add_free_entity(robot)
+        robots[role] = robot
+    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=home_qpos())
+    return arena, robots
+
+
+def home_qpos() -> list[float]:
+    """qpos of the scene's ``home`` keyframe (attachment order: pursuer, then evader; per
+    robot the freejoint (x, y, z, qw, qx, qy, qz), then the suspension and wheel joints)."""
+    q = []
+    for role in C.ROLES:
+        x, y, yaw = HOME_POSES[role]
+        q += [x, y, C.SETTLED_AXLE_HEIGHT_M, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        q += [0.0] * (2 * len(C.WHEEL_JOINTS))  # suspension at equilibrium, wheel angles 0
+    return q

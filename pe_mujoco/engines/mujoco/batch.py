@@ -1,0 +1,415 @@
+"""Batched MuJoCo episodes: N scenarios on one compiled scene, stepped with mujoco.batch.
+
+:func:`run_batch` runs a list of :class:`BatchEpisode` (scenario, MujocoConfig, seed) that
+share a compiled model (same :func:`model_key`: pass-through, patch geometry and control
+sub-steps) as one :class:`mujoco.batch.Batch`. Each episode's decisions come from its
+:class:`pe_mujoco.engines.mujoco.episode.EpisodePlan` (capture radius, control grid, start state,
+seeded
+noise, latency, opponent table) and its end checks from
+:mod:`pe_mujoco.engines.mujoco.episode.rules`,
+exactly as in the serial kernel (pe_mujoco.engines.mujoco.serial). What is batched:
+
+* the physics: ``Batch.step`` over the running simulations, with the model fields given per
+  simulation through ``Batch.expand``: floor and patch friction (``geom_friction``), torque
+  limit (``actuator_forcerange``), wheel-speed limit (``actuator_ctrlrange``), servo gain kv
+  (``actuator_gainprm`` / ``actuator_biasprm``);
+* the metrics (slip, torque, saturation, plausibility), accumulated over arrays.
+
+What is not: each episode's controller is the serial kernel's own, built from the plan
+and stepped on the same Python floats
+(:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`:
+PolarTracker.update, the laws' ``command_scalar``, one WheelLayer per robot, the latency
+ring, the plan's noise and opponent table in blocks), because numpy's
+vectorised atan2, hypot, tanh... differ from the math module's by an ulp, and the
+half-global law's branch (cos gamma > 0) turns an ulp into a different run. A batched
+episode's set points and states are therefore bit-identical to ``pe-mujoco run``'s
+(tests/test_batch_mujoco.py), and a sweep row replays to the same status and numbers.
+
+Per episode :func:`run_batch` returns a dict of metrics (see :data:`METRIC_KEYS`): status
+("captured", "safety_breach", "contact", "time_limit", "diverged", "error"), capture or
+breach time (interpolated between control samples as in mujoco_sim), min/max range, the
+final (rho, delta, gamma), peak lateral slip of either axle (m/s), the fraction of control
+steps with a saturated wheel command on either robot, the peak wheel torque (kv times the
+speed error at the start of each hold interval, clipped to the torque limit, as
+mujoco_sim's ``*_wheel_torque_nm``), the MuJoCo warnings and the episode's share of the
+batch's wall time. A simulation that diverges (rules.DIVERGED) ends with that status and the
+warnings' names; one whose step raises ends with status "error" and the message; the others
+go on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch, SimulationError
+
+from pe_mujoco.engines.mujoco.episode import rules
+from pe_mujoco.engines.mujoco.episode.controller import Controller
+from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
+from pe_mujoco.engines.mujoco.episode.scene import build_physics
+from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids
+from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
+from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor
+from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.config import MujocoConfig
+from pe_mujoco.spec.metrics import PHYSICAL_METRICS
+
+_POLICY_CODES = {"clip": 0, "scale": 1, "steer-first": 2}
+
+#: Keys of each episode's metrics dict.
+METRIC_KEYS = (
+    (
+        "status",
+        "message",
+        "captured",
+        "event_time",
+        "end_time",
+        "min_range",
+        "max_range",
+        "final_rho",
+        "final_delta",
+        "final_gamma",
+        *PHYSICAL_METRICS,
+        "warnings",
+        "wall_time_s",
+    )
+    + PLAUSIBILITY_KEYS
+)  # contact plausibility, every physics step (pe_mujoco.engines.mujoco.plausibility)
+
+
+@dataclass
+class BatchEpisode:
+    """One episode for :func:`run_batch`: the scenario, its MujocoConfig (default
+    ``scenario.mujoco``) and seed; everything else is the episode's plan
+    (pe_mujoco.engines.mujoco.episode.build_plan)."""
+
+    scenario: object
+    config: MujocoConfig | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.config is None:
+            self.config = self.scenario.mujoco
+
+
+def model_key(config: MujocoConfig) -> tuple:
+    """Episodes with equal keys share one compiled model (and one Batch)."""
+    patches = tuple((p.center_xy, p.half_size_xy) for p in config.low_friction_patches)
+    return (bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
+
+
+def _controller(plan, robots: dict, ctrl_row: np.ndarray) -> Controller:
+    """The serial kernel's controller of one batched episode: its own wheel layers reset to
+    the plan's start commands, the latency ring filled with the start set points."""
+    wl_cfg = wheel_layer_config(plan.config)
+    layers = {role: WheelLayer(wl_cfg) for role in (plan.agent_role, plan.opponent_role)}
+    for role, layer in layers.items():
+        layer.reset(*plan.start_commands[role])
+    a, o = robots[plan.agent_role].actuators, robots[plan.opponent_role].actuators
+    start = (ctrl_row[a[0]], ctrl_row[a[1]], ctrl_row[o[0]], ctrl_row[o[1]])
+    return Controller(plan, layers, start, robots[plan.opponent_role].qvel)
+
+
+#: Compiled scenes kept per process, by model_key (a worker's next task reuses its model):
+#: everything a config changes beyond its model_key is given per simulation
+#: (:func:`_expand_model_fields`), and ``mujoco.batch.Batch`` runs on a copy of the model.
+_SCENES: dict[tuple, tuple] = {}
+_SCENES_KEPT = 4
+
+
+def _scene(config: MujocoConfig) -> ScenePhysics:
+    """The ScenePhysics of ``config``'s model_key, compiled once per process (building
+    the dm_control scene costs ~0.1 s, a tenth of a worker's 8-episode task)."""
+    key = model_key(config)
+    if key not in _SCENES:
+        if len(_SCENES) >= _SCENES_KEPT:
+            _SCENES.pop(next(iter(_SCENES)))
+        _SCENES[key] = build_physics(config)  # (dm_control Physics: owns the model, sp)
+    return _SCENES[key][1]
+
+
+class _PhysicalMetrics:
+    """:data:`pe_mujoco.spec.metrics.PHYSICAL_METRICS` of every episode of a batch, online.
+
+    :meth:`record` buffers one control sample's columns (freejoint quaternion and linear
+    velocity, wheel set points and speeds, the saturation flags); every ``chunk`` samples
+    (and in :meth:`results`) the buffer is reduced at once: a few numpy calls per chunk
+    instead of per sample. The series are mujoco_sim's ``extra`` ones, with the same
+    arithmetic: each axle's lateral slip (m/s, the chassis y axis dotted with the linear
+    velocity), the wheel torque at the start of each hold (kv times the speed error, clipped
+    to the torque limit, N m) and the saturation flag; peaks and fractions over the samples.
+    """
+
+    def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64) -> None:
+        robots = (sp.pursuer, sp.evader)
+        n = len(kv)
+        self.qcols = np.array([r.qpos + j for r in robots for j in range(3, 7)], np.intp)
+        self.vcols = np.array([r.qvel + j for r in robots for j in range(3)], np.intp)
+        self.wcols = np.concatenate([r.wheel_qvel for r in robots])
+        self.acols = np.concatenate([r.actuators for r in robots])
+        self.kv, self.tau_max = np.asarray(kv)[:, None], np.asarray(tau_max)[:, None]
+        self.Q = np.zeros((chunk, n, 8))
+        self.V = np.zeros((chunk, n, 6))
+        self.W = np.zeros((chunk, n, 4))
+        self.C = np.zeros((chunk, n, 4))
+        self.sat = np.zeros((chunk, n), dtype=bool)
+        self.sampled = np.zeros((chunk, n), dtype=bool)
+        self.j = 0
+        self.acc = {name: np.zeros(n) for name in PHYSICAL_METRICS}
+
+    def record(self, qpos, qvel, ctrl, sampled, running, saturated) -> None:
+        """One control sample: the state, the set points just written, the indices of the
+        episodes sampled (the last sample included) and running, and running's flags."""
+        j = self.j
+        np.take(qpos, self.qcols, axis=1, out=self.Q[j])
+        np.take(qvel, self.vcols, axis=1, out=self.V[j])
+        np.take(qvel, self.wcols, axis=1, out=self.W[j])
+        np.take(ctrl, self.acols, axis=1, out=self.C[j])
+        self.sampled[j, sampled] = True
+        self.sat[j, running] = saturated
+        self.j = j + 1
+        if self.j == len(self.Q):
+            self._flush()
+
+    def _flush(self) -> None:
+        k = self.j
+        if k == 0:
+            return
+        Q = self.Q[:k].reshape(k, -1, 2, 4)
+        V = self.V[:k].reshape(k, -1, 2, 3)
+        w, x, y, z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
+        vx, vy, vz = V[..., 0], V[..., 1], V[..., 2]
+        lat = 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
+        tau = np.clip(self.kv * (self.C[:k] - self.W[:k]), -self.tau_max, self.tau_max)
+        series = {"lateral_slip_m_s": np.abs(lat).max(-1), "saturated": self.sat[:k],
+                  "wheel_torque_nm": np.abs(tau).max(-1)}  # fmt: skip
+        m = self.sampled[:k]
+        for name, mt in PHYSICAL_METRICS.items():
+            x = series[mt.series]
+            if mt.reduce == "peak_abs":
+                peak = np.where(m, np.abs(x), 0.0).max(axis=0)
+                self.acc[name] = np.maximum(self.acc[name], peak)
+            else:
+                self.acc[name] = self.acc[name] + ((x > 0) & m).sum(axis=0)
+        self.sampled[:k] = False
+        self.sat[:k] = False
+        self.j = 0
+
+    def results(self, n_samples) -> dict[str, np.ndarray]:
+        """{metric: (nsim,) value}: peaks, and fractions of each episode's samples."""
+        self._flush()
+        out = {}
+        for name, mt in PHYSICAL_METRICS.items():
+            v = self.acc[name]
+            out[name] = v / np.maximum(1, n_samples) if mt.reduce == "fraction" else v
+        return out
+
+
+def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoConfig]) -> None:
+    m = sp.model
+    fr = batch.expand("geom_friction")
+    for floor in floor_geom_ids(m):  # the plane and any floor tiles around patches
+        fr[:, floor, 0] = [c.floor_friction for c in configs]
+    for j in range(len(configs[0].low_friction_patches)):
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{C.PATCH_PREFIX}{j}")
+        fr[:, g, 0] = [c.low_friction_patches[j].friction for c in configs]
+    acts = np.concatenate([r.actuators for r in sp.robots.values()])
+    tau = np.array([c.torque_limit_nm for c in configs])
+    wmax = np.array([c.wheel_speed_limit_rad_s for c in configs])
+    kv = np.array([c.motor_kv for c in configs])
+    force = batch.expand("actuator_forcerange")
+    ctrl = batch.expand("actuator_ctrlrange")
+    gain = batch.expand("actuator_gainprm")
+    bias = batch.expand("actuator_biasprm")
+    for a in acts:
+        force[:, a, 0], force[:, a, 1] = -tau, tau
+        ctrl[:, a, 0], ctrl[:, a, 1] = -wmax, wmax
+        gain[:, a, 0] = kv
+        bias[:, a, 2] = -kv
+
+
+def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
+    """Run episodes sharing a :func:`model_key` together; one metrics dict each.
+
+    ``hooks`` are :class:`pe_mujoco.engines.mujoco.episode.hooks.BatchHook` observers (per control
+    or
+    physics step, all episodes at once); their ``finish`` keys join each metrics dict."""
+    if not episodes:
+        return []
+    keys = {model_key(e.config) for e in episodes}
+    if len(keys) != 1:
+        raise ValueError(f"run_batch: episodes need one model_key, got {len(keys)}")
+    t_wall0 = time.perf_counter()
+    n = len(episodes)
+    cfgs = [e.config for e in episodes]
+    sp = _scene(cfgs[0])
+    m = sp.model
+    plans = [build_plan(e.scenario, e.config, e.seed, sp.timestep) for e in episodes]
+    dt_c = plans[0].control_dt
+    nsub = plans[0].nsub
+    batch = Batch(m, n, nthread=nthread, persistent=True)
+    _expand_model_fields(batch, sp, cfgs)
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    warning = batch.warning
+
+    P, E = sp.pursuer, sp.evader
+
+    # --- the plans' start states; each episode's controller as the serial kernel's
+    batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    write_start(qpos, qvel, ctrl, sp.robots, plans)
+    batch.forward()
+    monitor = PlausibilityMonitor(m, nsim=n)  # every physics step, from sensor histories
+    physical = _PhysicalMetrics(sp, [c.motor_kv for c in cfgs], [c.torque_limit_nm for c in cfgs])
+    history = batch.bind("history")
+    stepped = np.zeros(n, dtype=bool)
+    for h in hooks:
+        h.start(plans, batch, sp)
+    phys_hooks = [h for h in hooks if h.per_physics_step]
+    controllers = [_controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
+    p_first = [p.is_pursuit for p in plans]  # the agent is the pursuer: set points in (P, E)
+    act_cols = np.concatenate([P.actuators, E.actuators])
+    measured = any(p.measured_opponent_speed for p in plans)
+
+    # --- per episode: end, sampled figures (Python floats, as the serial kernel's logs)
+    status: list[str | None] = [None] * n
+    message = [""] * n
+    t_event = [math.nan] * n
+    end_time = [0.0] * n
+    rho_min_seen = [math.inf] * n
+    rho_max_seen = [-math.inf] * n
+    final = [(math.nan, math.nan, math.nan)] * n
+    n_samples = [0] * n
+    rho_prev = [0.0] * n
+    active = list(range(n))
+    touch = [_BatchTouch(batch, i, P.chassis_geom, E.chassis_geom) for i in range(n)]
+    bad_warnings = np.array(rules.DIVERGENCE_WARNINGS, dtype=np.intp)
+    pa, ea = int(P.qpos), int(E.qpos)
+    atan2, isfinite = math.atan2, math.isfinite
+    end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
+
+    k = 0
+    while True:
+        t = k * dt_c
+        Q = qpos.tolist()
+        V = qvel.tolist() if measured else None
+        bad = warning[:, bad_warnings, 1].any(axis=1).tolist()  # counters, >= 0
+        running, out, sat, sampled = [], [], [], []
+        # --- per episode, the serial kernel's step (rules.end_status on the true sample,
+        # then the controller on the measured one): Python floats, the math module
+        for i in active:
+            q = Q[i]
+            w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
+            thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
+            the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            c = controllers[i]
+            xp, yp, xe, ye = q[pa], q[pa + 1], q[ea], q[ea + 1]
+            rho, delta, gamma = c.polar(xp, yp, thp, xe, ye, the)
+            finite = isfinite(rho + gamma)
+            st = end_status(c.plan, k, rho, bad[i] or not finite, touch[i])
+            if st == DIVERGED:  # MuJoCo's reset state: not a sample of this run
+                status[i], end_time[i] = st, t
+                message[i] = rules.divergence_message(finite, warning[i, bad_warnings, 1])
+                continue
+            sampled.append(i)
+            n_samples[i] += 1
+            if rho < rho_min_seen[i]:
+                rho_min_seen[i] = rho
+            if rho > rho_max_seen[i]:
+                rho_max_seen[i] = rho
+            final[i] = (rho, delta, gamma)
+            if st is None:
+                va, wa, vo, wo = c.commands(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
+                                            V[i] if measured else None)  # fmt: skip
+                wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = c.set_points(k, va, wa, vo, wo)
+                running.append(i)
+                out.append((wl_a, wr_a, wl_o, wr_o) if p_first[i] else (wl_o, wr_o, wl_a, wr_a))
+                sat.append(sat_a or sat_o)
+                rho_prev[i] = rho
+                continue
+            status[i], end_time[i] = st, t
+            te = event_time(c.plan, st, k, rho_prev[i], rho)
+            t_event[i] = math.nan if te is None else te
+        if running:
+            ctrl[np.array(running)[:, None], act_cols] = out
+        if sampled:
+            physical.record(qpos, qvel, ctrl, sampled, running, sat)
+            if hooks:
+                ai = np.array(sampled, dtype=np.intp)
+                for h in hooks:
+                    h.control_step(k, batch, ai)
+        if not running:
+            break
+        ri = np.array(running, dtype=np.intp)
+        stepped[:] = False
+        stepped[ri] = True
+        active = running
+        try:
+            if phys_hooks:
+                for _ in range(nsub):
+                    batch.step(ids=ri, nstep=1)
+                    for h in phys_hooks:
+                        h.physics_step(batch, ri)
+            else:
+                batch.step(ids=ri, nstep=nsub)
+        except SimulationError as err:
+            failed = {int(i) for i in err.ids}
+            for i in failed:
+                status[i] = rules.ERROR
+                message[i] = batch.error(i) or str(err)
+                end_time[i] = t
+                stepped[i] = False
+            active = [i for i in running if i not in failed]
+        monitor.record(history, stepped)
+        k += 1
+
+    wall = time.perf_counter() - t_wall0
+    n_samples = np.array(n_samples, dtype=np.intp)
+    share = n_samples / max(1, int(n_samples.sum()))
+    plausibility = monitor.results()
+    figures = physical.results(n_samples)
+    out = []
+    for i in range(n):
+        warn = {
+            mujoco.mjtWarning(j).name: int(warning[i, j, 1])
+            for j in range(warning.shape[1])
+            if warning[i, j, 1]
+        }
+        captured, _ = rules.outcome(status[i], plans[i].role)
+        out.append(
+            {
+                "status": status[i],
+                "message": message[i],
+                "captured": bool(captured),
+                "event_time": float(t_event[i]),
+                "end_time": float(end_time[i]),
+                "min_range": float(rho_min_seen[i]) if n_samples[i] else math.nan,
+                "max_range": float(rho_max_seen[i]) if n_samples[i] else math.nan,
+                "final_rho": float(final[i][0]),
+                "final_delta": float(final[i][1]),
+                "final_gamma": float(final[i][2]),
+                **{name: float(v[i]) for name, v in figures.items()},
+                "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
+                "wall_time_s": float(wall * share[i]),
+                **plausibility[i],
+            }
+        )
+    for h in hooks:
+        for row, extra in zip(out, h.finish(n_samples), strict=True):
+            row.update(extra)
+    return out
+
+
+class _BatchTouch:
+    """rules.chassis_touch of one simulation of a Batch, as a no-argument callable."""
+
+    def __init__(self, batch: Batch, i: int, g_p: int, g_e: int) -> None:
+        self.batch, self.i, self.g_p, self.g_e = batch, int(i), g_p, g_e
+
+    def __call__(self) -> bool:
+        return rules.chassis_touch(self.batch.get_data(self.i), self.g_p, self.g_e)

@@ -1,0 +1,66 @@
+"""The one extension point of the episode kernels: per-step hooks.
+
+A hook observes a running episode without changing it (a recorder, a streamed log, a
+plausibility metric). The serial kernel (pe_mujoco.engines.mujoco.serial.Episode) calls, for each
+hook:
+
+    start(plan, sp)        once, after the start state is set (sp: ScenePhysics)
+    control_step(k, sp)    at every control sample k = 0, 1, ..., after the end checks and
+                           the new wheel set points (the state is the sample's; ctrl holds
+                           what is applied over the next hold interval)
+    physics_step(sp)       after every physics step, only for hooks with
+                           ``per_physics_step = True`` (the kernel then steps one physics
+                           step at a time, which costs throughput; others keep one
+                           ``mj_step(m, d, nsub)`` call per control step)
+    finish(n) -> dict      once, with the number of samples n: arrays whose first axis has
+                           length n join ``Trajectory.extra``, anything else
+                           ``Trajectory.meta["hooks"]``
+
+Adding a metric or a log is one class derived from :class:`EpisodeHook` plus passing it as
+``Episode(..., hooks=[...])`` (or ``simulate_mujoco(..., hooks=[...])``).
+
+The batched kernel (pe_mujoco.engines.mujoco.batch.run_batch(..., hooks=[...])) calls a
+:class:`BatchHook` the same way for all its episodes at once: ``start(plans, batch, sp)``,
+``control_step(k, batch, ids)`` (ids: the episodes sampled at k), ``physics_step(batch,
+ids)`` and ``finish(n_samples) -> [dict per episode]``, merged into each metrics row.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class EpisodeHook:
+    """No-op base: override what you need (see the module docstring)."""
+
+    per_physics_step: bool = False
+
+    def start(self, plan, sp) -> None:
+        pass
+
+    def control_step(self, k: int, sp) -> None:
+        pass
+
+    def physics_step(self, sp) -> None:
+        pass
+
+    def finish(self, n: int) -> dict[str, Any]:
+        return {}
+
+
+class BatchHook:
+    """No-op base of a batched-kernel hook (see the module docstring)."""
+
+    per_physics_step: bool = False
+
+    def start(self, plans, batch, sp) -> None:
+        pass
+
+    def control_step(self, k: int, batch, ids) -> None:
+        pass
+
+    def physics_step(self, batch, ids) -> None:
+        pass
+
+    def finish(self, n_samples) -> list[dict[str, Any]]:
+        return [{} for _ in n_samples]

@@ -1,0 +1,115 @@
+"""How a MuJoCo episode ends, written once for every runner.
+
+Status vocabulary (:data:`STATUSES`):
+    captured        rho <= capture radius (pursuit; also an evader caught in evasion)
+    safety_breach   evasion: rho <= rho_min
+    contact         the two chassis touch (without pass-through): a physical capture in
+                    pursuit, a breach in evasion (:func:`outcome`)
+    time_limit      the last control sample (t_final) was reached
+    diverged        MuJoCo's instability warnings rose (it then resets the state to the
+                    model default, both robots at the origin, which would read rho = 0 as a
+                    capture) or the sampled state is not finite
+    error           the physics step raised (batched runs; the message is recorded)
+    interrupted     Ctrl-C ended a serial run (``pe-mujoco run``): the samples before it
+                    are kept (:data:`INTERRUPTED`, not in :data:`STATUSES`: never a sweep row)
+
+The checks run on the true (not the measured) state at each control sample k, in one order
+(:func:`end_status`): diverged, captured, safety_breach, contact, time_limit. Capture and
+breach times are interpolated linearly between the two samples that bracket the crossing
+(:func:`event_time`); a contact ends at its sample time.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pe_mujoco.spec import constants as C
+
+CAPTURED = "captured"
+SAFETY_BREACH = "safety_breach"
+CONTACT = "contact"
+TIME_LIMIT = "time_limit"
+DIVERGED = "diverged"
+ERROR = "error"
+STATUSES = (CAPTURED, SAFETY_BREACH, CONTACT, TIME_LIMIT, DIVERGED, ERROR)
+#: A serial run stopped by Ctrl-C (``Episode.run(interruptible=True)``, ``pe-mujoco run``):
+#: the samples computed so far are kept. Never a sweep row's status.
+INTERRUPTED = "interrupted"
+
+_W = mujoco.mjtWarning
+#: MuJoCo warnings after which it has reset the simulation (or rejected a control).
+DIVERGENCE_WARNINGS = tuple(
+    int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC, _W.mjWARN_BADCTRL)
+)
+#: Chassis contact is only looked for below this range (m): the chassis boxes' diagonal
+#: plus a margin; above it the two boxes cannot touch.
+CONTACT_RANGE_M = C.CONTACT_DISTANCE_M + 0.05
+
+
+def end_status(plan, k: int, rho: float, diverged: bool, touching) -> str | None:
+    """The status the episode ends with at control sample k, or None to go on.
+
+    Args:
+        plan: the EpisodePlan.
+        k: control sample index; rho: the true range (m) at it.
+        diverged: :func:`diverged` of the state at sample k.
+        touching: a callable returning True when the chassis touch (called only when
+            contact can end the run and rho is below CONTACT_RANGE_M).
+    """
+    if diverged:
+        return DIVERGED
+    if rho <= plan.capture_radius:
+        return CAPTURED
+    if rho <= plan.breach_level:
+        return SAFETY_BREACH
+    if plan.stop_on_contact and rho < CONTACT_RANGE_M and touching():
+        return CONTACT
+    if k >= plan.last_step:
+        return TIME_LIMIT
+    return None
+
+
+def event_time(plan, status: str | None, k: int, rho_prev: float, rho: float) -> float | None:
+    """The event's time (s): capture / breach interpolated between samples k-1 and k, a
+    contact at sample k, None for the other statuses."""
+    t = plan.time(k)
+    if status == CONTACT:
+        return t
+    if status not in (CAPTURED, SAFETY_BREACH):
+        return None
+    if k == 0 or rho_prev == rho:
+        return t
+    level = plan.capture_radius if status == CAPTURED else plan.breach_level
+    s = (rho_prev - level) / (rho_prev - rho)
+    return t - plan.control_dt + min(1.0, max(0.0, s)) * plan.control_dt
+
+
+def outcome(status: str | None, role: str) -> tuple[bool, bool]:
+    """(captured, breached) of an end status for the agent's role: a chassis contact is a
+    capture in pursuit and a breach in evasion."""
+    captured = status == CAPTURED or (status == CONTACT and role == "pursuit")
+    breached = status == SAFETY_BREACH or (status == CONTACT and role == "evasion")
+    return captured, breached
+
+
+def diverged(finite: bool, counts) -> bool:
+    """True when the sampled state is not finite or a divergence warning's counter is
+    non-zero; ``counts`` are the counters of DIVERGENCE_WARNINGS, in that order."""
+    return not finite or any(c > 0 for c in counts)
+
+
+def divergence_message(finite: bool, counts) -> str:
+    """A one-line reason for a 'diverged' status (``counts`` as for :func:`diverged`)."""
+    names = [_W(w).name for w, c in zip(DIVERGENCE_WARNINGS, counts, strict=True) if c > 0]
+    return "MuJoCo " + ", ".join(names) if names else "non-finite state"
+
+
+def chassis_touch(data, geom_p: int, geom_e: int) -> bool:
+    """True when MjData ``data`` holds a contact between the two chassis geoms."""
+    n = data.ncon
+    if n == 0:
+        return False
+    g1 = data.contact.geom1[:n]
+    g2 = data.contact.geom2[:n]
+    return bool(np.any(((g1 == geom_p) & (g2 == geom_e)) | ((g1 == geom_e) & (g2 == geom_p))))

@@ -1,0 +1,479 @@
+"""Contact plausibility of a MuJoCo run, measured every physics step.
+
+A MuJoCo run is evidence only where its contact is plausible: a driven wheel that leaves the
+floor, a normal force many times the static load, a caster carrying the robot or a contact
+that pumps energy in are artefacts of the contact model, and no MuJoCo warning fires for any
+of them. :class:`PlausibilityMonitor` measures them from the plausibility sensors of
+models/robot.xml, one sample per physics step, without stepping one physics step at a time:
+
+* per robot, per physics step: the normal load of each driven wheel and of each caster
+  (``touch`` sensors, N), and the world-frame linear and angular velocity of each wheel
+  (``framelinvel`` / ``frameangvel``), from which the contact-point slip velocity
+  v + omega x (0, 0, -r) (m/s; r = wheel radius, the contact lies under the axle of a
+  sphere wheel on a flat floor) and the normal contact power F_n v_z (W) follow;
+* the sensors keep ``nsample`` = physics steps per control step values in MuJoCo's sensor
+  history buffer (``MjData.history``; set by :func:`pe_mujoco.engines.mujoco.arena.build_scene`),
+  so the
+  episode loop, which advances a whole control step in one ``mj_step(m, d, nsub)`` call,
+  copies that buffer once per control step (:meth:`PlausibilityMonitor.record`, about a
+  microsecond) and the monitor reduces the copies in vectorised chunks.
+
+Figures (per robot with a ``pursuer_`` / ``evader_`` prefix, and the worse of the two
+without):
+
+* ``unloaded_fraction``: share of physics steps in which a driven wheel carries less than
+  :data:`UNLOADED_LOAD_FRACTION` of its static load (the wheel is off the floor);
+* ``peak_wheel_load_ratio``: largest wheel normal force over the static load m g / 2;
+* ``peak_caster_load_n`` and ``peak_caster_load_fraction`` (of the robot's weight m g),
+  ``caster_contact_fraction`` (share of steps with a caster carrying more than
+  :data:`CASTER_LOADED_FRACTION` of the weight);
+* ``peak_contact_slip_m_s``: largest contact-point slip speed of a loaded driven wheel
+  (the axle's sideways speed, ``peak_lateral_slip_m_s``, misses the wheel's spin);
+* ``contact_energy_injected_j``: the largest net work the wheels' normal contact forces do
+  on the robot over any time interval, max over t1 < t2 of the integral of sum F_n v_z dt
+  (J). A passive contact gives back at most the energy it stored (F_n^2 / 2k, millijoules);
+  a wheel knocked off the floor by its contact shows up here.
+
+:class:`Envelope` holds the documented thresholds (models/README.md, "Contact
+plausibility"); :func:`verdict` names the figures outside it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.spec import constants as C
+
+#: A driven wheel whose normal load is below this share of its static load is "unloaded".
+UNLOADED_LOAD_FRACTION = 0.01
+#: A caster whose load exceeds this share of the robot's weight counts as loaded (the
+#: casters touch the floor at zero load at the ride height, so mere contact means nothing).
+CASTER_LOADED_FRACTION = 0.01
+#: Control steps buffered before a vectorised reduction.
+CHUNK = 256
+
+#: Figure names of one robot (prefixed by role) and of the run (worse of the two robots).
+FIGURES = (
+    "unloaded_fraction",
+    "peak_wheel_load_ratio",
+    "peak_caster_load_n",
+    "peak_caster_load_fraction",
+    "caster_contact_fraction",
+    "peak_contact_slip_m_s",
+    "contact_energy_injected_j",
+)
+#: Per control interval series of the serial loop (N, m/s): the smallest driven-wheel load,
+#: the largest caster load, the largest contact-point slip speed of a loaded wheel.
+SERIES = tuple(
+    f"{role}_{name}"
+    for role in C.ROLES
+    for name in ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
+)
+#: Keys of :meth:`PlausibilityMonitor.results`: the run's figures, per robot, the verdict.
+KEYS = (
+    FIGURES
+    + tuple(f"{role}_{f}" for role in C.ROLES for f in FIGURES)
+    + ("plausible", "implausible")
+)
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Thresholds of a plausible wheel-ground contact (models/README.md).
+
+    Attributes:
+        max_unloaded_fraction: share of physics steps with a driven wheel unloaded.
+        max_wheel_load_ratio: peak wheel normal force over the static load m g / 2.
+        max_caster_load_fraction: peak caster load over the robot's weight m g. A caster
+            may take load under hard braking or acceleration (it is what it is for), but a
+            frictionless caster that carries half the robot means the chassis is pitched
+            onto it, a regime the model does not represent (no caster friction).
+        max_energy_injected_j: largest net normal-contact work over any interval (J).
+    """
+
+    max_unloaded_fraction: float = 0.01
+    max_wheel_load_ratio: float = 3.0
+    max_caster_load_fraction: float = 0.5
+    max_energy_injected_j: float = 0.5
+
+
+ENVELOPE = Envelope()
+
+
+def verdict(figures: dict, envelope: Envelope = ENVELOPE) -> list[str]:
+    """Names (with values and thresholds) of the run's figures outside ``envelope``."""
+    checks = (
+        ("unloaded_fraction", envelope.max_unloaded_fraction),
+        ("peak_wheel_load_ratio", envelope.max_wheel_load_ratio),
+        ("peak_caster_load_fraction", envelope.max_caster_load_fraction),
+        ("contact_energy_injected_j", envelope.max_energy_injected_j),
+    )
+    out = []
+    for key, limit in checks:
+        value = figures.get(key, math.nan)
+        if not (value <= limit):  # NaN is outside too
+            out.append(f"{key}={value:.4g} > {limit:g}")
+    return out
+
+
+def console_line(figures: dict) -> str | None:
+    """One console line for a run outside the envelope, else None."""
+    bad = figures.get("implausible") or ""
+    if not bad:
+        return None
+    return f"physics implausible (contact outside the envelope): {bad}"
+
+
+def figures_of(traj) -> dict:
+    """The plausibility figures of a MuJoCo Trajectory ({} for a kinematic one)."""
+    return dict(traj.meta.get("hooks", {}).get("plausibility", {}))
+
+
+class PlausibilityHook(EpisodeHook):
+    """The serial kernel's plausibility hook (pe_mujoco.engines.mujoco.episode.hooks): at every
+    control
+    sample k >= 1 it buffers the sensor histories of the nsub physics steps since sample
+    k - 1; ``finish`` gives ``{"plausibility": figures}`` (Trajectory.meta["hooks"]) and,
+    per robot, the series :data:`SERIES` on the control grid (Trajectory.extra, so rerun
+    recordings show them; sample k holds the interval (k-1, k], sample 0 is NaN)."""
+
+    def __init__(self, log=None) -> None:
+        #: where the series go in a run whose logs stream to disk (the serial kernel's
+        #: spill: ``append(name, values)`` and ``series(name, n)``), else kept in memory
+        self.log = log
+
+    def start(self, plan, sp) -> None:
+        self.monitor = PlausibilityMonitor(sp.model, series=True)
+        self._record = self.monitor.record
+        self._history = sp.data.history
+        if self.log is not None:
+            for name in SERIES:  # sample 0 holds no interval
+                self.log.append(name, np.full(1, np.nan))
+            self.monitor.series_sink = self.log.append
+
+    def control_step(self, k: int, sp) -> None:
+        if k:
+            self._record(self._history)
+
+    def finish(self, n: int) -> dict:
+        out: dict = {"plausibility": self.monitor.results()[0]}
+        for name in SERIES:
+            if self.log is not None:
+                out[name] = self.log.series(name, n, fill=np.nan)
+                continue
+            values = self.monitor.series_values(name)
+            x = np.full(n, np.nan)
+            m = min(len(values), n - 1)
+            x[1 : 1 + m] = values[:m]
+            out[name] = x
+        return out
+
+
+class _Layout:
+    """Indices of the plausibility sensors' samples inside ``MjData.history``."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        def sensor(role, name):
+            i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, C.scoped(role, name))
+            if i < 0:
+                raise KeyError(f"no sensor {C.scoped(role, name)!r} (models/robot.xml)")
+            return i
+
+        first = sensor(C.PURSUER, C.WHEEL_LOAD_SENSORS[0])
+        self.n = int(model.sensor_history[first, 0])
+        if self.n < 1:
+            raise ValueError(
+                "plausibility sensors have no history buffer: build the scene with "
+                "pe_mujoco.engines.mujoco.arena.build_scene(history_samples=physics steps per "
+                "control step)"
+            )
+        adr0 = int(model.sensor_historyadr[first])
+        self.time_idx = adr0 + 2 + np.arange(self.n)
+
+        def values(role, name, dim):
+            i = sensor(role, name)
+            if int(model.sensor_history[i, 0]) != self.n or int(model.sensor_dim[i]) != dim:
+                raise ValueError(f"sensor {C.scoped(role, name)!r}: nsample/dim mismatch")
+            adr = int(model.sensor_historyadr[i]) + 2 + self.n
+            return adr + np.arange(self.n * dim).reshape(self.n, dim)
+
+        self.wheel_load, self.caster_load, self.linvel, self.angvel = {}, {}, {}, {}
+        self.static_load, self.weight = {}, {}
+        g = float(np.linalg.norm(model.opt.gravity))
+        for role in C.ROLES:
+            self.wheel_load[role] = np.stack(
+                [values(role, s, 1)[:, 0] for s in C.WHEEL_LOAD_SENSORS], axis=-1
+            )  # (n, 2)
+            self.caster_load[role] = np.stack(
+                [values(role, s, 1)[:, 0] for s in C.CASTER_LOAD_SENSORS], axis=-1
+            )
+            self.linvel[role] = np.stack(
+                [values(role, s, 3) for s in C.WHEEL_LINVEL_SENSORS], axis=-2
+            )  # (n, 2, 3)
+            self.angvel[role] = np.stack(
+                [values(role, s, 3) for s in C.WHEEL_ANGVEL_SENSORS], axis=-2
+            )
+            chassis = mujoco.mj_name2id(
+                model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(role, C.CHASSIS_BODY)
+            )
+            frame = int(model.body_parentid[chassis])  # attachment frame (freejoint)
+            mass = float(model.body_subtreemass[frame])
+            self.weight[role] = mass * g
+            self.static_load[role] = 0.5 * mass * g
+        wheel = mujoco.mj_name2id(
+            model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(C.PURSUER, C.WHEEL_GEOMS[0])
+        )
+        self.radius = float(model.geom_size[wheel, 0])
+
+
+class PlausibilityMonitor:
+    """Accumulates the contact figures of ``nsim`` simulations of one compiled scene.
+
+    Args:
+        model: the compiled scene (its plausibility sensors must have a history of
+            ``nsample`` = physics steps per control step).
+        nsim: simulations recorded together (1 for the serial loop, the batch size for
+            :mod:`pe_mujoco.engines.mujoco.batch`).
+        chunk: control steps buffered between reductions.
+
+    Call :meth:`record` after every ``mj_step(m, d, nsub)`` with ``MjData.history`` (shape
+    (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False
+    ) -> None:
+        self.layout = _Layout(model)
+        # per record (control interval) series of simulation 0, for recordings: {name: list
+        # of float arrays, one per flush}, or handed to series_sink(name, values) when set
+        self.series = {name: [] for name in SERIES} if series else None
+        self.series_sink = None
+        self.dt = float(model.opt.timestep)
+        self.nsim = int(nsim)
+        self._buf = np.zeros((chunk, self.nsim, int(model.nhistory)))
+        self._mask = np.zeros((chunk, self.nsim), dtype=bool)
+        self._j = 0
+        z = np.zeros
+        self._steps = z(self.nsim)
+        self._acc = {
+            role: {
+                "unloaded": z(self.nsim),
+                "caster_steps": z(self.nsim),
+                "peak_wheel": z(self.nsim),
+                "peak_caster": z(self.nsim),
+                "peak_slip": z(self.nsim),
+                "work": z(self.nsim),
+                "work_min": z(self.nsim),
+                "peak_inject": z(self.nsim),
+            }
+            for role in C.ROLES
+        }
+
+    def _put_series(self, name: str, values: np.ndarray) -> None:
+        self.series[name].append(values)
+
+    def series_values(self, name: str) -> np.ndarray:
+        """The series ``name`` recorded so far (not those handed to ``series_sink``)."""
+        self._flush()
+        parts = self.series[name]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def record(self, history, active=None) -> None:
+        """Buffer one control step's sensor history (``active``: (nsim,) bool mask of the
+        simulations that were stepped; default all)."""
+        j = self._j
+        self._buf[j] = history
+        if active is None:
+            self._mask[j] = True
+        else:
+            self._mask[j] = active
+        self._j = j + 1
+        if self._j == self._buf.shape[0]:
+            self._flush()
+
+    def _flush(self) -> None:
+        k = self._j
+        if k == 0:
+            return
+        H, M = self._buf[:k], self._mask[:k]  # (k, S, nh), (k, S)
+        L = self.layout
+        n = L.n
+        # samples in time order inside each record (the history is a ring buffer)
+        order = np.argsort(H[..., L.time_idx], axis=-1)  # (k, S, n)
+        Mf = M[..., None]  # (k, S, 1)
+        self._steps += (M.sum(axis=0) * n).astype(float)
+        for role in C.ROLES:
+            a = self._acc[role]
+            Fw = H[..., L.wheel_load[role]]  # (k, S, n, 2)
+            Fc = H[..., L.caster_load[role]]
+            v = H[..., L.linvel[role]]  # (k, S, n, 2, 3)
+            w = H[..., L.angvel[role]]
+            static = L.static_load[role]
+            loaded = Fw >= UNLOADED_LOAD_FRACTION * static  # (k, S, n, 2)
+            unl = (~loaded.all(axis=-1)) & Mf
+            a["unloaded"] += unl.sum(axis=(0, 2))
+            cst = (Fc > CASTER_LOADED_FRACTION * L.weight[role]).any(axis=-1) & Mf
+            a["caster_steps"] += cst.sum(axis=(0, 2))
+            a["peak_wheel"] = np.maximum(a["peak_wheel"], np.where(Mf, Fw.max(-1), 0).max((0, 2)))
+            a["peak_caster"] = np.maximum(a["peak_caster"], np.where(Mf, Fc.max(-1), 0).max((0, 2)))
+            r = L.radius
+            sx = v[..., 0] - r * w[..., 1]
+            sy = v[..., 1] + r * w[..., 0]
+            slip = np.where(loaded & Mf[..., None], np.hypot(sx, sy), 0.0)
+            if self.series is not None:
+                put = self.series_sink or self._put_series
+                put(f"{role}_wheel_load_min_n", Fw[:, 0].min(axis=(1, 2)))
+                put(f"{role}_caster_load_max_n", Fc[:, 0].max(axis=(1, 2)))
+                put(f"{role}_contact_slip_max_m_s", slip[:, 0].max(axis=(1, 2)))
+            a["peak_slip"] = np.maximum(a["peak_slip"], slip.max(axis=(0, 2, 3)))
+            # normal contact power, in time order, then the largest rise of its integral
+            P = np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0)  # (k, S, n)
+            P = np.take_along_axis(P, order, axis=-1)
+            Wk = np.cumsum(P.transpose(1, 0, 2).reshape(self.nsim, -1) * self.dt, axis=1)
+            Wk += a["work"][:, None]
+            wmin = np.minimum(np.minimum.accumulate(Wk, axis=1), a["work_min"][:, None])
+            a["peak_inject"] = np.maximum(a["peak_inject"], (Wk - wmin).max(axis=1))
+            a["work"] = Wk[:, -1].copy()
+            a["work_min"] = wmin[:, -1].copy()
+        self._j = 0
+
+    def results(self, envelope: Envelope = ENVELOPE) -> list[dict]:
+        """One dict of figures per simulation (keys :data:`KEYS`); ``implausible`` lists the
+        figures outside ``envelope`` ("" when plausible)."""
+        self._flush()
+        L = self.layout
+        out = []
+        for i in range(self.nsim):
+            steps = max(1.0, self._steps[i])
+            res = {}
+            for role in C.ROLES:
+                a = self._acc[role]
+                res[f"{role}_unloaded_fraction"] = float(a["unloaded"][i] / steps)
+                res[f"{role}_peak_wheel_load_ratio"] = float(
+                    a["peak_wheel"][i] / L.static_load[role]
+                )
+                res[f"{role}_peak_caster_load_n"] = float(a["peak_caster"][i])
+                res[f"{role}_peak_caster_load_fraction"] = float(
+                    a["peak_caster"][i] / L.weight[role]
+                )
+                res[f"{role}_caster_contact_fraction"] = float(a["caster_steps"][i] / steps)
+                res[f"{role}_peak_contact_slip_m_s"] = float(a["peak_slip"][i])
+                res[f"{role}_contact_energy_injected_j"] = float(a["peak_inject"][i])
+            for f in FIGURES:
+                res[f] = max(res[f"{role}_{f}"] for role in C.ROLES)
+            bad = verdict(res, envelope) if self._steps[i] > 0 else []
+            res["plausible"] = not bad
+            res["implausible"] = "; ".join(bad)
+            out.append({k: res[k] for k in KEYS})
+        return out
+
+
+def replay_contacts(episode, traj) -> dict:
+    """Figures of ``traj`` from data.contact / mj_contactForce, one physics step at a time.
+
+    The independent check of :class:`PlausibilityMonitor`: ``episode`` is the
+    :class:`pe_mujoco.engines.mujoco.serial.Episode` that produced ``traj``. Replays the run from
+    ``episode.reset()`` with the logged wheel set points held over each
+    control step (the same physics, deterministic), reading every contact after each step.
+    """
+    sp = episode.sp
+    m, d = sp.model, sp.data
+    episode.reset()
+    nsub = episode.nsub
+    g = float(np.linalg.norm(m.opt.gravity))
+    f6 = np.zeros(6)
+    vel = np.zeros(6)
+    wheel_geoms = {}
+    caster_geoms = {}
+    for role in C.ROLES:
+        r = sp.robots[role]
+        for j, gid in enumerate(r.wheel_geoms):
+            wheel_geoms[int(gid)] = (role, j)
+        for j, gid in enumerate(r.caster_geoms):
+            caster_geoms[int(gid)] = (role, j)
+    radius = float(m.geom_size[sp.pursuer.wheel_geoms[0], 0])
+    mass = {role: float(m.body_subtreemass[sp.robots[role].frame_body]) for role in C.ROLES}
+    acc = {
+        role: {"unl": 0, "cst": 0, "pw": 0.0, "pc": 0.0, "slip": 0.0, "W": 0.0, "Wmin": 0.0,
+               "inj": 0.0}
+        for role in C.ROLES
+    }  # fmt: skip
+    steps = 0
+    ctrl_log = {role: traj.extra[f"{role}_wheel_cmd_rad_s"] for role in C.ROLES}
+    for k in range(len(traj.t) - 1):
+        for role in C.ROLES:
+            d.ctrl[sp.robots[role].ctrl_slice] = ctrl_log[role][k]
+        for _ in range(nsub):
+            mujoco.mj_step(m, d)
+            mujoco.mj_rnePostConstraint(m, d)
+            steps += 1
+            fn = {role: np.zeros(2) for role in C.ROLES}
+            fc = {role: np.zeros(2) for role in C.ROLES}
+            power = {role: 0.0 for role in C.ROLES}
+            slip = {role: 0.0 for role in C.ROLES}
+            for i in range(d.ncon):
+                con = d.contact[i]
+                for gid in (int(con.geom1), int(con.geom2)):
+                    if gid in wheel_geoms or gid in caster_geoms:
+                        mujoco.mj_contactForce(m, d, i, f6)
+                        normal = abs(f6[0])
+                        if gid in wheel_geoms:
+                            role, j = wheel_geoms[gid]
+                            fn[role][j] += normal
+                            body = int(m.geom_bodyid[gid])
+                            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
+                            w, v = vel[:3], vel[3:]
+                            s = v + np.cross(w, [0.0, 0.0, -radius])
+                            power[role] += normal * v[2]
+                            slip[role] = max(slip[role], math.hypot(s[0], s[1]))
+                        else:
+                            role, j = caster_geoms[gid]
+                            fc[role][j] += normal
+            for role in C.ROLES:
+                a = acc[role]
+                static = 0.5 * mass[role] * g
+                loaded = fn[role] >= UNLOADED_LOAD_FRACTION * static
+                a["unl"] += int(not loaded.all())
+                a["cst"] += int((fc[role] > CASTER_LOADED_FRACTION * mass[role] * g).any())
+                a["pw"] = max(a["pw"], float(fn[role].max()))
+                a["pc"] = max(a["pc"], float(fc[role].max()))
+                if loaded.any():
+                    a["slip"] = max(a["slip"], slip[role])
+                a["W"] += power[role] * m.opt.timestep
+                a["Wmin"] = min(a["Wmin"], a["W"])
+                a["inj"] = max(a["inj"], a["W"] - a["Wmin"])
+    out = {}
+    for role in C.ROLES:
+        a = acc[role]
+        static = 0.5 * mass[role] * g
+        out[f"{role}_unloaded_fraction"] = a["unl"] / max(1, steps)
+        out[f"{role}_peak_wheel_load_ratio"] = a["pw"] / static
+        out[f"{role}_peak_caster_load_n"] = a["pc"]
+        out[f"{role}_peak_caster_load_fraction"] = a["pc"] / (mass[role] * g)
+        out[f"{role}_caster_contact_fraction"] = a["cst"] / max(1, steps)
+        out[f"{role}_peak_contact_slip_m_s"] = a["slip"]
+        out[f"{role}_contact_energy_injected_j"] = a["inj"]
+    for f in FIGURES:
+        out[f] = max(out[f"{r}_{f}"] for r in C.ROLES)
+    return out
+
+
+def drive_straight(sp, v: float, seconds: float, role: str = C.PURSUER):
+    """Hold both wheels of ``role`` at the rolling speed of ``v`` (m/s) for ``seconds`` (s)
+    on a prepared :class:`~pe_mujoco.engines.mujoco.physics.ScenePhysics`; per physics step, the
+    driven
+    wheels' normal loads (N, one column per wheel) and the largest |wheel torque| (N m).
+    The probe of the patch and start-state checks (tests, ``experiments/plausibility_table``)."""
+    w = v / C.ROLLING_RADIUS_M
+    loads, tau = [], []
+    for _ in range(int(seconds / sp.timestep)):
+        sp.set_wheel_command(role, w, w)
+        sp.step()
+        loads.append([sp.data.sensor(C.scoped(role, n)).data[0] for n in C.WHEEL_LOAD_SENSORS])
+        tau.append(np.abs(sp.wheel_torque_nm(role)).max())
+    return np.array(loads), np.array(tau)

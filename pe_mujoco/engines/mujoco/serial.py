@@ -1,0 +1,513 @@
+"""The fast MuJoCo episode loop: a scenario's laws driving two physical robots.
+
+:func:`simulate_mujoco` builds the scene (pe_mujoco.engines.mujoco.arena), then at the control rate
+reads
+both poses, forms the relative polar errors (eq. (2), unwrapped), evaluates the agent's law
+and the opponent's strategy, maps each (v, omega) through its robot's wheel layer
+(pe_mujoco.engines.mujoco.wheel_layer), writes the wheel set points and advances the physics by
+``round(1 / (control_rate_hz * timestep))`` sub-steps in one ``mj_step`` call (zero-order
+hold). It returns a :class:`pe_mujoco.spec.trajectory.Trajectory` sampled at the control rate with
+``extra`` series (units in the names):
+
+    pursuer_wheel_speed_rad_s, evader_wheel_speed_rad_s   (N, 2) left, right
+    pursuer_wheel_cmd_rad_s, evader_wheel_cmd_rad_s       (N, 2) set points held until t+dt
+    pursuer_wheel_torque_nm, evader_wheel_torque_nm       (N, 2) torque at the start of the
+        interval (the servo's largest in it: the speed error decays afterwards)
+    pursuer_saturated, evader_saturated                   (N,) 1.0 where a wheel saturated
+    pursuer_lateral_slip_m_s, evader_lateral_slip_m_s     (N,) sideways speed of the axle
+    pursuer_forward_speed_m_s, evader_forward_speed_m_s   (N,) chassis-frame forward speed
+    pursuer_yaw_rate_rad_s, evader_yaw_rate_rad_s         (N,)
+    pursuer_roll_pitch_rad, evader_roll_pitch_rad         (N, 2)
+
+Every decision (capture radius, control grid, start state, noise, latency, opponent table)
+comes from the episode's :class:`pe_mujoco.engines.mujoco.episode.EpisodePlan`, and every end check
+from
+:mod:`pe_mujoco.engines.mujoco.episode.rules`, which the batched kernel and the composer task use
+too. The
+hot loop does no name lookups and no per-step allocation beyond Python floats: addresses are
+cached in :class:`pe_mujoco.engines.mujoco.physics.ScenePhysics` and logs are preallocated in
+chunks. Hooks
+(:class:`pe_mujoco.engines.mujoco.episode.EpisodeHook`) observe each control (or physics) step.
+
+:class:`pe_mujoco.spec.config.MujocoConfig` (re-exported here) holds the options of the model and
+the wheel layer (``Scenario.mujoco``). :func:`physical_summary` reduces a run to its physical
+figures.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+
+import mujoco
+import numpy as np
+
+from pe_mujoco.engines.mujoco.episode import rules
+from pe_mujoco.engines.mujoco.episode.controller import Controller
+from pe_mujoco.engines.mujoco.episode.plan import build_plan
+from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
+from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook, figures_of
+from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.config import (  # noqa: F401 - re-exported
+    MujocoConfig,
+    capture_radius,
+    effective_scenario,
+    mujoco_config,
+)
+from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.metrics import PHYSICAL_METRICS, reduce_series
+from pe_mujoco.spec.trajectory import Trajectory
+
+
+class Episode:
+    """One scenario on one compiled scene; :meth:`run` returns the Trajectory.
+
+    ``physics`` (a (dm_control Physics, ScenePhysics) pair from :func:`build_physics`) may
+    be passed to reuse a compiled model; it must have been built from the same config.
+    ``hooks`` are :class:`pe_mujoco.engines.mujoco.episode.EpisodeHook` observers. ``log_dir``: a
+    folder
+    where a run of more than :data:`SPILL_SAMPLES` control samples streams its logs
+    (:class:`LogSpill`), so its memory does not grow with t_final; the returned
+    Trajectory's series are then read-only memory maps of files in ``log_dir`` (keep the
+    folder while the Trajectory is used; :func:`pe_mujoco.studies.runs.run_to_dir` removes it once
+    ``trajectory.npz`` is written).
+    """
+
+    def __init__(
+        self, scenario, config: MujocoConfig | None = None, seed: int = 0, physics=None,
+        hooks=(), log_dir=None,
+    ) -> None:  # fmt: skip
+        cfg = mujoco_config(scenario) if config is None else config
+        self.dm_physics, self.sp = build_physics(cfg) if physics is None else physics
+        self.plan = build_plan(scenario, cfg, seed, self.sp.timestep)
+        self.config, self.scenario, self.seed = cfg, self.plan.scenario, self.plan.seed
+        self.nsub = self.plan.nsub
+        wl_cfg = wheel_layer_config(cfg)
+        self.layers = {role: WheelLayer(wl_cfg) for role in C.ROLES}
+        self.agent, self.opponent = self.plan.agent, self.plan.opponent
+        self.log_dir = log_dir
+        self.user_hooks = list(hooks)
+
+    def reset(self) -> None:
+        """The plan's start state (both robots at their poses, rolling unless at rest)."""
+        self.plan.start(self.sp, self.layers)
+
+    def run(self, interruptible: bool = False) -> Trajectory:
+        """Run to the end status. ``interruptible``: Ctrl-C (KeyboardInterrupt) ends the run
+        with status ``interrupted`` and the samples completed so far (else it propagates)."""
+        self.reset()
+        plan, sp = self.plan, self.sp
+        m, d = sp.model, sp.data
+        nsub, dt_c, n_max = plan.nsub, plan.control_dt, plan.n_samples
+        spill = None
+        if self.log_dir is not None and n_max > SPILL_SAMPLES:
+            spill = LogSpill(self.log_dir)
+        # contact plausibility is measured in every run (pe_mujoco.engines.mujoco.plausibility)
+        self.hooks = [PlausibilityHook(log=spill), *self.user_hooks]
+
+        # logs: LOG_CHUNK samples; in memory they double when full (up to n_max), so memory
+        # follows the samples actually logged, not t_final; spilled, each full chunk is
+        # reduced to the trajectory's series and appended to the files, then reused
+        cap = LOG_CHUNK if spill is not None else min(n_max, LOG_CHUNK)
+        POL = np.empty((cap, 3))
+        QPOS = np.empty((cap, m.nq))
+        QVEL = np.empty((cap, m.nv))
+        CMD = np.empty((cap, 4))  # agent v, omega; opponent v, omega (law outputs)
+        CTRL = np.empty((cap, m.nu))
+        SAT = np.zeros((cap, 2))  # agent, opponent
+        series = _Series(self)
+
+        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+        A, O = sp.robots[plan.agent_role], sp.robots[plan.opponent_role]
+        pa, ea = sp.pursuer.qpos, sp.evader.qpos
+        a_ctrl, o_ctrl = A.ctrl_slice.start, O.ctrl_slice.start
+        # the controller step (measured errors, laws, wheel layers, latency ring), the
+        # batched kernel's too; the latency ring starts filled with the rolling set points
+        start = (ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])
+        controller = Controller(plan, self.layers, start, O.qvel)
+        polar, commands, set_points = controller.polar, controller.commands, controller.set_points
+        atan2, isfinite = math.atan2, math.isfinite
+        step = mujoco.mj_step
+        end_status, DIVERGED = rules.end_status, rules.DIVERGED
+        touching = _Touch(d, sp.pursuer.chassis_geom, sp.evader.chassis_geom)
+        # rules.diverged in plain Python: the divergence warnings' counters (live views)
+        w0, w1, w2, w3 = (d.warning[w] for w in rules.DIVERGENCE_WARNINGS)
+
+        hooks = self.hooks
+        phys_hooks = [h for h in hooks if h.per_physics_step]
+        for h in hooks:
+            h.start(plan, sp)
+
+        status = None
+        rho = rho_prev = 0.0
+        k = 0  # control sample
+        j = 0  # its row in the logs (k - base)
+        base = 0  # first sample of the logs (spilled: samples before it are on disk)
+        try:
+            while True:
+                if j == cap:
+                    if spill is None:
+                        with _no_sigint():
+                            cap = min(n_max, 2 * cap)
+                            POL, QPOS, QVEL, CMD, CTRL, SAT = (
+                                _grown(a, cap) for a in (POL, QPOS, QVEL, CMD, CTRL, SAT)
+                            )
+                    else:
+                        with _no_sigint():  # a chunk is written whole
+                            spill.write(series(base, cap, POL, QPOS, QVEL, CMD, CTRL, SAT))
+                            base += cap
+                            j = 0
+                            SAT[:] = 0.0
+                t = k * dt_c
+                q = qpos.tolist()
+                w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
+                thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
+                the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                xp, yp, xe, ye = q[pa], q[pa + 1], q[ea], q[ea + 1]
+                rho, delta, gamma = polar(xp, yp, thp, xe, ye, the)
+                QPOS[j] = qpos
+                QVEL[j] = qvel
+                POL[j] = (rho, delta, gamma)
+                bad = w0.number or w1.number or w2.number or w3.number
+                status = end_status(plan, k, rho, bad or not isfinite(rho + gamma), touching)
+                if status == DIVERGED:  # no laws on MuJoCo's reset state
+                    break
+                # --- laws (on the measured errors), wheel layers, latency: the controller
+                va, wa, vo, wo = commands(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma, qvel)
+                CMD[j] = (va, wa, vo, wo)
+                if status is not None:
+                    CTRL[j] = ctrl
+                    for h in hooks:
+                        h.control_step(k, sp)
+                    break
+                wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = set_points(k, va, wa, vo, wo)
+                ctrl[a_ctrl] = wl_a
+                ctrl[a_ctrl + 1] = wr_a
+                ctrl[o_ctrl] = wl_o
+                ctrl[o_ctrl + 1] = wr_o
+                CTRL[j] = ctrl
+                if sat_a:
+                    SAT[j, 0] = 1.0
+                if sat_o:
+                    SAT[j, 1] = 1.0
+                if hooks:
+                    for h in hooks:
+                        h.control_step(k, sp)
+                if phys_hooks:
+                    for _ in range(nsub):
+                        step(m, d)
+                        for h in phys_hooks:
+                            h.physics_step(sp)
+                else:
+                    step(m, d, nsub)
+                rho_prev = rho
+                k += 1
+                j += 1
+        except KeyboardInterrupt:
+            if not interruptible or k == 0:
+                raise
+            status = rules.INTERRUPTED
+            k -= 1  # samples 0 .. k - 1 are complete; sample k may not be
+
+        t_event = rules.event_time(plan, status, k, rho_prev, rho)
+        # a diverged sample holds MuJoCo's reset state (both robots at the origin): not logged
+        n = max(1, k) if status == rules.DIVERGED else k + 1
+        last = series(base, n - base, POL, QPOS, QVEL, CMD, CTRL, SAT)
+        if spill is None:
+            arrays = last
+        else:
+            spill.write(last)
+            arrays = spill.arrays()
+        traj = self._trajectory(arrays, series, status, t_event)
+        for h in hooks:
+            for key, value in h.finish(n).items():
+                if isinstance(value, np.ndarray) and value.ndim and len(value) == n:
+                    traj.extra[key] = value
+                else:
+                    traj.meta.setdefault("hooks", {})[key] = value
+        if spill is not None:
+            spill.close()  # the series stay memory-mapped
+            traj.meta["log_dir"] = str(spill.folder)
+        return traj
+
+    def _trajectory(self, arrays: dict, series, status, t_event) -> Trajectory:
+        sc, sp, cfg = self.scenario, self.sp, self.config
+        T = arrays["t"]
+        captured, breached = rules.outcome(status, sc.role)
+        breached = breached or series.breached
+        extra = {k[len(_EXTRA) :]: v for k, v in arrays.items() if k.startswith(_EXTRA)}
+        fields = {k: v for k, v in arrays.items() if not k.startswith(_EXTRA)}
+        return Trajectory(
+            **fields,
+            role=sc.role,
+            captured=captured,
+            capture_time=float(t_event) if captured else None,
+            safety_violated=breached,
+            breach_time=float(t_event) if status == rules.SAFETY_BREACH else None,
+            status=status,
+            extra=extra,
+            meta={
+                "model": "mujoco",
+                "scenario": sc.name,
+                "seed": self.seed,
+                "control_rate_hz": cfg.control_rate_hz,
+                "timestep_s": sp.timestep,
+                "substeps": self.nsub,
+                "end_time": float(T[-1]),
+                "event_time": None if t_event is None else float(t_event),
+                "mujoco_config": cfg.as_dict(),
+                "warnings": sp.warnings(),
+            },
+        )
+
+
+#: Control samples the logs start with (64 s at 100 Hz, ~3 MB); they double when full, or,
+#: spilled, are written out and reused.
+LOG_CHUNK = 6400
+#: Runs of more control samples than this (1000 s at 100 Hz) stream their logs to
+#: ``log_dir`` when one is given (pe-mujoco run gives the run's folder).
+SPILL_SAMPLES = 100_000
+#: Key prefix of the Trajectory.extra series in the kernel's series dicts (as in the .npz).
+_EXTRA = "extra__"
+
+
+class _no_sigint:
+    """Ctrl-C held back (delivered on exit) while a log chunk is grown or written."""
+
+    def __enter__(self):
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+    def __exit__(self, *exc):
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _grown(a: np.ndarray, rows: int) -> np.ndarray:
+    out = np.zeros((rows, *a.shape[1:]))
+    out[: len(a)] = a
+    return out
+
+
+class _Unwrap:
+    """``np.unwrap`` of a series given in consecutive chunks, bit for bit the same as one
+    call on the whole series (the carried correction continues the same running sum)."""
+
+    def __init__(self) -> None:
+        self.last = None  # last raw value of the previous chunk
+        self.corr = 0.0  # last cumulative correction (rad)
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        if p.size == 0:
+            return p.copy()
+        first = self.last is None
+        x = p if first else np.concatenate(([self.last], p))
+        dd = np.diff(x)
+        period = 2 * math.pi
+        ddmod = np.mod(dd + math.pi, period) - math.pi
+        np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
+        ph = ddmod - dd
+        np.copyto(ph, 0, where=abs(dd) < math.pi)
+        up = np.array(p, dtype=float)
+        if first:
+            cs = ph.cumsum()
+            up[1:] = p[1:] + cs
+        else:
+            cs = np.concatenate(([self.corr], ph)).cumsum()[1:]
+            up[:] = p + cs
+        if cs.size:
+            self.corr = cs[-1]
+        self.last = p[-1]
+        return up
+
+
+class _Series:
+    """The Trajectory's series of a block of the kernel's logs (rows 0 .. rows - 1 of the
+    log arrays, samples base ..): elementwise, with the yaw unwrapped across blocks, so the
+    series of a run logged in chunks equal those of the run logged at once."""
+
+    def __init__(self, ep: Episode) -> None:
+        self.ep = ep
+        self.yaw = {role: _Unwrap() for role in C.ROLES}
+        self.breached = False  # rho <= rho_min at some sample (evasion)
+
+    def __call__(self, base, rows, POL, QPOS, QVEL, CMD, CTRL, SAT) -> dict[str, np.ndarray]:
+        ep = self.ep
+        sc, sp, cfg, plan = ep.scenario, ep.sp, ep.config, ep.plan
+        POL, QPOS, QVEL, CMD, CTRL, SAT = (a[:rows] for a in (POL, QPOS, QVEL, CMD, CTRL, SAT))
+        T = np.arange(base, base + rows) * plan.control_dt
+        if plan.is_pursuit:
+            SAT = SAT[:, [0, 1]]
+        else:
+            CMD = CMD[:, [2, 3, 0, 1]]
+            SAT = SAT[:, [1, 0]]
+        extra: dict[str, np.ndarray] = {}
+        poses = {}
+        kv, tau_max = cfg.motor_kv, cfg.torque_limit_nm
+        for i, role in enumerate(C.ROLES):
+            r = sp.robots[role]
+            a, v = r.qpos, r.qvel
+            qw, qx, qy, qz = (QPOS[:, a + j] for j in range(3, 7))
+            yaw = self.yaw[role](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
+            poses[role] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
+            vx, vy, vz = QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]
+            fwd = (
+                (1 - 2 * (qy * qy + qz * qz)) * vx
+                + 2 * (qx * qy + qw * qz) * vy
+                + 2 * (qx * qz - qw * qy) * vz
+            )
+            lat = (
+                (2 * (qx * qy - qw * qz)) * vx
+                + (1 - 2 * (qx * qx + qz * qz)) * vy
+                + 2 * (qy * qz + qw * qx) * vz
+            )
+            roll = np.arctan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+            pitch = np.arcsin(np.clip(2 * (qw * qy - qz * qx), -1, 1))
+            wheel = QVEL[:, r.wheel_qvel]
+            wcmd = CTRL[:, r.actuators]
+            extra[f"{role}_wheel_speed_rad_s"] = wheel
+            extra[f"{role}_wheel_cmd_rad_s"] = wcmd
+            extra[f"{role}_wheel_torque_nm"] = np.clip(kv * (wcmd - wheel), -tau_max, tau_max)
+            extra[f"{role}_saturated"] = SAT[:, i].copy()
+            extra[f"{role}_lateral_slip_m_s"] = lat
+            extra[f"{role}_forward_speed_m_s"] = fwd
+            extra[f"{role}_yaw_rate_rad_s"] = QVEL[:, v + 5].copy()
+            extra[f"{role}_roll_pitch_rad"] = np.stack([roll, pitch], axis=1)
+        rho, delta, gamma = POL[:, 0].copy(), POL[:, 1].copy(), POL[:, 2].copy()
+        reo = np.asarray(ep.agent.reorientation_error(rho, delta, gamma), dtype=float)
+        if sc.role == "evasion" and sc.rho_min is not None and rows:
+            self.breached = self.breached or bool(np.any(rho <= sc.rho_min))
+        out = {
+            "t": T,
+            "pursuer_pose": poses[C.PURSUER],
+            "evader_pose": poses[C.EVADER],
+            "rho": rho,
+            "delta": delta,
+            "gamma": gamma,
+            "cmd_pursuer": CMD[:, 0:2].copy(),
+            "cmd_evader": CMD[:, 2:4].copy(),
+            "reorientation_error": np.broadcast_to(reo, T.shape).copy(),
+        }
+        out.update({_EXTRA + k: v for k, v in extra.items()})
+        return out
+
+
+class LogSpill:
+    """A run's logs streamed to files in ``folder``: one raw float64 file per series
+    (``<name>.f64``, rows appended in order), written a block at a time and read back as
+    read-only memory maps. What a block appends is committed only once every series has it,
+    so a run interrupted mid-write keeps its complete samples."""
+
+    def __init__(self, folder) -> None:
+        from pathlib import Path
+
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._files: dict = {}
+        self._tail: dict[str, tuple] = {}
+        self._rows: dict[str, int] = {}  # committed rows per series
+        self._blocks: list[str] = []  # the series written by write()
+
+    def _file(self, name: str, tail: tuple):
+        f = self._files.get(name)
+        if f is None:
+            f = self._files[name] = open(self.folder / f"{name}.f64", "wb")  # noqa: SIM115
+            self._tail[name], self._rows[name] = tail, 0
+        return f
+
+    def append(self, name: str, values: np.ndarray) -> None:
+        """Append rows to one series (a hook's series: committed at once)."""
+        values = np.ascontiguousarray(values, dtype=float)
+        try:
+            self._file(name, values.shape[1:]).write(values.tobytes())
+        except OSError as e:
+            raise self._error(e) from None
+        self._rows[name] += len(values)
+
+    def write(self, block: dict[str, np.ndarray]) -> None:
+        """Append one block of rows to each of its series, committed together."""
+        try:
+            for name, values in block.items():
+                values = np.ascontiguousarray(values, dtype=float)
+                if name not in self._files:
+                    self._blocks.append(name)
+                f = self._file(name, values.shape[1:])
+                f.seek(self._rows[name] * 8 * math.prod(self._tail[name]))
+                f.truncate()
+                f.write(values.tobytes())
+        except OSError as e:
+            raise self._error(e) from None
+        for name, values in block.items():
+            self._rows[name] += len(values)
+
+    def _error(self, e: OSError) -> UserError:
+        """A failed write (a full disk): one line naming the folder and how far it got."""
+        done = min((self._rows[n] for n in self._blocks if n in self._rows), default=0)
+        return UserError(f"cannot write the run's streamed logs to {str(self.folder)!r} "
+                         f"after {done:,} control samples: {e.strerror or e}; free disk "
+                         "space or shorten t_final")  # fmt: skip
+
+    def series(self, name: str, n: int, fill: float = math.nan) -> np.ndarray:
+        """Series ``name`` as n rows (memory-mapped; padded with ``fill`` when shorter)."""
+        f = self._files[name]
+        if self._rows[name] < n:
+            self.append(name, np.full((n - self._rows[name], *self._tail[name]), fill))
+        self._flush(f)
+        return np.memmap(f.name, dtype=float, mode="r", shape=(n, *self._tail[name]))
+
+    def _flush(self, f) -> None:
+        try:
+            f.flush()
+        except OSError as e:
+            raise self._error(e) from None
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every series written by :meth:`write`, memory-mapped, at their committed rows."""
+        out = {}
+        for name in self._blocks:
+            self._flush(self._files[name])
+            shape = (self._rows[name], *self._tail[name])
+            out[name] = np.memmap(self._files[name].name, dtype=float, mode="r", shape=shape)
+        return out
+
+    def close(self) -> None:
+        for f in self._files.values():
+            f.close()
+
+
+class _Touch:
+    """rules.chassis_touch(d, g_p, g_e) as a no-argument callable (built once per run)."""
+
+    def __init__(self, d, g_p: int, g_e: int) -> None:
+        self.d, self.g_p, self.g_e = d, g_p, g_e
+
+    def __call__(self) -> bool:
+        return rules.chassis_touch(self.d, self.g_p, self.g_e)
+
+
+def simulate_mujoco(
+    scenario, seed: int = 0, config: MujocoConfig | None = None, hooks=(), log_dir=None,
+    interruptible: bool = False,
+) -> Trajectory:  # fmt: skip
+    """Run ``scenario`` on the MuJoCo robots; see the module docstring for ``extra``.
+
+    ``config`` overrides ``scenario.mujoco``. Deterministic: ``seed`` draws the measurement
+    noise (seeded opponents take the scenario's own seed) and is recorded in ``meta``.
+    ``log_dir`` and ``interruptible``: see :class:`Episode` and :meth:`Episode.run`.
+    """
+    ep = Episode(scenario, config=config, seed=seed, hooks=hooks, log_dir=log_dir)
+    return ep.run(interruptible=interruptible)
+
+
+def physical_summary(traj: Trajectory) -> dict[str, float]:
+    """The physical metrics of a MuJoCo run (pe_mujoco.spec.metrics.PHYSICAL_METRICS): each of
+    both robots (the name) and of each robot (with a ``pursuer_`` / ``evader_`` prefix)."""
+    ex, out = traj.extra, {}
+    for name, m in PHYSICAL_METRICS.items():
+        for role in C.ROLES:
+            out[f"{role}_{name}"] = reduce_series(m, [ex[f"{role}_{m.series}"]])
+        out[name] = reduce_series(m, [ex[f"{role}_{m.series}"] for role in C.ROLES])
+    out.update(figures_of(traj))  # contact plausibility (pe_mujoco.engines.mujoco.plausibility)
+    return out

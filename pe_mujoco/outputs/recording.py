@@ -1,0 +1,735 @@
+"""Rerun recordings (.rrd) of a run: both robots in 3D, the polar errors, commands, wheels.
+
+:func:`record_run` writes one recording for one scenario and one or several trajectories of
+it (``{"kinematic": ..., "mujoco": ...}`` from ``pe-mujoco run --model both``). Everything
+lies on the ``sim_time`` timeline (a duration, s). Each trajectory goes under its own key
+``M`` (the mapping's key), so the ideal and the physical runs overlay in one recording:
+
+    world                        static ViewCoordinates (z up); floor patches if any
+    world/M/pursuer, .../evader  Transform3D per sample (translation m; quaternion xyzw
+                                 from yaw, and roll/pitch where ``extra`` has them); static
+                                 Boxes3D (chassis, wheels; wireframe for the ideal run) and
+                                 an Arrows3D heading arrow in the robot frame
+    world/M/<role>_trail         Points3D of the axle midpoint per sample (the 3D view shows
+                                 them from t = 0 to the cursor: a trail); static LineStrips3D
+                                 of the whole path (faint)
+    world/M/events, events/M     marker and TextLog at the capture / breach / end time
+    world/M/violations,          marker and WARN-level TextLog at the first violation of each
+    events/M/verdicts            guarantee outside its bound (pe_mujoco.theory.guarantees), with the
+                                 console line's text
+    plots/range/M                rho (m)
+    plots/range/bounds/rho_bar   rho_bar(t) majorant (pursuit), ``safety_lower``: rho_lower(t)
+                                 (evasion), ``levels``: max-range bound, rho_min, capture
+                                 radius (m), from :func:`pe_mujoco.theory.summary.bound_curves`
+    plots/angles/M               delta, gamma, gamma_tilde (pursuit) or delta_tilde (evasion),
+                                 the law's reorientation error, and in evasion phi = gamma - pi
+                                 (rad, continuous representatives)
+    plots/speed/M                commanded v of each robot (m/s); MuJoCo: measured forward speed
+    plots/turn_rate/M            commanded omega (rad/s); MuJoCo: measured yaw rate
+    plots/wheel_speed/M          (left, right) wheel speeds and set points per robot (rad/s)
+    plots/wheel_torque/M         (left, right) motor torques (N m)
+    plots/saturation/M           1 where a robot's wheel command saturated, else 0
+    plots/lateral_slip/M         sideways speed of each axle (m/s)
+    plots/tilt/M                 roll and pitch of each chassis (rad)
+    plots/other/M                any other per-sample series of ``extra``
+
+Each ``plots/<panel>/M`` entity is one Scalars column per series, named in its SeriesLines
+(e.g. "v pursuer (mujoco)"). The wheel, saturation, slip and tilt series come from
+``Trajectory.extra`` when present (the MuJoCo model's, :mod:`pe_mujoco.engines.mujoco.serial`). A
+default
+blueprint opens the 3D view beside the time-series panels.
+
+Cost: nothing is logged per sample. All columns that share a time axis are sent as one Arrow
+record batch (rerun splits it per entity), static components as one more, and few entities
+are used (one chunk each): ~15-20 ms for a run, almost all of it fixed (stream start,
+blueprint, file footer), the rest ~1 us per sample. ``experiments/overhead.py`` measures it
+against the simulation. The recording goes to its own :class:`rerun.RecordingStream`, never
+the global one.
+
+:func:`read_recording` reads an .rrd back with rerun's own reader (``rerun.chunk.RrdReader``)
+into numpy arrays, for tests and post-processing.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import uuid
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+
+from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.scenarios import Scenario
+from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.theory.summary import bound_curves
+
+APP_ID = "pe_mujoco"
+TIMELINE = "sim_time"
+#: Height (m) of the trail points above the floor.
+TRAIL_HEIGHT_M = 0.01
+#: Radius (m) of the trail points in the 3D view.
+TRAIL_RADIUS_M = 0.03
+#: Length (m) of the heading arrow drawn on each robot.
+HEADING_ARROW_M = 0.6
+#: A bound beyond this multiple of the data's peak does not set the range plot's y range.
+OFF_SCALE_FACTOR = 3.0
+
+#: Colours (RGB 0-255) of the roles; kinematic (ideal) runs are drawn lighter.
+ROLE_RGB = {
+    role: tuple(int(round(255 * c)) for c in rgba[:3]) for role, rgba in C.ROLE_RGBA.items()
+}
+#: Colours of the polar-error series; per-robot series take the role's colour
+#: (:func:`_role_rgb`). The model's shade is applied by :func:`_shade`.
+SERIES_RGB = {
+    "rho": (240, 200, 60),
+    "delta": (90, 200, 120),
+    "gamma": (190, 120, 250),
+    "reorientation": (110, 190, 250),
+    "phi": (250, 130, 200),
+}
+BOUND_RGB = {
+    "rho_bar": (60, 180, 75),
+    "max_range_bound": (255, 150, 30),
+    "rho_min": (170, 170, 170),
+    "safety_lower": (160, 90, 220),
+    "capture_radius": (120, 120, 120),
+}
+#: Known ``extra`` keys (without the role prefix): (panel, suffix, component names).
+EXTRA_PANELS = {
+    "wheel_speed_rad_s": ("wheel_speed", "", ("left", "right")),
+    "wheel_cmd_rad_s": ("wheel_speed", "_cmd", ("left cmd", "right cmd")),
+    "wheel_torque_nm": ("wheel_torque", "", ("left", "right")),
+    "saturated": ("saturation", "", ("saturated",)),
+    "lateral_slip_m_s": ("lateral_slip", "", ("lateral slip",)),
+    "forward_speed_m_s": ("speed", "_measured", ("measured v",)),
+    "yaw_rate_rad_s": ("turn_rate", "_measured", ("measured omega",)),
+    "roll_pitch_rad": ("tilt", "", ("roll", "pitch")),
+}
+#: Time-series panels: (entity origin under ``plots/``, title), in blueprint order.
+PANELS = (
+    ("range", "range ρ (m)"),
+    ("angles", "angles δ, γ (rad)"),
+    ("speed", "speed v (m/s)"),
+    ("turn_rate", "turn rate ω (rad/s)"),
+    ("wheel_speed", "wheel speed (rad/s)"),
+    ("wheel_torque", "wheel torque (N m)"),
+    ("saturation", "wheel saturation (1 = saturated)"),
+    ("lateral_slip", "lateral slip (m/s)"),
+    ("tilt", "roll, pitch (rad)"),
+    ("other", "other"),
+)
+
+
+# --- helpers --------------------------------------------------------------------------
+def _rgba(colors: Iterable[Iterable[int]]) -> np.ndarray:
+    """Colours as a (k, 4) uint8 array (alpha 255 unless given): rerun converts this ~10x
+    faster than nested lists (0.02 vs 0.2 ms a call)."""
+    out = []
+    for c in colors:
+        c = [int(v) for v in c]
+        out.append(c if len(c) == 4 else [*c[:3], 255])
+    return np.asarray(out, dtype=np.uint8).reshape(-1, 4)
+
+
+def _shade(rgb: Iterable[int], index: int) -> list[int]:
+    """The first model's colour as is; the others mixed 45 % with grey (lighter, duller)."""
+    rgb = [int(c) for c in rgb]
+    if index == 0:
+        return rgb
+    return [int(round(0.55 * c + 0.45 * 200)) for c in rgb]
+
+
+def _model_order(trajectories: Mapping[str, Trajectory]) -> dict[str, int]:
+    """Shade index per model key: the physical run (mujoco) first, the ideal one lighter."""
+    keys = sorted(trajectories, key=lambda k: (k != "mujoco", list(trajectories).index(k)))
+    return {k: i for i, k in enumerate(keys)}
+
+
+def yaw_to_quaternion_xyzw(yaw: np.ndarray, roll_pitch: np.ndarray | None = None) -> np.ndarray:
+    """Unit quaternions (N, 4) in rerun's (x, y, z, w) order from yaw (rad), optionally with
+    (roll, pitch) (N, 2) (rad, ZYX Euler as in :mod:`pe_mujoco.engines.mujoco.robot`).
+
+    MuJoCo stores (w, x, y, z); rerun takes (x, y, z, w).
+    """
+    yaw = np.asarray(yaw, dtype=float)
+    cy, sy = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+    if roll_pitch is None:
+        z = np.zeros_like(yaw)
+        return np.stack([z, z, sy, cy], axis=1)
+    rp = np.asarray(roll_pitch, dtype=float)
+    cr, sr = np.cos(0.5 * rp[:, 0]), np.sin(0.5 * rp[:, 0])
+    cp, sp = np.cos(0.5 * rp[:, 1]), np.sin(0.5 * rp[:, 1])
+    w = cr * cp * cy + sr * sp * sy
+    x = sr * cp * cy - cr * sp * sy
+    y = cr * sp * cy + sr * cp * sy
+    z = cr * cp * sy - sr * sp * cy
+    return np.stack([x, y, z, w], axis=1)
+
+
+def _end_index(traj: Trajectory) -> int:
+    """Index of the event sample (capture / breach) or of the last one."""
+    t_event = traj.capture_time if traj.captured else traj.breach_time
+    if t_event is None:
+        return len(traj.t) - 1
+    return int(min(np.searchsorted(traj.t, t_event), len(traj.t) - 1))
+
+
+def _entity(path: str) -> str:
+    return path if path.startswith("/") else "/" + path
+
+
+def _field(entity: str, desc: rr.ComponentDescriptor, dtype: pa.DataType) -> pa.Field:
+    """An Arrow field of component ``desc`` of ``entity`` with rerun's column metadata."""
+    meta = {b"rerun:kind": b"data", b"rerun:entity_path": entity.encode()}
+    meta[b"rerun:component"] = desc.component.encode()
+    if desc.archetype:
+        meta[b"rerun:archetype"] = desc.archetype.encode()
+    if desc.component_type:
+        meta[b"rerun:component_type"] = desc.component_type.encode()
+    return pa.field(f"{entity}:{desc.component}", dtype, metadata=meta)
+
+
+def _one_row(array: pa.Array) -> pa.Array:
+    """A component batch as a single row (a list array of length 1)."""
+    return pa.ListArray.from_arrays(pa.array([0, len(array)], pa.int32()), array)
+
+
+@functools.cache
+def _descriptors(archetype: str) -> dict[str, tuple[rr.ComponentDescriptor, pa.DataType | None]]:
+    """Rerun's descriptor and Arrow type of each component of Scalars / SeriesLines, taken
+    from a template instance (so they follow the installed rerun)."""
+    if archetype == "Scalars":
+        cols = rr.Scalars.columns(scalars=[0.0])
+        return {c.component_descriptor().component: (c.component_descriptor(), None) for c in cols}
+    template = rr.SeriesLines(colors=[0], names=["x"], widths=[1.0])
+    return {
+        b.component_descriptor().component: (b.component_descriptor(), b.as_arrow_array().type)
+        for b in template.as_component_batches()
+    }
+
+
+def _packed_rgba(colors: np.ndarray) -> np.ndarray:
+    """(k, 4) uint8 RGBA as rerun's packed 0xRRGGBBAA uint32."""
+    c = colors.astype(np.uint32)
+    return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
+
+
+class _Batch:
+    """A recording's data gathered as Arrow columns and sent in a few record batches.
+
+    Columns that share a time axis (the same ``t`` array object) go into one record batch
+    (one ``send_record_batch`` call, split per entity by rerun); static components into one
+    more. This is ~5x cheaper than one ``log`` / ``send_columns`` call per entity, whose
+    Python-side conversions dominate for the ~50 entities of a run. The component types and
+    descriptors are rerun's own (from its archetype classes), so the chunks written are
+    those of the plain API (tests/test_recording.py checks the schemas match).
+    """
+
+    def __init__(self) -> None:
+        self.groups: dict[int, tuple[np.ndarray, list[pa.Field], list[pa.Array]]] = {}
+        self.static_fields: list[pa.Field] = []
+        self.static_arrays: list[pa.Array] = []
+
+    def _group(self, t: np.ndarray) -> tuple[list[pa.Field], list[pa.Array]]:
+        if id(t) not in self.groups:
+            self.groups[id(t)] = (t, [], [])  # holds t: its id stays unique
+        _, fields, arrays = self.groups[id(t)]
+        return fields, arrays
+
+    def columns(self, path: str, t: np.ndarray, columns: Iterable[Any]) -> None:
+        """Temporal components (rerun ComponentColumns, one row per sample of t)."""
+        entity = _entity(path)
+        fields, arrays = self._group(t)
+        for col in columns:
+            arr = col.as_arrow_array()
+            fields.append(_field(entity, col.component_descriptor(), arr.type))
+            arrays.append(arr)
+
+    def static(self, path: str, archetype: Any) -> None:
+        """A static archetype (``rr.Boxes3D(...)``, ``rr.SeriesLines(...)``, ...)."""
+        entity = _entity(path)
+        for batch in archetype.as_component_batches():
+            arr = _one_row(batch.as_arrow_array())
+            self.static_fields.append(_field(entity, batch.component_descriptor(), arr.type))
+            self.static_arrays.append(arr)
+
+    def scalars(
+        self,
+        path: str,
+        t: np.ndarray,
+        values: np.ndarray,
+        names: Iterable[str],
+        colors: Iterable[Iterable[int]],
+        width: float | None = None,
+    ) -> None:
+        """One Scalars entity (1 or k series) over t (s), with its static SeriesLines style
+        (names, colours and, if given, the line width in points; the viewer's default else).
+
+        Samples where any series is not finite are left out.
+        """
+        values = np.asarray(values, dtype=float)
+        if values.ndim == 1:
+            values = values[:, None]
+        ok = np.isfinite(values).all(axis=1)
+        if not ok.any():
+            return
+        if not ok.all():
+            t, values = np.asarray(t, dtype=float)[ok], values[ok]
+        names = list(names)
+        entity = _entity(path)
+        desc = _descriptors("SeriesLines")
+        style = {
+            "SeriesLines:colors": pa.array(_packed_rgba(_rgba(colors))),
+            "SeriesLines:names": pa.array(names, type=pa.utf8()),
+        }
+        if width is not None:
+            style["SeriesLines:widths"] = pa.array(np.full(len(names), width, np.float32))
+        for component, arr in style.items():
+            d, dtype = desc[component]
+            arr = _one_row(arr.cast(dtype))
+            self.static_fields.append(_field(entity, d, arr.type))
+            self.static_arrays.append(arr)
+        n, k = values.shape
+        offsets = pa.array(np.arange(0, n * k + 1, k, dtype=np.int32))
+        arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()))
+        fields, arrays = self._group(t)
+        fields.append(_field(entity, _descriptors("Scalars")["Scalars:scalars"][0], arr.type))
+        arrays.append(arr)
+
+    def send(self, rec: rr.RecordingStream) -> None:
+        """Send everything gathered: one record batch per time axis, one static."""
+        time_meta = {b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()}
+        for t, fields, arrays in self.groups.values():
+            if not fields:
+                continue
+            ns = np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+            time_field = pa.field(TIMELINE, pa.duration("ns"), metadata=time_meta)
+            batch = pa.RecordBatch.from_arrays(
+                [pa.array(ns, type=pa.duration("ns")), *arrays],
+                schema=pa.schema([time_field, *fields]),
+            )
+            rec.send_record_batch(batch, index=TIMELINE)
+        if self.static_fields:
+            batch = pa.RecordBatch.from_arrays(
+                self.static_arrays, schema=pa.schema(self.static_fields)
+            )
+            rec.send_record_batch(batch, index=None)
+
+
+# --- content --------------------------------------------------------------------------
+def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory) -> None:
+    """Poses, bodies, heading arrows, trails and full paths of both robots of one run."""
+    wireframe = key != "mujoco"
+    hx, hy, hz = C.CHASSIS_HALF_EXTENTS_M
+    t = traj.t
+    for role, pose in ((C.PURSUER, traj.pursuer_pose), (C.EVADER, traj.evader_pose)):
+        pose = np.asarray(pose, dtype=float)
+        rgb = _shade(ROLE_RGB[role], shade)
+        base = f"world/{key}/{role}"
+        rp = traj.extra.get(f"{role}_roll_pitch_rad")
+        rp = np.asarray(rp, dtype=float) if rp is not None and np.shape(rp) == (len(t), 2) else None
+        z = np.full(len(t), C.SETTLED_AXLE_HEIGHT_M)
+        translation = np.column_stack([pose[:, 0], pose[:, 1], z])
+        w.columns(
+            base,
+            t,
+            rr.Transform3D.columns(
+                translation=translation, quaternion=yaw_to_quaternion_xyzw(pose[:, 2], rp)
+            ),
+        )
+        r = C.WHEEL_RADIUS_M
+        half_track = 0.5 * C.TRACK_M
+        w.static(
+            base,
+            rr.Boxes3D(
+                centers=[(0.0, 0.0, 0.05), (0.0, half_track, 0.0), (0.0, -half_track, 0.0)],
+                half_sizes=[(hx, hy, hz), (r, 0.025, r), (r, 0.025, r)],
+                colors=_rgba([rgb, (30, 30, 30), (30, 30, 30)]),
+                fill_mode="majorwireframe" if wireframe else "solid",
+            ),
+        )
+        w.static(
+            base,
+            rr.Arrows3D(
+                origins=[(0.0, 0.0, 2 * hz + 0.06)],
+                vectors=[(HEADING_ARROW_M, 0.0, 0.0)],
+                colors=_rgba([rgb]),
+                radii=0.02,
+            ),
+        )
+        trail = np.column_stack([pose[:, 0], pose[:, 1], np.full(len(pose), TRAIL_HEIGHT_M)])
+        w.static(
+            f"world/{key}/{role}_trail",
+            rr.Points3D.from_fields(colors=_rgba([rgb]), radii=TRAIL_RADIUS_M),
+        )
+        w.columns(f"world/{key}/{role}_trail", t, rr.Points3D.columns(positions=trail))
+        w.static(
+            f"world/{key}/{role}_trail",
+            rr.LineStrips3D([trail], colors=_rgba([[*rgb, 70]]), radii=0.01),
+        )
+    # event marker and text
+    i = _end_index(traj)
+    label = {"captured": "capture", "safety_breach": "safety breach"}.get(traj.status, traj.status)
+    t_ev = float(t[i])
+    p = np.asarray(traj.pursuer_pose, dtype=float)[i]
+    w.columns(
+        f"world/{key}/events",
+        np.array([t_ev]),
+        rr.Points3D.columns(
+            positions=[(p[0], p[1], 0.5)],
+            radii=[0.08],
+            colors=_rgba([_shade((255, 255, 255), shade)]),
+            labels=[f"{label} ({key}) t={t_ev:.2f} s"],
+        ),
+    )
+    located = traj.capture_time if traj.captured else traj.breach_time
+    if located is not None and abs(float(located) - t_ev) > 1e-9:
+        # the event time located between samples (what summary.json reports), then the sample
+        when = f"t = {float(located):.4f} s (sample at {t_ev:.3f} s: rho = {traj.rho[i]:.4f} m)"
+    else:
+        when = f"t = {t_ev:.4f} s, rho = {float(traj.rho[i]):.4f} m"
+    text = [f"{key}: start ({traj.role})", f"{key}: {label} at {when}"]
+    w.columns(
+        f"events/{key}",
+        np.array([float(t[0]), t_ev]),
+        rr.TextLog.columns(text=text, level=["INFO", "INFO"]),
+    )
+
+
+def _log_verdicts(w: _Batch, key: str, scenario: Scenario, traj: Trajectory) -> None:
+    """WARN events (and 3D markers at the pursuer) at each guarantee's first violation."""
+    from pe_mujoco.theory.guarantees import guarantees_block, verdict_line
+    from pe_mujoco.theory.summary import theorem_bounds
+
+    block = guarantees_block(scenario, traj, theorem_bounds(scenario))
+    names = block["broken"] + block["exceeded"]
+    times = [block["verdicts"][n]["first_violation_time"] for n in names]
+    names = [n for n, tv in zip(names, times, strict=True) if tv is not None]
+    if not names:
+        return
+    tv = np.array([block["verdicts"][n]["first_violation_time"] for n in names], dtype=float)
+    text = [verdict_line(key, n, block) for n in names]
+    w.columns(f"events/{key}/verdicts", tv,
+              rr.TextLog.columns(text=text, level=["WARN"] * len(names)))  # fmt: skip
+    p = np.asarray(traj.pursuer_pose, dtype=float)
+    px, py = np.interp(tv, traj.t, p[:, 0]), np.interp(tv, traj.t, p[:, 1])
+    w.columns(
+        f"world/{key}/violations",
+        tv,
+        rr.Points3D.columns(
+            positions=np.column_stack([px, py, np.full(len(tv), 0.6)]),
+            radii=np.full(len(tv), 0.1),
+            colors=_rgba([(255, 140, 0)] * len(tv)),
+            labels=[_mark_label(block["verdicts"][n]) for n in names],
+        ),
+    )
+
+
+def _mark_label(v: Mapping[str, Any]) -> str:
+    return f"{v['label']} {'broken' if v['kind'] == 'guarantee' else 'exceeded'}"
+
+
+def _role_rgb(role: str, variant: int = 0) -> list[int]:
+    """A role's colour; variant 1 lighter (a second component, e.g. the right wheel), 2 and
+    3 darker (set points)."""
+    rgb = np.asarray(ROLE_RGB[role], dtype=float)
+    if variant % 2:
+        rgb = rgb + 0.45 * (255.0 - rgb)
+    if variant >= 2:
+        rgb = 0.55 * rgb
+    return [int(round(c)) for c in rgb]
+
+
+def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Scenario) -> set[str]:
+    """Polar errors, commands and the ``extra`` series of one run, one Scalars entity per
+    panel (``plots/<panel>/<key>``, one series per component); returns the panels used."""
+    t = traj.t
+    n = len(t)
+    sfx = f" ({key})"
+    cols: dict[str, list[tuple[np.ndarray, str, list[int]]]] = {}
+
+    def add(panel: str, values, name: str, rgb) -> None:
+        cols.setdefault(panel, []).append(
+            (np.asarray(values, float), name + sfx, _shade(rgb, shade))
+        )
+
+    add("range", traj.rho, "ρ", SERIES_RGB["rho"])
+    add("angles", traj.delta, "δ", SERIES_RGB["delta"])
+    add("angles", traj.gamma, "γ", SERIES_RGB["gamma"])
+    reo = "γ̃" if traj.role == "pursuit" else "δ̃"
+    add("angles", traj.reorientation_error, reo, SERIES_RGB["reorientation"])
+    if traj.role == "evasion":
+        add("angles", traj.phi, "φ = γ − π", SERIES_RGB["phi"])
+    for role, cmd in ((C.PURSUER, traj.cmd_pursuer), (C.EVADER, traj.cmd_evader)):
+        cmd = np.asarray(cmd, dtype=float)
+        add("speed", cmd[:, 0], f"v {role}", _role_rgb(role))
+        add("turn_rate", cmd[:, 1], f"ω {role}", _role_rgb(role))
+    for name, values in traj.extra.items():
+        values = np.asarray(values)
+        if values.ndim not in (1, 2) or values.shape[0] != n:
+            continue
+        if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
+            continue
+        values = values.astype(float).reshape(n, -1)
+        k = values.shape[1]
+        role = next((r for r in C.ROLES if name.startswith(f"{r}_")), None)
+        short = name[len(role) + 1 :] if role else name
+        if role is not None and short in EXTRA_PANELS:
+            panel, suffix, comps = EXTRA_PANELS[short]
+            comps = comps if len(comps) == k else tuple(f"{short}[{j}]" for j in range(k))
+            for j in range(k):
+                variant = j % 2 + (2 if suffix == "_cmd" else 0)
+                add(panel, values[:, j], f"{role} {comps[j]}", _role_rgb(role, variant))
+        else:
+            for j in range(k):
+                add("other", values[:, j], name if k == 1 else f"{name}[{j}]", (200, 200, 200))
+    for panel, series in cols.items():
+        w.scalars(
+            f"plots/{panel}/{key}",
+            t,
+            np.column_stack([v for v, _, _ in series]),
+            [name for _, name, _ in series],
+            [rgb for _, _, rgb in series],
+        )
+    return set(cols)
+
+
+def _log_bounds(w: _Batch, scenario: Scenario, trajectories: Mapping[str, Trajectory]) -> float:
+    """The theorems' curves under plots/range/bounds; returns the range plot's top (m)."""
+    longest = max(trajectories.values(), key=lambda tr: float(tr.t[-1]))
+    t = np.asarray(longest.t, dtype=float)
+    t0, t1 = float(t[0]), float(t[-1])
+    peak = max(float(np.nanmax(tr.rho)) for tr in trajectories.values())
+    top = peak
+    report = scenario.conditions()
+    note = "" if report is None or report.all_hold else " (conditions not met: not guaranteed)"
+    curves = bound_curves(scenario, t)
+
+    def fits(v: float) -> bool:
+        return math.isfinite(v) and v <= OFF_SCALE_FACTOR * peak
+
+    if "rho_bar" in curves:
+        tb, yb = (np.asarray(a, dtype=float) for a in curves["rho_bar"])
+        w.scalars(
+            "plots/range/bounds/rho_bar",
+            tb,
+            yb,
+            [f"ρ̄(t) majorant{note}"],
+            [BOUND_RGB["rho_bar"]],
+            1.0,
+        )
+        finite = yb[np.isfinite(yb)]
+        if finite.size and fits(float(finite.max())):
+            top = max(top, float(finite.max()))
+    if "safety_lower" in curves:
+        tb, yb = (np.asarray(a, dtype=float) for a in curves["safety_lower"])
+        w.scalars(
+            "plots/range/bounds/safety_lower",
+            tb,
+            yb,
+            [f"ρ̲(t) safety lower bound{note}"],
+            [BOUND_RGB["safety_lower"]],
+            1.0,
+        )
+    levels: list[tuple[float, str, tuple[int, int, int]]] = []
+    mrb = curves.get("max_range_bound")
+    if mrb is not None and math.isfinite(float(mrb)):
+        mrb = float(mrb)
+        label = f"max-range bound {mrb:.4g} m{note}"
+        levels.append((mrb, label, BOUND_RGB["max_range_bound"]))
+        if fits(mrb):
+            top = max(top, mrb)
+    if "rho_min" in curves:
+        rmin = float(curves["rho_min"])
+        levels.append((rmin, f"ρ_min = {rmin:g} m", BOUND_RGB["rho_min"]))
+    rc = float(scenario.capture_radius)
+    levels.append((rc, f"capture radius {rc:g} m", BOUND_RGB["capture_radius"]))
+    w.scalars(
+        "plots/range/bounds/levels",
+        np.array([t0, t1]),
+        np.array([[v for v, _, _ in levels]] * 2),
+        [name for _, name, _ in levels],
+        [rgb for _, _, rgb in levels],
+        1.0,
+    )
+    return top
+
+
+def _log_scene(w: _Batch, scenario: Scenario) -> None:
+    """Static world: z-up coordinates and the low-friction floor patches, if any."""
+    w.static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+    patches = []
+    try:
+        patches = list((scenario.mujoco or {}).get("low_friction_patches", ()))
+    except AttributeError:  # a MujocoConfig instead of a table
+        patches = list(getattr(scenario.mujoco, "low_friction_patches", ()))
+    centers, halves = [], []
+    for p in patches:
+        if isinstance(p, Mapping):
+            (cx, cy), (hx, hy) = p["center_xy"], p["half_size_xy"]
+        elif hasattr(p, "center_xy"):
+            (cx, cy), (hx, hy) = p.center_xy, p.half_size_xy
+        else:
+            cx, cy, hx, hy = (float(v) for v in list(p)[:4])
+        centers.append((cx, cy, 0.001))
+        halves.append((hx, hy, 0.001))
+    if centers:
+        w.static(
+            "world/low_friction_patches",
+            rr.Boxes3D(centers=centers, half_sizes=halves, colors=[(150, 215, 240, 120)]),
+        )
+
+
+def build_blueprint(
+    scenario: Scenario,
+    panels: Iterable[str] = ("range", "angles", "speed", "turn_rate"),
+    range_top: float | None = None,
+) -> rrb.Blueprint:
+    """Layout: the 3D arena (with trails from t = 0 to the cursor) left, range and angles
+    right, the commands and the MuJoCo series (wheels, saturation, slip, tilt) in tabs below
+    them, the event log under the 3D view; the time panel on ``sim_time``. The range plot's
+    y axis spans [0, 1.08 ``range_top``] (m) so that far-off bounds do not flatten the data.
+
+    View properties are kept to those the defaults do not give (each costs ~0.2 ms to send).
+    """
+    trail_range = rrb.VisibleTimeRange(
+        TIMELINE,
+        start=rrb.TimeRangeBoundary.infinite(),
+        end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0),
+    )
+    view3d = rrb.Spatial3DView(
+        origin="world",
+        name=f"{scenario.name}: arena",
+        time_ranges=[trail_range],
+    )
+    panels = set(panels)
+    titles = dict(PANELS)
+
+    def series(name: str) -> rrb.TimeSeriesView:
+        kw: dict[str, Any] = {}
+        if name == "range" and range_top is not None and range_top > 0:
+            kw["axis_y"] = rrb.ScalarAxis(range=(0.0, 1.08 * range_top))
+        return rrb.TimeSeriesView(origin=f"plots/{name}", name=titles[name], **kw)
+
+    lower = [series(n) for n, _ in PANELS if n in panels and n not in ("range", "angles")]
+    right: list[Any] = [series("range"), series("angles")]
+    if lower:
+        right.append(rrb.Tabs(*lower, name="commands and wheels"))
+    left = rrb.Vertical(
+        view3d,
+        rrb.TextLogView(origin="events", name="events"),
+        row_shares=[5.0, 1.0],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(left, rrb.Vertical(*right), column_shares=[3.0, 2.0]),
+        rrb.TimePanel(timeline=TIMELINE),
+    )
+
+
+# --- public API -----------------------------------------------------------------------
+def record_run(
+    scenario: Scenario,
+    trajectories: Mapping[str, Trajectory] | Trajectory,
+    path: str | Path,
+    *,
+    recording_id: str | None = None,
+    blueprint: bool = True,
+) -> Path:
+    """Write a rerun recording of one scenario's run(s) to ``path`` (.rrd); returns the path.
+
+    Args:
+        scenario: the scenario that produced the trajectories (bounds, names, patches).
+        trajectories: ``{model: Trajectory}`` (e.g. ``{"kinematic": ..., "mujoco": ...}``);
+            each model key gets its own entity paths (module docstring). A bare Trajectory
+            is taken as ``{traj.meta.get("model", "run"): traj}``.
+        path: output file; its folder is created.
+        recording_id: rerun recording id (default: a fresh UUID).
+        blueprint: send the default layout with the recording.
+
+    Open it with ``pe-mujoco view FILE.rrd`` (or ``rerun FILE.rrd``).
+    """
+    if isinstance(trajectories, Trajectory):
+        trajectories = {str(trajectories.meta.get("model", "run")): trajectories}
+    if not trajectories:
+        raise ValueError("trajectories must hold at least one Trajectory")
+    for key in trajectories:
+        if not key or "/" in key or key in ("bounds",):
+            raise ValueError(f"model key {key!r}: must be a non-empty name without '/'")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream(APP_ID, recording_id=recording_id or uuid.uuid4().hex)
+    rec.save(path)
+    try:
+        rec.send_recording_name(f"{scenario.name} ({', '.join(trajectories)})")
+        w = _Batch()
+        _log_scene(w, scenario)
+        order = _model_order(trajectories)
+        panels: set[str] = set()
+        for key, traj in trajectories.items():
+            _log_robots(w, key, order[key], traj)
+            panels |= _log_series(w, key, order[key], traj, scenario)
+            _log_verdicts(w, key, scenario, traj)
+        top = _log_bounds(w, scenario, trajectories)
+        w.send(rec)
+        if blueprint:
+            rec.send_blueprint(build_blueprint(scenario, panels, top))
+    finally:
+        rec.disconnect()
+    return path
+
+
+def read_recording(path: str | Path, prefix: str = "") -> dict[str, dict[str, np.ndarray]]:
+    """Temporal data of an .rrd, by entity path: ``{entity: {column: array}}``.
+
+    Reads with rerun's own reader (``rerun.chunk.RrdReader``, first recording store). Each
+    entity's dict holds ``"sim_time"`` (s, float) and one array per component column
+    (``"Scalars:scalars"``, ``"Transform3D:translation"``, ...), rows sorted by time, one
+    row per sample (a row's list of values stacked: Scalars give (N, k)). Static data is left
+    out. ``prefix`` keeps only entities whose path starts with it (e.g. ``"/plots/range"``).
+    """
+    from rerun.chunk import RrdReader
+
+    parts: dict[str, dict[str, list[np.ndarray]]] = {}
+    for chunk in RrdReader(Path(path)).stream().to_chunks():
+        if chunk.is_static or TIMELINE not in chunk.timeline_names:
+            continue
+        entity = chunk.entity_path
+        if not entity.startswith(prefix):
+            continue
+        batch = chunk.to_record_batch()
+        cols = parts.setdefault(entity, {})
+        for field in batch.schema:
+            name = field.name
+            kind = (field.metadata or {}).get(b"rerun:kind", b"")
+            if kind == b"control" or (kind == b"index" and name != TIMELINE):
+                continue
+            col = batch.column(name)
+            if name == TIMELINE:
+                values = col.cast("int64").to_numpy() * 1e-9
+            else:
+                values = _column_values(col.to_pylist())
+            cols.setdefault(name, []).append(values)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for entity, cols in parts.items():
+        merged = {k: np.concatenate(v) for k, v in cols.items() if v}
+        order = np.argsort(merged[TIMELINE], kind="stable")
+        out[entity] = {k: v[order] for k, v in merged.items()}
+    return out
+
+
+def _column_values(rows: list) -> np.ndarray:
+    """A component column's rows as an array: numbers as float (N, k) or (N, d) where each
+    row holds one d-vector (a pose's translation), anything else as an object array."""
+    try:
+        values = np.array([np.asarray(v, dtype=float) for v in rows])
+    except (TypeError, ValueError):
+        return np.array(rows, dtype=object)
+    if values.ndim == 3 and values.shape[1] == 1:
+        values = values[:, 0, :]
+    return values

@@ -1,0 +1,127 @@
+"""A run's sampled trajectory, common to the kinematic reference and the MuJoCo model.
+
+All arrays share the time axis ``t`` (s). Poses are (x m, y m, theta rad) with theta a
+continuous (unwrapped) heading; (rho, delta, gamma) are the relative polar errors of eq. (2)
+as continuous representatives. ``cmd_*`` are the unicycle commands (v m/s, omega rad/s) each
+robot was given. ``extra`` holds model-specific series (for MuJoCo: wheel speeds, torques,
+saturation flags, lateral slip), each with leading dimension len(t).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import mmap
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: The per-sample series of a Trajectory (besides ``extra``), as saved in the .npz.
+_SERIES = ("t", "pursuer_pose", "evader_pose", "rho", "delta", "gamma", "cmd_pursuer",
+           "cmd_evader", "reorientation_error")  # fmt: skip
+
+
+@dataclass
+class Trajectory:
+    t: np.ndarray
+    pursuer_pose: np.ndarray  # (N, 3)
+    evader_pose: np.ndarray  # (N, 3)
+    rho: np.ndarray
+    delta: np.ndarray
+    gamma: np.ndarray
+    cmd_pursuer: np.ndarray  # (N, 2) v m/s, omega rad/s
+    cmd_evader: np.ndarray  # (N, 2)
+    #: Reorientation error of the agent's law: gamma_tilde (pursuit) or delta_tilde (evasion).
+    reorientation_error: np.ndarray
+    role: str  # "pursuit" or "evasion"
+    captured: bool = False
+    capture_time: float | None = None  # s
+    safety_violated: bool = False
+    breach_time: float | None = None  # s, first time rho <= rho_min
+    status: str = "time_limit"  # "captured", "safety_breach", "time_limit", "contact", ...
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def phi(self) -> np.ndarray:
+        """Evasion error phi = gamma - pi (rad)."""
+        return self.gamma - np.pi
+
+    def save(self, path: str | Path) -> Path:
+        """Write an .npz with every array; scalars and meta as JSON in key ``info``."""
+        path = Path(path)
+        arrays = {k: getattr(self, k) for k in _SERIES}
+        arrays.update({f"extra__{k}": v for k, v in self.extra.items()})
+        info = {
+            "role": self.role,
+            "captured": self.captured,
+            "capture_time": self.capture_time,
+            "safety_violated": self.safety_violated,
+            "breach_time": self.breach_time,
+            "status": self.status,
+            "meta": self.meta,
+        }
+        arrays = {"info": np.array(json.dumps(info)), **arrays}
+        if not any(isinstance(a, np.memmap) for a in arrays.values()):
+            np.savez_compressed(path, **arrays)
+            return path
+        # a long run's series memory-mapped from its streamed logs (pe_mujoco.engines.mujoco.serial
+        # .LogSpill): the same .npz (deflated .npy members), read from the files in blocks
+        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name, a in arrays.items():
+                with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
+                    _write_npy(f, a)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        with np.load(path, allow_pickle=False) as z:
+            info = json.loads(str(z["info"]))
+            kw = {k: z[k] for k in z.files if k != "info" and not k.startswith("extra__")}
+            extra = {k[len("extra__") :]: z[k] for k in z.files if k.startswith("extra__")}
+        return cls(**kw, extra=extra, **info)
+
+    def decimated(self, max_samples: int) -> Trajectory:
+        """This trajectory with at most ``max_samples`` samples (every s-th one and the last;
+        itself when it is that short), for figures and recordings of long runs."""
+        n = len(self.t)
+        if n <= max_samples:
+            return self
+        stride = -(-n // max(1, max_samples - 1))
+        ix = np.unique(np.append(np.arange(0, n, stride), n - 1))
+        pick = {k: np.asarray(getattr(self, k)[ix]) for k in _SERIES}
+        extra = {k: np.asarray(v[ix]) for k, v in self.extra.items()}
+        meta = {**self.meta, "decimated_stride": int(stride)}
+        return dataclasses.replace(self, **pick, extra=extra, meta=meta)
+
+    def at(self, times: np.ndarray, name: str) -> np.ndarray:
+        """Linear interpolation of a series (``pursuer_pose``, ``rho``, ...) at ``times`` (s)."""
+        y = getattr(self, name) if hasattr(self, name) else self.extra[name]
+        y = np.asarray(y, dtype=float)
+        if y.ndim == 1:
+            return np.interp(times, self.t, y)
+        return np.stack([np.interp(times, self.t, y[:, j]) for j in range(y.shape[1])], axis=1)
+
+
+#: Bytes of a memory-mapped series read at a time when saving (pe_mujoco.spec.trajectory.save).
+_SAVE_BLOCK = 2**20
+
+
+def _write_npy(f, a: np.ndarray) -> None:
+    """``a`` as an .npy stream into the open file ``f``; a memory map (C order, from its
+    file) is read a block at a time with ``np.fromfile``, so neither the process's memory
+    nor its mapped pages grow with the series."""
+    direct = isinstance(a, np.memmap) and isinstance(a.base, mmap.mmap)  # not a view of one
+    if not (direct and a.filename and a.flags.c_contiguous):
+        np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
+        return
+    np.lib.format.write_array_header_1_0(f, np.lib.format.header_data_from_array_1_0(a))
+    row = a.dtype.itemsize * (int(np.prod(a.shape[1:])) if a.ndim > 1 else 1)
+    rows = max(1, _SAVE_BLOCK // max(1, row))
+    for i in range(0, len(a), rows):
+        m = min(rows, len(a) - i)
+        block = np.fromfile(a.filename, dtype=a.dtype, count=m * row // a.dtype.itemsize,
+                            offset=a.offset + i * row)  # fmt: skip
+        f.write(memoryview(block))

@@ -1,0 +1,681 @@
+"""``pe-mujoco reproduce``: the paper's cases, ideal and physical, in one report folder.
+
+:func:`reproduce` runs each case with :func:`pe_mujoco.studies.runs.run_to_dir` (kinematic reference
+and MuJoCo robots, or one of them) and writes, under ``out``::
+
+    summary.md, summary.csv          the tables below, one row per case
+    index.html                       the same tables with the figures and videos embedded
+    <case>/figure.png                paper-style figure, the runs overlaid
+    <case>/kinematic/, <case>/mujoco/    summary.json and trajectory.npz of each model
+    <case>/comparison.json           fidelity of the MuJoCo run against the ideal one (both)
+    <case>/recording.rrd             rerun recording of the runs (``pe-mujoco view``)
+    <case>/mujoco.mp4                video of the MuJoCo run (kinematic.mp4 without one)
+
+Table (SI units; empty / "n/a" where not applicable), per case: the role and whether the
+theorem's sufficient conditions hold; status and capture time of each model and the bound
+T2; min and max range of each model against the max-range bound, rho_min and the safety
+lower bound; delta and gamma at the end of each run; fidelity from comparison.json
+(capture-time ratio mujoco / kinematic, largest distance between the two runs' pursuer or
+evader paths at equal times, largest range difference); physical figures of the MuJoCo run
+(peak lateral slip, fraction of saturated control steps, peak wheel torque). A theorem's bound
+is a guarantee only where its conditions hold; elsewhere the formula's value, when defined,
+is shown in parentheses (markdown) or in the ``*_evaluated`` columns (csv).
+
+When the MuJoCo model cannot be imported or a MuJoCo run fails, the case is reported from the
+kinematic reference alone (with a note); a failed video or recording is noted and skipped.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+import sys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pe_mujoco.spec.config import effective_scenario
+from pe_mujoco.spec.scenarios import PAPER_CASES, Scenario, get_scenario
+from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.studies.runs import run_to_dir
+
+MODELS = ("kinematic", "mujoco", "both")
+
+#: CSV columns, in order (units in the names).
+CSV_COLUMNS = (
+    "case", "role", "conditions_hold", "capture_radius_m",
+    "status_kinematic", "status_mujoco",
+    "capture_time_kinematic_s", "capture_time_mujoco_s", "T2_s", "T2_evaluated_s",
+    "min_range_kinematic_m", "min_range_mujoco_m", "max_range_kinematic_m", "max_range_mujoco_m",
+    "max_range_bound_m", "max_range_bound_evaluated_m", "rho_min_m",
+    "safety_lower_bound_m", "safety_lower_bound_evaluated_m",
+    "min_safety_margin_kinematic_m", "min_safety_margin_mujoco_m",
+    "delta_end_kinematic_rad", "delta_end_mujoco_rad",
+    "gamma_end_kinematic_rad", "gamma_end_mujoco_rad",
+    "capture_time_ratio", "max_path_error_m", "range_max_diff_m",
+    "pursuer_path_max_m", "pursuer_path_rms_m", "evader_path_max_m", "evader_path_rms_m",
+    "same_event", "failed_conditions", "control_period_s",
+    "peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm",
+    "ideal_capture_radius_m", "ideal_status", "ideal_capture_time_s",
+    "ideal_min_range_m", "ideal_max_range_m", "ideal_delta_end_rad", "ideal_gamma_end_rad",
+    "figure", "recording", "video", "notes",
+)  # fmt: skip
+
+
+@dataclass
+class CaseResult:
+    """What one case produced: summaries by model, comparison, files and notes."""
+
+    case: str
+    scenario: Scenario
+    summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
+    comparison: dict[str, Any] | None = None
+    figure: Path | None = None
+    recording: Path | None = None
+    video: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    #: The kinematic reference at the scenario's own capture radius (the paper's 0.01 m),
+    #: when the runs above used MuJoCo's larger floor.
+    ideal: dict[str, Any] | None = None
+
+
+def _mujoco_available() -> tuple[bool, str]:
+    try:
+        from pe_mujoco.engines.mujoco import serial  # noqa: F401
+    except Exception as e:  # ImportError, or a broken GL / MuJoCo install
+        return False, f"{type(e).__name__}: {e}"
+    return True, ""
+
+
+def _effective(scenario: Scenario, models: Sequence[str]) -> Scenario:
+    """The scenario as run_to_dir runs it (MuJoCo's capture-radius floor when MuJoCo runs)."""
+    return effective_scenario(scenario) if "mujoco" in models else scenario
+
+
+def _load(case_dir: Path, models: Sequence[str]) -> dict[str, Trajectory]:
+    return {m: Trajectory.load(case_dir / m / "trajectory.npz") for m in models}
+
+
+def _simulate(
+    scenario: Scenario, models: tuple[str, ...], case_dir: Path, res: CaseResult
+) -> tuple[str, ...]:
+    """Run the case's models into case_dir/<model>/ with the figure; returns the models run."""
+    try:
+        if len(models) == 2:
+            out = run_to_dir(scenario, "both", case_dir, plot=True, quiet=True)
+            res.comparison = out.pop("comparison", None)
+        else:
+            out = run_to_dir(scenario, models[0], case_dir / models[0], plot=True, quiet=True)
+            (case_dir / models[0] / "figure.png").replace(case_dir / "figure.png")
+        res.summaries.update(out)
+        res.figure = case_dir / "figure.png"
+        return models
+    except Exception as e:
+        if "mujoco" not in models:
+            raise  # the kinematic reference itself failed: a real error
+        res.notes.append(f"MuJoCo run failed ({type(e).__name__}: {e}); kinematic only")
+        print(f"note: {scenario.name}: {res.notes[-1]}", file=sys.stderr)
+        # no stale MuJoCo results of an earlier report next to this one's
+        shutil.rmtree(case_dir / "mujoco", ignore_errors=True)
+        (case_dir / "comparison.json").unlink(missing_ok=True)
+        res.comparison = None
+        return _simulate(scenario, ("kinematic",), case_dir, res)
+
+
+def _run_case(
+    scenario: Scenario,
+    models: tuple[str, ...],
+    case_dir: Path,
+    videos: bool,
+    recordings: bool,
+    progress: Any,
+) -> CaseResult:
+    """Simulate, record and film one case into ``case_dir``; ``progress`` is a tqdm bar."""
+    res = CaseResult(case=scenario.name, scenario=scenario)
+    case_dir.mkdir(parents=True, exist_ok=True)
+    progress.set_postfix_str(f"{scenario.name}: simulate")
+    ran = _simulate(scenario, models, case_dir, res)
+    eff = _effective(scenario, ran)
+    if eff.capture_radius != scenario.capture_radius:
+        out = run_to_dir(scenario, "kinematic", case_dir / "ideal", quiet=True)
+        res.ideal = out["kinematic"]
+    progress.update(1)
+    trajs = _load(case_dir, ran) if (videos or recordings) else {}
+    if recordings:
+        progress.set_postfix_str(f"{scenario.name}: recording")
+        try:
+            from pe_mujoco.outputs.recording import record_run
+
+            res.recording = record_run(eff, trajs, case_dir / "recording.rrd")
+        except Exception as e:
+            res.notes.append(f"recording skipped ({type(e).__name__}: {e})")
+            print(f"note: {scenario.name}: {res.notes[-1]}", file=sys.stderr)
+        progress.update(1)
+    if videos:
+        progress.set_postfix_str(f"{scenario.name}: video")
+        key = "mujoco" if "mujoco" in trajs else "kinematic"
+        try:
+            from pe_mujoco.outputs.video import render_video
+
+            name = "MuJoCo" if key == "mujoco" else "kinematic"
+            res.video = render_video(eff, trajs[key], case_dir / f"{key}.mp4", model_name=name)
+        except Exception as e:
+            res.notes.append(f"video skipped ({type(e).__name__}: {e})")
+            print(f"note: {scenario.name}: {res.notes[-1]}", file=sys.stderr)
+        progress.update(1)
+    return res
+
+
+# --- the table --------------------------------------------------------------------------
+def _get(d: dict[str, Any] | None, *keys: str) -> Any:
+    for k in keys:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(k)
+    return d
+
+
+def _control_period(scenario: Scenario) -> float | None:
+    """The MuJoCo runs' control period (s), where the scenario says."""
+    cfg = getattr(scenario, "mujoco", None)
+    rate = getattr(cfg, "control_rate_hz", None)
+    return 1.0 / float(rate) if rate else None
+
+
+def case_row(res: CaseResult, out: Path) -> dict[str, Any]:
+    """The CSV row (dict keyed by :data:`CSV_COLUMNS`) of one case; None where n/a."""
+    kin = res.summaries.get("kinematic")
+    mj = res.summaries.get("mujoco")
+    any_s = mj or kin or {}
+    comp = res.comparison
+    path_err = None
+    if comp is not None:
+        errs = [comp.get("pursuer_path_max_m"), comp.get("evader_path_max_m")]
+        errs = [e for e in errs if e is not None]
+        path_err = max(errs) if errs else None
+
+    def rel(p: Path | None) -> str | None:
+        return None if p is None else str(Path(p).relative_to(out))
+
+    row = {
+        "case": res.case,
+        "role": any_s.get("role"),
+        "conditions_hold": any_s.get("conditions_all_hold"),
+        "capture_radius_m": any_s.get("capture_radius"),
+        "status_kinematic": _get(kin, "status"),
+        "status_mujoco": _get(mj, "status"),
+        "capture_time_kinematic_s": _get(kin, "capture_time"),
+        "capture_time_mujoco_s": _get(mj, "capture_time"),
+        "T2_s": _get(any_s, "bounds", "T2"),
+        "T2_evaluated_s": _get(any_s, "bounds_evaluated", "T2"),
+        "min_range_kinematic_m": _get(kin, "min_range"),
+        "min_range_mujoco_m": _get(mj, "min_range"),
+        "max_range_kinematic_m": _get(kin, "max_range"),
+        "max_range_mujoco_m": _get(mj, "max_range"),
+        "max_range_bound_m": _get(any_s, "bounds", "max_range_bound"),
+        "max_range_bound_evaluated_m": _get(any_s, "bounds_evaluated", "max_range_bound"),
+        "rho_min_m": any_s.get("rho_min"),
+        "safety_lower_bound_m": _get(any_s, "bounds", "safety_lower_bound"),
+        "safety_lower_bound_evaluated_m": _get(any_s, "bounds_evaluated", "safety_lower_bound"),
+        "min_safety_margin_kinematic_m": _get(kin, "min_safety_margin"),
+        "min_safety_margin_mujoco_m": _get(mj, "min_safety_margin"),
+        "delta_end_kinematic_rad": _get(kin, "final", "delta"),
+        "delta_end_mujoco_rad": _get(mj, "final", "delta"),
+        "gamma_end_kinematic_rad": _get(kin, "final", "gamma"),
+        "gamma_end_mujoco_rad": _get(mj, "final", "gamma"),
+        "capture_time_ratio": _get(comp, "capture_time_ratio"),
+        "max_path_error_m": path_err,
+        "range_max_diff_m": _get(comp, "range_max_diff_m"),
+        "pursuer_path_max_m": _get(comp, "pursuer_path_max_m"),
+        "pursuer_path_rms_m": _get(comp, "pursuer_path_rms_m"),
+        "evader_path_max_m": _get(comp, "evader_path_max_m"),
+        "evader_path_rms_m": _get(comp, "evader_path_rms_m"),
+        "same_event": _get(comp, "same_event"),
+        "failed_conditions": "; ".join(
+            k for k, v in (any_s.get("conditions") or {}).items() if v is False
+        )
+        or None,
+        "control_period_s": _control_period(res.scenario) if mj is not None else None,
+        "peak_lateral_slip_m_s": _get(mj, "peak_lateral_slip_m_s"),
+        "saturated_fraction": _get(mj, "saturated_fraction"),
+        "peak_wheel_torque_nm": _get(mj, "peak_wheel_torque_nm"),
+        "ideal_capture_radius_m": _get(res.ideal, "capture_radius"),
+        "ideal_status": _get(res.ideal, "status"),
+        "ideal_capture_time_s": _get(res.ideal, "capture_time"),
+        "ideal_min_range_m": _get(res.ideal, "min_range"),
+        "ideal_max_range_m": _get(res.ideal, "max_range"),
+        "ideal_delta_end_rad": _get(res.ideal, "final", "delta"),
+        "ideal_gamma_end_rad": _get(res.ideal, "final", "gamma"),
+        "figure": rel(res.figure),
+        "recording": rel(res.recording),
+        "video": rel(res.video),
+        "notes": "; ".join(res.notes) or None,
+    }
+    return row
+
+
+NA = "\u2014"  # an em dash: not applicable (the reason is in the cell or a note)
+
+
+def _num(x: Any, decimals: int = 4) -> str:
+    """A number with fixed decimals (so 29.4684 / 29.4995 and 6.0000 / 6.0000 line up)."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return NA
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int | float):
+        return f"{x:.{decimals}f}"
+    return str(x)
+
+
+def _pair(a: Any, b: Any, decimals: int = 4) -> str:
+    return f"{_num(a, decimals)} / {_num(b, decimals)}"
+
+
+def _status(x: Any) -> str:
+    return {None: NA, "time_limit": "time limit", "safety_breach": "SAFETY BREACH",
+            "contact": "chassis contact"}.get(x, str(x))  # fmt: skip
+
+
+def _conditions(r: dict[str, Any]) -> str:
+    if r["conditions_hold"] is None:
+        return NA + " (baseline law)"
+    return "hold" if r["conditions_hold"] else f"fail: {r['failed_conditions']}"
+
+
+def _bound(guaranteed: Any, evaluated: Any, r: dict[str, Any], unit_decimals: int = 1) -> str:
+    """A bound: its value where it is a guarantee, '(value) formula only' where it is only
+    evaluated, else why there is none."""
+    if guaranteed is not None:
+        return _num(guaranteed, unit_decimals)
+    if evaluated is not None:
+        return f"({_num(evaluated, unit_decimals)}) formula only"
+    if r["conditions_hold"] is False:
+        return "undefined: conditions fail"
+    return NA
+
+
+@dataclass
+class Table:
+    """One table of the report: a title, a header, rows of cell text, notes below it."""
+
+    title: str
+    header: list[str]
+    rows: list[list[str]]
+    notes: list[str] = field(default_factory=list)
+    intro: str = ""
+
+
+def _min_range_note(rows: Sequence[dict[str, Any]]) -> str | None:
+    """Why a pursuit's min range is the capture radius, and why MuJoCo's is a bit below it."""
+    parts = []
+    for r in rows:
+        rc, mj = r["capture_radius_m"], r["min_range_mujoco_m"]
+        if r["role"] != "pursuit" or rc is None or mj is None or r["status_mujoco"] != "captured":
+            continue
+        parts.append(f"{r['case']} {1000 * (rc - mj):.1f} mm")
+    if not any(r["role"] == "pursuit" for r in rows):
+        return None
+    text = (
+        "Pursuit: the min range is the range where the run stopped, at capture. The kinematic "
+        "run locates the capture event, so it stops exactly at the capture radius."
+    )
+    if parts:
+        dt = next((r["control_period_s"] for r in rows if r["control_period_s"]), None)
+        step = f"{1000 * dt:.0f} ms " if dt else ""
+        text += (
+            f" MuJoCo checks capture at its {step}control steps and stops at the first one "
+            f"inside the radius ({', '.join(parts)} inside); its capture time is interpolated "
+            "between the last two steps to the crossing of the radius."
+        )
+    return text
+
+
+def report_tables(
+    rows: Sequence[dict[str, Any]],
+    models: Sequence[str],
+    results: Sequence[CaseResult] | None = None,
+) -> list[Table]:
+    """The report's tables, shared by summary.md and index.html."""
+    both = "kinematic" in models and "mujoco" in models
+    pair_of = "kinematic / MuJoCo" if both else models[0]
+    t2_reason = []
+    for r in rows:
+        if r["role"] == "pursuit" and r["T2_s"] is None and r["conditions_hold"] is False:
+            t2_reason.append(r["case"])
+    tables = [
+        Table(
+            "Outcome",
+            [
+                "case",
+                "role",
+                "theorem's sufficient conditions",
+                "capture radius (m)",
+                f"status ({pair_of})",
+                f"capture time (s) ({pair_of})",
+                "T2 bound (s)",
+            ],
+            [
+                [
+                    r["case"],
+                    _num(r["role"]),
+                    _conditions(r),
+                    _num(r["capture_radius_m"], 2),
+                    " / ".join(_status(r[f"status_{m}"]) for m in models),
+                    " / ".join(_num(r[f"capture_time_{m}_s"]) for m in models),
+                    _bound(r["T2_s"], r["T2_evaluated_s"], r)
+                    if r["role"] == "pursuit"
+                    else NA + " (evasion)",
+                ]
+                for r in rows
+            ],
+            notes=[
+                f"T2 (Theorem 2's capture-time bound) is undefined in {c}: its formula "
+                "(eq. T1) takes ln of |γ̃0| / (η − c0 ω_M / k), defined only for "
+                "k > c0 ω_M / η; failing there: " + "; ".join(sorted(set(f))) + "."
+                for c, f in [
+                    (
+                        ", ".join(t2_reason),
+                        [
+                            r["failed_conditions"]
+                            for r in rows
+                            if r["case"] in t2_reason and r["failed_conditions"]
+                        ],
+                    )
+                ]
+                if t2_reason
+            ],
+        ),  # fmt: skip
+    ]
+    notes = [n for n in [_min_range_note(rows)] if n]
+    notes.append(
+        "Bounds: a value is a guarantee only where the theorem's conditions hold; "
+        "'(value) formula only' is the formula evaluated although they fail (no guarantee)."
+    )
+    tables.append(
+        Table(
+            "Range and angles",
+            [
+                "case",
+                f"min range (m) ({pair_of})",
+                f"max range (m) ({pair_of})",
+                "max-range bound (m)",
+                "ρ_min (m)",
+                "safety lower bound (m)",
+                f"δ end (rad) ({pair_of})",
+                f"γ end (rad) ({pair_of})",
+            ],
+            [
+                [
+                    r["case"],
+                    " / ".join(_num(r[f"min_range_{m}_m"]) for m in models),
+                    " / ".join(_num(r[f"max_range_{m}_m"], 2) for m in models),
+                    _bound(r["max_range_bound_m"], r["max_range_bound_evaluated_m"], r)
+                    if r["role"] == "pursuit"
+                    else NA + " (evasion)",
+                    _num(r["rho_min_m"], 1) if r["rho_min_m"] is not None else NA + " (pursuit)",
+                    _bound(r["safety_lower_bound_m"], r["safety_lower_bound_evaluated_m"], r, 3)
+                    if r["role"] == "evasion"
+                    else NA + " (pursuit)",
+                    " / ".join(_num(r[f"delta_end_{m}_rad"]) for m in models),
+                    " / ".join(_num(r[f"gamma_end_{m}_rad"]) for m in models),
+                ]
+                for r in rows
+            ],
+            notes=notes,
+        )  # fmt: skip
+    )
+    if both:
+        fid_rows = []
+        for r in rows:
+            dt = NA
+            tk, tm = r["capture_time_kinematic_s"], r["capture_time_mujoco_s"]
+            if r["same_event"] is False:
+                dt = "different events: not compared"
+            elif tk is not None and tm is not None:
+                dt = f"{tm - tk:+.4f} ({100 * (tm - tk) / tk:+.2f} %)"
+            mk, mm = r["min_range_kinematic_m"], r["min_range_mujoco_m"]
+            fid_rows.append([
+                r["case"], dt,
+                _pair(r["pursuer_path_max_m"], r["pursuer_path_rms_m"], 3),
+                _pair(r["evader_path_max_m"], r["evader_path_rms_m"], 3),
+                _num(r["range_max_diff_m"], 3),
+                f"{mm - mk:+.4f}" if mk is not None and mm is not None else NA,
+                _num(r["peak_lateral_slip_m_s"]), _num(r["saturated_fraction"], 3),
+                _num(r["peak_wheel_torque_nm"], 2),
+            ])  # fmt: skip
+        tables.append(
+            Table(
+                "Fidelity: MuJoCo against the kinematic reference, and physics of the MuJoCo runs",
+                [
+                    "case",
+                    "capture time MuJoCo − kinematic (s)",
+                    "pursuer path max / RMS (m)",
+                    "evader path max / RMS (m)",
+                    "max abs Δρ (m)",
+                    "min range MuJoCo − kinematic (m)",
+                    "peak lateral slip (m/s)",
+                    "saturated fraction",
+                    "peak wheel torque (N m)",
+                ],
+                fid_rows,
+                notes=[
+                    "Path max / RMS: the distance between the two runs' pursuers (and "
+                    "between their evaders) at equal times over the common span. Targets "
+                    "(README): capture time within 1 %, paths within 0.1 m, evasion min "
+                    "range within 0.05 m."
+                ],
+            )  # fmt: skip
+        )
+    g = guarantee_table(results or [], models)
+    if g is not None:
+        tables.append(g)
+    ideal = [r for r in rows if r["ideal_status"] is not None]
+    if ideal:
+        tables.append(
+            Table(
+                "The ideal closed loop at the scenario's own capture radius",
+                [
+                    "case",
+                    "capture radius (m)",
+                    "status",
+                    "capture time (s)",
+                    "min range (m)",
+                    "max range (m)",
+                    "δ end (rad)",
+                    "γ end (rad)",
+                ],
+                [
+                    [
+                        r["case"],
+                        _num(r["ideal_capture_radius_m"], 2),
+                        _status(r["ideal_status"]),
+                        _num(r["ideal_capture_time_s"]),
+                        _num(r["ideal_min_range_m"]),
+                        _num(r["ideal_max_range_m"], 2),
+                        _num(r["ideal_delta_end_rad"]),
+                        _num(r["ideal_gamma_end_rad"]),
+                    ]
+                    for r in ideal
+                ],
+                intro="The tables above use MuJoCo's capture-radius floor "
+                "(mujoco.min_capture_radius) for both models; this is the kinematic reference "
+                "at the scenario's radius (`CASE/ideal/summary.json`).",
+            )  # fmt: skip
+        )
+    return tables
+
+
+def _verdict_text(v: dict[str, Any] | None) -> str:
+    """One verdict of summary.json's guarantees block as a cell."""
+    if not v:
+        return NA
+    kind, unit = v.get("kind"), v.get("unit") or ""
+    margin = v.get("margin")
+    m = f", margin {margin:.4g} {unit}".rstrip() if isinstance(margin, int | float) else ""
+    first = v.get("first_violation_time")
+    if kind == "unavailable":
+        return "undefined" + (f": {v['note']}" if v.get("note") else "")
+    if kind == "guarantee":
+        if v.get("holds"):
+            return f"HOLDS{m}"
+        at = f" at t = {first:.3f} s" if isinstance(first, int | float) else ""
+        return f"VIOLATED{at}{m}"
+    within = v.get("within")
+    word = "within" if within else ("exceeded" if within is False else NA)
+    return f"formula only: {word}{m}"
+
+
+def guarantee_table(results: Sequence[CaseResult], models: Sequence[str]) -> Table | None:
+    """Each case's guarantees (summary.json 'guarantees'.'verdicts'), one row per bound."""
+    rows = []
+    for res in results:
+        per_model = {m: _get(res.summaries.get(m), "guarantees", "verdicts") for m in models}
+        keys = next((list(v) for v in per_model.values() if v), [])
+        for key in keys:
+            label = next(v[key].get("label", key) for v in per_model.values() if v and key in v)
+            cells = [_verdict_text((per_model[m] or {}).get(key)) for m in models]
+            rows.append([res.case, label, *cells])
+    if not rows:
+        return None
+    return Table(
+        "Guarantees: what bound applies and whether it held",
+        ["case", "bound"] + [("MuJoCo" if m == "mujoco" else m) for m in models],
+        rows,
+        notes=["HOLDS / VIOLATED: a guarantee of the theorem (its conditions hold); "
+               "'formula only': the bound's formula compared with the run although the "
+               "conditions fail; undefined: the formula has no value. Details in "
+               "`CASE/<model>/summary.json` under `guarantees`."],
+    )  # fmt: skip
+
+
+def _md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return lines
+
+
+def write_summary(
+    out: Path,
+    rows: Sequence[dict[str, Any]],
+    models: Sequence[str],
+    seed: int,
+    results: Sequence[CaseResult] | None = None,
+) -> tuple[Path, Path]:
+    """Write ``out/summary.csv``, ``out/summary.md`` and ``out/index.html``; returns the
+    paths of the markdown and the csv."""
+    from pe_mujoco.studies.reproduce.page import report_html
+
+    csv_path = out / "summary.csv"
+    with csv_path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(CSV_COLUMNS))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in CSV_COLUMNS})
+    md_path = out / "summary.md"
+    md_path.write_text(summary_markdown(rows, models, seed, results))
+    tables = report_tables(rows, models, results)
+    (out / "index.html").write_text(report_html(out, rows, models, seed, tables, INTRO))
+    return md_path, csv_path
+
+
+INTRO = (
+    "Units SI (m, s, rad). Where both models ran, cells read kinematic / MuJoCo. In the "
+    "figures the kinematic reference is a wide grey band and MuJoCo a thin vermilion line "
+    "over it; the pursuer's path is solid, the evader's dashed; the bottom row is MuJoCo − "
+    "kinematic at equal times. The videos show the MuJoCo run (P pursuer blue, E evader red) "
+    "with time, range and status written on each frame."
+)
+
+
+def summary_markdown(
+    rows: Sequence[dict[str, Any]],
+    models: Sequence[str],
+    seed: int,
+    results: Sequence[CaseResult] | None = None,
+) -> str:
+    """summary.md: outcome, range and angles, fidelity, guarantees and ideal tables, files."""
+    lines = [
+        "# pe-mujoco: the paper's cases, ideal (kinematic) vs physical (MuJoCo)",
+        "",
+        f"Models: {', '.join(models)}; seed {seed}. {INTRO} "
+        "The same report with the figures and videos embedded: [index.html](index.html).",
+    ]
+    for tab in report_tables(rows, models, results):
+        lines += ["", f"## {tab.title}", ""]
+        if tab.intro:
+            lines += [tab.intro, ""]
+        lines += _md_table(tab.header, tab.rows)
+        for n in tab.notes:
+            lines += ["", n]
+    lines += ["", "## Files", ""]
+    for r in rows:
+        links = [f"[{name}]({r[name]})" for name in ("figure", "recording", "video") if r[name]]
+        lines.append(f"- **{r['case']}**: " + (", ".join(links) or "no files"))
+        if r["notes"]:
+            lines.append(f"  - note: {r['notes']}")
+    lines += [
+        "",
+        "Open a recording with `pe-mujoco view CASE/recording.rrd` (or `rerun "
+        "CASE/recording.rrd`; on a machine without a display, copy it and open it at "
+        "https://app.rerun.io). Per-model results: `CASE/<model>/summary.json`; fidelity: "
+        "`CASE/comparison.json`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+# --- entry point ------------------------------------------------------------------------
+def reproduce(
+    out: Path,
+    cases: Sequence[str] = PAPER_CASES,
+    models: str = "both",
+    videos: bool = True,
+    recordings: bool = True,
+    seed: int = 0,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run ``cases`` (scenario names or .toml files) into the report folder ``out``.
+
+    Args:
+        out: report folder (created); see the module docstring for its layout.
+        cases: scenarios to run (default the paper's four).
+        models: "kinematic", "mujoco" or "both".
+        videos: render each case's MP4 (offscreen OpenGL, 30 frames/s; runs longer than
+            20 s play sped up, see :func:`pe_mujoco.outputs.video.auto_speed`).
+        recordings: write each case's rerun recording.
+        seed: the scenarios' seed (seeded opponents) and the MuJoCo runs'.
+        progress: a tqdm bar on stderr.
+
+    Returns the table's rows (dicts keyed by :data:`CSV_COLUMNS`). Falls back to the
+    kinematic reference alone when the MuJoCo model is unavailable.
+    """
+    from tqdm import tqdm
+
+    if models not in MODELS:
+        raise ValueError(f"models={models!r}: allowed {MODELS}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    wanted = ("kinematic", "mujoco") if models == "both" else (models,)
+    ok, why = (True, "") if "mujoco" not in wanted else _mujoco_available()
+    if not ok:
+        print(f"note: --model mujoco is unavailable ({why}); kinematic report only",
+              file=sys.stderr)  # fmt: skip
+        wanted = ("kinematic",)
+        videos = False
+    cases = list(cases)
+    steps = len(cases) * (1 + bool(recordings) + bool(videos))
+    results = []
+    with tqdm(total=steps, desc="reproduce", unit="step", disable=not progress) as bar:
+        for case in cases:
+            scenario = get_scenario(case, {"seed": seed})
+            res = _run_case(scenario, wanted, out / scenario.name, videos, recordings, bar)
+            if not ok:
+                res.notes.append(f"MuJoCo unavailable ({why})")
+            results.append(res)
+    rows = [case_row(r, out) for r in results]
+    md, csv_path = write_summary(out, rows, wanted, seed, results)
+    print(f"summary -> {md}, {csv_path}, {out / 'index.html'}")
+    return rows

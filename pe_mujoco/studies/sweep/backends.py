@@ -1,0 +1,331 @@
+"""Backends: where the tasks run (a local process pool, or Ray tasks); each yields the
+tasks' results as they finish."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from pe_mujoco.spec.scenarios import ScenarioError
+from pe_mujoco.studies.sweep import execute
+from pe_mujoco.studies.sweep.execute import run_task
+
+#: Seconds to wait for a Ray cluster's address to answer before giving up.
+RAY_CONNECT_TIMEOUT_S = 5.0
+
+
+def start_ray(address: str | None, workers: int) -> None:
+    """Ray is installed and, if ``address`` names a host and port (``HOST:PORT`` or
+    ``ray://HOST:PORT``), something answers there within :data:`RAY_CONNECT_TIMEOUT_S`
+    (``ray.init`` itself waits minutes on a wrong address), then joins that cluster or
+    starts a local one with ``workers`` CPUs; a failure is one line."""
+    try:
+        import ray
+    except ImportError:
+        raise ScenarioError(
+            "--backend ray needs Ray: pip install 'pe-mujoco[ray]' (or ray[default])"
+        ) from None
+    if address and address != "auto":
+        _check_address(address)
+    if not ray.is_initialized():
+        if address:
+            try:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            except (ConnectionError, RuntimeError) as e:
+                raise ScenarioError(
+                    f"--address {address!r}: cannot join a Ray cluster there "
+                    f"({str(e).splitlines()[0][:120]}): allowed the address of a running "
+                    "cluster ('ray start --head' prints it), or no --address for a local one"
+                ) from None
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+
+
+def _check_address(address: str) -> None:
+    import socket
+
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ScenarioError(f"--address {address!r}: allowed HOST:PORT, ray://HOST:PORT or auto")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        reason = "timed out" if isinstance(e, TimeoutError) else (e.strerror or str(e))
+        raise ScenarioError(
+            f"--address {address!r}: no Ray cluster answers there ({reason} within "
+            f"{RAY_CONNECT_TIMEOUT_S:g} s): allowed the address of a running cluster "
+            "('ray start --head' prints it), or no --address for a local one"
+        ) from None
+
+
+def _ray_results(tasks: Iterable, address: str | None, workers: int, fn: Callable = run_task):
+    """Run ``tasks`` as Ray tasks (Ray retries a task whose worker dies), at most
+    ``2 * workers`` in flight, yielding each result as it finishes (:func:`start_ray`
+    first). ``fn`` runs one task (default :func:`run_task`; the falsifier passes its own)."""
+    import ray
+
+    if not ray.is_initialized():
+        start_ray(address, workers)
+
+    remote = ray.remote(fn)
+    pending = []
+    for t in tasks:
+        pending.append(remote.remote(t))
+        while len(pending) >= 2 * workers:
+            ready, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(ready[0])
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(ready[0])
+
+
+# --- the local process pool -------------------------------------------------------------------
+#: How many times a task whose worker process died is run again (whole) before its episodes
+#: are run one by one, each once more; an episode whose worker still dies is recorded as an
+#: error with the reason.
+TASK_RETRIES = 2
+
+#: File descriptors a worker closes after the fork (the output folder's lock), so that a worker
+#: orphaned by a killed parent never holds what the parent held.
+INHERITED_FDS: set[int] = set()
+
+
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux); a worker orphaned
+    by ``kill -9`` of the sweep then stops at once instead of finishing its task into a broken
+    pipe. Elsewhere the worker notices at its next send and exits silently."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(0)
+
+
+def _worker_main(conn, close: list, parent: int, fn: Callable = run_task) -> None:
+    """A worker: receive (key, task), send (key, fn(task)); exit on None or EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    _die_with_parent(parent)
+    for c in close:  # the other workers' pipe ends, inherited through fork
+        c.close()
+    for fd in INHERITED_FDS:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    try:
+        while True:
+            msg = conn.recv()
+            if msg is None:
+                break
+            key, task = msg
+            execute.progress_sink = lambda n, key=key: conn.send(("progress", key, n))
+            try:
+                res = fn(task)
+            finally:
+                execute.progress_sink = None
+            conn.send((key, res))
+    except (EOFError, OSError):  # parent gone (BrokenPipe, reset): nothing to report to
+        pass
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+@dataclass
+class _Job:
+    key: int
+    task: tuple  # (model, [EpisodeTask, ...], nthread)
+    attempt: int = 0  # how many times it was started before
+    alone: bool = False  # split out of a task that kept killing its worker
+
+
+class _Worker:
+    def __init__(self, ctx, others: list, fn: Callable = run_task) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(
+            target=_worker_main,
+            args=(child, [w.conn for w in others], os.getpid(), fn),
+            daemon=True,
+        )
+        self.proc.start()
+        child.close()
+        self.job: _Job | None = None
+
+    def stop(self, kill: bool) -> None:
+        if kill:
+            self.proc.kill()
+        else:
+            try:
+                self.conn.send(None)
+            except OSError:
+                self.proc.kill()
+        self.proc.join(timeout=5)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join()
+        self.conn.close()
+
+
+def _lost(job: _Job, reason: str, retries: int) -> list[tuple[str, dict]]:
+    """Rows for the episodes of a job whose worker kept dying."""
+    eps = job.task[1]
+    tries = job.attempt + 1
+    msg = (
+        f"worker process {reason} running this episode alone, after the worker of its batch "
+        f"died {retries + 1} times"
+        if job.alone
+        else f"worker process {reason} on each of {tries} attempts"
+    )
+    return [(t.episode_id, {"status": "error", "message": msg, "captured": False}) for t in eps]
+
+
+def _local_results(
+    tasks: Iterable,
+    workers: int,
+    retries: int = TASK_RETRIES,
+    fn: Callable = run_task,
+    on_progress: Callable[[int], None] | None = None,
+):
+    """Run ``tasks`` on ``workers`` local processes, yielding each result as it finishes.
+
+    Each worker holds one task at a time, so the parent knows which task a dead worker held
+    (SIGKILL, out-of-memory kill, a crash inside MuJoCo): that task is started again on a fresh
+    worker up to ``retries`` times; then its episodes are run one by one, and an episode whose
+    worker still dies is recorded as an error naming the signal. Tasks are pulled from the
+    iterable as workers free up (bounded memory). Workers ignore SIGINT: on Ctrl-C (or any
+    error) the parent kills them at once, so an interrupted sweep stops promptly; every
+    finished row is already in the table.
+
+    ``on_progress(n)``, if given, hears how many episodes have finished inside the tasks
+    still running (not yet yielded), as workers report them (a MuJoCo batch, a serial
+    kinematic task), so a bar can move inside a long task.
+
+    ``fn`` runs one task (default :func:`run_task`); a task is (kind, [item, ...], extra) with
+    items that have an ``episode_id`` (the falsifier passes its own evaluation function and
+    candidates, and turns the (episode_id, error) pairs of a lost task into its rows).
+    """
+    if isinstance(tasks, list) and len(tasks) <= 1:
+        workers = 1  # one task: run it here, no process to start
+    it = iter(tasks)
+    if workers <= 1:
+        for t in it:
+            execute.progress_sink = on_progress
+            try:
+                res = fn(t)
+            finally:
+                execute.progress_sink = None
+            if on_progress is not None:
+                on_progress(0)
+            yield res
+        return
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+
+    ctx = mp.get_context("fork")
+    queue: deque[_Job] = deque()  # jobs to (re)start before pulling new tasks
+    keys = itertools.count()
+    pool: list[_Worker] = []
+    more = True
+
+    ahead: list = []  # the next task, drawn while the workers run
+    partial: dict[int, int] = {}  # job key -> episodes its worker reported finished
+
+    def draw() -> None:
+        nonlocal more
+        if more and not ahead:
+            t = next(it, None)
+            if t is None:
+                more = False
+            else:
+                ahead.append(t)
+
+    def next_job() -> _Job | None:
+        if queue:
+            return queue.popleft()
+        draw()
+        return _Job(next(keys), ahead.pop()) if ahead else None
+
+    def feed(w: _Worker) -> None:
+        w.job = next_job()
+        if w.job is not None:
+            w.conn.send((w.job.key, w.job.task))
+
+    failed = False
+    try:
+        for _ in range(workers):
+            w = _Worker(ctx, pool, fn)
+            pool.append(w)
+            feed(w)
+            if w.job is None:
+                break
+        while True:
+            busy = [w for w in pool if w.job is not None]
+            if not busy:
+                break
+            # resolve and group the next task now, while every worker is busy, rather than
+            # when one frees up and waits for it (a streamed sweep forms tasks lazily)
+            if len(busy) == len(pool):
+                draw()
+            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
+            for i, w in enumerate(pool):
+                if w.job is None or not (w.conn in ready or w.proc.sentinel in ready):
+                    continue
+                res = None
+                if w.conn.poll():
+                    try:
+                        msg = w.conn.recv()
+                    except (EOFError, OSError):
+                        msg = None
+                    if msg is not None and msg[0] == "progress":
+                        partial[w.job.key] = msg[2]
+                        if on_progress is not None:
+                            on_progress(sum(partial.values()))
+                        continue
+                    if msg is not None:
+                        key, res = msg
+                partial.pop(w.job.key, None)
+                if res is not None:
+                    feed(w)  # keep the worker busy while the caller writes the rows
+                    if on_progress is not None:
+                        on_progress(sum(partial.values()))
+                    yield res
+                    continue
+                # the worker died holding its job
+                job = w.job
+                w.job = None
+                w.proc.join()
+                reason = _describe_exit(w.proc.exitcode)
+                w.conn.close()
+                pool[i] = _Worker(ctx, [x for x in pool if x is not w], fn)
+                if job.attempt < retries and not job.alone:
+                    queue.appendleft(_Job(job.key, job.task, job.attempt + 1))
+                elif len(job.task[1]) > 1:
+                    model, eps, nthread = job.task
+                    for t in reversed(eps):
+                        queue.appendleft(_Job(next(keys), (model, [t], nthread), 0, True))
+                else:
+                    lost = _lost(job, reason, retries)
+                    feed(pool[i])
+                    yield lost
+                    continue
+                feed(pool[i])
+    except BaseException:
+        failed = True
+        raise
+    finally:
+        for w in pool:
+            w.stop(kill=failed or w.job is not None)
