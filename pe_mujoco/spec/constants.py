@@ -45,13 +45,9 @@ MOTORS = (LEFT_MOTOR, RIGHT_MOTOR)  # order = (left, right) everywhere
 # sensors
 POSITION_WORLD_SENSOR = "position_world"  # framepos (m)
 ORIENTATION_WORLD_SENSOR = "orientation_world"  # framequat (w, x, y, z)
-LINVEL_WORLD_SENSOR = "linvel_world"  # framelinvel (m/s)
-ANGVEL_WORLD_SENSOR = "angvel_world"  # frameangvel (rad/s)
 LINVEL_BODY_SENSOR = "linvel_body"  # velocimeter (m/s, chassis frame)
 ANGVEL_BODY_SENSOR = "angvel_body"  # gyro (rad/s, chassis frame)
-WHEEL_ENCODER_SENSORS = ("left_wheel_encoder", "right_wheel_encoder")  # rad
 WHEEL_SPEED_SENSORS = ("left_wheel_speed", "right_wheel_speed")  # rad/s
-WHEEL_TORQUE_SENSORS = ("left_wheel_torque", "right_wheel_torque")  # N m
 # plausibility sensors (pe_mujoco/engines/mujoco/plausibility.py), read through their history
 # buffers
 WHEEL_LOAD_SENSORS = ("left_wheel_load", "right_wheel_load")  # touch, N
@@ -66,15 +62,12 @@ PLAUSIBILITY_SENSORS = (
 FLOOR_GEOM = "floor"
 CAMERA_TARGET_BODY = "camera_target"
 OVERVIEW_CAMERA = "overview"
-TOP_CAMERA = "top"
 PATCH_PREFIX = "low_friction_patch_"
 FLOOR_TILE_PREFIX = "floor_tile_"  # floor collision boxes around patches (arena.floor_tiles)
 HOME_KEY = "home"  # the scene's keyframe: both robots at rest at their ride height
 PATCH_MATERIAL = "low_friction"
 
 # --- collision bitmasks (see models/robot.xml, models/arena.xml)
-ROBOT_CONTACT_BIT = 4  # chassis-chassis contact between robots
-CHASSIS_CONAFFINITY = 5
 CHASSIS_CONAFFINITY_PASS_THROUGH = 1
 
 # --- model numbers (must match models/robot.xml; tests check them)

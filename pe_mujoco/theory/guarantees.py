@@ -133,10 +133,7 @@ class Envelope:
 
 
 def _mujoco_option(scenario: Scenario, name: str, default):
-    mj = scenario.mujoco
-    if isinstance(mj, dict):
-        return mj.get(name, default)
-    return getattr(mj, name, default)
+    return getattr(scenario.mujoco, name, default)
 
 
 def robot_envelope(scenario: Scenario) -> Envelope:

@@ -77,16 +77,13 @@ def check_patches(patches) -> None:
 
 
 class PursuitEvasionArena(composer.Arena):
-    """models/arena.xml: floor, lights, an overview camera that follows both robots."""
+    """models/arena.xml: floor, lights, an overview camera (fixed, on a mocap body)."""
 
     def _build(self, floor_friction: float = C.FLOOR_FRICTION, patches=(), name="pe_arena"):
         super()._build(name=name, xml_path=str(C.ARENA_XML))
         root = self._mjcf_root
         self._floor = root.find("geom", C.FLOOR_GEOM)
         self._floor.friction = (float(floor_friction), 0.005, 0.0001)
-        self._camera_target = root.find("body", C.CAMERA_TARGET_BODY)
-        self._camera = root.find("camera", C.OVERVIEW_CAMERA)
-        self._camera_offset = np.array(self._camera.pos, dtype=float)
         self._patches = []
         self._tiles = []
         check_patches(patches)
@@ -135,16 +132,6 @@ class PursuitEvasionArena(composer.Arena):
     def floor_tiles(self):
         """Floor collision boxes around the patches (empty without patches)."""
         return tuple(self._tiles)
-
-    def update_camera(self, physics, pursuer_xy, evader_xy) -> None:
-        """Centre the overview camera on the robots' midpoint, zoomed to their separation."""
-        p = np.asarray(pursuer_xy, dtype=float)
-        e = np.asarray(evader_xy, dtype=float)
-        mid = 0.5 * (p + e)
-        sep = float(np.hypot(*(p - e)))
-        physics.bind(self._camera_target).mocap_pos = (mid[0], mid[1], 0.0)
-        scale = max(0.4, 0.9 * sep / np.hypot(*self._camera_offset[1:]) + 0.25)
-        physics.bind(self._camera).pos = self._camera_offset * scale
 
 
 def build_scene(

@@ -272,16 +272,6 @@ class ScenePhysics:
         p, e = self.pursuer.chassis_geom, self.evader.chassis_geom
         return bool(np.any(((g1 == p) & (g2 == e)) | ((g1 == e) & (g2 == p))))
 
-    def chassis_floor_contact(self, role: str) -> bool:
-        """True when the chassis box touches the floor (robot tipped or bottomed out)."""
-        d = self.data
-        if d.ncon == 0:
-            return False
-        g = self.robots[role].chassis_geom
-        g1 = d.contact.geom1[: d.ncon]
-        g2 = d.contact.geom2[: d.ncon]
-        return bool(np.any((g1 == g) | (g2 == g)))
-
     def caster_contact(self, role: str) -> bool:
         """True when a caster touches the floor."""
         d = self.data
