@@ -335,6 +335,30 @@ _SECTIONS = {"pursuer": Pose, "evader": Pose, "law": LawConfig, "opponent": Oppo
 _TOP_FLOATS = ("omega_max", "t_final", "capture_radius", "rho_min", "sample_dt")
 
 
+def non_default(x: Any) -> Any:
+    """``x`` as nested plain data without any field equal to its default, at every depth
+    (a dataclass field whose value equals its ``default`` or ``default_factory()`` is left
+    out; a field without a default is always kept). What an episode's identity hashes: a new
+    field with a default, or a value written out that equals the default, leaves every id as
+    it was (pe_mujoco.studies.sweep.resolution)."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        out = {}
+        for f in dataclasses.fields(x):
+            v = getattr(x, f.name)
+            if f.default is not dataclasses.MISSING:
+                if v == f.default:
+                    continue
+            elif f.default_factory is not dataclasses.MISSING and v == f.default_factory():
+                continue
+            out[f.name] = non_default(v)
+        return out
+    if isinstance(x, (list, tuple)):
+        return [non_default(v) for v in x]
+    if isinstance(x, dict):
+        return {k: non_default(v) for k, v in x.items()}
+    return x
+
+
 def _plain(x: Any) -> Any:
     """``dataclasses.asdict``'s conversion of one value (nested dataclasses to dicts, lists
     and tuples kept as their type) without its deep copy of immutable leaves."""

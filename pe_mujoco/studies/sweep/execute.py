@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import BatchHook
+from pe_mujoco.spec.scenarios import non_default
 from pe_mujoco.studies.sweep.resolution import EpisodeTask, batch_key
 
 
@@ -231,7 +232,7 @@ def make_tasks(
     groups: dict[Any, list[EpisodeTask]] = {}
     for t in episodes:
         if t.model == "kinematic":
-            key = ("kinematic", t.group or batch_key(t.scenario.to_dict()))
+            key = ("kinematic", t.group or batch_key(non_default(t.scenario)))
         else:
             key = ("mujoco", model_key(t.config))
         groups.setdefault(key, []).append(t)

@@ -22,6 +22,7 @@ from typing import Any
 from pe_mujoco.spec.files import writable_dir
 from pe_mujoco.spec.scenarios import ScenarioError, load_scenario_dict
 from pe_mujoco.studies.sweep import backends
+from pe_mujoco.studies.sweep.resolution import ID_SCHEME
 from pe_mujoco.studies.sweep.spec import SweepSpec, _json_default
 
 LOCK_NAME = ".lock"
@@ -32,6 +33,7 @@ def spec_record(spec: SweepSpec) -> dict[str, Any]:
     """What ``spec.json`` holds: the parsed spec and the base scenario it resolves to."""
     rec = dataclasses.asdict(spec)
     rec["base_scenario"] = load_scenario_dict(spec.base)
+    rec["id_scheme"] = ID_SCHEME
     return json.loads(json.dumps(rec, default=_json_default))
 
 
@@ -50,6 +52,7 @@ def _canonical(rec: dict[str, Any]) -> dict[str, Any]:
     grid = rec.get("grid") or {}
     n = rec.get("random_n") or 0
     return {
+        "id_scheme": rec.get("id_scheme", 1),  # folders written before schemes were recorded
         "name": rec.get("name"),
         "base": rec.get("base"),
         "base_scenario": rec.get("base_scenario"),
@@ -141,6 +144,14 @@ class SweepFolder:
                 old = None
             if isinstance(old, dict):
                 earlier = [old, *old.pop("extends", [])]
+                scheme = old.get("id_scheme", 1)
+                if scheme != ID_SCHEME:
+                    raise ScenarioError(
+                        f"--out {str(self.path)!r} holds rows whose episode ids were made by id "
+                        f"scheme {scheme} (this version makes scheme {ID_SCHEME}: values equal "
+                        "to their defaults no longer enter an id): its rows cannot be resumed or "
+                        "extended; use a new --out folder"
+                    )
                 if all(spec_difference(e, rec) for e in earlier):
                     if not extend:
                         diff = spec_difference(old, rec)

@@ -3,7 +3,6 @@ and its stable identity."""
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -16,6 +15,7 @@ from pe_mujoco.spec.scenarios import (
     ScenarioError,
     apply_overrides,
     load_scenario_dict,
+    non_default,
     scenario_from_dict,
     to_float,
 )
@@ -45,16 +45,23 @@ class EpisodeTask:
     group: str | None = None
 
 
-def episode_id(scenario_dict: dict, model: str, options: dict, seed: int) -> str:
-    """Stable identity of an episode: hash of its resolved parameters and seed."""
-    return _digest(_payload(scenario_dict, model, options, seed))
+#: How ids are made; a results folder records it (spec.json) and refuses to mix schemes.
+#: 1: the whole scenario dict; 2: no value equal to its default, in any section
+#: (:func:`pe_mujoco.spec.scenarios.non_default`), so a new field keeps every id.
+ID_SCHEME = 2
 
 
-def _payload(scenario_dict: dict, model: str, options: dict, seed: int) -> str:
-    d = dict(scenario_dict)
+def episode_id(identity: dict, model: str, seed: int) -> str:
+    """Stable identity of an episode: hash of its scenario's non-default values
+    (``non_default(scenario)``), its model and seed."""
+    return _digest(_payload(identity, model, seed))
+
+
+def _payload(identity: dict, model: str, seed: int) -> str:
+    d = dict(identity)
     d.pop("name", None)
     d.pop("description", None)
-    return _dumps({"scenario": d, "model": model, "episode": options, "seed": seed})
+    return _dumps({"scenario": d, "model": model, "seed": seed})
 
 
 def _dumps(x: Any) -> str:
@@ -73,8 +80,8 @@ class _StartIds:
 
     _MARK = {"pursuer": "\x00pursuer", "evader": "\x00evader"}
 
-    def __init__(self, hashed: dict, model: str, options: dict, seed: int) -> None:
-        text = _payload({**hashed, **self._MARK}, model, options, seed)
+    def __init__(self, hashed: dict, model: str, seed: int) -> None:
+        text = _payload({**hashed, **self._MARK}, model, seed)
         cuts = sorted((text.index(_dumps(m)), k, len(_dumps(m))) for k, m in self._MARK.items())
         self.order = [k for _, k, _ in cuts]
         (i0, _, n0), (i1, _, n1) = cuts
@@ -85,13 +92,6 @@ class _StartIds:
         return _digest(a + _dumps(poses[self.order[0]]) + b + _dumps(poses[self.order[1]]) + c)
 
 
-#: Pose's fields in order: what Scenario.to_dict writes for a pose
-POSE_KEYS = tuple(f.name for f in dataclasses.fields(Pose))
-
-#: The MuJoCo options old sweep specs gave as ``episode.*`` keys.
-NOISE_OPTIONS = ("latency_steps", "pose_noise_m", "heading_noise_rad")
-
-
 @dataclass(frozen=True)
 class _Base:
     """What every episode with the same non-start parameters shares: the validated scenario
@@ -100,7 +100,6 @@ class _Base:
 
     scenario: Any  # Scenario
     hashed: dict[str, Any]
-    options: dict[str, Any]
     group: str
     theta_e: float
     start_ids: _StartIds  # the episode id for other start poses
@@ -155,13 +154,9 @@ class Resolver:
             pursuer = Pose(rho0 * math.cos(lam), rho0 * math.sin(lam), d0 + theta_e - g0)
             evader = Pose(0.0, 0.0, theta_e)
             sc = sc.with_start(pursuer, evader)
-            # Scenario.to_dict's poses (Pose's fields, in order), without its generic walk
-            eid = base.start_ids(
-                {"pursuer": dict(zip(POSE_KEYS, pursuer.as_tuple(), strict=True)),
-                 "evader": dict(zip(POSE_KEYS, evader.as_tuple(), strict=True))}
-            )  # fmt: skip
+            eid = base.start_ids({"pursuer": non_default(pursuer), "evader": non_default(evader)})
         else:
-            eid = episode_id(base.hashed, model, base.options, seed)
+            eid = episode_id(base.hashed, model, seed)
         config = sc.mujoco if model == "mujoco" else None
         return EpisodeTask(eid, model, sc, seed, config, float(theta_e), base.group)
 
@@ -203,18 +198,9 @@ class Resolver:
         # start-free facts every row asks for, kept by Scenario.with_start for the episodes
         # that share this base (pe_mujoco.theory.guarantees: the theorem's static hypotheses)
         static_applies(sc)
-        hashed, options = sc.to_dict(), {}
-        if model == "mujoco":
-            # hashed where the old episode.* options were, so old specs' ids still resume
-            options = {k: getattr(sc.mujoco, k) for k in NOISE_OPTIONS}
-            hashed["mujoco"] = {k: v for k, v in hashed["mujoco"].items() if k not in NOISE_OPTIONS}
+        hashed = non_default(sc)
         return _Base(
-            sc,
-            hashed,
-            options,
-            batch_key(hashed),
-            float(sc.evader.theta),
-            _StartIds(hashed, model, options, seed),
+            sc, hashed, batch_key(hashed), float(sc.evader.theta), _StartIds(hashed, model, seed)
         )
 
 
