@@ -85,6 +85,36 @@ def test_mujoco_sweep_rows_replay_with_run(tmp_path, capsys):
     assert cols["peak_wheel_torque_nm"][j] == s["peak_wheel_torque_nm"]
 
 
+def test_replay_command_reruns_a_row_from_its_id(tmp_path, capsys):
+    """`pe-mujoco replay FOLDER ID` (and SPEC.toml ID, and an id prefix) runs the row's
+    episode: same status and numbers as the row, and a scenario.toml that `run` takes."""
+    p = tmp_path / "replay.toml"
+    p.write_text(textwrap.dedent(SPEC).replace('["global", "half-global", "pure-pursuit"]',
+                                               '["half-global"]'))  # fmt: skip
+    spec = load_spec(p)
+    run_sweep(spec, tmp_path / "sw", workers=1, progress=False)
+    cols = read_results(tmp_path / "sw")
+    j = int(np.argmax(cols["gamma0"]))  # 5 pi / 6: outside the half-global law's domain
+    eid = str(cols["episode_id"][j])
+    for source, given, out in ((tmp_path / "sw", eid, "a"), (p, eid[:8], "b")):
+        assert main(["replay", str(source), given, "--out", str(tmp_path / out)]) == 0
+        s = json.loads((tmp_path / out / "summary.json").read_text())
+        assert cols["status"][j] == s["status"]
+        assert _same(cols["capture_time"][j], s["capture_time"])
+        assert (cols["min_range"][j], cols["max_range"][j]) == (s["min_range"], s["max_range"])
+    assert f"episode {eid}, model mujoco, seed 3" in capsys.readouterr().out
+    # the written scenario file runs to the same numbers with `pe-mujoco run`
+    out = tmp_path / "c"
+    main(["run", str(tmp_path / "a" / "scenario.toml"), "--model", "mujoco", "--out", str(out)])
+    s = json.loads((out / "summary.json").read_text())
+    assert (cols["min_range"][j], cols["max_range"][j]) == (s["min_range"], s["max_range"])
+    # an id that is not the sweep's is one line, exit 2
+    capsys.readouterr()
+    assert main(["replay", str(p), "0123456789abcdef"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not among the 3 episodes" in err[0], err
+
+
 @pytest.mark.slow
 def test_globality_rows_that_differed_replay_exactly():
     """The half-global globality episodes whose batched rows differed from the serial run

@@ -1,9 +1,9 @@
 """``pe-mujoco``: run the paper's pursuit and evasion laws on ideal unicycles and in MuJoCo.
 
-Sub-commands: ``list``, ``show``, ``run``, ``reproduce``, ``view``, ``sweep``, ``report``,
-``falsify``, ``bench``. Every error in
-the input (unknown scenario or key, a value out of range, a malformed file) prints one line
-``pe-mujoco: error: ...`` naming the field and the allowed values, and exits with code 2.
+Sub-commands: ``list``, ``show``, ``run``, ``replay``, ``reproduce``, ``view``, ``sweep``,
+``report``, ``falsify``, ``bench``. Every error in the input (unknown scenario or key, a value
+out of range, a malformed file) prints one line ``pe-mujoco: error: ...`` naming the field and
+the allowed values, and exits with code 2.
 """
 
 from __future__ import annotations
@@ -98,7 +98,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         # the run's own hypothesis line (below) says it, measured on the run
         warnings.filterwarnings("ignore", message="opponent's turn rate can reach")
         s = build_scenario(args.scenario, args.set, args.seed)
-    out = Path(args.out) if args.out else Path("out") / s.name
+    return _run(args, s, args.model)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from pe_mujoco.studies.falsify.outputs import scenario_toml
+    from pe_mujoco.studies.sweep.replay import find_episode
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="opponent's turn rate can reach")
+        task = find_episode(args.source, args.episode_id)
+    s = task.scenario
+    out = Path(args.out) if args.out else Path("out") / f"{s.name}-{task.episode_id}"
+    _writable_folder("--out", out)
+    (out / "scenario.toml").write_text(
+        scenario_toml(s, f"episode {task.episode_id} of sweep {s.name!r}, model {task.model}")
+    )
+    print(f"{s.name}: episode {task.episode_id}, model {task.model}, seed {task.seed}")
+    return _run(args, s, task.model, out)
+
+
+def _run(args: argparse.Namespace, s: Scenario, model: str, out: Path | None = None) -> int:
+    """``run``'s work for a resolved scenario: output options checked, then the run."""
+    out = out or (Path(args.out) if args.out else Path("out") / s.name)
     width, height = _parse_size(args.size)
     if args.fps <= 0:
         raise CliError(f"--fps={args.fps}: allowed > 0 (frames per second)")
@@ -110,10 +132,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         if path is not None:
             _writable_folder(flag, Path(path).parent)
     _writable_folder("--out", out)
-    note = long_run_line(s, args.model, out, long=args.long)
+    note = long_run_line(s, model, out, long=args.long)
     if note:
         print(f"pe-mujoco: {note}", file=sys.stderr)
-    run_to_dir(s, args.model, out, plot=args.plot, rrd=args.rrd, video=args.video,
+    run_to_dir(s, model, out, plot=args.plot, rrd=args.rrd, video=args.video,
                video_options=opts)  # fmt: skip
     return 0
 
@@ -193,6 +215,37 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def output_args(sp: argparse.ArgumentParser) -> None:
+    """The output options of ``run`` and ``replay``: figure, recording, video, long runs."""
+    sp.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper layout)")
+    sp.add_argument("--rrd", type=Path, metavar="FILE",
+                    help="write a rerun recording (.rrd); a relative FILE is taken from the "
+                    "working folder, like --out (not inside --out)")  # fmt: skip
+    sp.add_argument(
+        "--video",
+        type=Path,
+        metavar="FILE",
+        help="render an .mp4 (of the MuJoCo run if any, else the kinematic one); a relative "
+        "FILE is taken from the working folder, like --out (not inside --out)",
+    )
+    sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
+    sp.add_argument("--speed", type=float, default=None,
+                    help="video playback speed-up: 1 real time, 10 ten times faster (default: "
+                    "real time up to 20 s of video, else the smallest of 2, 5, 10, ... that "
+                    "keeps it that short)")  # fmt: skip
+    sp.add_argument(
+        "--size", default="640x480", help="video WIDTHxHEIGHT in pixels (default 640x480)"
+    )
+    sp.add_argument("--camera", default="top",
+                    help="video camera: top (tracking, top-down), chase (behind the pursuer), "
+                    "or a model camera name (default top)")  # fmt: skip
+    sp.add_argument("--long", action="store_true",
+                    help="run a run of more than 1e7 samples (1e5 s at 100 Hz), which is "
+                    "refused otherwise with what it costs (MuJoCo: estimated time and disk, "
+                    "its logs stream to DIR and Ctrl-C keeps what was computed; kinematic: "
+                    "the memory its trajectory needs)")  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="pe-mujoco",
@@ -247,34 +300,24 @@ def build_parser() -> argparse.ArgumentParser:
                     help="ideal unicycles, MuJoCo robots, or both with a comparison "
                     "(default kinematic)")  # fmt: skip
     sp.add_argument("--out", metavar="DIR", help="output folder (default out/SCENARIO)")
-    sp.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper layout)")
-    sp.add_argument("--rrd", type=Path, metavar="FILE",
-                    help="write a rerun recording (.rrd); a relative FILE is taken from the "
-                    "working folder, like --out (not inside --out)")  # fmt: skip
-    sp.add_argument(
-        "--video",
-        type=Path,
-        metavar="FILE",
-        help="render an .mp4 (of the MuJoCo run if any, else the kinematic one); a relative "
-        "FILE is taken from the working folder, like --out (not inside --out)",
-    )
-    sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
-    sp.add_argument("--speed", type=float, default=None,
-                    help="video playback speed-up: 1 real time, 10 ten times faster (default: "
-                    "real time up to 20 s of video, else the smallest of 2, 5, 10, ... that "
-                    "keeps it that short)")  # fmt: skip
-    sp.add_argument(
-        "--size", default="640x480", help="video WIDTHxHEIGHT in pixels (default 640x480)"
-    )
-    sp.add_argument("--camera", default="top",
-                    help="video camera: top (tracking, top-down), chase (behind the pursuer), "
-                    "or a model camera name (default top)")  # fmt: skip
-    sp.add_argument("--long", action="store_true",
-                    help="run a run of more than 1e7 samples (1e5 s at 100 Hz), which is "
-                    "refused otherwise with what it costs (MuJoCo: estimated time and disk, "
-                    "its logs stream to DIR and Ctrl-C keeps what was computed; kinematic: "
-                    "the memory its trajectory needs)")  # fmt: skip
+    output_args(sp)
     sp.set_defaults(func=cmd_run)
+
+    sp = sub.add_parser(
+        "replay",
+        help="run one row of a sweep's results table again, with its figure, recording, video",
+        description="Resolve the episode EPISODE_ID of a sweep (its spec TOML, or its --out "
+        "folder) and run it as the row was run: the same scenario, start, model and seed. "
+        "Writes what `run` writes, plus DIR/scenario.toml (the row as a scenario file that "
+        "`pe-mujoco run` takes).",
+        epilog="example: pe-mujoco replay experiments/studies/slip.toml 3f2a9c01 --plot "
+        "--video slip-row.mp4",
+    )
+    sp.add_argument("source", help="the sweep's spec TOML file or its --out folder")
+    sp.add_argument("episode_id", help="the row's episode_id (or a prefix of >= 6 hex digits)")
+    sp.add_argument("--out", metavar="DIR", help="output folder (default out/SWEEP-EPISODE_ID)")
+    output_args(sp)
+    sp.set_defaults(func=cmd_replay)
 
     sp = sub.add_parser(
         "reproduce",
