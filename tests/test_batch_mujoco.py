@@ -138,15 +138,6 @@ class _BatchStates(BatchHook):
             self.rows[i].append(np.concatenate([self.qpos[i], self.ctrl[i]]))
 
 
-#: Opponent parameters for the cases below (every registered kind, short periods).
-_OPPONENT = {
-    "sinusoids": {"opponent.sin_terms": [[1.0, 0.7]], "opponent.cos_terms": [[0.5, 0.3]]},
-    "tanh-los": {"opponent.switch_off_time": 1.2},
-    "constant": {"opponent.omega0": 0.8},
-    "bang-bang": {"opponent.amplitude": 1.0, "opponent.period": 1.0},
-    "random": {},
-    "knots": {"opponent.knots": [0.5, -1.0, 1.5], "opponent.knot_dt": 0.8},
-}
 _NOISY = {"mujoco.pose_noise_m": 0.02, "mujoco.heading_noise_rad": 0.02, "mujoco.latency_steps": 2}
 #: (base, law, opponent, overrides): every law in every role, every opponent, and the options
 #: that reach the controller (noise, latency, measured speed, rate limits, policies, IK scale)
@@ -197,11 +188,11 @@ def test_every_law_and_opponent_batched_is_the_serial_run_to_the_bit():
     and the wheel layer's options on) has, at every control sample, the qpos and set points
     of the serial kernel `pe-mujoco run --model mujoco` uses, to the bit; its row holds the
     serial run's status and numbers."""
-    assert {c[2] for c in _CASES} == set(OPPONENTS) == set(_OPPONENT)
+    assert {c[2] for c in _CASES} == set(OPPONENTS)
     roles = {("pursuit" if c[0].startswith("pursuit") else "evasion", c[1]) for c in _CASES}
     assert roles == {(role, kind) for kind, e in LAWS.items() for role in e.roles}
     scs = [get_scenario(base, {"capture_radius": 0.1, "t_final": 2.5, "law.kind": law,
-                               "opponent.kind": opp, **_OPPONENT[opp], **ov})
+                               "opponent.kind": opp, **OPPONENTS[opp].example, **ov})
            for base, law, opp, ov in _CASES]  # fmt: skip
     hook = _BatchStates()
     rows = run_batch([BatchEpisode(s, seed=7) for s in scs], hooks=[hook])

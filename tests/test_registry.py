@@ -11,16 +11,6 @@ from controllers.policy import Law, Strategy
 from pe_mujoco.spec.registry import LAWS, OPPONENTS
 from pe_mujoco.spec.scenarios import LAW_KINDS, OPPONENT_KINDS, get_scenario
 
-#: Parameters each opponent kind needs beyond the defaults.
-OPPONENT_PARAMS = {
-    "sinusoids": {"opponent.sin_terms": [[1.0, 0.7]], "opponent.cos_terms": [[0.5, 0.3]]},
-    "tanh-los": {"opponent.switch_off_time": 5.0},
-    "constant": {"opponent.omega0": 0.8},
-    "bang-bang": {"opponent.amplitude": 1.0, "opponent.period": 4.0},
-    "random": {},
-    "knots": {"opponent.knots": [0.5, -1.0, 1.5], "opponent.knot_dt": 2.0},
-}
-
 RNG = np.random.default_rng(0)
 T = RNG.uniform(0.0, 10.0, 40)
 RHO = RNG.uniform(0.05, 30.0, 40)
@@ -50,7 +40,8 @@ def _check_vectorised(obj, t):
 
 
 def test_kinds_come_from_the_registries():
-    assert OPPONENT_KINDS == tuple(OPPONENTS) and set(OPPONENT_PARAMS) == set(OPPONENTS)
+    assert OPPONENT_KINDS == tuple(OPPONENTS)
+    assert all(isinstance(e.example, dict) for e in OPPONENTS.values())
     assert {k for ks in LAW_KINDS.values() for k in ks} == set(LAWS)
 
 
@@ -74,7 +65,7 @@ def test_every_law_meets_the_contract(role, kind):
 
 @pytest.mark.parametrize("kind", list(OPPONENTS))
 def test_every_strategy_meets_the_contract(kind):
-    sc = get_scenario("pursuit-case1", {"opponent.kind": kind, **OPPONENT_PARAMS[kind]})
+    sc = get_scenario("pursuit-case1", {"opponent.kind": kind, **OPPONENTS[kind].example})
     st = sc.make_opponent()
     assert isinstance(st, Strategy)
     assert hash(st) == hash(sc.make_opponent()) and st == sc.make_opponent()

@@ -6,13 +6,14 @@ which roles it exists; ``OPPONENTS[kind]`` builds the opponent's strategy
 plan then tabulates it on the control grid) and lists its switch times (the kinematic
 reference integrates exactly across them). Scenario validation, the TOML kinds, the episode
 plan and the kinematic reference all read these two tables; tests/test_registry.py checks
-every entry against the contract.
+every entry against the contract, and tests/test_contract.py runs every law and opponent (with
+its ``example`` parameters) in every engine.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from controllers.baselines import HalfGlobalPursuit, PurePursuit
 from controllers.evasion import EvasionLaw
@@ -38,11 +39,14 @@ class LawKind:
 @dataclass(frozen=True)
 class OpponentKind:
     """build(scenario) -> Strategy; time_only: command(t) ignores the errors;
-    switch_times(scenario, strategy) -> times (s) where the command jumps."""
+    switch_times(scenario, strategy) -> times (s) where the command jumps; example: the
+    ``opponent.*`` overrides of a short episode (about 2 s) that exercises the strategy, its
+    switches included: what the contract tests (tests/test_contract.py) run in every engine."""
 
     build: Callable
     time_only: bool
     switch_times: Callable = lambda scenario, strategy: []
+    example: dict = field(default_factory=dict)
 
 
 def _global(s):
@@ -79,18 +83,26 @@ LAWS: dict[str, LawKind] = {
 
 OPPONENTS: dict[str, OpponentKind] = {
     "sinusoids": OpponentKind(
-        lambda s: Sinusoids(s.opponent.speed, s.opponent.sin_terms, s.opponent.cos_terms), True
+        lambda s: Sinusoids(s.opponent.speed, s.opponent.sin_terms, s.opponent.cos_terms),
+        True,
+        example={"opponent.sin_terms": [[0.6, 0.7]], "opponent.cos_terms": [[0.3, 0.3]]},
     ),
     "tanh-los": OpponentKind(
         lambda s: TanhLOS(s.opponent.speed, s.opponent.gain, s.opponent.switch_off_time),
         False,
         lambda s, st: [] if st.switch_off_time is None else [st.switch_off_time],
+        example={"opponent.switch_off_time": 1.2},
     ),
-    "constant": OpponentKind(lambda s: ConstantTurn(s.opponent.speed, s.opponent.omega0), True),
+    "constant": OpponentKind(
+        lambda s: ConstantTurn(s.opponent.speed, s.opponent.omega0),
+        True,
+        example={"opponent.omega0": 0.8},
+    ),
     "bang-bang": OpponentKind(
         lambda s: BangBang(s.opponent.speed, s.opponent.amplitude, s.opponent.period),
         True,
         _bang_bang_switches,
+        example={"opponent.amplitude": 1.0, "opponent.period": 1.0},
     ),
     "random": OpponentKind(
         lambda s: RandomSmooth(
@@ -108,6 +120,7 @@ OPPONENTS: dict[str, OpponentKind] = {
         ),  # fmt: skip
         True,
         lambda s, st: st.switch_times(s.t_final) if s.opponent.knots else [],
+        example={"opponent.knots": [0.5, -1.0, 1.5], "opponent.knot_dt": 0.8},
     ),
 }
 
