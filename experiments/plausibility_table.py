@@ -26,7 +26,10 @@ import numpy as np
 from pe_mujoco.engines.mujoco.plausibility import drive_straight, figures_of
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import robot
 from pe_mujoco.spec.scenarios import get_scenario
+
+R = robot()  # the default robot (pe_mujoco.spec.robots)
 
 THEOREM2 = {"law.epsilon": 0.5, "law.c0": 1.0, "law.c": 0.75, "law.k": 18.0,
             "law.eta": 0.5 / 6.0, "omega_max": 1.0, "t_final": 60.0,
@@ -80,7 +83,7 @@ def main(argv=None) -> None:
         over = {**THEOREM2, "mujoco.floor_friction": mu}
         print(_line(f"slip-study setting at rest, mu {mu:g}", *_run("pursuit-case2", over)),
               flush=True)  # fmt: skip
-    static = 0.5 * C.ROBOT_MASS_KG * 9.81
+    static = 0.5 * R.mass_kg * 9.81
     peak, tau = _straight([[1.0, 0.0, 0.5, 1.0, 1.0]], 0.0, 2.0)
     ref_peak, ref_tau = _straight((), 0.0, 2.0)
     print(

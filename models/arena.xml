@@ -1,7 +1,7 @@
 <!--
-  pe_arena: flat field for the pursuit/evasion study. pe_mujoco/arena.py attaches
-  models/robot.xml twice (prefixes "pursuer/" and "evader/") and adds optional low-friction
-  patches.
+  pe_arena: flat field for the pursuit/evasion study. pe_mujoco/engines/mujoco/arena.py
+  attaches the scenario's robot (models/NAME/robot.xml) twice (prefixes "pursuer/" and
+  "evader/") and adds optional low-friction patches.
 
   Units: SI (m, kg, s, rad). Angles in radians.
 

@@ -21,11 +21,14 @@ from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_confi
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig
 from pe_mujoco.spec.errors import ConfigError
+from pe_mujoco.spec.robots import robot
 from pe_mujoco.spec.scenarios import get_scenario
 
+R = robot()  # the default robot (pe_mujoco.spec.robots)
+
 G = 9.81
-STATIC = 0.5 * C.ROBOT_MASS_KG * G  # N per driven wheel
-WEIGHT = C.ROBOT_MASS_KG * G
+STATIC = 0.5 * R.mass_kg * G  # N per driven wheel
+WEIGHT = R.mass_kg * G
 
 
 def _episode(case="pursuit-case1", **over):
@@ -65,7 +68,7 @@ def test_hard_turn_on_ice_keeps_both_wheels_loaded():
     sp.set_planar_state(C.EVADER, (0.0, 30.0, 0.0))
     sp.forward()
     loads, lat = [], []
-    wl, wr = (1.2 - 0.2) / C.ROLLING_RADIUS_M, (1.2 + 0.2) / C.ROLLING_RADIUS_M
+    wl, wr = (1.2 - 0.2) / R.rolling_radius_m, (1.2 + 0.2) / R.rolling_radius_m
     for _ in range(1000):
         sp.set_wheel_command(C.PURSUER, wl, wr)
         sp.step()
@@ -92,7 +95,7 @@ def test_home_keyframe_rests_on_the_wheels():
         casters = [d.sensor(C.scoped(role, n)).data[0] for n in C.CASTER_LOAD_SENSORS]
         assert wheels == pytest.approx([STATIC, STATIC], rel=1e-3)
         assert max(casters) <= 1e-3 * WEIGHT  # the casters carry no weight
-        assert sp.axle_height_m(role) == pytest.approx(C.SETTLED_AXLE_HEIGHT_M, abs=2e-6)
+        assert sp.axle_height_m(role) == pytest.approx(R.settled_axle_height_m, abs=2e-6)
 
 
 def _straight(patches, x0, v=1.0, seconds=2.0, mu=1.0, start_at_speed=True):
@@ -141,7 +144,7 @@ def test_start_above_the_wheel_speed_limit_is_saturated_not_braked():
     assert max(abs(wl), abs(wr)) == pytest.approx(12.0)
     assert (wr - wl) / (wr + wl) == pytest.approx(0.2 * 2.0 / 1.7)  # curvature kept
     fwd, lat, wz = sp.velocity_body(C.PURSUER)
-    assert fwd == pytest.approx(0.5 * C.ROLLING_RADIUS_M * (wl + wr))
+    assert fwd == pytest.approx(0.5 * R.rolling_radius_m * (wl + wr))
     sp.step(5)
     assert np.abs(sp.wheel_torque_nm(C.PURSUER)).max() < 0.5
 

@@ -12,7 +12,10 @@ from controllers.wheels import SATURATION_POLICIES, unicycle_to_wheels
 from pe_mujoco.engines.mujoco.serial import Episode
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, WheelLayerConfig
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import robot
 from pe_mujoco.spec.scenarios import get_scenario
+
+R = robot()  # the default robot (pe_mujoco.spec.robots)
 
 
 @pytest.mark.parametrize("policy", SATURATION_POLICIES)
@@ -44,7 +47,7 @@ def test_high_gain_start_at_speed_starts_inside_the_envelope_and_captures():
     """pursuit-case2 with k = 100: the law's t = 0 turn rate needs ~250 rad/s wheels; starting
     there diverged. From the saturated command it captures, like the start from rest."""
     sc = get_scenario("pursuit-case2", {"law.k": 100.0})
-    w_max = C.WHEEL_SPEED_LIMIT_RAD_S
+    w_max = R.wheel_speed_limit_rad_s
     peak, ep = _start_wheel_speeds(sc)
     assert peak <= w_max * (1 + 1e-9)
     tr = ep.run()

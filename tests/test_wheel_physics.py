@@ -12,10 +12,14 @@ import numpy as np
 import pytest
 
 from controllers.wheels import WheelGeometry, unicycle_to_wheels
+from pe_mujoco.engines.mujoco.calibration import measure
 from pe_mujoco.engines.mujoco.serial import MujocoConfig, build_physics
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import ROBOTS, robot
 
-GEOM = WheelGeometry(C.ROLLING_RADIUS_M, C.TRACK_M)
+R = robot()  # the default robot (pe_mujoco.spec.robots)
+
+GEOM = WheelGeometry(R.rolling_radius_m, R.track_m)
 
 
 def drive(v, omega, seconds, friction=C.FLOOR_FRICTION, start_at_speed=True, settle=0.5):
@@ -66,11 +70,23 @@ def test_straight_line_stays_straight():
     assert np.mean(run["fwd"]) == pytest.approx(1.7, rel=2e-4)
 
 
+@pytest.mark.parametrize("name", ROBOTS)
+def test_robot_calibration(name):
+    """Each robot's robot.toml holds what the scene measures: the settled axle height at rest
+    (casters unloaded) and the rolling radius driving straight at 40 % of top speed."""
+    rs = robot(name)
+    c = measure(name)
+    assert c.rolling_radius_m == pytest.approx(rs.rolling_radius_m, rel=2e-4)
+    assert c.settled_axle_height_m == pytest.approx(rs.settled_axle_height_m, abs=5e-6)
+    assert rs.settled_axle_height_m < rs.rolling_radius_m < rs.wheel_radius_m
+    assert max(c.caster_load_n) <= 1e-3 * rs.mass_kg * 9.81  # the weight is on the wheels
+    assert c.wheel_load_n == pytest.approx([0.5 * rs.mass_kg * 9.81] * 2, rel=2e-3)
+
+
 def test_rolling_radius_calibration():
     run = drive(1.0, 0.0, seconds=1.0)
     measured = np.mean(run["fwd"]) / np.mean(run["wheel"])
-    assert measured == pytest.approx(C.ROLLING_RADIUS_M, abs=2e-5)
-    assert C.SETTLED_AXLE_HEIGHT_M < C.ROLLING_RADIUS_M < C.WHEEL_RADIUS_M
+    assert measured == pytest.approx(R.rolling_radius_m, abs=2e-5)
 
 
 def test_low_friction_hard_turn_slips_and_metric_reports_it():

@@ -30,9 +30,11 @@ import numpy as np
 
 from controllers.conditions import c0_star, eta_max
 from pe_mujoco.engines.kinematic import simulate_batch
-from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import robot
 from pe_mujoco.spec.scenarios import OpponentConfig, Pose, get_scenario
 from pe_mujoco.theory.guarantees import robot_envelope
+
+R = robot()  # the default robot (pe_mujoco.spec.robots)
 
 OMEGA_M = (0.1, 0.25, 0.5, 1.0, 2.0)
 EPSILON = (0.2, 0.5, 1.0)
@@ -91,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mujoco", type=int, default=6, help="MuJoCo starts on each side")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    w_max = C.WHEEL_SPEED_LIMIT_RAD_S
+    w_max = R.wheel_speed_limit_rad_s
     P, E, D, G = starts(args.grid)
     table = []
     for eps in EPSILON:

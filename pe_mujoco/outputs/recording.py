@@ -65,6 +65,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import RobotSpec
 from pe_mujoco.spec.scenarios import Scenario
 from pe_mujoco.spec.trajectory import Trajectory
 from pe_mujoco.theory.summary import bound_curves
@@ -323,10 +324,11 @@ class _Batch:
 
 
 # --- content --------------------------------------------------------------------------
-def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory) -> None:
-    """Poses, bodies, heading arrows, trails and full paths of both robots of one run."""
+def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotSpec) -> None:
+    """Poses, bodies, heading arrows, trails and full paths of both robots of one run, drawn
+    at the ``robot``'s size."""
     wireframe = key != "mujoco"
-    hx, hy, hz = C.CHASSIS_HALF_EXTENTS_M
+    hx, hy, hz = robot.chassis_half_extents_m
     t = traj.t
     for role, pose in ((C.PURSUER, traj.pursuer_pose), (C.EVADER, traj.evader_pose)):
         pose = np.asarray(pose, dtype=float)
@@ -334,7 +336,7 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory) -> None:
         base = f"world/{key}/{role}"
         rp = traj.extra.get(f"{role}_roll_pitch_rad")
         rp = np.asarray(rp, dtype=float) if rp is not None and np.shape(rp) == (len(t), 2) else None
-        z = np.full(len(t), C.SETTLED_AXLE_HEIGHT_M)
+        z = np.full(len(t), robot.settled_axle_height_m)
         translation = np.column_stack([pose[:, 0], pose[:, 1], z])
         w.columns(
             base,
@@ -343,8 +345,8 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory) -> None:
                 translation=translation, quaternion=yaw_to_quaternion_xyzw(pose[:, 2], rp)
             ),
         )
-        r = C.WHEEL_RADIUS_M
-        half_track = 0.5 * C.TRACK_M
+        r = robot.wheel_radius_m
+        half_track = 0.5 * robot.track_m
         w.static(
             base,
             rr.Boxes3D(
@@ -672,7 +674,7 @@ def record_run(
         order = _model_order(trajectories)
         panels: set[str] = set()
         for key, traj in trajectories.items():
-            _log_robots(w, key, order[key], traj)
+            _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
             panels |= _log_series(w, key, order[key], traj, scenario)
             _log_verdicts(w, key, scenario, traj)
         top = _log_bounds(w, scenario, trajectories)

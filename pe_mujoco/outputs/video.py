@@ -54,6 +54,8 @@ import numpy as np  # noqa: E402
 
 from pe_mujoco.spec import constants as C  # noqa: E402
 from pe_mujoco.spec.errors import UserError  # noqa: E402
+from pe_mujoco.spec.robots import RobotSpec  # noqa: E402
+from pe_mujoco.spec.robots import robot as default_robot  # noqa: E402
 from pe_mujoco.spec.trajectory import Trajectory  # noqa: E402
 
 CAMERAS = ("top", "chase")
@@ -243,8 +245,9 @@ class Replay:
     present, else from the commanded (v, omega) through the ideal unicycle's wheel speeds.
     """
 
-    def __init__(self, traj: Trajectory) -> None:
+    def __init__(self, traj: Trajectory, robot: RobotSpec | None = None) -> None:
         self.traj = traj
+        rs = robot or default_robot()
         t = np.asarray(traj.t, dtype=float)
         self.t = t
         self.poses = {
@@ -263,8 +266,8 @@ class Replay:
             ws = traj.extra.get(f"{role}_wheel_speed_rad_s")
             if ws is None or np.shape(ws) != (n, 2):
                 cmd = np.asarray(cmds[role], dtype=float)
-                half = 0.5 * C.TRACK_M * cmd[:, 1]
-                ws = np.column_stack([cmd[:, 0] - half, cmd[:, 0] + half]) / C.WHEEL_RADIUS_M
+                half = 0.5 * rs.track_m * cmd[:, 1]
+                ws = np.column_stack([cmd[:, 0] - half, cmd[:, 0] + half]) / rs.wheel_radius_m
             ws = np.asarray(ws, dtype=float)
             dt = np.diff(t)[:, None]
             ang = np.concatenate([np.zeros((1, 2)), np.cumsum(0.5 * dt * (ws[1:] + ws[:-1]), 0)])
@@ -400,14 +403,15 @@ class OffscreenRenderer:
         trails: list[tuple[np.ndarray, tuple[int, ...]]] = (),
         markers: list[tuple[np.ndarray, tuple[int, ...]]] = (),
         under: Callable[[np.ndarray], None] | None = None,
+        marker_length: float = 0.42,
     ) -> np.ndarray:
         """The current data as an RGB image (height, width, 3) uint8 (a reused buffer).
 
         ``trails``: polylines (k, 3) in world coordinates (m) with an RGB colour, drawn over
         the image after rendering (projected with the scene's camera; no occlusion test,
         so keep them on the floor). ``markers``: robot centres (3,) (m) with a colour, ringed
-        where the robot is drawn smaller than MARKER_MIN_PX. ``under(img)`` paints on the
-        image before the trails and markers (the floor grid).
+        where the robot (``marker_length`` m long) is drawn smaller than MARKER_MIN_PX.
+        ``under(img)`` paints on the image before the trails and markers (the floor grid).
         """
         self._gl.make_current()
         mujoco.mjv_updateScene(
@@ -425,7 +429,7 @@ class OffscreenRenderer:
         ring = MARKER_RADIUS_PX * np.stack(
             [np.cos(np.linspace(0, 2 * np.pi, 40)), np.sin(np.linspace(0, 2 * np.pi, 40))], 1
         )
-        length = 2.0 * C.CHASSIS_HALF_EXTENTS_M[0]
+        length = marker_length
         for center, rgb in markers:
             c = np.asarray(center, dtype=float)
             uv = self.project(np.stack([c, c + (length, 0, 0), c + (0, length, 0)]))
@@ -627,7 +631,8 @@ def render_frames(
     if settings.floor_grid:
         _plain_floor(model)
     info = overlay_info(scenario, traj) if info is None else info
-    replay = Replay(traj)
+    rs = sp.robot_spec
+    replay = Replay(traj, rs)
     states = replay.at(times)
     rho = np.interp(times, replay.t, np.asarray(traj.rho, dtype=float))
     t_end = float(traj.t[-1])
@@ -649,7 +654,7 @@ def render_frames(
                 a = idx.qpos
                 data.qpos[a] = st["pose"][i, 0]
                 data.qpos[a + 1] = st["pose"][i, 1]
-                data.qpos[a + 2] = C.SETTLED_AXLE_HEIGHT_M
+                data.qpos[a + 2] = rs.settled_axle_height_m
                 data.qpos[a + 3 : a + 7] = st["quat"][i]
                 data.qpos[idx.wheel_qpos] = st["wheels"][i]
             mujoco.mj_forward(model, data)
@@ -669,7 +674,7 @@ def render_frames(
                 if settings.markers:
                     markers.append((np.array([now[0], now[1], 0.1]), _role_rgb(role)))
             under = _grid_painter(r, centers, distance) if settings.floor_grid else None
-            img = r.render(trails, markers, under)
+            img = r.render(trails, markers, under, marker_length=2.0 * rs.chassis_half_extents_m[0])
             if settings.overlay or settings.floor_grid:
                 _decorate(img, r, info, float(t), t_end, float(rho[i]), centers, settings,
                           distance)  # fmt: skip

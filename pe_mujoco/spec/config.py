@@ -18,6 +18,7 @@ from typing import Any
 from controllers.wheels import SATURATION_POLICIES
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.errors import ConfigError
+from pe_mujoco.spec.robots import DEFAULT_ROBOT, ROBOTS, RobotSpec, robot
 
 
 @dataclass(frozen=True)
@@ -56,17 +57,18 @@ class MujocoConfig:
         low_friction_patches: floor patches, each a FrictionPatch or a mapping/sequence
             (center_x, center_y, half_x, half_y, friction).
         wheel_speed_limit_rad_s: wheel speed limit (rad/s): actuator ctrlrange and the wheel
-            layer's saturation bound (25 rad/s = 2.5 m/s).
-        torque_limit_nm: motor torque limit (N m), actuator forcerange.
-        motor_kv: velocity servo gain (N m s/rad).
+            layer's saturation bound; not given (None): the robot's own (its motors'
+            ctrlrange; the Jackal class: 25 rad/s = 2.5 m/s).
+        torque_limit_nm: motor torque limit (N m), actuator forcerange; None: the robot's.
+        motor_kv: velocity servo gain (N m s/rad); None: the robot's.
         saturation_policy: "clip", "scale" or "steer-first" (controllers.wheels).
         max_linear_acceleration, max_linear_jerk: limits on v (m/s^2, m/s^3); None = off.
         max_angular_acceleration, max_angular_jerk: limits on omega (rad/s^2, rad/s^3).
         ik_radius_scale, ik_track_scale: controller's nominal wheel radius / track as a
             multiple of the model's calibrated rolling radius / geometric track
             (calibration error studies; 1.0 = exact).
-        calibrated_radius: True: the IK radius is the calibrated rolling radius
-            (constants.ROLLING_RADIUS_M); False: the nominal 0.1 m.
+        calibrated_radius: True: the IK radius is the robot's calibrated rolling radius
+            (its robot.toml); False: its geometric wheel radius.
         start_at_speed: True: robots start rolling at their t=0 command (the paper's
             unicycles start at speed); False: at rest.
         pass_through: True: the robots' chassis do not collide with each other (laws can be
@@ -95,9 +97,9 @@ class MujocoConfig:
     control_rate_hz: float = 100.0
     floor_friction: float = C.FLOOR_FRICTION
     low_friction_patches: tuple[FrictionPatch, ...] = ()
-    wheel_speed_limit_rad_s: float = C.WHEEL_SPEED_LIMIT_RAD_S
-    torque_limit_nm: float = C.MOTOR_TORQUE_LIMIT_NM
-    motor_kv: float = C.MOTOR_KV
+    wheel_speed_limit_rad_s: float | None = None
+    torque_limit_nm: float | None = None
+    motor_kv: float | None = None
     saturation_policy: str = "scale"
     max_linear_acceleration: float | None = None
     max_linear_jerk: float | None = None
@@ -116,11 +118,19 @@ class MujocoConfig:
     latency_steps: int = 0
     pose_noise_m: float = 0.0
     heading_noise_rad: float = 0.0
+    #: the robot (a folder of models/, pe_mujoco.spec.robots), both robots of the scene
+    robot: str = DEFAULT_ROBOT
 
     def __post_init__(self) -> None:
         def check(name, ok, allowed):
             if not ok:
                 raise ConfigError(f"mujoco.{name}={getattr(self, name)!r}: allowed {allowed}")
+
+        check("robot", isinstance(self.robot, str) and self.robot in ROBOTS,
+              f"one of {', '.join(ROBOTS)} (folders of models/)")  # fmt: skip
+        for name, value in self._robot_defaults().items():  # not given: the robot's own
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
 
         check("control_rate_hz", self.control_rate_hz > 0, "> 0 (Hz)")
         check("floor_friction", self.floor_friction >= 0, ">= 0")
@@ -209,14 +219,34 @@ class MujocoConfig:
             )
         return n
 
+    @property
+    def robot_spec(self) -> RobotSpec:
+        """The robot's numbers (radius, track, mass, limits, calibration)."""
+        return robot(self.robot)
+
+    def _robot_defaults(self) -> dict[str, float]:
+        r = robot(self.robot)
+        return {
+            "wheel_speed_limit_rad_s": r.wheel_speed_limit_rad_s,
+            "torque_limit_nm": r.torque_limit_nm,
+            "motor_kv": r.motor_kv,
+        }
+
+    def defaults(self) -> dict[str, Any]:
+        """Each field's default for this config's robot (the motor options default to the
+        robot's own): what :meth:`overrides` and episode ids leave out."""
+        out = {f.name: f.default for f in dataclasses.fields(self)}
+        out.update(self._robot_defaults())
+        return out
+
     def overrides(self) -> dict[str, Any]:
         """The fields that differ from the defaults, as a ``[mujoco]`` table would give them
         (patches as dicts): what ``Scenario.to_dict`` shows and sweep ids hash."""
         out = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if v != f.default:
-                out[f.name] = v
+        for name, default in self.defaults().items():
+            v = getattr(self, name)
+            if v != default:
+                out[name] = v
         if self.low_friction_patches:
             out["low_friction_patches"] = [dataclasses.asdict(p) for p in self.low_friction_patches]
         return out

@@ -1,11 +1,13 @@
-"""MJCF names and model numbers of pe-mujoco, in one place.
+"""MJCF names of pe-mujoco, in one place, and the bounds of the scene's options.
 
-Every name that Python code looks up in models/robot.xml or models/arena.xml is defined here.
-Names inside an attached robot are prefixed by dm_control.mjcf with the attachment's model
-name: ``"pursuer/left_wheel"``; :func:`scoped` builds those full names.
+Every name that Python code looks up in a robot's models/NAME/robot.xml or in
+models/arena.xml is defined here (every robot uses the same names; tests/test_models.py checks
+each). Names inside an attached robot are prefixed by dm_control.mjcf with the attachment's
+model name: ``"pursuer/left_wheel"``; :func:`scoped` builds those full names. A robot's own
+numbers (radius, track, mass, limits, calibration) are read from its files by
+:mod:`pe_mujoco.spec.robots`.
 
-Units: SI (m, kg, s, rad, N m). The geometric numbers repeat models/robot.xml and are checked
-against the compiled model by tests/test_models.py.
+Units: SI (m, kg, s, rad, N m).
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ from __future__ import annotations
 from pathlib import Path
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-ROBOT_XML = MODELS_DIR / "robot.xml"
 ARENA_XML = MODELS_DIR / "arena.xml"
 
 # --- robot roles (attachment prefixes) and colours (the paper's: pursuer blue, evader red)
@@ -23,7 +24,7 @@ ROLES = (PURSUER, EVADER)
 #: RGBA of each robot's body paint; blue and red of the paper's figures (myblue, myred).
 ROLE_RGBA = {PURSUER: (0.0, 0.32, 0.7, 1.0), EVADER: (0.7, 0.1, 0.16, 1.0)}
 
-# --- names inside models/robot.xml (unprefixed)
+# --- names inside every robot's models/NAME/robot.xml (unprefixed)
 CHASSIS_BODY = "chassis"
 REFERENCE_SITE = "reference"  # axle midpoint: the unicycle point
 CHASSIS_GEOM = "chassis_collision"
@@ -67,16 +68,10 @@ FLOOR_TILE_PREFIX = "floor_tile_"  # floor collision boxes around patches (arena
 HOME_KEY = "home"  # the scene's keyframe: both robots at rest at their ride height
 PATCH_MATERIAL = "low_friction"
 
-# --- collision bitmasks (see models/robot.xml, models/arena.xml)
+# --- collision bitmasks (see the robots' robot.xml, models/arena.xml)
 CHASSIS_CONAFFINITY_PASS_THROUGH = 1
 
-# --- model numbers (must match models/robot.xml; tests check them)
-WHEEL_RADIUS_M = 0.1
-TRACK_M = 0.4
-ROBOT_MASS_KG = 17.0
-WHEEL_SPEED_LIMIT_RAD_S = 25.0  # actuator ctrlrange
-MOTOR_TORQUE_LIMIT_NM = 10.0  # actuator forcerange
-MOTOR_KV = 25.0  # N m s / rad
+# --- bounds of the motor options, the physics step and the floor (robots: spec.robots)
 #: Upper bounds of the motor options (MujocoConfig validates them; models/README.md): 4 times
 #: the nominal wheel speed limit (10 m/s), 10 times the torque limit (12 times what a tyre
 #: transmits at mu = 1), 40 times the servo gain.
@@ -85,19 +80,8 @@ MAX_TORQUE_NM = 100.0
 MAX_MOTOR_KV = 1000.0
 TIMESTEP_S = 0.002
 FLOOR_FRICTION = 1.0
-#: Settled axle height (m) under the robot's own weight at the default contact solref.
-#: The wheel's rolling radius lies between this and WHEEL_RADIUS_M; see models/README.md.
-#: Measured by tests/test_wheel_physics.py::test_rolling_radius_calibration.
-ROLLING_RADIUS_M = 0.099718
-#: Chassis half extents (m) and the centre distance (m) below which two chassis may touch.
-CHASSIS_HALF_EXTENTS_M = (0.21, 0.155, 0.09)
-CONTACT_DISTANCE_M = 2.0 * (0.21**2 + 0.155**2) ** 0.5
 
 
 def scoped(role: str, name: str) -> str:
     """Full MJCF name of element ``name`` of the robot attached as ``role``."""
     return f"{role}/{name}"
-
-
-#: Axle height (m) of a robot at rest on the floor (sinkage of the stiff wheel contact).
-SETTLED_AXLE_HEIGHT_M = 0.099431

@@ -338,14 +338,19 @@ _TOP_FLOATS = ("omega_max", "t_final", "capture_radius", "rho_min", "sample_dt")
 def non_default(x: Any) -> Any:
     """``x`` as nested plain data without any field equal to its default, at every depth
     (a dataclass field whose value equals its ``default`` or ``default_factory()`` is left
-    out; a field without a default is always kept). What an episode's identity hashes: a new
-    field with a default, or a value written out that equals the default, leaves every id as
-    it was (pe_mujoco.studies.sweep.resolution)."""
+    out; a field without a default is always kept; a dataclass with a ``defaults()`` method
+    gives its own, as MujocoConfig does for the robot's motor limits). What an episode's
+    identity hashes: a new field with a default, or a value written out that equals the
+    default, leaves every id as it was (pe_mujoco.studies.sweep.resolution)."""
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        own = x.defaults() if hasattr(x, "defaults") else {}  # e.g. the robot's motor limits
         out = {}
         for f in dataclasses.fields(x):
             v = getattr(x, f.name)
-            if f.default is not dataclasses.MISSING:
+            if f.name in own:
+                if v == own[f.name]:
+                    continue
+            elif f.default is not dataclasses.MISSING:
                 if v == f.default:
                     continue
             elif f.default_factory is not dataclasses.MISSING and v == f.default_factory():

@@ -132,20 +132,16 @@ class Envelope:
         }
 
 
-def _mujoco_option(scenario: Scenario, name: str, default):
-    return getattr(scenario.mujoco, name, default)
-
-
 def robot_envelope(scenario: Scenario) -> Envelope:
-    """The envelope of the scenario's robots (its ``mujoco`` options, else the defaults)."""
+    """The envelope of the scenario's robots: its ``mujoco`` options (limits, floor friction)
+    and its robot's wheel radius and track (pe_mujoco.spec.robots)."""
+    cfg = scenario.mujoco
     return Envelope(
-        wheel_speed_limit=float(
-            _mujoco_option(scenario, "wheel_speed_limit_rad_s", C.WHEEL_SPEED_LIMIT_RAD_S)
-        ),
-        radius=C.WHEEL_RADIUS_M,
-        track=C.TRACK_M,
-        torque_limit=float(_mujoco_option(scenario, "torque_limit_nm", C.MOTOR_TORQUE_LIMIT_NM)),
-        friction=float(_mujoco_option(scenario, "floor_friction", C.FLOOR_FRICTION)),
+        wheel_speed_limit=float(cfg.wheel_speed_limit_rad_s),
+        radius=cfg.robot_spec.wheel_radius_m,
+        track=cfg.robot_spec.track_m,
+        torque_limit=float(cfg.torque_limit_nm),
+        friction=float(cfg.floor_friction),
     )
 
 

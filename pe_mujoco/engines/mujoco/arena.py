@@ -26,6 +26,8 @@ from dm_control import composer
 from pe_mujoco.engines.mujoco.robot import DiffDriveRobot
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import FrictionPatch  # noqa: F401 - re-exported: arena.FrictionPatch
+from pe_mujoco.spec.robots import DEFAULT_ROBOT
+from pe_mujoco.spec.robots import robot as robot_spec
 
 #: Half thickness (m) of the patch and floor-tile boxes; their top is the floor plane z = 0.
 TILE_HALF_THICKNESS_M = 0.05
@@ -142,8 +144,11 @@ def build_scene(
     torque_limit_nm: float | None = None,
     wheel_speed_limit_rad_s: float | None = None,
     history_samples: int = 1,
+    robot: str = DEFAULT_ROBOT,
 ):
     """Arena with both robots attached as free bodies; returns (arena, {role: robot}).
+
+    ``robot``: which robot both roles are (a folder of models/, pe_mujoco.spec.robots).
 
     ``history_samples``: how many past physics steps the plausibility sensors keep in
     MuJoCo's sensor history (``nsample``); the episode loops set it to the physics steps per
@@ -153,19 +158,19 @@ def build_scene(
     ``pass_through`` removes chassis-chassis contact between the robots (they still touch
     the floor), so a law can be followed below the contact distance. ``motor_kv`` (N m s/rad),
     ``torque_limit_nm`` (N m) and ``wheel_speed_limit_rad_s`` (rad/s) override the actuator
-    gain, forcerange and ctrlrange of both robots (None keeps models/robot.xml's).
+    gain, forcerange and ctrlrange of both robots (None keeps the robot's robot.xml's).
     """
     arena = PursuitEvasionArena(floor_friction=floor_friction, patches=tuple(patches))
     robots = {}
     for role in C.ROLES:
-        robot = DiffDriveRobot(role=role)
+        entity = DiffDriveRobot(role=role, robot=robot)
         if pass_through:
-            robot.chassis_geom.conaffinity = C.CHASSIS_CONAFFINITY_PASS_THROUGH
+            entity.chassis_geom.conaffinity = C.CHASSIS_CONAFFINITY_PASS_THROUGH
         for name in C.PLAUSIBILITY_SENSORS:
-            sensor = robot.mjcf_model.find("sensor", name)
+            sensor = entity.mjcf_model.find("sensor", name)
             sensor.nsample = int(history_samples)
             sensor.interp = "zoh"
-        for act in robot.actuators:
+        for act in entity.actuators:
             if motor_kv is not None:
                 act.kv = float(motor_kv)
             if torque_limit_nm is not None:
@@ -173,18 +178,20 @@ def build_scene(
             if wheel_speed_limit_rad_s is not None:
                 w = float(wheel_speed_limit_rad_s)
                 act.ctrlrange = (-w, w)
-        arena.add_free_entity(robot)
-        robots[role] = robot
-    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=home_qpos())
+        arena.add_free_entity(entity)
+        robots[role] = entity
+    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=home_qpos(robot))
     return arena, robots
 
 
-def home_qpos() -> list[float]:
+def home_qpos(robot: str = DEFAULT_ROBOT) -> list[float]:
     """qpos of the scene's ``home`` keyframe (attachment order: pursuer, then evader; per
-    robot the freejoint (x, y, z, qw, qx, qy, qz), then the suspension and wheel joints)."""
+    robot the freejoint (x, y, z, qw, qx, qy, qz), then the suspension and wheel joints),
+    at the ``robot``'s settled axle height."""
+    z = robot_spec(robot).settled_axle_height_m
     q = []
     for role in C.ROLES:
         x, y, yaw = HOME_POSES[role]
-        q += [x, y, C.SETTLED_AXLE_HEIGHT_M, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        q += [x, y, z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         q += [0.0] * (2 * len(C.WHEEL_JOINTS))  # suspension at equilibrium, wheel angles 0
     return q

@@ -98,9 +98,11 @@ class BatchEpisode:
 
 
 def model_key(config: MujocoConfig) -> tuple:
-    """Episodes with equal keys share one compiled model (and one Batch)."""
+    """Episodes with equal keys share one compiled model (and one Batch): the fields that
+    change the compiled model (the robot, pass-through, the patches' geometry, the sensor
+    history length); every other option is given per simulation (:func:`_expand_model_fields`)."""
     patches = tuple((p.center_xy, p.half_size_xy) for p in config.low_friction_patches)
-    return (bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
+    return (config.robot, bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
 
 
 def _controller(plan, robots: dict, ctrl_row: np.ndarray) -> Controller:

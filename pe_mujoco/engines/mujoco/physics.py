@@ -24,6 +24,8 @@ import numpy as np
 
 from controllers.wheels import saturate_wheels
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import RobotSpec
+from pe_mujoco.spec.robots import robot as default_robot
 
 
 def planar_start(
@@ -33,14 +35,15 @@ def planar_start(
     *,
     w_max: float,
     policy: str = "scale",
-    rolling_radius: float = C.ROLLING_RADIUS_M,
-    track: float = C.TRACK_M,
+    robot: RobotSpec | None = None,
+    rolling_radius: float | None = None,
+    track: float | None = None,
     axle_height: float | None = None,
 ) -> tuple[list[float], list[float], tuple[float, float]]:
     """The start state of one robot, the rule both episode loops use.
 
-    Pose (x m, y m, yaw rad), upright at the static ride height (``axle_height``, default
-    constants.SETTLED_AXLE_HEIGHT_M: suspension at its preloaded equilibrium), rolling at
+    Pose (x m, y m, yaw rad), upright at the static ride height (``axle_height``, default the
+    ``robot``'s settled axle height: suspension at its preloaded equilibrium), rolling at
     (v m/s, omega rad/s). The rolling wheel speeds (v -+ omega b/2)/r are first brought
     within the wheel-speed limit ``w_max`` (rad/s) by the wheel layer's saturation
     ``policy`` (controllers.wheels.saturate_wheels), and the body moves at the speed those
@@ -50,8 +53,11 @@ def planar_start(
     Returns (freejoint qpos (x, y, z, qw, qx, qy, qz), freejoint qvel (vx, vy, vz world;
     wx, wy, wz body), (w_left, w_right) rad/s).
     """
+    rs = robot or default_robot()
+    rolling_radius = rs.rolling_radius_m if rolling_radius is None else rolling_radius
+    track = rs.track_m if track is None else track
     x, y, yaw = (float(p) for p in pose)
-    z = C.SETTLED_AXLE_HEIGHT_M if axle_height is None else float(axle_height)
+    z = rs.settled_axle_height_m if axle_height is None else float(axle_height)
     half = 0.5 * track * omega
     wl, wr = (v - half) / rolling_radius, (v + half) / rolling_radius
     if math.isfinite(wl) and math.isfinite(wr):  # a NaN start is left to diverge visibly
@@ -124,9 +130,13 @@ class ScenePhysics:
             a dm_control Physics built by :func:`pe_mujoco.engines.mujoco.arena.build_scene`).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, data: mujoco.MjData, robot: RobotSpec | None = None
+    ) -> None:
         self.model = model
         self.data = data
+        #: the scene's robot (both roles): its rolling radius, track and ride height
+        self.robot_spec = robot or default_robot()
         self.robots = {role: _RobotIndex(model, role) for role in C.ROLES}
         self.pursuer = self.robots[C.PURSUER]
         self.evader = self.robots[C.EVADER]
@@ -234,8 +244,8 @@ class ScenePhysics:
         pose,
         v: float = 0.0,
         omega: float = 0.0,
-        rolling_radius: float = C.ROLLING_RADIUS_M,
-        track: float = C.TRACK_M,
+        rolling_radius: float | None = None,
+        track: float | None = None,
         axle_height: float | None = None,
         policy: str = "scale",
     ) -> None:
@@ -249,7 +259,8 @@ class ScenePhysics:
         r = self.robots[role]
         qpos, qvel, (wl, wr) = planar_start(
             pose, v, omega, w_max=self.wheel_speed_limit_rad_s(role), policy=policy,
-            rolling_radius=rolling_radius, track=track, axle_height=axle_height,
+            robot=self.robot_spec, rolling_radius=rolling_radius, track=track,
+            axle_height=axle_height,
         )  # fmt: skip
         q, qv = self._qpos, self._qvel
         q[r.qpos : r.qpos + 7] = qpos

@@ -4,7 +4,7 @@ A MuJoCo run is evidence only where its contact is plausible: a driven wheel tha
 floor, a normal force many times the static load, a caster carrying the robot or a contact
 that pumps energy in are artefacts of the contact model, and no MuJoCo warning fires for any
 of them. :class:`PlausibilityMonitor` measures them from the plausibility sensors of
-models/robot.xml, one sample per physics step, without stepping one physics step at a time:
+the robot's robot.xml, one sample per physics step, without stepping one physics step at a time:
 
 * per robot, per physics step: the normal load of each driven wheel and of each caster
   (``touch`` sensors, N), and the world-frame linear and angular velocity of each wheel
@@ -181,7 +181,7 @@ class _Layout:
         def sensor(role, name):
             i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, C.scoped(role, name))
             if i < 0:
-                raise KeyError(f"no sensor {C.scoped(role, name)!r} (models/robot.xml)")
+                raise KeyError(f"no sensor {C.scoped(role, name)!r} (the robot's robot.xml)")
             return i
 
         first = sensor(C.PURSUER, C.WHEEL_LOAD_SENSORS[0])
@@ -469,7 +469,7 @@ def drive_straight(sp, v: float, seconds: float, role: str = C.PURSUER):
     driven
     wheels' normal loads (N, one column per wheel) and the largest |wheel torque| (N m).
     The probe of the patch and start-state checks (tests, ``experiments/plausibility_table``)."""
-    w = v / C.ROLLING_RADIUS_M
+    w = v / sp.robot_spec.rolling_radius_m
     loads, tau = [], []
     for _ in range(int(seconds / sp.timestep)):
         sp.set_wheel_command(role, w, w)

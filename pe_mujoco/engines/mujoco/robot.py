@@ -1,7 +1,8 @@
 """The differential-drive robot as a dm_control composer entity.
 
-:class:`DiffDriveRobot` loads models/robot.xml once per role ("pursuer" or "evader") and
-paints it in the role's colour; the arena attaches two of them. Its accessors read a
+:class:`DiffDriveRobot` loads a robot's MJCF (models/NAME/robot.xml, pe_mujoco.spec.robots)
+once per role ("pursuer" or "evader") and paints it in the role's colour; the arena attaches
+two of them. Its accessors read a
 dm_control ``Physics`` (composer's) by the robot's own MJCF elements:
 
 - :meth:`pose_world`: planar pose (x m, y m, yaw rad) of the axle midpoint in the world
@@ -21,6 +22,8 @@ import numpy as np
 from dm_control import composer, mjcf
 
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import DEFAULT_ROBOT
+from pe_mujoco.spec.robots import robot as robot_spec
 
 
 def yaw_from_quat(quat) -> float:
@@ -38,13 +41,13 @@ def roll_pitch_from_quat(quat) -> tuple[float, float]:
 
 
 class DiffDriveRobot(composer.Entity):
-    """One differential-drive robot (models/robot.xml) attached as ``role``."""
+    """One differential-drive robot (models/NAME/robot.xml) attached as ``role``."""
 
-    def _build(self, role: str = C.PURSUER, rgba=None):
+    def _build(self, role: str = C.PURSUER, rgba=None, robot: str = DEFAULT_ROBOT):
         if role not in C.ROLES:
             raise ValueError(f"role must be one of {C.ROLES}, got {role!r}")
         self._role = role
-        self._mjcf_root = mjcf.from_path(str(C.ROBOT_XML))
+        self._mjcf_root = mjcf.from_path(str(robot_spec(robot).mjcf))
         self._mjcf_root.model = role  # attachment prefix: "pursuer/..."
         # robot.xml's own ``home`` key is for the file alone (no freejoint); the scene has
         # one ``home`` key for both robots (pe_mujoco.engines.mujoco.arena.home_qpos).

@@ -205,7 +205,9 @@ class _PursuitEvasionTask(composer.Task):
         """The ScenePhysics of ``physics`` (rebuilt when composer recompiled the model)."""
         sp = self._sp
         if sp is None or sp.model is not physics.model.ptr or sp.data is not physics.data.ptr:
-            sp = self._sp = ScenePhysics(physics.model.ptr, physics.data.ptr)
+            sp = self._sp = ScenePhysics(
+                physics.model.ptr, physics.data.ptr, self._config.robot_spec
+            )
             a, o = sp.robots[self.agent_role], sp.robots[self.opponent_role]
             self._ctrl_cols = [*a.actuators.tolist(), *o.actuators.tolist()]
         return sp

@@ -25,8 +25,8 @@ from controllers.wheels import (
     unicycle_to_wheels,
     wheels_to_unicycle,
 )
-from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig
+from pe_mujoco.spec.robots import robot
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,8 @@ class WheelLayerConfig:
 
     Attributes:
         control_dt: control period (s), > 0.
-        radius: nominal wheel radius the IK uses (m); the calibrated rolling radius by
-            default.
+        radius: nominal wheel radius the IK uses (m); the default robot's calibrated rolling
+            radius by default (:func:`wheel_layer_config` gives a scenario's robot's).
         track: nominal track the IK uses (m).
         w_max: wheel speed limit (rad/s); None = no limit in the controller (the actuator's
             ctrlrange still clamps).
@@ -52,9 +52,9 @@ class WheelLayerConfig:
     """
 
     control_dt: float = 0.01
-    radius: float = C.ROLLING_RADIUS_M
-    track: float = C.TRACK_M
-    w_max: float | None = C.WHEEL_SPEED_LIMIT_RAD_S
+    radius: float = robot().rolling_radius_m
+    track: float = robot().track_m
+    w_max: float | None = robot().wheel_speed_limit_rad_s
     policy: str = "scale"
     linear: AxisLimits | None = None
     angular: AxisLimits | None = None
@@ -125,7 +125,8 @@ class WheelLayer:
 def wheel_layer_config(cfg: MujocoConfig) -> WheelLayerConfig:
     """The wheel layer of a robot configured by ``[mujoco]`` (IK radius and track with their
     calibration scales, wheel-speed limit in rad/s, rate limits, saturation policy)."""
-    radius = C.ROLLING_RADIUS_M if cfg.calibrated_radius else C.WHEEL_RADIUS_M
+    rs = cfg.robot_spec
+    radius = rs.rolling_radius_m if cfg.calibrated_radius else rs.wheel_radius_m
     lin = None
     if cfg.max_linear_acceleration is not None or cfg.max_linear_jerk is not None:
         lin = AxisLimits(max_acceleration=cfg.max_linear_acceleration, max_jerk=cfg.max_linear_jerk)
@@ -137,7 +138,7 @@ def wheel_layer_config(cfg: MujocoConfig) -> WheelLayerConfig:
     return WheelLayerConfig(
         control_dt=cfg.control_dt,
         radius=radius * cfg.ik_radius_scale,
-        track=C.TRACK_M * cfg.ik_track_scale,
+        track=rs.track_m * cfg.ik_track_scale,
         w_max=cfg.wheel_speed_limit_rad_s,
         policy=cfg.saturation_policy,
         linear=lin,

@@ -41,6 +41,7 @@ import math
 import mujoco
 import numpy as np
 
+from pe_mujoco.engines.mujoco.episode.rules import CONTACT_MARGIN_M
 from pe_mujoco.engines.mujoco.physics import planar_start
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
@@ -55,7 +56,8 @@ class EpisodePlan:
     Attributes: scenario (the capture radius in effect), config, seed, timestep;
     capture_radius and breach_level (m; breach_level -1 when there is none); control_dt (s),
     nsub (physics steps per control step), last_step, n_samples; role, is_pursuit,
-    agent_role, opponent_role; stop_on_contact (and not pass-through), latency_steps,
+    agent_role, opponent_role; stop_on_contact (and not pass-through), contact_range (m: below
+    it a chassis contact is looked for), latency_steps,
     measured_opponent_speed; agent and opponent (the law and strategy objects),
     agent_command and opponent_command (their ``command_scalar`` where it exists);
     has_open_loop and has_noise (bools), open_loop ((n_samples, 2) opponent (v, omega) or
@@ -82,6 +84,7 @@ class EpisodePlan:
         self.agent_role = C.PURSUER if self.is_pursuit else C.EVADER
         self.opponent_role = C.EVADER if self.is_pursuit else C.PURSUER
         self.stop_on_contact = cfg.stop_on_contact and not cfg.pass_through
+        self.contact_range = cfg.robot_spec.contact_distance_m + CONTACT_MARGIN_M  # m
         self.latency_steps = cfg.latency_steps
         self.measured_opponent_speed = cfg.measured_opponent_speed
         self.agent, self.opponent = agent, opponent = sc.make_agent(), sc.make_opponent()
@@ -222,6 +225,7 @@ def write_start(qpos, qvel, ctrl, robots: dict, plans: list[EpisodePlan]) -> Non
             qp, qv, (wl, wr) = planar_start(
                 getattr(p.scenario, role).as_tuple(), v0, w0,
                 w_max=p.config.wheel_speed_limit_rad_s, policy=p.config.saturation_policy,
+                robot=p.config.robot_spec,
             )  # fmt: skip
             q, v, c = qpos[row], qvel[row], ctrl[row]
             q[rob.qpos : rob.qpos + 7] = qp

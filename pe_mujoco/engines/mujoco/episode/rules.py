@@ -24,8 +24,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from pe_mujoco.spec import constants as C
-
 CAPTURED = "captured"
 SAFETY_BREACH = "safety_breach"
 CONTACT = "contact"
@@ -42,9 +40,10 @@ _W = mujoco.mjtWarning
 DIVERGENCE_WARNINGS = tuple(
     int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC, _W.mjWARN_BADCTRL)
 )
-#: Chassis contact is only looked for below this range (m): the chassis boxes' diagonal
-#: plus a margin; above it the two boxes cannot touch.
-CONTACT_RANGE_M = C.CONTACT_DISTANCE_M + 0.05
+#: Chassis contact is only looked for below the robot's contact distance (the chassis boxes'
+#: diagonal, RobotSpec.contact_distance_m) plus this margin (m): above it the boxes cannot
+#: touch. The plan holds the sum (EpisodePlan.contact_range).
+CONTACT_MARGIN_M = 0.05
 
 
 def end_status(plan, k: int, rho: float, diverged: bool, touching) -> str | None:
@@ -55,7 +54,7 @@ def end_status(plan, k: int, rho: float, diverged: bool, touching) -> str | None
         k: control sample index; rho: the true range (m) at it.
         diverged: :func:`diverged` of the state at sample k.
         touching: a callable returning True when the chassis touch (called only when
-            contact can end the run and rho is below CONTACT_RANGE_M).
+            contact can end the run and rho is below the plan's contact_range).
     """
     if diverged:
         return DIVERGED
@@ -63,7 +62,7 @@ def end_status(plan, k: int, rho: float, diverged: bool, touching) -> str | None
         return CAPTURED
     if rho <= plan.breach_level:
         return SAFETY_BREACH
-    if plan.stop_on_contact and rho < CONTACT_RANGE_M and touching():
+    if plan.stop_on_contact and rho < plan.contact_range and touching():
         return CONTACT
     if k >= plan.last_step:
         return TIME_LIMIT

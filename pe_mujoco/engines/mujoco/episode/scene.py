@@ -19,6 +19,7 @@ def scene_for(config: MujocoConfig):
         torque_limit_nm=config.torque_limit_nm,
         wheel_speed_limit_rad_s=config.wheel_speed_limit_rad_s,
         history_samples=config.substeps(),  # plausibility sensors see every physics step
+        robot=config.robot,
     )
 
 
@@ -26,4 +27,4 @@ def build_physics(config: MujocoConfig) -> tuple[mjcf.Physics, ScenePhysics]:
     """Compile the scene of ``config``; returns (dm_control Physics, ScenePhysics)."""
     arena, _ = scene_for(config)
     physics = mjcf.Physics.from_mjcf_model(arena.mjcf_model)
-    return physics, ScenePhysics(physics.model.ptr, physics.data.ptr)
+    return physics, ScenePhysics(physics.model.ptr, physics.data.ptr, config.robot_spec)
