@@ -24,11 +24,45 @@ from scipy.integrate import solve_ivp
 
 from controllers.angles import wrap_to_pi
 from pe_mujoco.spec.registry import OPPONENTS
-from pe_mujoco.spec.scenarios import Scenario
+from pe_mujoco.spec.scenarios import Scenario, ScenarioError
 from pe_mujoco.spec.trajectory import Trajectory
 
 RTOL = 1e-10
 ATOL = 1e-10
+#: The exact integrator's progress guard: past STALL_MIN_EVALS evaluations of the closed loop
+#: in one segment, more than STALL_EVALS_PER_S per simulated second means it makes no
+#: progress. The paper's cases take 14-29 evaluations per simulated second (1,400-2,900 in
+#: all); a loop that switches on its own state (an opponent turning at omega_M sign(sin
+#: delta)) chatters on the switching surface with steps of 1e-9 s and would never end.
+STALL_MIN_EVALS = 20_000
+STALL_EVALS_PER_S = 100_000
+
+
+class IntegrationStalled(ScenarioError):
+    """The exact integrator stopped making progress (chattering on a state switch)."""
+
+
+class _ProgressGuard:
+    """Counts the closed loop's evaluations in a segment and stops a stalled one."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.start(0.0)
+
+    def start(self, t0: float) -> None:
+        self.t0, self.n = t0, 0
+
+    def __call__(self, t: float) -> None:
+        self.n += 1
+        if self.n > STALL_MIN_EVALS and self.n > STALL_EVALS_PER_S * max(t - self.t0, 1e-300):
+            raise IntegrationStalled(
+                f"{self.name}: the kinematic integrator makes no progress near t = {t:.6g} s "
+                f"({self.n:,} evaluations of the closed loop for {t - self.t0:.3g} s): the loop "
+                "switches on its own state there (chattering, e.g. an opponent whose turn rate "
+                "is the sign of an error), which no ODE step crosses; give the switch a smooth "
+                "form (tanh(x / width)) or run the MuJoCo model, whose fixed step has no such "
+                "limit"
+            )
 
 
 def _initial_state(pursuer_pose, evader_pose):
@@ -87,6 +121,8 @@ def simulate(scenario: Scenario) -> Trajectory:
     """Integrate the ideal closed loop of ``scenario`` until capture, breach or t_final.
 
     Returns a Trajectory sampled every ``scenario.sample_dt`` s, plus the exact end point.
+    Raises :class:`IntegrationStalled` (a ScenarioError: one line) when the loop switches on
+    its own state and the integrator stops making progress (see ``STALL_EVALS_PER_S``).
     """
     y0, off_d, off_g = _initial_state(scenario.pursuer.as_tuple(), scenario.evader.as_tuple())
     f = _ClosedLoop(scenario, float(off_d), float(off_g))
@@ -109,10 +145,18 @@ def simulate(scenario: Scenario) -> Trajectory:
     # Integrate piecewise between the strategy's switching times so no step straddles one.
     edges = [0.0, *scenario.breakpoints(), scenario.t_final]
     sols, y, status, t_end = [], y0, "time_limit", scenario.t_final
+    guard = _ProgressGuard(scenario.name)
+
+    def rhs(t, y):
+        guard(t)
+        return f(t, y)
+
     for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
+        guard.start(t0)
         sol = solve_ivp(
-            f, (t0, t1), y, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True, events=events
-        )
+            rhs, (t0, t1), y, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True,
+            events=events,
+        )  # fmt: skip
         if sol.status == -1:
             raise RuntimeError(
                 f"{scenario.name}: integration failed at t={sol.t[-1]:.6g}: {sol.message}"
