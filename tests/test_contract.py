@@ -1,10 +1,12 @@
 """One contract, generated from the registries: every registered law (in each of its roles)
-against every registered opponent (with its ``example`` parameters) runs in every engine (the
-kinematic reference, the serial and batched MuJoCo kernels, the composer task, a sweep row),
-each episode under a wall-clock budget; every physical metric comes out finite in every MuJoCo
-engine; batched rows equal serial runs to the bit, sweep rows equal the run service's.
+against every registered opponent (with its ``example`` parameters), on every robot (the
+folders of models/), runs in every engine (the kinematic reference, the serial and batched
+MuJoCo kernels, the composer task, a sweep row), each episode under a wall-clock budget; every
+physical metric comes out finite in every MuJoCo engine; batched rows equal serial runs to the
+bit, sweep rows equal the run service's.
 
-A new law, opponent or metric needs no edit here: one registry entry puts it in this grid."""
+A new law, opponent, metric or robot needs no edit here: one registry entry (or one robot
+folder) puts it in this grid."""
 
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from pe_mujoco.engines.mujoco.serial import Episode, physical_summary
 from pe_mujoco.engines.mujoco.tasks import law_policy, load
 from pe_mujoco.spec.metrics import PHYSICAL_METRICS
 from pe_mujoco.spec.registry import LAWS, OPPONENTS
+from pe_mujoco.spec.robots import DEFAULT_ROBOT, ROBOTS
 from pe_mujoco.spec.scenarios import get_scenario
 from pe_mujoco.studies.runs import run_model
 from pe_mujoco.studies.sweep import read_results, resolve, run_sweep
@@ -80,11 +83,12 @@ def test_kinematic_engine(role, law, opp):
     assert np.all(np.isfinite(tr.rho)) and tr.t[-1] <= sc.t_final + 1e-12
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
 @pytest.mark.parametrize("role", sorted(BASES))
-def test_mujoco_engines_agree_for_every_law_and_opponent(role):
+def test_mujoco_engines_agree_for_every_law_and_opponent(role, robot):
     """Serial kernel, batched kernel (one batch of the whole grid) and composer task."""
     cases = [c for c in CASES if c[0] == role]
-    scs = [_scenario(*c) for c in cases]
+    scs = [_scenario(*c, **{"mujoco.robot": robot}) for c in cases]
     t0 = time.perf_counter()
     with budget(f"batch of {len(scs)} {role} episodes", BUDGET_S * len(scs)):
         rows = run_batch([BatchEpisode(s, seed=5) for s in scs])
@@ -101,7 +105,7 @@ def test_mujoco_engines_agree_for_every_law_and_opponent(role):
         assert (row["final_delta"], row["final_gamma"]) == (tr.delta[-1], tr.gamma[-1]), case
         with budget(f"composer task {case}"):
             env = load(BASES[role], overrides={**SHORT, "law.kind": case[1],
-                                               "opponent.kind": case[2],
+                                               "opponent.kind": case[2], "mujoco.robot": robot,
                                                **OPPONENTS[case[2]].example}, seed=5)  # fmt: skip
             policy = law_policy(env)
             ts = env.reset()
@@ -129,7 +133,7 @@ def _toml(v) -> str:
 
 
 @pytest.mark.parametrize("role", sorted(BASES))
-def test_every_law_and_opponent_gives_a_sweep_row_equal_to_its_run(role, tmp_path):
+def test_every_law_opponent_and_robot_gives_a_sweep_row_equal_to_its_run(role, tmp_path):
     laws = [k for k, e in LAWS.items() if role in e.roles]
     sets = {**SHORT, **_union_of_examples()}
     text = (
@@ -138,11 +142,15 @@ def test_every_law_and_opponent_gives_a_sweep_row_equal_to_its_run(role, tmp_pat
         + "".join(f'"{k}" = {_toml(v)}\n' for k, v in sets.items())
         + "[grid]\n"
         + f'"law.kind" = {_toml(laws)}\n"opponent.kind" = {_toml(list(OPPONENTS))}\n'
+        + f'"mujoco.robot" = {_toml(list(ROBOTS))}\n'
     )
     (tmp_path / "spec.toml").write_text(text)
     spec = load_spec(tmp_path / "spec.toml")
     tasks = [t for _, t in resolve(spec)]
-    assert len(tasks) == 2 * len(laws) * len(OPPONENTS)
+    # the robot leaves a kinematic episode's id alone only where it is the default: the
+    # kinematic reference has no robot, but its realisability envelope is the robot's
+    assert len(tasks) == 2 * len(laws) * len(OPPONENTS) * len(ROBOTS)
+    assert {t.scenario.mujoco.robot for t in tasks} == set(ROBOTS) and DEFAULT_ROBOT in ROBOTS
     with budget(f"sweep of {len(tasks)} episodes", BUDGET_S * len(tasks)):
         run_sweep(spec, tmp_path / "out", workers=1, progress=False)
     cols = read_results(tmp_path / "out")

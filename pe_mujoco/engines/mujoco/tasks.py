@@ -8,8 +8,9 @@ kernel, so ``law_policy`` in an Environment reproduces ``simulate_mujoco`` step 
 Action: the agent's (v m/s, omega rad/s) at the control rate, through its wheel layer and the
 latency FIFO; wrong shape, not finite or outside the spec raises
 :class:`pe_mujoco.spec.errors.ActionError`. The spec is what the wheels reach alone (0 <= v <=
-r w_max, |omega| <= 2 r w_max / b) widened by :data:`ACTION_MARGIN`: the laws' commands near
-capture exceed it and the wheel layer saturates them, as in every runner.
+r w_max, |omega| <= 2 r w_max / b; with r w_max raised to the opponent's speed where the robot
+is slower than its opponent) widened by :data:`ACTION_MARGIN`: the laws' commands near capture
+exceed the wheels' reach and the wheel layer saturates them, as in every runner.
 
 Observables (float64, SI; poses and errors *measured*, i.e. with the [mujoco] pose noise):
 ``polar_errors`` (rho, delta, gamma; unwrapped, eq. (2)), ``pursuer_pose``, ``evader_pose``
@@ -65,9 +66,11 @@ class _PursuitEvasionTask(composer.Task):
         self.opponent_role = plan.opponent_role
         wl = wheel_layer_config(cfg)
         self._layers = {role: WheelLayer(wl) for role in C.ROLES}
-        r = wl.radius
-        self._v_max = ACTION_MARGIN * r * cfg.wheel_speed_limit_rad_s
-        self._omega_max = ACTION_MARGIN * 2.0 * r * cfg.wheel_speed_limit_rad_s / wl.track
+        # the laws' commands scale with the opponent's speed, not with this robot's reach: a
+        # robot slower than its opponent gets the spec of one that can match it
+        v_scale = max(wl.radius * cfg.wheel_speed_limit_rad_s, self._scenario.opponent.speed)
+        self._v_max = ACTION_MARGIN * v_scale
+        self._omega_max = ACTION_MARGIN * 2.0 * v_scale / wl.track
         self._sp: ScenePhysics | None = None
         self._k = 0
         self._true = (0.0, 0.0, 0.0)
