@@ -1,7 +1,7 @@
 """Memory of a long single MuJoCo run: peak resident memory against a bound flat in t_final.
 
     python experiments/bench_longrun.py [--t-final 2000 6000] [--case evasion-case1]
-                                        [--in-memory]
+                                        [--in-memory] [--smoke]
 
 For each t_final (s), in a fresh process, runs CASE in MuJoCo as ``pe-mujoco run`` does
 (evasion runs to t_final: no capture): the serial kernel streams its logs to a folder
@@ -102,7 +102,12 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--case", default="evasion-case1")
     ap.add_argument("--in-memory", action="store_true", help="no log folder (for comparison)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--smoke", action="store_true",
+                    help="one 20 s run (logs in memory: below the streaming threshold), to check "
+                    "the script runs; its figures say nothing of the bound")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.t_final = [20.0]
     if args.child:
         print(json.dumps(child(args.t_final[0], args.case, args.in_memory)))
         return []

@@ -3,7 +3,7 @@ demanded (v, omega) inside the default robot's envelope, from starts on the whol
 what happens to the verdicts in MuJoCo on either side of that line.
 
     python experiments/studies/envelope.py [--out experiments/studies/figures/envelope]
-        [--grid 8] [--mujoco 6]
+        [--grid 8] [--mujoco 6] [--smoke]
 
 Part 1 (kinematic, batched RK4 with an observer): for each (omega_M, epsilon) the gains are
 the least that satisfy Theorem 2 with a 1.5x margin (c0 = max(1, c0*), k = 1.5 c0 omega_M /
@@ -91,7 +91,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("experiments/studies/figures/envelope"))
     ap.add_argument("--grid", type=int, default=8, help="starts per angle (grid x grid)")
     ap.add_argument("--mujoco", type=int, default=6, help="MuJoCo starts on each side")
+    ap.add_argument("--smoke", action="store_true",
+                    help="a 2 x 2 grid and one MuJoCo start a side, written to a temporary "
+                    "folder (checks the script runs; not the study)")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.smoke:
+        import tempfile
+
+        args.grid, args.mujoco = 2, 1
+        args.out = Path(tempfile.mkdtemp(prefix="envelope-smoke-"))
     args.out.mkdir(parents=True, exist_ok=True)
     w_max = R.wheel_speed_limit_rad_s
     P, E, D, G = starts(args.grid)
