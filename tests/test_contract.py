@@ -166,3 +166,20 @@ def test_every_law_opponent_and_robot_gives_a_sweep_row_equal_to_its_run(role, t
         if t.model == "mujoco":
             for key in PHYSICAL_METRICS:
                 assert cols[key][j] == s[key], key
+
+
+def test_a_new_metric_of_any_series_is_one_entry(monkeypatch):
+    """A metric added to PHYSICAL_METRICS, of any series the kernels log, in either reduction,
+    works in the batched kernel with no other edit and equals the serial run's to the bit."""
+    from pe_mujoco.engines.mujoco.series import SERIES
+    from pe_mujoco.spec import metrics
+
+    added = {f"added_{red}_{name}": metrics.Metric(name, red, "-", "a metric added later")
+             for name in SERIES for red in ("peak_abs", "fraction")}  # fmt: skip
+    for key, m in added.items():
+        monkeypatch.setitem(metrics.PHYSICAL_METRICS, key, m)
+    sc = _scenario("pursuit", "global", "bang-bang")
+    (row,) = run_batch([BatchEpisode(sc, seed=5)])
+    ps = physical_summary(Episode(sc, seed=5).run())
+    for key in added:
+        assert math.isfinite(row[key]) and row[key] == ps[key], key

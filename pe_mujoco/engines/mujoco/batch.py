@@ -54,6 +54,7 @@ from pe_mujoco.engines.mujoco.episode.scene import build_physics
 from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids
 from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor
+from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig
@@ -138,42 +139,44 @@ def _scene(config: MujocoConfig) -> ScenePhysics:
 class _PhysicalMetrics:
     """:data:`pe_mujoco.spec.metrics.PHYSICAL_METRICS` of every episode of a batch, online.
 
-    :meth:`record` buffers one control sample's columns (freejoint quaternion and linear
-    velocity, wheel set points and speeds, the saturation flags); every ``chunk`` samples
-    (and in :meth:`results`) the buffer is reduced at once: a few numpy calls per chunk
-    instead of per sample. The series are mujoco_sim's ``extra`` ones, with the same
-    arithmetic: each axle's lateral slip (m/s, the chassis y axis dotted with the linear
-    velocity), the wheel torque at the start of each hold (kv times the speed error, clipped
-    to the torque limit, N m) and the saturation flag; peaks and fractions over the samples.
+    :meth:`record` buffers one control sample's columns (freejoint quaternion and velocity,
+    wheel set points and speeds, each robot's saturation flag); every ``chunk`` samples (and in
+    :meth:`results`) the buffer is reduced at once: a few numpy calls per chunk instead of per
+    sample. The series are the serial kernel's, from the one definition
+    (:data:`pe_mujoco.engines.mujoco.series.SERIES`, only those a metric reduces); peaks and
+    fractions over the samples and both robots, as :func:`pe_mujoco.spec.metrics.reduce_series`.
     """
 
     def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64) -> None:
         robots = (sp.pursuer, sp.evader)
         n = len(kv)
         self.qcols = np.array([r.qpos + j for r in robots for j in range(3, 7)], np.intp)
-        self.vcols = np.array([r.qvel + j for r in robots for j in range(3)], np.intp)
+        self.vcols = np.array([r.qvel + j for r in robots for j in range(6)], np.intp)
         self.wcols = np.concatenate([r.wheel_qvel for r in robots])
         self.acols = np.concatenate([r.actuators for r in robots])
         self.kv, self.tau_max = np.asarray(kv)[:, None], np.asarray(tau_max)[:, None]
         self.Q = np.zeros((chunk, n, 8))
-        self.V = np.zeros((chunk, n, 6))
+        self.V = np.zeros((chunk, n, 12))
         self.W = np.zeros((chunk, n, 4))
         self.C = np.zeros((chunk, n, 4))
-        self.sat = np.zeros((chunk, n), dtype=bool)
+        self.sat = np.zeros((chunk, n, 2), dtype=bool)  # (pursuer, evader)
+        self.needed = {m.series for m in PHYSICAL_METRICS.values()}
         self.sampled = np.zeros((chunk, n), dtype=bool)
         self.j = 0
         self.acc = {name: np.zeros(n) for name in PHYSICAL_METRICS}
 
     def record(self, qpos, qvel, ctrl, sampled, running, saturated) -> None:
         """One control sample: the state, the set points just written, the indices of the
-        episodes sampled (the last sample included) and running, and running's flags."""
+        episodes sampled (the last sample included) and running, and running's (pursuer,
+        evader) saturation flags."""
         j = self.j
         np.take(qpos, self.qcols, axis=1, out=self.Q[j])
         np.take(qvel, self.vcols, axis=1, out=self.V[j])
         np.take(qvel, self.wcols, axis=1, out=self.W[j])
         np.take(ctrl, self.acols, axis=1, out=self.C[j])
         self.sampled[j, sampled] = True
-        self.sat[j, running] = saturated
+        if running:
+            self.sat[j, running] = saturated
         self.j = j + 1
         if self.j == len(self.Q):
             self._flush()
@@ -183,21 +186,30 @@ class _PhysicalMetrics:
         if k == 0:
             return
         Q = self.Q[:k].reshape(k, -1, 2, 4)
-        V = self.V[:k].reshape(k, -1, 2, 3)
-        w, x, y, z = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
-        vx, vy, vz = V[..., 0], V[..., 1], V[..., 2]
-        lat = 2 * (x * y - w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + w * x) * vz
-        tau = np.clip(self.kv * (self.C[:k] - self.W[:k]), -self.tau_max, self.tau_max)
-        series = {"lateral_slip_m_s": np.abs(lat).max(-1), "saturated": self.sat[:k],
-                  "wheel_torque_nm": np.abs(tau).max(-1)}  # fmt: skip
+        V = self.V[:k].reshape(k, -1, 2, 6)
+        per_robot = []  # {series: (k, n) or (k, n, ...)} of the pursuer, then the evader
+        for i in range(2):
+            block = RobotBlock(
+                quat=(Q[..., i, 0], Q[..., i, 1], Q[..., i, 2], Q[..., i, 3]),
+                linvel=(V[..., i, 0], V[..., i, 1], V[..., i, 2]),
+                yaw_rate=V[..., i, 5],
+                wheel=self.W[:k, :, 2 * i : 2 * i + 2],
+                wheel_cmd=self.C[:k, :, 2 * i : 2 * i + 2],
+                saturated=self.sat[:k, :, i],
+                kv=self.kv,
+                tau_max=self.tau_max,
+            )
+            per_robot.append({name: SERIES[name](block) for name in self.needed})
         m = self.sampled[:k]
         for name, mt in PHYSICAL_METRICS.items():
-            x = series[mt.series]
-            if mt.reduce == "peak_abs":
-                peak = np.where(m, np.abs(x), 0.0).max(axis=0)
+            xs = [r[mt.series] for r in per_robot]
+            if mt.reduce == "peak_abs":  # largest |value| over both robots, per sample
+                x = np.maximum(*(np.abs(v).reshape(k, m.shape[1], -1).max(-1) for v in xs))
+                peak = np.where(m, x, 0.0).max(axis=0)
                 self.acc[name] = np.maximum(self.acc[name], peak)
-            else:
-                self.acc[name] = self.acc[name] + ((x > 0) & m).sum(axis=0)
+            else:  # either robot above 0 at the sample
+                x = np.logical_or(*((v > 0).reshape(k, m.shape[1], -1).any(-1) for v in xs))
+                self.acc[name] = self.acc[name] + (x & m).sum(axis=0)
         self.sampled[:k] = False
         self.sat[:k] = False
         self.j = 0
@@ -331,7 +343,7 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
                 wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = c.set_points(k, va, wa, vo, wo)
                 running.append(i)
                 out.append((wl_a, wr_a, wl_o, wr_o) if p_first[i] else (wl_o, wr_o, wl_a, wr_a))
-                sat.append(sat_a or sat_o)
+                sat.append((sat_a, sat_o) if p_first[i] else (sat_o, sat_a))
                 rho_prev[i] = rho
                 continue
             status[i], end_time[i] = st, t

@@ -47,6 +47,7 @@ from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook, figures_of
+from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import (  # noqa: F401 - re-exported
@@ -345,36 +346,25 @@ class _Series:
             SAT = SAT[:, [1, 0]]
         extra: dict[str, np.ndarray] = {}
         poses = {}
-        kv, tau_max = cfg.motor_kv, cfg.torque_limit_nm
         for i, role in enumerate(C.ROLES):
             r = sp.robots[role]
             a, v = r.qpos, r.qvel
-            qw, qx, qy, qz = (QPOS[:, a + j] for j in range(3, 7))
+            quat = tuple(QPOS[:, a + j] for j in range(3, 7))
+            qw, qx, qy, qz = quat
             yaw = self.yaw[role](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
             poses[role] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
-            vx, vy, vz = QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]
-            fwd = (
-                (1 - 2 * (qy * qy + qz * qz)) * vx
-                + 2 * (qx * qy + qw * qz) * vy
-                + 2 * (qx * qz - qw * qy) * vz
+            block = RobotBlock(
+                quat=quat,
+                linvel=(QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]),
+                yaw_rate=QVEL[:, v + 5].copy(),  # copies: the log arrays are reused by block
+                wheel=QVEL[:, r.wheel_qvel],
+                wheel_cmd=CTRL[:, r.actuators],
+                saturated=SAT[:, i].copy(),
+                kv=cfg.motor_kv,
+                tau_max=cfg.torque_limit_nm,
             )
-            lat = (
-                (2 * (qx * qy - qw * qz)) * vx
-                + (1 - 2 * (qx * qx + qz * qz)) * vy
-                + 2 * (qy * qz + qw * qx) * vz
-            )
-            roll = np.arctan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-            pitch = np.arcsin(np.clip(2 * (qw * qy - qz * qx), -1, 1))
-            wheel = QVEL[:, r.wheel_qvel]
-            wcmd = CTRL[:, r.actuators]
-            extra[f"{role}_wheel_speed_rad_s"] = wheel
-            extra[f"{role}_wheel_cmd_rad_s"] = wcmd
-            extra[f"{role}_wheel_torque_nm"] = np.clip(kv * (wcmd - wheel), -tau_max, tau_max)
-            extra[f"{role}_saturated"] = SAT[:, i].copy()
-            extra[f"{role}_lateral_slip_m_s"] = lat
-            extra[f"{role}_forward_speed_m_s"] = fwd
-            extra[f"{role}_yaw_rate_rad_s"] = QVEL[:, v + 5].copy()
-            extra[f"{role}_roll_pitch_rad"] = np.stack([roll, pitch], axis=1)
+            for name, series in SERIES.items():
+                extra[f"{role}_{name}"] = series(block)
         rho, delta, gamma = POL[:, 0].copy(), POL[:, 1].copy(), POL[:, 2].copy()
         reo = np.asarray(ep.agent.reorientation_error(rho, delta, gamma), dtype=float)
         if sc.role == "evasion" and sc.rho_min is not None and rows:
