@@ -7,6 +7,7 @@ import json
 import math
 from typing import Any
 
+from pe_mujoco.spec.config import capture_radius
 from pe_mujoco.spec.metrics import PHYSICAL_METRICS
 from pe_mujoco.studies.sweep.resolution import EpisodeTask
 from pe_mujoco.studies.sweep.spec import SweepSpec, _json_default
@@ -57,9 +58,7 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
     rho0, d0, g0 = sc.initial_errors
     cfg = sc.mujoco  # a MujocoConfig (read field by field: asdict deep-copies, ~0.1 ms)
     patches = sc.mujoco.low_friction_patches if t.model == "mujoco" else ()
-    rc = sc.capture_radius
-    if t.model == "mujoco":
-        rc = max(rc, t.config.min_capture_radius)
+    rc = capture_radius(sc, t.config) if t.model == "mujoco" else sc.capture_radius
     report = sc.conditions()
     row = {
         "episode_id": t.episode_id, "sweep": spec.name, "model": t.model, "seed": t.seed,
