@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import ScenarioError
 
 HELP = """\
@@ -40,7 +41,7 @@ def cmd_falsify(args: argparse.Namespace) -> int:
 
     models = None
     if args.model is not None:
-        models = ["kinematic", "mujoco"] if args.model == "both" else [args.model]
+        models = list(ENGINES) if args.model == "both" else [args.model]
     if args.budget is not None and args.budget <= 0:
         raise ScenarioError(f"--budget {args.budget}: allowed an integer > 0 (evaluations)")
     workers = args.workers or os.cpu_count() or 1

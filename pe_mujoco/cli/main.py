@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import (
     PAPER_CASES,
     Scenario,
@@ -29,7 +30,7 @@ from pe_mujoco.studies.runs import (  # noqa: F401 - the run service, re-exporte
     run_to_dir,
 )
 
-MODELS = ("kinematic", "mujoco", "both")
+MODELS = (*ENGINES, "both")
 
 
 class CliError(UserError):

@@ -65,6 +65,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.robots import RobotSpec
 from pe_mujoco.spec.scenarios import Scenario
 from pe_mujoco.spec.trajectory import Trajectory
@@ -148,7 +149,7 @@ def _shade(rgb: Iterable[int], index: int) -> list[int]:
 
 def _model_order(trajectories: Mapping[str, Trajectory]) -> dict[str, int]:
     """Shade index per model key: the physical run (mujoco) first, the ideal one lighter."""
-    keys = sorted(trajectories, key=lambda k: (k != "mujoco", list(trajectories).index(k)))
+    keys = sorted(trajectories, key=lambda k: (k != Engine.MUJOCO, list(trajectories).index(k)))
     return {k: i for i, k in enumerate(keys)}
 
 
@@ -327,7 +328,7 @@ class _Batch:
 def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotSpec) -> None:
     """Poses, bodies, heading arrows, trails and full paths of both robots of one run, drawn
     at the ``robot``'s size."""
-    wireframe = key != "mujoco"
+    wireframe = key != Engine.MUJOCO
     hx, hy, hz = robot.chassis_half_extents_m
     t = traj.t
     for role, pose in ((C.PURSUER, traj.pursuer_pose), (C.EVADER, traj.evader_pose)):

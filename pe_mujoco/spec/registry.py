@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from controllers.baselines import HalfGlobalPursuit, PurePursuit
 from controllers.evasion import EvasionLaw
@@ -26,6 +27,20 @@ from controllers.strategies import (
     Sinusoids,
     TanhLOS,
 )
+
+
+class Engine(StrEnum):
+    """The engines a scenario runs in (pe_mujoco.engines): the exact kinematic reference of
+    the paper's unicycles, and the MuJoCo robots. A str (``Engine.MUJOCO == "mujoco"``, and it
+    writes as its value in files and ids), so a model name read from a file or the command
+    line compares equal to it; code names the members, never the strings."""
+
+    KINEMATIC = "kinematic"
+    MUJOCO = "mujoco"
+
+
+#: every engine, in order
+ENGINES: tuple[Engine, ...] = tuple(Engine)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from typing import Any
 from pe_mujoco.engines.mujoco.episode.rules import INTERRUPTED
 from pe_mujoco.spec.config import effective_scenario
 from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.registry import ENGINES, Engine
 from pe_mujoco.spec.scenarios import Scenario
 
 
@@ -63,7 +64,7 @@ def run_model(
     samples computed so far."""
     from pe_mujoco.theory.summary import summarize
 
-    if model == "kinematic":
+    if model == Engine.KINEMATIC:
         from pe_mujoco.engines.kinematic import simulate
 
         traj = simulate(scenario)
@@ -136,7 +137,7 @@ def long_run_line(scenario: Scenario, model: str, out: Path, long: bool = False)
     if not long:
         hint = "".join(f" (or {s})" for s in suggest if s.startswith("--set"))
         how = (" (it shows progress and an ETA, and Ctrl-C keeps what was computed)"
-               if model != "kinematic" else "")  # fmt: skip
+               if model != Engine.KINEMATIC else "")  # fmt: skip
         raise UserError(f"{line}; pass --long to run it anyway{hint}{how}")
     return "; ".join([line, *(s for s in suggest if not s.startswith("--set"))])
 
@@ -157,8 +158,8 @@ def run_to_dir(
     MuJoCo runs capture at max(capture_radius, mujoco.min_capture_radius); with ``both`` the
     kinematic reference uses that same radius so the two are compared like for like.
     """
-    models = ("kinematic", "mujoco") if model == "both" else (model,)
-    if model != "kinematic":
+    models = ENGINES if model == "both" else (model,)
+    if model != Engine.KINEMATIC:
         scenario = effective_scenario(scenario)
     results: dict[str, Any] = {}
     trajs = {}
@@ -181,7 +182,7 @@ def run_to_dir(
                 + f" -> {d / 'summary.json'}"
             )
             _print_verdicts(m, summary)
-            if m == "mujoco":
+            if m == Engine.MUJOCO:
                 from pe_mujoco.engines.mujoco.plausibility import console_line
 
                 line = console_line(summary)
@@ -220,7 +221,7 @@ def run_to_dir(
         from pe_mujoco.outputs.video import render_video
 
         key = "mujoco" if "mujoco" in trajs else "kinematic"
-        name = "MuJoCo" if key == "mujoco" else "kinematic"
+        name = "MuJoCo" if key == Engine.MUJOCO else "kinematic"
         render_video(scenario, trajs[key], video, model_name=name, **(video_options or {}))
         if not quiet:
             print(f"video -> {video}")

@@ -55,6 +55,7 @@ from controllers.verdicts import (
     pursuit_verdicts,
 )
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.registry import ENGINES, Engine
 from pe_mujoco.spec.scenarios import Scenario
 from pe_mujoco.spec.trajectory import Trajectory
 
@@ -171,7 +172,7 @@ def _cmd(traj: Trajectory, role: str) -> np.ndarray:
 
 
 def _is_mujoco(traj: Trajectory) -> bool:
-    return traj.meta.get("model") == "mujoco" or f"{C.PURSUER}_saturated" in traj.extra
+    return traj.meta.get("model") == Engine.MUJOCO or f"{C.PURSUER}_saturated" in traj.extra
 
 
 def theorem_applies(scenario: Scenario, traj: Trajectory) -> Applicability:
@@ -522,9 +523,7 @@ def verdict_markdown(cases: dict[str, dict[str, dict[str, Any] | None]]) -> list
     """Markdown lines: per case (``{case: {model: guarantees block}}``) whether the theorem
     applies in each model, then one row per guarantee with each model's verdict; and the
     causes measured for each guarantee outside its bound."""
-    models = sorted(
-        {m for blocks in cases.values() for m in blocks}, key=["kinematic", "mujoco"].index
-    )
+    models = sorted({m for blocks in cases.values() for m in blocks}, key=list(ENGINES).index)
     lines = [
         "| case | guarantee | " + " | ".join(models) + " |",
         "|---|---|" + "---|" * len(models),

@@ -35,6 +35,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.studies.falsify.properties import Signals, property_from_key
 
 #: h = clip(SEARCH_RK_LIMIT / stiffness, 1 ms, SEARCH_MAX_DT) in the batch RK4 (sweeps: 0.3,
@@ -212,7 +213,7 @@ def evaluate_job(job) -> list[dict]:
     """Rows for one job (model, property name, items); see module docstring."""
     model, prop_name, items = job
     prop = property_from_key(prop_name)
-    if model == "kinematic":
+    if model == Engine.KINEMATIC:
         run = _kinematic
     else:
         run = _mujoco_batch if prop_name in BATCHABLE else _mujoco

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.studies.falsify.evaluate import BATCHABLE, hypotheses_hold
 from pe_mujoco.studies.falsify.outputs import convergence_plot, scenario_toml
 from pe_mujoco.studies.falsify.properties import Signals
@@ -56,7 +57,7 @@ def exact_value(problem: Problem, scenario, model: str) -> dict[str, Any]:
 
 def _worst(problem: Problem, res: SearchResult, model: str):
     """(scenario, exact result, search row) of the worst candidate after re-evaluation."""
-    serial = model == "mujoco" and problem.property.name not in BATCHABLE
+    serial = model == Engine.MUJOCO and problem.property.name not in BATCHABLE
     k = 1 if serial else RE_EVALUATE  # batched searches are re-evaluated by the run service
     best = None
     for row in res.ranked()[:k]:
@@ -163,7 +164,7 @@ def falsify(
                 "replayed_robustness": _f(rep["robustness"]),
                 "scenario": str(toml.relative_to(out)),
             }  # fmt: skip
-            if model == "kinematic" or prop.name in BATCHABLE:
+            if model == Engine.KINEMATIC or prop.name in BATCHABLE:
                 entry["worst"]["search_value"] = _f(worst[2]["robustness"])
         summary["models"][model] = entry
         if not quiet:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.scenarios import ScenarioError
 from pe_mujoco.studies.falsify.evaluate import COLUMNS, Candidate, evaluate_job, run_jobs
 from pe_mujoco.studies.falsify.optimizers import make_optimizer
@@ -148,7 +149,7 @@ def _jobs(model: str, prop: str, items: list, workers: int) -> list:
     batches; other MuJoCo properties: one episode a job (serial runs)."""
     from pe_mujoco.studies.falsify.evaluate import BATCHABLE
 
-    if model == "mujoco" and prop not in BATCHABLE:
+    if model == Engine.MUJOCO and prop not in BATCHABLE:
         return [(model, prop, [it]) for it in items]
     per = max(1, math.ceil(len(items) / max(1, workers)))
     return [(model, prop, items[i : i + per]) for i in range(0, len(items), per)]

@@ -45,10 +45,11 @@ from typing import Any
 import numpy as np
 
 from controllers.strategies import KNOT_INTERPOLATIONS
+from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import ScenarioError, read_toml_file, to_float
 from pe_mujoco.studies.falsify.properties import Property, get_property
 
-MODELS = ("kinematic", "mujoco")
+MODELS = ENGINES
 OPTIMIZERS = ("cma", "nevergrad", "random")
 SPEC_KEYS = (
     "name", "description", "base", "property", "models", "budget", "seed", "optimizer",

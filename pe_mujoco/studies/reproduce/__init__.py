@@ -37,11 +37,12 @@ from pathlib import Path
 from typing import Any
 
 from pe_mujoco.spec.config import effective_scenario
+from pe_mujoco.spec.registry import ENGINES, Engine
 from pe_mujoco.spec.scenarios import PAPER_CASES, Scenario, get_scenario
 from pe_mujoco.spec.trajectory import Trajectory
 from pe_mujoco.studies.runs import run_to_dir
 
-MODELS = ("kinematic", "mujoco", "both")
+MODELS = (*ENGINES, "both")
 
 #: CSV columns, in order (units in the names).
 CSV_COLUMNS = (
@@ -159,7 +160,7 @@ def _run_case(
         try:
             from pe_mujoco.outputs.video import render_video
 
-            name = "MuJoCo" if key == "mujoco" else "kinematic"
+            name = "MuJoCo" if key == Engine.MUJOCO else "kinematic"
             res.video = render_video(eff, trajs[key], case_dir / f"{key}.mp4", model_name=name)
         except Exception as e:
             res.notes.append(f"video skipped ({type(e).__name__}: {e})")
@@ -542,7 +543,7 @@ def guarantee_table(results: Sequence[CaseResult], models: Sequence[str]) -> Tab
         return None
     return Table(
         "Guarantees: what bound applies and whether it held",
-        ["case", "bound"] + [("MuJoCo" if m == "mujoco" else m) for m in models],
+        ["case", "bound"] + [("MuJoCo" if m == Engine.MUJOCO else m) for m in models],
         rows,
         notes=["HOLDS / VIOLATED: a guarantee of the theorem (its conditions hold); "
                "'formula only': the bound's formula compared with the run although the "
@@ -658,7 +659,7 @@ def reproduce(
         raise ValueError(f"models={models!r}: allowed {MODELS}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    wanted = ("kinematic", "mujoco") if models == "both" else (models,)
+    wanted = ENGINES if models == "both" else (models,)
     ok, why = (True, "") if "mujoco" not in wanted else _mujoco_available()
     if not ok:
         print(f"note: --model mujoco is unavailable ({why}); kinematic report only",

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import BatchHook
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.scenarios import non_default
 from pe_mujoco.studies.sweep.resolution import EpisodeTask, batch_key
 
@@ -180,7 +181,7 @@ def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]
     model, eps, nthread = task
 
     def run(group):
-        if model == "kinematic":
+        if model == Engine.KINEMATIC:
             return _run_kinematic(group)
         if model == "kinematic-serial":
             return _run_kinematic_serial(group)
@@ -231,7 +232,7 @@ def make_tasks(
     workers = max(1, workers)
     groups: dict[Any, list[EpisodeTask]] = {}
     for t in episodes:
-        if t.model == "kinematic":
+        if t.model == Engine.KINEMATIC:
             key = ("kinematic", t.group or batch_key(non_default(t.scenario)))
         else:
             key = ("mujoco", model_key(t.config))
@@ -240,7 +241,7 @@ def make_tasks(
     serial: list[EpisodeTask] = []
     n_total = len(episodes)
     for key, group in groups.items():
-        if key[0] == "mujoco":
+        if key[0] == Engine.MUJOCO:
             # episodes with the same laws next to each other: fewer law groups per step
             group = sorted(group, key=lambda t: (repr(t.scenario.make_agent()), t.episode_id))
             per = max(1, min(mujoco_chunk, math.ceil(n_total / workers / 2)))

@@ -10,6 +10,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.scenarios import (
     Pose,
     ScenarioError,
@@ -128,6 +129,9 @@ class Resolver:
         spec = self.spec
         merged = {**spec.fixed, **params}
         model = merged.pop("model")
+        if model not in MODELS:
+            raise ScenarioError(f"model={model!r}: allowed {', '.join(MODELS)}")
+        model = Engine(model)  # a typed value from here on (it hashes and writes as its name)
         seed = merged.pop("seed")
         ic = {k: merged.pop(k) for k in IC_KEYS if k in merged}
         try:  # a tuple key where the values hash (numbers, strings), else their JSON
@@ -157,21 +161,19 @@ class Resolver:
             eid = base.start_ids({"pursuer": non_default(pursuer), "evader": non_default(evader)})
         else:
             eid = episode_id(base.hashed, model, seed)
-        config = sc.mujoco if model == "mujoco" else None
+        config = sc.mujoco if model == Engine.MUJOCO else None
         return EpisodeTask(eid, model, sc, seed, config, float(theta_e), base.group)
 
     def _base(self, model: str, seed: int, merged: dict[str, Any]) -> _Base:
         """The validated scenario of one set of non-start parameters (see :class:`_Base`)."""
         spec = self.spec
-        if model not in MODELS:
-            raise ScenarioError(f"model={model!r}: allowed {', '.join(MODELS)}")
         merged = dict(merged)
         ep = {k.split(".")[1]: merged.pop(k) for k in EPISODE_KEYS if k in merged}
         preset = merged.pop("gains.preset", "as-is")
         margin = merged.pop("gains.margin", 1.5)
         overrides = dict(merged)
         overrides["seed"] = seed
-        if model == "mujoco":  # old specs' episode.* keys are the mujoco.* options
+        if model == Engine.MUJOCO:  # old specs' episode.* keys are the mujoco.* options
             for key, value in ep.items():
                 if overrides.setdefault(f"mujoco.{key}", value) != value:
                     raise ScenarioError(

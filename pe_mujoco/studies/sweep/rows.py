@@ -9,6 +9,7 @@ from typing import Any
 
 from pe_mujoco.spec.config import capture_radius
 from pe_mujoco.spec.metrics import PHYSICAL_METRICS
+from pe_mujoco.spec.registry import Engine
 from pe_mujoco.studies.sweep.resolution import EpisodeTask
 from pe_mujoco.studies.sweep.spec import SweepSpec, _json_default
 from pe_mujoco.theory.guarantees import GUARANTEE_COLUMNS, row_columns
@@ -57,8 +58,8 @@ def param_row(spec: SweepSpec, params: dict[str, Any], t: EpisodeTask) -> dict[s
     sc = t.scenario
     rho0, d0, g0 = sc.initial_errors
     cfg = sc.mujoco  # a MujocoConfig (read field by field: asdict deep-copies, ~0.1 ms)
-    patches = sc.mujoco.low_friction_patches if t.model == "mujoco" else ()
-    rc = capture_radius(sc, t.config) if t.model == "mujoco" else sc.capture_radius
+    patches = sc.mujoco.low_friction_patches if t.model == Engine.MUJOCO else ()
+    rc = capture_radius(sc, t.config) if t.model == Engine.MUJOCO else sc.capture_radius
     report = sc.conditions()
     row = {
         "episode_id": t.episode_id, "sweep": spec.name, "model": t.model, "seed": t.seed,

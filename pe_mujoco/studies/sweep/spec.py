@@ -13,9 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import ScenarioError, read_toml_file, to_float
 
-MODELS = ("kinematic", "mujoco")
+MODELS = ENGINES
 SWEEP_SECTIONS = ("ic", "episode", "gains")
 IC_KEYS = ("ic.rho0", "ic.delta0", "ic.gamma0", "ic.theta_e")
 EPISODE_KEYS = ("episode.latency_steps", "episode.pose_noise_m", "episode.heading_noise_rad")
