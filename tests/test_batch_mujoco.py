@@ -187,13 +187,22 @@ def test_every_law_and_opponent_batched_is_the_serial_run_to_the_bit():
     """Each batched episode (every registered law and role, every opponent, noise, latency
     and the wheel layer's options on) has, at every control sample, the qpos and set points
     of the serial kernel `pe-mujoco run --model mujoco` uses, to the bit; its row holds the
-    serial run's status and numbers."""
-    assert {c[2] for c in _CASES} == set(OPPONENTS)
-    roles = {("pursuit" if c[0].startswith("pursuit") else "evasion", c[1]) for c in _CASES}
+    serial run's status and numbers. The cases are _CASES (options on) plus one plain case for
+    any registered law, role or opponent they leave out, so a new registry entry is covered."""
+    cases = list(_CASES)
+    bases = {"pursuit": "pursuit-case2", "evasion": "evasion-case1"}
+    have = {("pursuit" if c[0].startswith("pursuit") else "evasion", c[1]) for c in cases}
+    cases += [(bases[role], kind, "constant", {}) for kind, e in LAWS.items() for role in e.roles
+              if (role, kind) not in have]  # fmt: skip
+    cases += [
+        ("pursuit-case2", "global", o, {}) for o in OPPONENTS if o not in {c[2] for c in cases}
+    ]
+    assert {c[2] for c in cases} == set(OPPONENTS)
+    roles = {("pursuit" if c[0].startswith("pursuit") else "evasion", c[1]) for c in cases}
     assert roles == {(role, kind) for kind, e in LAWS.items() for role in e.roles}
     scs = [get_scenario(base, {"capture_radius": 0.1, "t_final": 2.5, "law.kind": law,
                                "opponent.kind": opp, **OPPONENTS[opp].example, **ov})
-           for base, law, opp, ov in _CASES]  # fmt: skip
+           for base, law, opp, ov in cases]  # fmt: skip
     hook = _BatchStates()
     rows = run_batch([BatchEpisode(s, seed=7) for s in scs], hooks=[hook])
     for i, (s, r) in enumerate(zip(scs, rows, strict=True)):
@@ -201,7 +210,7 @@ def test_every_law_and_opponent_batched_is_the_serial_run_to_the_bit():
         tr = Episode(s, seed=7, hooks=[rec]).run()
         if s.law.kind == "half-global":  # the law's discontinuous continuation is exercised
             assert (np.cos(tr.gamma) <= 0.0).any()
-        np.testing.assert_array_equal(np.array(hook.rows[i]), np.array(rec.rows), err_msg=_CASES[i])
+        np.testing.assert_array_equal(np.array(hook.rows[i]), np.array(rec.rows), err_msg=cases[i])
         _assert_row_is_serial_run(r, tr)
 
 
