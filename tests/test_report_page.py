@@ -3,6 +3,7 @@ headless browser (Debian's chromium, where it is installed)."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -83,10 +84,15 @@ def _chromium() -> str | None:
 
 
 @pytest.mark.rendering
-@pytest.mark.skipif(_chromium() is None, reason="no chromium (apt-get install chromium)")
+@pytest.mark.skipif(
+    _chromium() is None and os.environ.get("CI", "").lower() not in ("1", "true"),
+    reason="no chromium (apt-get install chromium); CI=true makes this a failure",
+)
 def test_page_renders_in_headless_chromium(report, tmp_path):
     """Chromium loads the page and draws the figure: the MuJoCo line's vermilion appears
-    in the screenshot only if the PNG was found and decoded."""
+    in the screenshot only if the PNG was found and decoded. Under CI (.ci/run installs
+    chromium) a missing browser fails rather than skips."""
+    assert _chromium() is not None, "CI=true but no chromium: .ci/run installs it"
     from PIL import Image
 
     from pe_mujoco.outputs.plots import MODEL_STYLES
