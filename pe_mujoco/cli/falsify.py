@@ -53,7 +53,7 @@ def cmd_falsify(args: argparse.Namespace) -> int:
                      optimizer=args.optimizer, population=args.population,
                      baseline=False if args.no_baseline else None)  # fmt: skip
     falsify(spec, args.out, workers=workers, backend=args.backend, address=args.address,
-            video=not args.no_video)  # fmt: skip
+            video=not args.no_video, accept_provenance=args.accept_provenance)  # fmt: skip
     return 0
 
 
@@ -113,4 +113,10 @@ def register(sub) -> None:
         help="skip the random-sampling baseline at the same budget",
     )
     sp.add_argument("--no-video", action="store_true", help="skip the worst case's video")
+    sp.add_argument(
+        "--accept-provenance",
+        action="store_true",
+        help="continue a folder whose evaluations another pe-mujoco, MuJoCo, numpy or robot "
+        "model made (each row records its provenance)",
+    )
     sp.set_defaults(func=cmd_falsify)

@@ -372,6 +372,19 @@ def _plain_warning_once(message, category, filename, lineno, file=None, line=Non
     print(f"warning: {text}", file=sys.stderr)
 
 
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (a scheduler's stop, ``kill``) ends a command as Ctrl-C does: what was computed
+    is kept and the command says "interrupted" (exit 130)."""
+    import signal
+    import threading
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -379,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
         args = argparse.Namespace(command="bench", func=cmd_bench, bench_args=argv[1:])
     else:
         args = parser.parse_args(argv)
+    _terminate_as_interrupt()
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*sufficient conditions violated.*")

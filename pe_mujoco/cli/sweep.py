@@ -2,8 +2,11 @@
 
     pe-mujoco sweep SPEC.toml --out DIR [--backend local|ray] [--address ADDR]
                     [--workers N] [--smoke] [--limit N] [--retry-failed] [--no-progress]
-                    [--extend] [--max-episodes N]
+                    [--extend] [--max-episodes N] [--accept-provenance]
     pe-mujoco report DIR [--out REPORT_DIR]
+
+A sweep that ends with error rows in its table says how many and the first cause on its last
+line and exits with code 3 (bad input: 2; interrupted, by SIGINT or SIGTERM: 130).
 
 Optional packages (Ray, pyarrow, matplotlib) are imported inside the commands, so a missing
 one never hides them.
@@ -13,6 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+#: Exit code of a sweep that ended with error rows in its table.
+EXIT_ERRORS = 3
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -34,21 +40,61 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         retry_failed=args.retry_failed,
         extend=args.extend,
         max_episodes=args.max_episodes,
+        accept_provenance=args.accept_provenance,
     )
     share = rep.write_s / rep.wall_s if rep.wall_s > 0 else 0.0
     later = f", {rep.n_deferred} left for later (--limit)" if rep.n_deferred else ""
-    print(
+    dropped = f", {rep.n_dropped} torn or corrupt rows dropped and rerun" if rep.n_dropped else ""
+    replaced = f", {rep.n_replaced} failed rows replaced" if rep.n_replaced else ""
+    line = (
         f"{spec.name}: {rep.n_total} episodes, {rep.n_skipped} already done, {rep.n_run} run "
-        f"in {rep.wall_s:.1f} s (writing {100 * share:.2f}%){later} -> "
-        f"{rep.out / 'results.csv'}",
-        file=sys.stderr,
+        f"in {rep.wall_s:.1f} s (writing {100 * share:.2f}%){later}{dropped}{replaced} -> "
+        f"{rep.out / 'results.csv'}"
     )
+    if rep.n_errors:
+        cause = rep.first_error.splitlines()[0][:200] if rep.first_error else "no message"
+        print(line, file=sys.stderr)
+        print(
+            f"pe-mujoco: error: {spec.name}: {rep.n_errors} episodes failed (status error; "
+            f"first: {cause}): rerun with --retry-failed",
+            file=sys.stderr,
+        )
+        return EXIT_ERRORS
+    print(line, file=sys.stderr)
     return 0
+
+
+def check_results_dir(text: str) -> None:
+    """``report DIR``: a sweep's output folder that holds a results table (or the table
+    itself), else one line saying what it is (a --smoke run's table is in ``DIR/smoke``)."""
+    from pathlib import Path
+
+    from pe_mujoco.spec.errors import UserError
+
+    p = Path(text)
+    if not p.exists():
+        raise UserError(f"report {text!r} does not exist: allowed a sweep's --out folder")
+    if p.is_file():
+        if p.name != "results.csv":
+            raise UserError(f"report {text!r} is a file: allowed a sweep's --out folder")
+        return
+    if not (p / "results.csv").is_file():
+        hint = (
+            f" (a --smoke run writes to {str(p / 'smoke')!r}: pe-mujoco report {p / 'smoke'})"
+            if (p / "smoke" / "results.csv").is_file()
+            else ": run 'pe-mujoco sweep SPEC --out DIR' first"
+        )
+        raise UserError(f"report {text!r} is a folder without a results table{hint}")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
     from pe_mujoco.studies.sweep.report import write_report
 
+    check_results_dir(args.dir)
+    if args.out is not None:
+        from pe_mujoco.spec.files import writable_dir
+
+        writable_dir(args.out)
     out = write_report(args.dir, args.out)
     print(f"report -> {out}", file=sys.stderr)
     return 0
@@ -74,6 +120,12 @@ def register(sub) -> None:
         default=100_000,
         metavar="N",
         help="refuse a spec with more episodes than N (default 100000)",
+    )
+    sp.add_argument(
+        "--accept-provenance",
+        action="store_true",
+        help="continue a folder whose rows another pe-mujoco, MuJoCo, numpy or robot model "
+        "made (each row records its provenance)",
     )
     sp.add_argument("--limit", type=int, default=None, help="run at most N new episodes")
     sp.add_argument("--retry-failed", action="store_true", help="rerun episodes that raised")

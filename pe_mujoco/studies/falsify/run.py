@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from pe_mujoco.spec.files import atomic_write
 from pe_mujoco.spec.registry import Engine
 from pe_mujoco.studies.falsify.evaluate import BATCHABLE, hypotheses_hold
 from pe_mujoco.studies.falsify.outputs import convergence_plot, scenario_toml
@@ -77,17 +78,54 @@ def falsify(
     video: bool = True,
     quiet: bool = False,
     stop_after: int | None = None,
+    accept_provenance: bool = False,
 ) -> dict[str, Any]:
     """Run the searches of ``spec`` into ``out`` (see module docstring); returns the summary.
 
-    ``stop_after`` stops each search after that many new evaluations (for tests of resume).
+    ``out`` is guarded as a sweep's folder is (:mod:`pe_mujoco.studies.guard`): locked for the
+    run, bound to the spec (:func:`spec_record`) and the provenance, refused with what differs
+    (``accept_provenance`` continues with another provenance). ``stop_after`` stops each
+    search after that many new evaluations (for tests of resume).
     """
+    from pe_mujoco.studies.guard import ResultsFolder
+
+    problem = Problem(spec)
+    for model in spec.models:  # every [search] key resolves before a folder is touched
+        problem.task(np.zeros(spec.dim), model)
+    with ResultsFolder(
+        out,
+        spec_record(spec),
+        tables=lambda d: sorted(d.glob("*/*.csv")),
+        accept_provenance=accept_provenance,
+        what="falsify run",
+    ) as folder:
+        folder.commit()
+        return _falsify(spec, problem, folder, workers, backend, address, video, quiet,
+                        stop_after)  # fmt: skip
+
+
+#: FalsifySpec fields that do not change the evaluations already in a folder's tables: a
+#: larger budget, another model or the baseline continue the same searches.
+_NOT_IN_HASH = ("description", "source", "budget", "models", "baseline")
+
+
+def spec_record(spec: FalsifySpec) -> dict[str, Any]:
+    """What a falsification's ``spec.json`` holds: the spec's fields that decide its
+    evaluations, the base scenario they resolve, and their hash (``spec_hash``)."""
+    from pe_mujoco.spec.scenarios import load_scenario_dict
+    from pe_mujoco.studies.guard import short_hash
+
+    rec = {k: v for k, v in dataclasses.asdict(spec).items() if k not in _NOT_IN_HASH}
+    rec["base_scenario"] = load_scenario_dict(spec.base)
+    rec = json.loads(json.dumps(rec, default=str))
+    return {**rec, "spec_hash": short_hash(rec)}
+
+
+def _falsify(spec, problem, folder, workers, backend, address, video, quiet, stop_after):
     from pe_mujoco.spec.scenarios import get_scenario
     from pe_mujoco.studies.runs import run_to_dir
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    problem = Problem(spec)
+    out = folder.path
     prop = problem.property
     summary: dict[str, Any] = {
         "name": spec.name, "property": prop.name, "label": prop.label,
@@ -109,7 +147,8 @@ def falsify(
             t_opt = time.perf_counter()
             results[opt] = run_search(problem, model, opt, spec.budget, d / f"{opt}.csv",
                                       workers, backend, address, stop_after,
-                                      bar.update if bar else None)  # fmt: skip
+                                      bar.update if bar else None,
+                                      stamp=folder.stamp)  # fmt: skip
             walls[opt] = time.perf_counter() - t_opt
         if bar:
             bar.close()
@@ -169,7 +208,7 @@ def falsify(
         summary["models"][model] = entry
         if not quiet:
             _print_model(spec, model, entry)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic_write(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     if curves:
         convergence_plot(curves, out / "convergence.png",
                          f"{spec.name}: {prop.label}", prop.robustness_unit)  # fmt: skip

@@ -23,6 +23,11 @@ from pe_mujoco.spec.scenarios import ScenarioError
 from pe_mujoco.studies.falsify.evaluate import COLUMNS, Candidate, evaluate_job, run_jobs
 from pe_mujoco.studies.falsify.optimizers import make_optimizer
 
+#: The kinds of the search table's own columns (the others are the sweep's): a row with a cell
+#: that does not parse as its kind is not done (pe_mujoco.studies.sweep.table.column_kind).
+COLUMN_KINDS = {"x": "str", "generation": "int", "index": "int", "undecided": "bool",
+                "hypotheses_hold": "bool"}  # fmt: skip
+
 
 @dataclass
 class SearchResult:
@@ -85,6 +90,7 @@ def run_search(
     stop_after: int | None = None,
     progress=None,
     job_fn=evaluate_job,
+    stamp: dict[str, str] | None = None,
 ) -> SearchResult:
     """Minimise the property's robustness over ``budget`` evaluations (see module docstring).
 
@@ -93,12 +99,13 @@ def run_search(
     returns one row per item (default :func:`pe_mujoco.studies.falsify.evaluate.evaluate_job`; a
     test passes a synthetic objective with the same interface). ``stop_after`` stops (as an
     interruption would) once that many new evaluations are in the table; ``progress(n)`` is
-    called after each job with its number of rows.
+    called after each job with its number of rows. ``stamp``: columns of the same value in
+    every row (the results folder's spec hash and provenance, pe_mujoco.studies.guard).
     """
     from pe_mujoco.studies.sweep import ResultsTable
 
     spec = problem.spec
-    table = ResultsTable(Path(table_path), list(COLUMNS))
+    table = ResultsTable(Path(table_path), list(COLUMNS), stamp=stamp, kinds=COLUMN_KINDS)
     prior = _read_prior(Path(table_path))
     opt = make_optimizer(optimizer, problem.dim, spec.population, spec.seed, budget)
     res = SearchResult(optimizer, model)

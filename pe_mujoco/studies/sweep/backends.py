@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from pe_mujoco.spec.scenarios import ScenarioError
+from pe_mujoco.studies import guard
 from pe_mujoco.studies.sweep import execute
 from pe_mujoco.studies.sweep.execute import run_task
 
@@ -90,9 +91,10 @@ def _ray_results(tasks: Iterable, address: str | None, workers: int, fn: Callabl
 #: error with the reason.
 TASK_RETRIES = 2
 
-#: File descriptors a worker closes after the fork (the output folder's lock), so that a worker
-#: orphaned by a killed parent never holds what the parent held.
-INHERITED_FDS: set[int] = set()
+#: File descriptors a worker closes after the fork (the output folder's lock,
+#: pe_mujoco.studies.guard), so that a worker orphaned by a killed parent never holds what the
+#: parent held.
+INHERITED_FDS = guard.INHERITED_FDS
 
 
 def _die_with_parent(parent: int) -> None:
@@ -112,6 +114,7 @@ def _die_with_parent(parent: int) -> None:
 def _worker_main(conn, close: list, parent: int, fn: Callable = run_task) -> None:
     """A worker: receive (key, task), send (key, fn(task)); exit on None or EOF."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's "SIGTERM as Ctrl-C"
     _die_with_parent(parent)
     for c in close:  # the other workers' pipe ends, inherited through fork
         c.close()

@@ -1,5 +1,7 @@
 """An output folder belongs to one sweep: checked writable before anything is computed, locked
-while a sweep writes to it, and bound to the spec that made it.
+while a sweep writes to it, and bound to the spec and the provenance that made it (the shared
+guard, :mod:`pe_mujoco.studies.guard`, with the sweep's own rule for what counts as the same
+spec).
 
 ``DIR/spec.json`` records the spec (and the base scenario it resolved, so an edited base
 file counts as a change). A later run into ``DIR`` must have the same spec up to order (keys of
@@ -7,26 +9,23 @@ file counts as a change). A later run into ``DIR`` must have the same spec up to
 refused with one line naming what differs, unless ``extend`` is given, which adds the new
 spec's episodes to the same table and keeps the earlier specs in ``spec.json`` under
 ``"extends"``. The order of the ``[random]`` keys is part of the spec: it sets which samples the
-seeded generator draws. ``DIR/.lock`` holds an exclusive ``flock`` for the sweep's lifetime (the
-kernel drops it when the process dies, even by SIGKILL), so two sweeps never write one table.
+seeded generator draws. The spec's hash (``spec_hash`` in ``spec.json`` and in every row) is
+the hash of that order-free form, so a reordered spec keeps its hash.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from pathlib import Path
 from typing import Any
 
-from pe_mujoco.spec.files import writable_dir
 from pe_mujoco.spec.scenarios import ScenarioError, load_scenario_dict
-from pe_mujoco.studies.sweep import backends
+from pe_mujoco.studies.guard import LOCK_NAME, SPEC_NAME, ResultsFolder, short_hash
 from pe_mujoco.studies.sweep.resolution import ID_SCHEME
 from pe_mujoco.studies.sweep.spec import SweepSpec, _json_default
 
-LOCK_NAME = ".lock"
-SPEC_NAME = "spec.json"
+__all__ = ["LOCK_NAME", "SPEC_NAME", "SweepFolder", "spec_difference", "spec_record"]
 
 
 def spec_record(spec: SweepSpec) -> dict[str, Any]:
@@ -34,7 +33,9 @@ def spec_record(spec: SweepSpec) -> dict[str, Any]:
     rec = dataclasses.asdict(spec)
     rec["base_scenario"] = load_scenario_dict(spec.base)
     rec["id_scheme"] = ID_SCHEME
-    return json.loads(json.dumps(rec, default=_json_default))
+    rec = json.loads(json.dumps(rec, default=_json_default))
+    rec["spec_hash"] = short_hash(_canonical(rec))
+    return rec
 
 
 def _js(v) -> str:
@@ -91,96 +92,60 @@ def _show(v) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-class SweepFolder:
-    """The output folder of one running sweep: writable, locked, bound to ``spec``.
+def _merge(path: Path, extend: bool):
+    """The sweep's rule for a folder that holds rows (module docstring): the same spec, or an
+    earlier one of an ``--extend``, continues; another is refused unless ``extend``."""
 
-    Use as a context manager; :meth:`close` (or leaving the ``with``) releases the lock.
-    """
-
-    def __init__(self, path: str | Path, spec: SweepSpec, extend: bool = False) -> None:
-        self.path = writable_dir(path)
-        self._fd: int | None = None
-        self._lock()
-        try:
-            self._bind(spec, extend)
-        except BaseException:
-            self.close()
-            raise
-
-    def _lock(self) -> None:
-        import fcntl
-
-        lock = self.path / LOCK_NAME
-        try:
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as e:
+    def merge(old: dict[str, Any], rec: dict[str, Any]) -> dict[str, Any]:
+        rec = dict(rec)
+        old = dict(old)
+        earlier = [old, *old.pop("extends", [])]
+        scheme = old.get("id_scheme", 1)
+        if scheme != ID_SCHEME:
             raise ScenarioError(
-                f"--out {str(self.path)!r}: cannot create {LOCK_NAME} ({e.strerror}): "
-                "allowed a writable folder"
-            ) from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            os.close(fd)
-            raise ScenarioError(
-                f"--out {str(self.path)!r} is being written by another sweep (pid {holder}): "
-                "wait for it to finish, or use another --out folder"
-            ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        self._fd = fd
-        backends.INHERITED_FDS.add(fd)  # workers close it: only this process holds the lock
+                f"--out {str(path)!r} holds rows whose episode ids were made by id "
+                f"scheme {scheme} (this version makes scheme {ID_SCHEME}: values equal "
+                "to their defaults no longer enter an id): its rows cannot be resumed or "
+                "extended; use a new --out folder"
+            )
+        for e in earlier:
+            e.pop("provenance_history", None)
+        if all(spec_difference(e, rec) for e in earlier):
+            if not extend:
+                diff = spec_difference(old, rec)
+                raise ScenarioError(
+                    f"--out {str(path)!r} holds the results of a different spec "
+                    f"({'; '.join(diff[:3])}{'; ...' if len(diff) > 3 else ''}): use "
+                    "a new --out folder, or --extend to add this spec's episodes to "
+                    "the same table"
+                )
+            rec["extends"] = earlier
+        else:
+            rec["extends"] = [e for e in earlier if spec_difference(e, rec)]
+        if not rec.get("extends"):
+            rec.pop("extends", None)
+        return rec
 
-    def _bind(self, spec: SweepSpec, extend: bool) -> None:
-        rec = spec_record(spec)
-        path = self.path / SPEC_NAME
-        table = self.path / "results.csv"
-        has_rows = table.is_file() and table.read_bytes().count(b"\n") > 1
-        if path.is_file() and has_rows:
-            try:
-                old = json.loads(path.read_text())
-            except (OSError, ValueError):
-                old = None
-            if isinstance(old, dict):
-                earlier = [old, *old.pop("extends", [])]
-                scheme = old.get("id_scheme", 1)
-                if scheme != ID_SCHEME:
-                    raise ScenarioError(
-                        f"--out {str(self.path)!r} holds rows whose episode ids were made by id "
-                        f"scheme {scheme} (this version makes scheme {ID_SCHEME}: values equal "
-                        "to their defaults no longer enter an id): its rows cannot be resumed or "
-                        "extended; use a new --out folder"
-                    )
-                if all(spec_difference(e, rec) for e in earlier):
-                    if not extend:
-                        diff = spec_difference(old, rec)
-                        raise ScenarioError(
-                            f"--out {str(self.path)!r} holds the results of a different spec "
-                            f"({'; '.join(diff[:3])}{'; ...' if len(diff) > 3 else ''}): use "
-                            "a new --out folder, or --extend to add this spec's episodes to "
-                            "the same table"
-                        )
-                    rec["extends"] = earlier
-                else:
-                    rec["extends"] = [e for e in earlier if spec_difference(e, rec)]
-                if not rec.get("extends"):
-                    rec.pop("extends", None)
-        try:
-            path.write_text(json.dumps(rec, indent=2) + "\n")
-        except OSError as e:
-            raise ScenarioError(
-                f"{path}: cannot write ({e.strerror}): allowed a writable folder"
-            ) from None
+    return merge
 
-    def close(self) -> None:
-        if self._fd is not None:
-            backends.INHERITED_FDS.discard(self._fd)
-            os.close(self._fd)  # releases the flock
-            self._fd = None
 
-    def __enter__(self) -> SweepFolder:
-        return self
+class SweepFolder(ResultsFolder):
+    """The output folder of one running sweep: writable, locked, bound to ``spec`` (and its
+    provenance, unless ``accept_provenance``). Use as a context manager; call :meth:`commit`
+    once the table is open, so a refused run leaves ``spec.json`` as it was."""
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __init__(
+        self,
+        path: str | Path,
+        spec: SweepSpec,
+        extend: bool = False,
+        accept_provenance: bool = False,
+    ) -> None:
+        super().__init__(
+            path,
+            spec_record(spec),
+            tables=lambda d: [d / "results.csv"],
+            merge=_merge(Path(path), extend),
+            accept_provenance=accept_provenance,
+            what="sweep",
+        )

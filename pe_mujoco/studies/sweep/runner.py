@@ -37,6 +37,10 @@ class SweepReport:
     write_s: float
     out: Path
     n_deferred: int = 0
+    n_errors: int = 0  # rows of the table with status "error" when the sweep ended
+    first_error: str = ""  # the first of their messages
+    n_dropped: int = 0  # torn, corrupt or repeated rows dropped when the table was opened
+    n_replaced: int = 0  # failed rows removed to run again (retry_failed)
 
 
 class _Eta:
@@ -98,6 +102,7 @@ def run_sweep(
     on_rows: Callable[[int], None] | None = None,
     extend: bool = False,
     max_episodes: int | None = DEFAULT_MAX_EPISODES,
+    accept_provenance: bool = False,
 ) -> SweepReport:
     """Expand, resolve and run ``spec`` into ``out``/results.csv, skipping finished episodes.
 
@@ -107,7 +112,10 @@ def run_sweep(
     ``extend``; see :mod:`pe_mujoco.studies.sweep.folder`) and each swept value. Episodes are then
     resolved, grouped and run a chunk at a time, so memory does not grow with the spec.
     ``limit`` runs at most that many new episodes (then stops, as an interruption would);
-    ``retry_failed`` runs again the episodes recorded with status "error".
+    ``retry_failed`` runs again the episodes recorded with status "error", replacing their
+    rows; ``accept_provenance`` continues a folder whose rows another pe-mujoco, MuJoCo,
+    numpy or robot model made (each row records its own; :mod:`pe_mujoco.studies.guard`).
+    The report counts the table's error rows at the end (``n_errors``, ``first_error``).
     """
     if backend not in ("local", "ray"):
         raise ScenarioError(f"--backend {backend!r}: allowed local, ray")
@@ -130,16 +138,18 @@ def run_sweep(
     resolver = Resolver(spec)
     check_values(spec, resolver)
     columns = list(PARAM_COLUMNS) + [f"p:{k}" for k in spec.axes] + list(METRIC_COLUMNS)
-    with SweepFolder(out, spec, extend=extend) as folder:
+    with SweepFolder(out, spec, extend=extend, accept_provenance=accept_provenance) as folder:
         out = folder.path
-        table = ResultsTable(out / "results.csv", columns)
-        done = set(table.done)
-        if retry_failed and done:
+        table = ResultsTable(out / "results.csv", columns, stamp=folder.stamp)
+        folder.commit()  # every check passed: spec.json records this spec
+        n_replaced = 0
+        if retry_failed and table.done:
             cols = read_results(out)
             failed = {
                 e for e, s in zip(cols["episode_id"], cols["status"], strict=True) if s == "error"
             }
-            done -= failed
+            n_replaced = table.remove(failed)
+        done = set(table.done)
         count = {"total": 0, "skipped": 0, "queued": 0, "deferred": 0}
         pending: dict[str, tuple[dict, object]] = {}  # episode id -> (param row, task)
 
@@ -160,7 +170,8 @@ def run_sweep(
         # that splits the whole sweep evenly over the workers, kinematic_task_size), so the
         # first worker starts after one task's worth of resolution and the parent resolves
         # the next while it runs; then chunks of about CHUNK episodes
-        todo = max(0, n_expanded - len(done))
+        # this spec's episodes not yet done (an --extend's table also holds earlier specs')
+        todo = max(0, n_expanded - table.count_done(folder.stamp["spec_hash"]))
         todo = todo if limit is None else min(todo, limit)
         per_task = kinematic_task_size(todo, workers)
         n_chunks = 0
@@ -237,7 +248,9 @@ def run_sweep(
                     bar.total = n_run  # duplicates removed: the bar ends full
                     bar.refresh()
                 bar.close()
-        write_parquet(out)
+        cols = read_results(out)
+        write_parquet(out, cols)
+    errors = [i for i, st in enumerate(cols.get("status", [])) if st == "error"]
     return SweepReport(
         n_total=count["total"],
         n_skipped=count["skipped"],
@@ -246,4 +259,8 @@ def run_sweep(
         write_s=table.write_seconds,
         out=out,
         n_deferred=count["deferred"],
+        n_errors=len(errors),
+        first_error=str(cols["message"][errors[0]]) if errors else "",
+        n_dropped=table.n_dropped,
+        n_replaced=n_replaced,
     )
