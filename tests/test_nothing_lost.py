@@ -1,0 +1,339 @@
+"""Nothing lost, nothing mixed, nothing silent (issue 19): a results table survives a crash
+while it is repaired; a folder refuses another spec, another provenance and a second run even
+when its lock file is deleted; failed rows are replaced, never doubled, and a sweep that ends
+with them exits 3; a full disk is one line; SIGTERM ends a sweep as Ctrl-C does
+(pe_mujoco.studies.guard, pe_mujoco.studies.sweep.table, pe_mujoco.spec.files)."""
+
+from __future__ import annotations
+
+import csv
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pe_mujoco.cli.main import main
+from pe_mujoco.studies import guard
+from pe_mujoco.studies.sweep import ResultsTable, SweepFolder, load_spec, read_results
+
+SPEC = """name = "f"
+base = "pursuit-case2"
+[set]
+capture_radius = 0.1
+t_final = 2.0
+[grid]
+"law.k" = [0.1, 0.2]
+"ic.rho0" = [1.0, 2.0]
+"""
+
+
+def _run(tmp_path, text, *extra, name="f.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return main(["sweep", str(p), "--workers", "1", "--no-progress", *extra])
+
+
+def _one_line_error(capsys, *words):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pe-mujoco: error:"), err
+    for w in words:
+        assert w in err[0], err[0]
+    return err[0]
+
+
+def _rows(path: Path) -> list[list[str]]:
+    with open(path / "results.csv" if path.is_dir() else path, newline="") as f:
+        return list(csv.reader(f))
+
+
+@pytest.fixture
+def swept(tmp_path, capsys):
+    """A finished four-episode sweep in tmp_path/o."""
+    out = tmp_path / "o"
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 0
+    capsys.readouterr()
+    return out
+
+
+# --- 1. crash-safe tables ---------------------------------------------------------------------
+def _torn(out: Path) -> bytes:
+    """The table with a torn last line, as a killed sweep leaves it; returns its bytes."""
+    raw = (out / "results.csv").read_bytes()
+    torn = raw + raw.splitlines(keepends=True)[-1][:40]
+    (out / "results.csv").write_bytes(torn)
+    return torn
+
+
+def test_table_survives_a_full_disk_during_its_repair(swept, monkeypatch):
+    torn = _torn(swept)
+    header = _rows(swept)[0]
+    real = os.fsync
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(guard.UserError, match="disk is full while rewriting"):
+        ResultsTable(swept / "results.csv", header)
+    monkeypatch.setattr(os, "fsync", real)
+    assert (swept / "results.csv").read_bytes() == torn  # untouched, not emptied
+    assert not [p for p in swept.iterdir() if ".tmp" in p.name]  # no partial file left
+    t = ResultsTable(swept / "results.csv", header)
+    assert len(t.done) == 4 and t.n_dropped == 1
+    assert (swept / "results.csv").read_bytes() == torn[: torn.rfind(b"\n") + 1]
+
+
+def test_table_survives_sigkill_during_its_repair(swept):
+    """A real SIGKILL at the rename of the repair (the worst moment): the table is whole."""
+    torn = _torn(swept)
+    code = (
+        "import os, signal, csv, sys\n"
+        "from pe_mujoco.studies.sweep import ResultsTable\n"
+        "os.replace = lambda *a: os.kill(os.getpid(), signal.SIGKILL)\n"
+        "p = sys.argv[1]\n"
+        "ResultsTable(p, next(csv.reader(open(p))))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code, str(swept / "results.csv")], timeout=120)
+    assert r.returncode == -signal.SIGKILL
+    assert (swept / "results.csv").read_bytes() == torn
+    assert len(read_results(swept)["episode_id"]) == 4
+
+
+def test_a_corrupt_cell_is_a_torn_row_and_columns_keep_their_kind(swept, tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    rows = _rows(swept)
+    j = rows[0].index("max_range")
+    before = {r[0]: list(r) for r in rows[1:]}
+    rows[2][j] = "1.2.3"
+    with open(swept / "results.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    assert len(read_results(swept)["episode_id"]) == 3  # not counted as done
+    assert _run(tmp_path, SPEC, "--out", str(swept)) == 0
+    assert "3 already done, 1 run" in capsys.readouterr().err
+    w = rows[0].index("wall_time_s")
+    after = {r[0]: r for r in _rows(swept)[1:]}
+    for r in (*after.values(), *before.values()):
+        r[w] = ""  # the one column that differs run to run
+    assert len(_rows(swept)) == 5 and after == before  # rerun to the same row
+    assert pq.read_table(swept / "results.parquet").schema.field("max_range").type == "double"
+
+
+def test_a_full_disk_while_appending_is_one_line_and_keeps_the_table(tmp_path, capsys):
+    from pe_mujoco.studies.sweep import table as table_mod
+
+    calls = {"n": 0}
+    real = os.fsync
+
+    def fsync(fd):
+        calls["n"] += 1
+        if calls["n"] > 3:  # the header and the first rows go through, then the disk is full
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(fd)
+
+    monkeypatch = pytest.MonkeyPatch()
+    monkeypatch.setattr(table_mod.os, "fsync", fsync)
+    try:
+        rc = _run(tmp_path, SPEC.replace("[0.1, 0.2]", "[0.1, 0.2, 0.3]"), "--out",
+                  str(tmp_path / "o"))  # fmt: skip
+    finally:
+        monkeypatch.undo()
+    line = _one_line_error(capsys, "disk is full", str(tmp_path / "o"), "rows kept")
+    assert rc == 2, line
+    raw = (tmp_path / "o" / "results.csv").read_bytes()
+    assert raw.endswith(b"\n")  # the partial write truncated away
+
+
+def test_a_resume_on_a_full_disk_is_refused_before_running(swept, tmp_path, capsys, monkeypatch):
+    class Full:
+        f_bavail, f_frsize = 10, 4096
+
+    monkeypatch.setattr(os, "statvfs", lambda p: Full())
+    assert _run(tmp_path, SPEC.replace("2.0]", "3.0]"), "--out", str(swept), "--extend") == 2
+    _one_line_error(capsys, "disk is full", "nothing was run")
+    assert len(read_results(swept)["episode_id"]) == 4
+
+
+# --- 2. one guard for every folder --------------------------------------------------------------
+def test_a_deleted_lock_file_does_not_let_a_second_sweep_in(tmp_path, capsys):
+    spec_path = tmp_path / "f.toml"
+    spec_path.write_text(SPEC)
+    out = tmp_path / "o"
+    with SweepFolder(out, load_spec(spec_path)):  # as a running sweep holds it
+        (out / ".lock").unlink()
+        assert _run(tmp_path, SPEC, "--out", str(out)) == 2
+        _one_line_error(capsys, "another sweep")
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 0  # released
+
+
+def test_rows_and_spec_json_carry_the_spec_hash_and_provenance(swept):
+    rec = json.loads((swept / "spec.json").read_text())
+    assert set(rec["provenance"]) == {"pe_mujoco", "commit", "mujoco", "numpy", "robot_model"}
+    cols = read_results(swept)
+    assert set(cols["spec_hash"]) == {rec["spec_hash"]}
+    assert set(cols["provenance"]) == {guard.short_hash(rec["provenance"])}
+
+
+def test_a_changed_provenance_is_refused_unless_accepted(swept, tmp_path, capsys, monkeypatch):
+    real = dict(guard.provenance())
+    monkeypatch.setattr(guard, "provenance", lambda: {**real, "mujoco": "9.9.9"})
+    more = SPEC.replace("[1.0, 2.0]", "[1.0, 2.0, 3.0]")
+    assert _run(tmp_path, more, "--out", str(swept), "--extend") == 2
+    _one_line_error(capsys, f"mujoco {real['mujoco']} -> 9.9.9", "--accept-provenance")
+    assert len(read_results(swept)["episode_id"]) == 4
+    assert _run(tmp_path, more, "--out", str(swept), "--extend", "--accept-provenance") == 0
+    rec = json.loads((swept / "spec.json").read_text())
+    assert rec["provenance"]["mujoco"] == "9.9.9"
+    assert rec["provenance_history"][-1]["mujoco"] == real["mujoco"]
+    cols = read_results(swept)
+    assert len(set(cols["provenance"])) == 2  # each row says which made it
+
+
+def test_a_damaged_spec_json_is_repaired_only_for_this_specs_rows(swept, tmp_path, capsys):
+    good = (swept / "spec.json").read_text()
+    (swept / "spec.json").write_text(good[:40])  # truncated
+    changed = SPEC.replace("t_final = 2.0", "t_final = 3.0")
+    assert _run(tmp_path, changed, "--out", str(swept)) == 2
+    _one_line_error(capsys, "spec.json is damaged", "not all made by this spec")
+    assert len(read_results(swept)["episode_id"]) == 4
+    (swept / "spec.json").unlink()
+    assert _run(tmp_path, changed, "--out", str(swept)) == 2
+    _one_line_error(capsys, "spec.json is missing")
+    assert _run(tmp_path, SPEC, "--out", str(swept)) == 0  # the rows are this spec's
+    assert "4 already done, 0 run" in capsys.readouterr().err
+    assert json.loads((swept / "spec.json").read_text())["spec_hash"] == json.loads(good)[
+        "spec_hash"
+    ]
+
+
+def test_a_refused_extend_leaves_spec_json_as_it_was(swept, tmp_path, capsys):
+    before = (swept / "spec.json").read_bytes()
+    other = SPEC.replace('"ic.rho0" = [1.0, 2.0]', '"ic.gamma0" = [1.0, 2.0]')  # other columns
+    assert _run(tmp_path, other, "--out", str(swept), "--extend") == 2
+    _one_line_error(capsys, "columns differ")
+    assert (swept / "spec.json").read_bytes() == before
+
+
+# --- falsify: the same guard ----------------------------------------------------------------
+FALSIFY_BASE = """
+name = "short-pursuit"
+role = "pursuit"
+omega_max = 0.5
+capture_radius = 0.05
+t_final = 16.0
+[pursuer]
+theta = "pi/2"
+[evader]
+x = 3.0
+[law]
+epsilon = 0.5
+c0 = 1.0
+c = 1.0
+k = 5.0
+[opponent]
+kind = "constant"
+speed = 1.0
+"""
+FALSIFY = """base = "base.toml"
+property = "capture-time"
+budget = 8
+population = 4
+seed = 3
+baseline = false
+[input]
+knots = 4
+knot_dt = 4.0
+[set]
+"law.k" = 20.0
+"""
+
+
+def _falsify_spec(tmp_path, body):
+    from pe_mujoco.studies.falsify import load_spec as load_falsify
+
+    (tmp_path / "base.toml").write_text(FALSIFY_BASE)
+    (tmp_path / "fs.toml").write_text(body)
+    return load_falsify(tmp_path / "fs.toml")
+
+
+def test_an_edited_falsify_spec_is_refused(tmp_path):
+    from pe_mujoco.studies.falsify import falsify
+
+    out = tmp_path / "f"
+    falsify(_falsify_spec(tmp_path, FALSIFY), out, video=False, quiet=True, stop_after=4)
+    n = len(read_results(out / "kinematic" / "cma.csv")["episode_id"])
+    assert n == 4
+    edited = _falsify_spec(tmp_path, FALSIFY.replace("= 20.0", "= 10.0"))
+    with pytest.raises(guard.UserError, match=r"different spec.*law\.k.*20\.0.*10\.0"):
+        falsify(edited, out, video=False, quiet=True)
+    assert len(read_results(out / "kinematic" / "cma.csv")["episode_id"]) == n  # untouched
+
+
+def test_two_falsify_runs_into_one_folder_one_refused(tmp_path):
+    from pe_mujoco.studies.falsify import falsify
+    from pe_mujoco.studies.falsify.run import spec_record
+
+    spec = _falsify_spec(tmp_path, FALSIFY)
+    out = tmp_path / "f"
+    with guard.ResultsFolder(out, spec_record(spec), tables=lambda d: []):
+        with pytest.raises(guard.UserError, match="another falsify run"):
+            falsify(spec, out, video=False, quiet=True, stop_after=4)
+
+
+# --- 3. failures reported as failures ---------------------------------------------------------
+def _mark_failed(out: Path, n: int) -> list[str]:
+    rows = _rows(out)
+    s, m = rows[0].index("status"), rows[0].index("message")
+    for r in rows[1 : n + 1]:
+        r[s], r[m] = "error", "worker process killed by SIGKILL on each of 3 attempts"
+    with open(out / "results.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    return [r[0] for r in rows[1 : n + 1]]
+
+
+def test_error_rows_exit_3_naming_count_and_cause_then_retry_replaces_them(
+    swept, tmp_path, capsys
+):
+    failed = _mark_failed(swept, 2)
+    assert _run(tmp_path, SPEC, "--out", str(swept)) == 3
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "2 episodes failed" in last and "killed by SIGKILL" in last and "--retry-failed" in last
+    assert _run(tmp_path, SPEC, "--out", str(swept), "--retry-failed") == 0
+    assert "2 failed rows replaced" in capsys.readouterr().err
+    cols = read_results(swept)
+    assert sorted(cols["episode_id"]) == sorted(set(cols["episode_id"]))  # one row per id
+    assert len(cols["episode_id"]) == 4 and set(failed) <= set(cols["episode_id"])
+    assert "error" not in set(cols["status"])
+
+
+def _long_spec(tmp_path) -> Path:
+    p = tmp_path / "long.toml"
+    p.write_text(
+        SPEC.replace('base = "pursuit-case2"', 'base = "evasion-case1"')
+        .replace("capture_radius = 0.1\nt_final = 2.0", "t_final = 20000.0\nsample_dt = 1.0")
+        .replace('"ic.rho0" = [1.0, 2.0]', '"ic.rho0" = [8.0, 9.0, 10.0]')
+    )
+    return p
+
+
+def test_sigterm_ends_a_sweep_as_sigint_does(tmp_path):
+    """A real SIGTERM mid-sweep: "interrupted", exit 130, the finished rows kept."""
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "pe_mujoco.cli.main", "sweep", str(_long_spec(tmp_path)),
+           "--out", str(out), "--workers", "1", "--no-progress"]  # fmt: skip
+    a = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(_rows(out) if (out / "results.csv").exists() else []) < 2:
+        time.sleep(0.05)
+    a.send_signal(signal.SIGTERM)
+    _, err = a.communicate(timeout=60)
+    assert a.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "pe-mujoco: interrupted"
+    kept = len(read_results(out)["episode_id"])
+    assert 1 <= kept < 6
