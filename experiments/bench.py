@@ -52,6 +52,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--smoke", action="store_true", help="a few hundred steps only")
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats {args.repeats}: allowed an integer >= 1")
     overrides = {"capture_radius": 0.1, "mujoco.pass_through": True}
     if args.smoke:
         overrides["t_final"] = 1.0

@@ -207,9 +207,9 @@ def test_a_damaged_spec_json_is_repaired_only_for_this_specs_rows(swept, tmp_pat
     _one_line_error(capsys, "spec.json is missing")
     assert _run(tmp_path, SPEC, "--out", str(swept)) == 0  # the rows are this spec's
     assert "4 already done, 0 run" in capsys.readouterr().err
-    assert json.loads((swept / "spec.json").read_text())["spec_hash"] == json.loads(good)[
-        "spec_hash"
-    ]
+    assert (
+        json.loads((swept / "spec.json").read_text())["spec_hash"] == json.loads(good)["spec_hash"]
+    )
 
 
 def test_a_refused_extend_leaves_spec_json_as_it_was(swept, tmp_path, capsys):
@@ -297,9 +297,7 @@ def _mark_failed(out: Path, n: int) -> list[str]:
     return [r[0] for r in rows[1 : n + 1]]
 
 
-def test_error_rows_exit_3_naming_count_and_cause_then_retry_replaces_them(
-    swept, tmp_path, capsys
-):
+def test_error_rows_exit_3_naming_count_and_cause_then_retry_replaces_them(swept, tmp_path, capsys):
     failed = _mark_failed(swept, 2)
     assert _run(tmp_path, SPEC, "--out", str(swept)) == 3
     last = capsys.readouterr().err.strip().splitlines()[-1]
@@ -337,3 +335,80 @@ def test_sigterm_ends_a_sweep_as_sigint_does(tmp_path):
     assert err.strip().splitlines()[-1] == "pe-mujoco: interrupted"
     kept = len(read_results(out)["episode_id"])
     assert 1 <= kept < 6
+
+
+# --- 4. bad input: one line, exit 2, before any work --------------------------------------------
+UNIFORM_BACKWARDS = (
+    'name = "u"\nbase = "pursuit-case1"\n[random]\nn = 2\n"ic.rho0" = { uniform = [5, 1] }\n'
+)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["run", "pursuit-case1", "--set", "evader.theta=inf"], "allowed a finite number"),
+        (["run", "pursuit-case1", "--set", "stl=5"], "allowed an STL formula as text"),
+        (["run", "pursuit-case1", "--set", "capture_radius=1e-12"], ">= 1e-6"),
+        (["run", "pursuit-case1", "--video", "v.mp4", "--size", "100000x100000"], "4096"),
+        (["run", "pursuit-case1", "--video", "v.txt"], "ending in .mp4"),
+        (["run", "pursuit-case1", "--video", "DIR"], "is a directory"),
+        (["run", "pursuit-case1", "--rrd", "DIR"], "is a directory"),
+        (["run", "pursuit-case1", "--rrd", "r.txt"], "ending in .rrd"),
+        (["run", "pursuit-case1", "--video", "v.mp4", "--fps", "1e9"], "fps <= 240"),
+        (["run", "pursuit-case1", "--video", "v.mp4", "--camera", "foo"], "top, chase, overview"),
+        (["run", "DIR"], "'DIR' is a directory"),
+        (["sweep", "DIR", "--out", "o"], "sweep spec 'DIR' is a directory"),
+        (["sweep", "UNIFORM", "--out", "o"], "lo <= hi"),
+        (["falsify", "DIR", "--out", "o"], "falsify spec 'DIR' is a directory"),
+        (["view", "DIR"], "recording 'DIR' is a directory"),
+        (["report", "FILE"], "is a file"),
+        (["report", "SMOKED"], "pe-mujoco report SMOKED/smoke"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_before_any_work(tmp_path, capsys, monkeypatch, argv, needle):
+    import pe_mujoco.cli.main as cli
+    import pe_mujoco.studies.sweep.runner as runner
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "DIR").mkdir()
+    (tmp_path / "FILE").write_text("x\n")
+    (tmp_path / "UNIFORM").write_text(UNIFORM_BACKWARDS)
+    (tmp_path / "SMOKED" / "smoke").mkdir(parents=True)
+    (tmp_path / "SMOKED" / "smoke" / "results.csv").write_text("episode_id\n")
+
+    def no_work(*a, **k):
+        raise AssertionError("work started before the input was checked")
+
+    monkeypatch.setattr(cli, "run_to_dir", no_work)
+    monkeypatch.setattr(runner, "SweepFolder", no_work)  # before the output folder is touched
+    assert main(argv) == 2
+    _one_line_error(capsys, needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_falsify_out_is_one_line(tmp_path, capsys):
+    (tmp_path / "base.toml").write_text(FALSIFY_BASE)
+    (tmp_path / "fs.toml").write_text(FALSIFY)
+    assert main(["falsify", str(tmp_path / "fs.toml"), "--out", "/proc/x"]) == 2
+    _one_line_error(capsys, "'/proc/x'", "cannot create the folder")
+
+
+def test_a_stiff_kinematic_run_switches_to_an_implicit_method():
+    """law.k = 1e6 (1/s): LSODA (BDF where stiff) captures in seconds where DOP853 crawled;
+    below STIFF_GAIN nothing changes."""
+    from pe_mujoco.engines.kinematic import STIFF_GAIN, simulate
+    from pe_mujoco.spec.scenarios import get_scenario
+
+    tr = simulate(get_scenario("pursuit-case1", {"law.k": 1e6}))
+    assert tr.captured and tr.meta["integrator"] == "LSODA"
+    assert STIFF_GAIN >= 1.0
+    assert simulate(get_scenario("pursuit-case1")).meta["integrator"] == "DOP853"
+
+
+def test_extend_counts_only_its_own_specs_rows(swept):
+    """What an --extend has left is its spec's episodes less its own rows (not less every
+    row of the table): the task size and the bar's total of a clean run."""
+    header = _rows(swept)[0]
+    t = ResultsTable(swept / "results.csv", header)
+    own = json.loads((swept / "spec.json").read_text())["spec_hash"]
+    assert t.count_done(own) == 4 and t.count_done("0" * 16) == 0 and t.count_done(None) == 4

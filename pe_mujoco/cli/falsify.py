@@ -37,7 +37,10 @@ examples:
 
 
 def cmd_falsify(args: argparse.Namespace) -> int:
+    from pe_mujoco.spec.files import check_input_file
     from pe_mujoco.studies.falsify import falsify, load_spec
+
+    check_input_file("falsify spec", args.spec, must_exist=False)
 
     models = None
     if args.model is not None:

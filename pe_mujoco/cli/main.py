@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.files import check_input_file
 from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import (
     PAPER_CASES,
@@ -38,7 +39,22 @@ class CliError(UserError):
 
 
 def build_scenario(name: str, sets: list[str] | None, seed: int | None) -> Scenario:
+    """The scenario ``name`` (built-in or a .toml file) with ``--set`` overrides; a folder,
+    an unreadable file, a non-finite number or an ``stl`` that is not text is one line."""
+    import math
+
+    check_input_file("scenario", name, must_exist=False)
     overrides = dict(parse_override(s) for s in (sets or []))
+    for key, value in overrides.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise CliError(f"--set {key}={value}: allowed a finite number")
+        if key == "stl" and not (
+            isinstance(value, str)
+            or (isinstance(value, list) and all(isinstance(v, str) for v in value))
+        ):
+            raise CliError(
+                f"--set stl={value!r}: allowed an STL formula as text, or a list of them"
+            )
     if seed is not None:
         overrides["seed"] = seed
     return get_scenario(name, overrides)
@@ -95,17 +111,19 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    opts = _output_options(args)  # first: no output option may fail after the simulation
     with warnings.catch_warnings():
         # the run's own hypothesis line (below) says it, measured on the run
         warnings.filterwarnings("ignore", message="opponent's turn rate can reach")
         s = build_scenario(args.scenario, args.set, args.seed)
-    return _run(args, s, args.model)
+    return _run(args, s, args.model, opts)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from pe_mujoco.studies.falsify.outputs import scenario_toml
     from pe_mujoco.studies.sweep.replay import find_episode
 
+    opts = _output_options(args)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="opponent's turn rate can reach")
         task = find_episode(args.source, args.episode_id)
@@ -116,19 +134,35 @@ def cmd_replay(args: argparse.Namespace) -> int:
         scenario_toml(s, f"episode {task.episode_id} of sweep {s.name!r}, model {task.model}")
     )
     print(f"{s.name}: episode {task.episode_id}, model {task.model}, seed {task.seed}")
-    return _run(args, s, task.model, out)
+    return _run(args, s, task.model, opts, out)
 
 
-def _run(args: argparse.Namespace, s: Scenario, model: str, out: Path | None = None) -> int:
-    """``run``'s work for a resolved scenario: output options checked, then the run."""
-    out = out or (Path(args.out) if args.out else Path("out") / s.name)
+def _output_options(args: argparse.Namespace) -> dict:
+    """The video options of ``run``/``replay``, every output option checked (the video's
+    file, fps, size and camera, the recording's file): one line before any work."""
     width, height = _parse_size(args.size)
-    if args.fps <= 0:
+    if not args.fps > 0:
         raise CliError(f"--fps={args.fps}: allowed > 0 (frames per second)")
     if args.speed is not None and not args.speed > 0:
         raise CliError(f"--speed={args.speed}: allowed > 0 (1 = real time, 10 = 10x faster)")
     opts = {"fps": args.fps, "width": width, "height": height, "camera": args.camera,
             "speed": args.speed}  # fmt: skip
+    if args.video is not None:
+        from pe_mujoco.outputs.video import check_video_options
+
+        check_video_options(args.video, **opts)
+    if args.rrd is not None:
+        from pe_mujoco.outputs.recording import check_recording_path
+
+        check_recording_path(args.rrd)
+    return opts
+
+
+def _run(
+    args: argparse.Namespace, s: Scenario, model: str, opts: dict, out: Path | None = None
+) -> int:
+    """``run``'s work for a resolved scenario (output options already checked)."""
+    out = out or (Path(args.out) if args.out else Path("out") / s.name)
     for flag, path in (("--rrd", args.rrd), ("--video", args.video)):
         if path is not None:
             _writable_folder(flag, Path(path).parent)
@@ -184,8 +218,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     import subprocess
 
     path = Path(args.file)
-    if not path.is_file():
-        raise CliError(f"recording {str(path)!r} does not exist")
+    check_input_file("recording", path)
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     if _headless():
         raise CliError(

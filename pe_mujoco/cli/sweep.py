@@ -24,8 +24,10 @@ EXIT_ERRORS = 3
 def cmd_sweep(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from pe_mujoco.spec.files import check_input_file
     from pe_mujoco.studies.sweep import load_spec, run_sweep
 
+    check_input_file("sweep spec", args.spec, must_exist=False)
     spec = load_spec(args.spec, smoke=args.smoke)
     # a smoke run is a different spec: its own table, never mixed with the full one
     out = Path(args.out) / "smoke" if args.smoke else Path(args.out)

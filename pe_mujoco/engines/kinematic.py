@@ -6,7 +6,8 @@ delta = lambda + pi - theta_e and gamma = lambda + pi - theta_p are continuous r
 (eq. (2)) at every evaluation, RK stage or event iteration alike. The constant 2 pi n offsets
 are fixed at t = 0 so that delta0 and gamma0 lie in (-pi, pi].
 
-:func:`simulate` integrates adaptively (scipy DOP853, rtol 1e-10) with event location for
+:func:`simulate` integrates adaptively (scipy DOP853, rtol 1e-10; LSODA above a gain of
+:data:`STIFF_GAIN` 1/s, where the loop is stiff) with event location for
 capture (rho <= capture_radius) and, in evasion, a safety breach (rho <= rho_min), and
 resamples on a uniform grid. :func:`simulate_batch` is a vectorised RK4 for many initial
 conditions at once (Monte Carlo, sweeps), with a per-episode step set by the closed loop's
@@ -63,6 +64,21 @@ class _ProgressGuard:
                 "form (tanh(x / width)) or run the MuJoCo model, whose fixed step has no such "
                 "limit"
             )
+
+
+#: Above this gain (1/s: the law's k, or a pure pursuit's gain) the closed loop is stiff and
+#: the explicit DOP853 crawls (k = 1e3: 21 s, 1e6: over 120 s for pursuit-case1); such runs
+#: integrate with LSODA, which switches to an implicit BDF method where the loop is stiff
+#: (k = 1e3: 1.5 s, 1e6: 1.6 s; capture times within 3e-9 relative of DOP853 at k = 100,
+#: shared machine, /tmp timings in the issue-19 report).
+STIFF_GAIN = 100.0
+
+
+def integrator_for(scenario: Scenario) -> str:
+    """The solve_ivp method: DOP853, or LSODA for a stiff loop (gain > :data:`STIFF_GAIN`)."""
+    gain = max(float(getattr(scenario.law, "k", 0.0) or 0.0),
+               float(getattr(scenario.law, "gain", 0.0) or 0.0))  # fmt: skip
+    return "LSODA" if gain > STIFF_GAIN else "DOP853"
 
 
 def _initial_state(pursuer_pose, evader_pose):
@@ -145,6 +161,7 @@ def simulate(scenario: Scenario) -> Trajectory:
     # Integrate piecewise between the strategy's switching times so no step straddles one.
     edges = [0.0, *scenario.breakpoints(), scenario.t_final]
     sols, y, status, t_end = [], y0, "time_limit", scenario.t_final
+    method = integrator_for(scenario)
     guard = _ProgressGuard(scenario.name)
 
     def rhs(t, y):
@@ -154,7 +171,7 @@ def simulate(scenario: Scenario) -> Trajectory:
     for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
         guard.start(t0)
         sol = solve_ivp(
-            rhs, (t0, t1), y, method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True,
+            rhs, (t0, t1), y, method=method, rtol=RTOL, atol=ATOL, dense_output=True,
             events=events,
         )  # fmt: skip
         if sol.status == -1:
@@ -212,7 +229,11 @@ def _to_trajectory(scenario: Scenario, f: _ClosedLoop, t, Y, status: str) -> Tra
         safety_violated=breached,
         breach_time=float(t[-1]) if status == "safety_breach" else None,
         status=status,
-        meta={"model": "kinematic", "scenario": scenario.name, "integrator": "DOP853"},
+        meta={
+            "model": "kinematic",
+            "scenario": scenario.name,
+            "integrator": integrator_for(scenario),
+        },  # fmt: skip
     )
 
 

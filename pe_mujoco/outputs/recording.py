@@ -65,6 +65,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.robots import RobotSpec
 from pe_mujoco.spec.scenarios import Scenario
@@ -636,6 +637,16 @@ def build_blueprint(
 
 
 # --- public API -----------------------------------------------------------------------
+def check_recording_path(path: str | Path) -> None:
+    """One-line :class:`UserError` for a recording path rerun would refuse after the run: a
+    folder, or a name not ending in ``.rrd``."""
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"--rrd {str(p)!r} is a directory: allowed an .rrd file")
+    if p.suffix.lower() != ".rrd":
+        raise UserError(f"--rrd {str(p)!r}: allowed a file ending in .rrd")
+
+
 def record_run(
     scenario: Scenario,
     trajectories: Mapping[str, Trajectory] | Trajectory,

@@ -94,6 +94,52 @@ END_HOLD_S = 1.0
 FLOOR_RGBA = (0.30, 0.36, 0.43, 1.0)
 
 
+#: Video option ranges, checked before anything is simulated (:func:`check_video_options`).
+VIDEO_SUFFIXES = (".mp4",)
+MAX_FPS = 240.0
+MIN_SIDE_PX, MAX_SIDE_PX = 16, 4096
+
+
+def model_cameras() -> tuple[str, ...]:
+    """The camera names ``camera=`` accepts: the tracking views, then the arena's own
+    (read from models/arena.xml; its fixed "top" is shadowed by the tracking one)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        names = [c.get("name") for c in ET.parse(C.ARENA_XML).iter("camera")]
+    except (OSError, ET.ParseError):
+        names = []
+    return CAMERAS + tuple(n for n in names if n and n not in CAMERAS)
+
+
+def check_video_options(
+    path, fps: float = 30.0, width: int = 640, height: int = 480, camera: str = "top",
+    speed: float | None = None,
+) -> None:  # fmt: skip
+    """One-line :class:`UserError` for a video request that would fail after the run: the
+    file (an ``.mp4``, not a folder), fps in (0, MAX_FPS], even sides in [MIN_SIDE_PX,
+    MAX_SIDE_PX] pixels, a known camera, a speed > 0."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"--video {str(p)!r} is a directory: allowed an .mp4 file")
+    if p.suffix.lower() not in VIDEO_SUFFIXES:
+        raise UserError(f"--video {str(p)!r}: allowed a file ending in .mp4")
+    if not (isinstance(fps, int | float) and 0 < fps <= MAX_FPS):
+        raise UserError(f"--fps={fps!r}: allowed 0 < fps <= {MAX_FPS:g} (frames per second)")
+    for name, v in (("width", width), ("height", height)):
+        if not (MIN_SIDE_PX <= v <= MAX_SIDE_PX) or v % 2:
+            raise UserError(
+                f"--size={width}x{height}: {name} {v} px: allowed even sizes from "
+                f"{MIN_SIDE_PX} to {MAX_SIDE_PX} pixels"
+            )
+    if camera not in model_cameras():
+        raise UserError(f"--camera={camera!r}: allowed {', '.join(model_cameras())}")
+    if speed is not None and not speed > 0:
+        raise UserError(f"--speed={speed}: allowed > 0 (1 = real time, 10 = 10x faster)")
+
+
 @dataclass(frozen=True)
 class RenderSettings:
     """OpenGL quality switches, traded against speed on CPU rendering.

@@ -96,3 +96,16 @@ def check_free_space(folder: str | Path, what: str = "--out", need: int = MIN_FR
             f"{need / 2**20:.0f} MiB needed): free some space, then run the same command again "
             "(nothing was run)"
         )
+
+
+def check_input_file(what: str, path: str | Path, must_exist: bool = True) -> None:
+    """One line for an input path that is a folder or cannot be read; ``must_exist=False``
+    lets a path that does not exist through (it may be a built-in name, checked where it is
+    looked up)."""
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"{what} {str(p)!r} is a directory: allowed a file")
+    if p.exists() and not os.access(p, os.R_OK):
+        raise UserError(f"{what} {str(p)!r} is not readable (permission denied)")
+    if must_exist and not p.exists():
+        raise UserError(f"{what} {str(p)!r} does not exist")

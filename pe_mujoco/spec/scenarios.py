@@ -4,7 +4,7 @@ A scenario file is TOML (see ``pe_mujoco/spec/builtin/*.toml`` and the README)::
 
     name, role ("pursuit" | "evasion"), description
     omega_max        known bound on the opponent's turn rate (rad/s), > 0
-    capture_radius   capture when rho <= capture_radius (m), > 0        [default 0.01]
+    capture_radius   capture when rho <= capture_radius (m), >= 1e-6     [default 0.01]
     rho_min          evasion safety margin (m), > 0; a breach stops the run
     t_final          time limit (s), > 0
     sample_dt        output grid step (s), > 0                          [default 0.01]
@@ -270,7 +270,10 @@ class Scenario:
             )
         _check("omega_max", self.omega_max, self.omega_max > 0, "omega_max > 0 (rad/s)")
         _check("t_final", self.t_final, self.t_final > 0, "t_final > 0 (s)")
-        _check("capture_radius", self.capture_radius, self.capture_radius > 0, "> 0 (m)")
+        # below a micrometre the reference integrator (rtol 1e-10 on ranges of metres) cannot
+        # resolve the capture event: it fails after the run's whole length
+        _check("capture_radius", self.capture_radius, self.capture_radius >= 1e-6,
+               ">= 1e-6 (m)")  # fmt: skip
         _check("sample_dt", self.sample_dt, 0 < self.sample_dt <= self.t_final, "0 < dt <= t_final")
         _check("opponent.speed", self.opponent.speed, self.opponent.speed > 0, "speed > 0 (m/s)")
         if self.role == "evasion":

@@ -177,6 +177,12 @@ def _sampler(key: str, dist: dict):
     if not isinstance(args, list) or len(args) != 2:
         raise ScenarioError(f"random.{key}: {kind} needs [a, b]")
     a, b = (to_float(f"random.{key}", x) for x in args)
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ScenarioError(f"random.{key}: {kind} needs finite [a, b], got {args!r}")
+    if kind in ("uniform", "integers") and not a <= b:
+        raise ScenarioError(f"random.{key}: {kind} needs [lo, hi] with lo <= hi, got {args!r}")
+    if kind == "normal" and not b >= 0:
+        raise ScenarioError(f"random.{key}: normal needs [mean, std] with std >= 0, got {args!r}")
     if kind == "uniform":
         return lambda rng: float(rng.uniform(a, b))
     if kind == "loguniform":
