@@ -412,3 +412,30 @@ def test_extend_counts_only_its_own_specs_rows(swept):
     t = ResultsTable(swept / "results.csv", header)
     own = json.loads((swept / "spec.json").read_text())["spec_hash"]
     assert t.count_done(own) == 4 and t.count_done("0" * 16) == 0 and t.count_done(None) == 4
+
+
+def test_trajectory_npz_is_written_all_or_nothing(tmp_path, monkeypatch):
+    """A full disk while trajectory.npz is written leaves the previous file whole and no
+    partial file (before: a truncated zip)."""
+    import numpy as np
+
+    from pe_mujoco.engines.kinematic import simulate
+    from pe_mujoco.spec.scenarios import get_scenario
+    from pe_mujoco.spec.trajectory import Trajectory
+
+    tr = simulate(get_scenario("pursuit-case1", {"t_final": 2.0}))
+    path = tr.save(tmp_path / "trajectory.npz")
+    before = path.read_bytes()
+    real = np.savez_compressed
+
+    def full(file, **arrays):
+        real(file, **arrays)
+        with open(file, "r+b") as f:
+            f.truncate(100)  # what the disk took before it filled up
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", full)
+    with pytest.raises(OSError):
+        tr.save(path)
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ["trajectory.npz"]
+    assert Trajectory.load(path).t.size == tr.t.size

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pe_mujoco.spec.files import atomic_output
+
 #: The per-sample series of a Trajectory (besides ``extra``), as saved in the .npz.
 _SERIES = ("t", "pursuer_pose", "evader_pose", "rho", "delta", "gamma", "cmd_pursuer",
            "cmd_evader", "reorientation_error")  # fmt: skip
@@ -50,7 +52,8 @@ class Trajectory:
         return self.gamma - np.pi
 
     def save(self, path: str | Path) -> Path:
-        """Write an .npz with every array; scalars and meta as JSON in key ``info``."""
+        """Write an .npz with every array; scalars and meta as JSON in key ``info``; written
+        atomically (:func:`pe_mujoco.spec.files.atomic_output`)."""
         path = Path(path)
         arrays = {k: getattr(self, k) for k in _SERIES}
         arrays.update({f"extra__{k}": v for k, v in self.extra.items()})
@@ -64,15 +67,19 @@ class Trajectory:
             "meta": self.meta,
         }
         arrays = {"info": np.array(json.dumps(info)), **arrays}
-        if not any(isinstance(a, np.memmap) for a in arrays.values()):
-            np.savez_compressed(path, **arrays)
-            return path
-        # a long run's series memory-mapped from its streamed logs (pe_mujoco.engines.mujoco.serial
-        # .LogSpill): the same .npz (deflated .npy members), read from the files in blocks
-        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            for name, a in arrays.items():
-                with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
-                    _write_npy(f, a)
+        # all or nothing (a temporary beside it, fsynced, renamed): a full disk or a kill
+        # while writing leaves no truncated zip
+        with atomic_output(path) as tmp:
+            if not any(isinstance(a, np.memmap) for a in arrays.values()):
+                np.savez_compressed(tmp, **arrays)
+            else:
+                # a long run's series memory-mapped from its streamed logs
+                # (pe_mujoco.engines.mujoco.serial.LogSpill): the same .npz (deflated .npy
+                # members), read from the files in blocks
+                with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+                    for name, a in arrays.items():
+                        with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
+                            _write_npy(f, a)
         return path
 
     @classmethod

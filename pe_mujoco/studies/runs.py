@@ -21,8 +21,12 @@ from pe_mujoco.spec.scenarios import Scenario
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
+    """``path`` as indented JSON, written atomically (a kill or a full disk leaves the old
+    file or none, never a torn one)."""
+    from pe_mujoco.spec.files import atomic_write
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+    atomic_write(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
 
 
 def _print_verdicts(model: str, summary: dict[str, Any]) -> None:

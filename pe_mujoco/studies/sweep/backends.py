@@ -65,24 +65,39 @@ def _check_address(address: str) -> None:
 
 
 def _ray_results(tasks: Iterable, address: str | None, workers: int, fn: Callable = run_task):
-    """Run ``tasks`` as Ray tasks (Ray retries a task whose worker dies), at most
-    ``2 * workers`` in flight, yielding each result as it finishes (:func:`start_ray`
-    first). ``fn`` runs one task (default :func:`run_task`; the falsifier passes its own)."""
+    """Run ``tasks`` as Ray tasks, at most ``2 * workers`` in flight, yielding each result as
+    it finishes (:func:`start_ray` first). ``fn`` runs one task (default :func:`run_task`; the
+    falsifier passes its own). Ray reruns a task whose worker dies up to
+    :data:`TASK_RETRIES` times; a task that still fails (``WorkerCrashedError``, or any other
+    Ray error) comes back as (episode_id, error) pairs, one per item, as a lost task does from
+    the local pool: its episodes become error rows and the sweep goes on."""
     import ray
 
     if not ray.is_initialized():
         start_ray(address, workers)
 
-    remote = ray.remote(fn)
-    pending = []
+    remote = ray.remote(fn).options(max_retries=TASK_RETRIES)
+    pending: dict = {}  # object ref -> its task
+
+    def result(ref):
+        task = pending.pop(ref)
+        try:
+            return ray.get(ref)
+        except ray.exceptions.RayError as e:
+            reason = str(e).strip().splitlines()[0][:300] if str(e).strip() else ""
+            msg = f"Ray task failed after {TASK_RETRIES} retries: {type(e).__name__}: {reason}"
+            items = next((x for x in task if isinstance(x, list)), [])
+            return [(t.episode_id, {"status": "error", "message": msg, "captured": False})
+                    for t in items]  # fmt: skip
+
     for t in tasks:
-        pending.append(remote.remote(t))
+        pending[remote.remote(t)] = t
         while len(pending) >= 2 * workers:
-            ready, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(ready[0])
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            yield result(ready[0])
     while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(ready[0])
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        yield result(ready[0])
 
 
 # --- the local process pool -------------------------------------------------------------------
