@@ -439,3 +439,37 @@ def test_trajectory_npz_is_written_all_or_nothing(tmp_path, monkeypatch):
         tr.save(path)
     assert path.read_bytes() == before and os.listdir(tmp_path) == ["trajectory.npz"]
     assert Trajectory.load(path).t.size == tr.t.size
+
+
+def test_transient_worker_deaths_are_retried_before_they_become_error_rows(tmp_path, monkeypatch):
+    """Four SIGKILLs of the workers running one gain's episodes (its batch three times, then
+    the first of its episodes run alone once): every episode still completes, no error row
+    (before: the episode split out of the batch had one try, and became an error row)."""
+    from pe_mujoco.studies.sweep import execute, run_sweep
+
+    counter = tmp_path / "calls"
+    counter.write_bytes(b"")
+
+    def transient(real):
+        def run(tasks):
+            if any(t.scenario.law.k == 0.3 for t in tasks):
+                fd = os.open(counter, os.O_WRONLY | os.O_APPEND)
+                os.write(fd, b"x")  # one byte a call: atomic across the forked workers
+                os.close(fd)
+                if counter.stat().st_size <= 4:
+                    os.kill(os.getpid(), signal.SIGKILL)
+            return real(tasks)
+
+        return run
+
+    for name in ("_run_kinematic", "_run_kinematic_serial"):
+        monkeypatch.setattr(execute, name, transient(getattr(execute, name)))
+    p = tmp_path / "w.toml"
+    p.write_text(
+        SPEC.replace('"law.k" = [0.1, 0.2]', '"law.k" = [0.1, 0.3]').replace(
+            '"ic.rho0" = [1.0, 2.0]', '"ic.rho0" = [1.0, 2.0, 3.0]'
+        )
+    )
+    rep = run_sweep(load_spec(p), tmp_path / "o", workers=2, progress=False)
+    assert counter.stat().st_size > 4  # the kills happened
+    assert rep.n_errors == 0 and rep.n_run == 6, rep.first_error

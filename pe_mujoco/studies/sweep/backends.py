@@ -102,8 +102,8 @@ def _ray_results(tasks: Iterable, address: str | None, workers: int, fn: Callabl
 
 # --- the local process pool -------------------------------------------------------------------
 #: How many times a task whose worker process died is run again (whole) before its episodes
-#: are run one by one, each once more; an episode whose worker still dies is recorded as an
-#: error with the reason.
+#: are run one by one, each with as many retries; an episode whose worker still dies is
+#: recorded as an error with the reason.
 TASK_RETRIES = 2
 
 #: File descriptors a worker closes after the fork (the output folder's lock,
@@ -203,8 +203,8 @@ def _lost(job: _Job, reason: str, retries: int) -> list[tuple[str, dict]]:
     eps = job.task[1]
     tries = job.attempt + 1
     msg = (
-        f"worker process {reason} running this episode alone, after the worker of its batch "
-        f"died {retries + 1} times"
+        f"worker process {reason} running this episode alone on each of {tries} attempts, "
+        f"after the worker of its batch died {retries + 1} times"
         if job.alone
         else f"worker process {reason} on each of {tries} attempts"
     )
@@ -222,11 +222,11 @@ def _local_results(
 
     Each worker holds one task at a time, so the parent knows which task a dead worker held
     (SIGKILL, out-of-memory kill, a crash inside MuJoCo): that task is started again on a fresh
-    worker up to ``retries`` times; then its episodes are run one by one, and an episode whose
-    worker still dies is recorded as an error naming the signal. Tasks are pulled from the
-    iterable as workers free up (bounded memory). Workers ignore SIGINT: on Ctrl-C (or any
-    error) the parent kills them at once, so an interrupted sweep stops promptly; every
-    finished row is already in the table.
+    worker up to ``retries`` times; then its episodes are run one by one, each retried as
+    often, and an episode whose worker still dies is recorded as an error naming the signal.
+    Tasks are pulled from the iterable as workers free up (bounded memory). Workers ignore
+    SIGINT: on Ctrl-C (or any error) the parent kills them at once, so an interrupted sweep
+    stops promptly; every finished row is already in the table.
 
     ``on_progress(n)``, if given, hears how many episodes have finished inside the tasks
     still running (not yet yielded), as workers report them (a MuJoCo batch, a serial
@@ -329,8 +329,9 @@ def _local_results(
                 reason = _describe_exit(w.proc.exitcode)
                 w.conn.close()
                 pool[i] = _Worker(ctx, [x for x in pool if x is not w], fn)
-                if job.attempt < retries and not job.alone:
-                    queue.appendleft(_Job(job.key, job.task, job.attempt + 1))
+                if job.attempt < retries:  # a transient death (an OOM kill) is retried,
+                    # a batch whole and an episode split out of one alike
+                    queue.appendleft(_Job(job.key, job.task, job.attempt + 1, job.alone))
                 elif len(job.task[1]) > 1:
                     model, eps, nthread = job.task
                     for t in reversed(eps):
