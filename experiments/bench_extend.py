@@ -55,7 +55,8 @@ def main(argv=None) -> list[float]:
             assert len(read_results(ext)["episode_id"]) == 2 * args.episodes
             ratios.append(extend / clean)
             print(
-                f"pair {i}: clean {clean:.2f} s, --extend {extend:.2f} s, ratio {extend / clean:.2f}"
+                f"pair {i}: clean {clean:.2f} s, --extend {extend:.2f} s, "
+                f"ratio {extend / clean:.2f}"
             )
     return ratios
 

@@ -473,3 +473,10 @@ def test_transient_worker_deaths_are_retried_before_they_become_error_rows(tmp_p
     rep = run_sweep(load_spec(p), tmp_path / "o", workers=2, progress=False)
     assert counter.stat().st_size > 4  # the kills happened
     assert rep.n_errors == 0 and rep.n_run == 6, rep.first_error
+
+
+def test_the_report_heads_a_swept_keys_column_with_its_name(swept, capsys):
+    assert main(["report", str(swept)]) == 0
+    md = (swept / "report" / "report.md").read_text()
+    assert "## Against law.k" in md and "| model | law | law.k |" in md
+    assert "_x" not in md

@@ -344,19 +344,20 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
         if v.dtype.kind != "f" or len(np.unique(v[np.isfinite(v)])) < 2:
             continue
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        cols_k = dict(cols, _x=v)
+        name = key[2:]  # the swept key heads its column ("law.k"), never a stand-in
+        cols_k = dict(cols, **{name: v})
         if pursuit.any():
-            _line_plot(ax, cols_k, "_x", None, pursuit, ["model", "law"], _rate)
+            _line_plot(ax, cols_k, name, None, pursuit, ["model", "law"], _rate)
             ax.set(ylabel="capture rate", ylim=(-0.05, 1.05))
         else:
-            _line_plot(ax, cols_k, "_x", None, evasion, ["model", "law"], _min_ratio)
+            _line_plot(ax, cols_k, name, None, evasion, ["model", "law"], _min_ratio)
             ax.set(ylabel="median min range / ρ_min")
         ax.set(xlabel=key[2:])
         ax.legend(fontsize=8)
         slug = key[2:].replace(".", "_")
         figures.append(_save(fig, out / f"axis_{slug}.png", plt))
         md.append(f"## Against {key[2:]}\n")
-        md.append(markdown_table(summarize_groups(dict(cols_k), ["model", "law", "_x"])))
+        md.append(markdown_table(summarize_groups(dict(cols_k), ["model", "law", name])))
 
     md.extend(guarantee_sections(cols))
     md.append("## Figures\n")
