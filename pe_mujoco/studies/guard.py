@@ -12,7 +12,8 @@ locked, not full, bound to one spec and one provenance.
   ``spec.json`` beside rows is refused unless every row's ``spec_hash`` is this spec's (then
   it is written again).
 * **Provenance.** pe-mujoco's version and git commit (where known), MuJoCo's and numpy's
-  versions and the hash of the robot and arena models. A change is refused with what differs
+  versions and the hash of the model files (every ``models/<robot>/`` MJCF and calibration,
+  ``models/arena.xml``). A change is refused with what differs
   unless ``accept_provenance`` (``--accept-provenance``), which records the earlier ones under
   ``"provenance_history"``; the rows keep telling which produced them.
 * **Disk.** A folder with less than :data:`~pe_mujoco.spec.files.MIN_FREE_BYTES` free is refused
@@ -33,7 +34,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from pe_mujoco.spec.constants import ARENA_XML, ROBOT_XML
+from pe_mujoco.spec.constants import MODELS_DIR
 from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.files import atomic_write, check_free_space, writable_dir
 
@@ -76,12 +77,12 @@ def provenance() -> dict[str, str | None]:
             ).stdout.strip() or None  # fmt: skip
         except (OSError, subprocess.SubprocessError):
             commit = None
-    models = hashlib.sha256()
-    for p in (ROBOT_XML, ARENA_XML):
+    models = hashlib.sha256()  # every robot folder's MJCF and calibration, and the arena
+    for p in sorted([*MODELS_DIR.glob("**/*.xml"), *MODELS_DIR.glob("**/*.toml")]):
         try:
-            models.update(p.read_bytes())
+            models.update(str(p.relative_to(MODELS_DIR)).encode() + b"\0" + p.read_bytes())
         except OSError:
-            models.update(b"(missing)")
+            models.update(b"(unreadable)")
     return {
         "pe_mujoco": version("pe-mujoco"),
         "commit": commit,
