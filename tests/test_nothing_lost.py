@@ -480,3 +480,31 @@ def test_the_report_heads_a_swept_keys_column_with_its_name(swept, capsys):
     md = (swept / "report" / "report.md").read_text()
     assert "## Against law.k" in md and "| model | law | law.k |" in md
     assert "_x" not in md
+
+
+@pytest.mark.slow
+def test_on_ray_a_task_that_keeps_crashing_becomes_error_rows(tmp_path):
+    """A Ray task whose worker dies on every try (WorkerCrashedError after its retries)
+    comes back as (episode_id, error) pairs, as a lost task does locally, and the other
+    tasks' results still arrive (before: a raw traceback and no new rows)."""
+    ray = pytest.importorskip("ray")
+    from types import SimpleNamespace
+
+    from pe_mujoco.studies.sweep.backends import _ray_results
+
+    def fn(task):
+        _, items, _ = task
+        if items[0].episode_id == "bad":
+            os._exit(1)  # as a segfault inside the simulator would
+        return [(it.episode_id, {"status": "captured"}) for it in items]
+
+    tasks = [("kinematic", [SimpleNamespace(episode_id=e)], None) for e in ("a", "bad", "b")]
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        got = [r for res in _ray_results(tasks, None, 1, fn=fn) for r in res]
+    finally:
+        ray.shutdown()
+    by_id = dict(got)
+    assert set(by_id) == {"a", "bad", "b"}
+    assert by_id["a"]["status"] == by_id["b"]["status"] == "captured"
+    assert by_id["bad"]["status"] == "error" and "after 2 retries" in by_id["bad"]["message"]
