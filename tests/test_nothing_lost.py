@@ -405,6 +405,16 @@ def test_a_stiff_kinematic_run_switches_to_an_implicit_method():
     assert simulate(get_scenario("pursuit-case1")).meta["integrator"] == "DOP853"
 
 
+def test_a_kinematic_run_too_stiff_even_for_lsoda_stops_with_one_line_naming_the_gain(
+    tmp_path, capsys
+):
+    """law.k = 1e12: the progress guard stops it in seconds (before: no output for over
+    120 s), naming the gain rather than a chattering switch."""
+    argv = ["run", "pursuit-case1", "--set", "law.k=1e12", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    _one_line_error(capsys, "gain 1e+12 1/s", "too stiff")
+
+
 def test_extend_counts_only_its_own_specs_rows(swept):
     """What an --extend has left is its spec's episodes less its own rows (not less every
     row of the table): the task size and the bar's total of a clean run."""

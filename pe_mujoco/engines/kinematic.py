@@ -46,8 +46,9 @@ class IntegrationStalled(ScenarioError):
 class _ProgressGuard:
     """Counts the closed loop's evaluations in a segment and stops a stalled one."""
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, gain: float = 0.0) -> None:
         self.name = name
+        self.gain = gain  # the law's gain (1/s) when above STIFF_GAIN: a stall then names it
         self.start(0.0)
 
     def start(self, t0: float) -> None:
@@ -56,6 +57,13 @@ class _ProgressGuard:
     def __call__(self, t: float) -> None:
         self.n += 1
         if self.n > STALL_MIN_EVALS and self.n > STALL_EVALS_PER_S * max(t - self.t0, 1e-300):
+            if self.gain > STIFF_GAIN:
+                raise IntegrationStalled(
+                    f"{self.name}: the kinematic integrator makes no progress near t = {t:.6g} "
+                    f"s: the law's gain {self.gain:g} 1/s makes the closed loop too stiff even "
+                    "for the implicit method (LSODA, rtol 1e-10; law.k = 1e6 integrates in "
+                    "seconds): use a smaller gain, or run the MuJoCo model"
+                )
             raise IntegrationStalled(
                 f"{self.name}: the kinematic integrator makes no progress near t = {t:.6g} s "
                 f"({self.n:,} evaluations of the closed loop for {t - self.t0:.3g} s): the loop "
@@ -74,11 +82,15 @@ class _ProgressGuard:
 STIFF_GAIN = 100.0
 
 
+def law_gain(scenario: Scenario) -> float:
+    """The largest gain of the agent's law (1/s): its k, or a pure pursuit's gain."""
+    return max(float(getattr(scenario.law, "k", 0.0) or 0.0),
+               float(getattr(scenario.law, "gain", 0.0) or 0.0))  # fmt: skip
+
+
 def integrator_for(scenario: Scenario) -> str:
     """The solve_ivp method: DOP853, or LSODA for a stiff loop (gain > :data:`STIFF_GAIN`)."""
-    gain = max(float(getattr(scenario.law, "k", 0.0) or 0.0),
-               float(getattr(scenario.law, "gain", 0.0) or 0.0))  # fmt: skip
-    return "LSODA" if gain > STIFF_GAIN else "DOP853"
+    return "LSODA" if law_gain(scenario) > STIFF_GAIN else "DOP853"
 
 
 def _initial_state(pursuer_pose, evader_pose):
@@ -162,7 +174,7 @@ def simulate(scenario: Scenario) -> Trajectory:
     edges = [0.0, *scenario.breakpoints(), scenario.t_final]
     sols, y, status, t_end = [], y0, "time_limit", scenario.t_final
     method = integrator_for(scenario)
-    guard = _ProgressGuard(scenario.name)
+    guard = _ProgressGuard(scenario.name, law_gain(scenario) if method == "LSODA" else 0.0)
 
     def rhs(t, y):
         guard(t)
