@@ -518,3 +518,42 @@ def test_on_ray_a_task_that_keeps_crashing_becomes_error_rows(tmp_path):
     assert set(by_id) == {"a", "bad", "b"}
     assert by_id["a"]["status"] == by_id["b"]["status"] == "captured"
     assert by_id["bad"]["status"] == "error" and "after 2 retries" in by_id["bad"]["message"]
+
+
+@pytest.mark.slow
+def test_killing_the_ray_driver_takes_its_local_instance_with_it():
+    """SIGKILL of a driver that started a local Ray instance: every process it left (GCS,
+    raylet, ray::DashboardAgent, ray::RuntimeEnvAgent, workers) is gone within seconds
+    (before: the two agents kept running, ~210 MB)."""
+    pytest.importorskip("ray")
+    from pe_mujoco.studies.sweep import reaper
+
+    code = (
+        "import time, ray\n"
+        "from pe_mujoco.studies.sweep.backends import start_ray\n"
+        "start_ray(None, 1)\n"
+        "ray.get(ray.remote(lambda: 1).remote())\n"
+        "time.sleep(6)\n"  # the agents start a little after the instance
+        "print('ready', flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    drv = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert drv.stdout.readline().strip() == "ready"
+        left = reaper.descendants(drv.pid)
+        assert len(left) >= 3  # GCS, raylet, agents, ...
+    finally:
+        drv.kill()
+        drv.wait(timeout=30)
+
+    def running(pid, started):
+        st = reaper._stat(pid)
+        if st is None or st[1] != started:
+            return False
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+    deadline = time.time() + 20
+    while time.time() < deadline and any(running(p, s) for p, s in left.items()):
+        time.sleep(0.2)
+    assert not [p for p, s in left.items() if running(p, s)]

@@ -44,6 +44,25 @@ def start_ray(address: str | None, workers: int) -> None:
                 ) from None
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            _start_reaper()
+
+
+def _start_reaper() -> None:
+    """The local Ray instance dies with this process, even by SIGKILL
+    (:mod:`pe_mujoco.studies.sweep.reaper`, a separate interpreter in its own session)."""
+    import subprocess
+    import sys
+
+    from pe_mujoco.studies.sweep import reaper
+
+    try:
+        subprocess.Popen(
+            [sys.executable, reaper.__file__, str(os.getpid())],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True, close_fds=True,
+        )  # fmt: skip
+    except OSError:
+        pass  # no reaper: Ray's own fate-sharing still stops the GCS and the raylet
 
 
 def _check_address(address: str) -> None:
