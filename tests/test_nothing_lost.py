@@ -557,3 +557,11 @@ def test_killing_the_ray_driver_takes_its_local_instance_with_it():
     while time.time() < deadline and any(running(p, s) for p, s in left.items()):
         time.sleep(0.2)
     assert not [p for p, s in left.items() if running(p, s)]
+
+
+def test_an_unknown_falsify_search_key_is_refused_before_a_folder_exists(tmp_path, capsys):
+    (tmp_path / "base.toml").write_text(FALSIFY_BASE)
+    (tmp_path / "fs.toml").write_text(FALSIFY + '\n[search]\n"law.bogus" = [0.0, 1.0]\n')
+    assert main(["falsify", str(tmp_path / "fs.toml"), "--out", str(tmp_path / "o")]) == 2
+    _one_line_error(capsys, "bogus")
+    assert not (tmp_path / "o").exists()
