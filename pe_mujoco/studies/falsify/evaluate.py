@@ -1,26 +1,27 @@
 """Evaluating candidates: robustness of a property on each resolved episode, in parallel.
 
-A *job* is (model, property name, [(generation, index, scenario, seed, x), ...]). Workers
-run it through the sweep backends (pe_mujoco.studies.sweep: a local process pool or Ray tasks):
+A *job* is (model, property name, [Candidate, ...]). Workers run it through the sweep
+backends (pe_mujoco.studies.sweep: a local process pool or Ray tasks), and the episodes
+through the execution layer sweeps use (:mod:`pe_mujoco.studies.execute`):
 
-* kinematic: the job's episodes run together in one
-:func:`pe_mujoco.engines.kinematic.simulate_batch`
-  (vectorised RK4, every accepted step observed), their knot inputs stacked into one
-  :class:`controllers.strategies.KnotTurnRateBatch`; episodes that differ in more than the
-  initial poses and the knots (a searched gain) form separate batches. The search runs the
-  batch integrator at a coarser step than sweeps (:data:`SEARCH_RK_LIMIT`,
-  :data:`SEARCH_MAX_DT`): 2.5 times faster, capture times within 3.2e-4 relative and ranges
-  within 2.6 mm of the default step on 64 random inputs of study (a); the worst cases are
-  re-evaluated with the DOP853 reference of ``pe-mujoco run`` before they are reported
-  (pe_mujoco.studies.falsify.run), so the coarse step only ranks candidates.
+* kinematic: the job's episodes run together in one batch RK4 run
+  (:func:`pe_mujoco.studies.execute._run_kinematic`, every accepted step recorded), their
+  knot inputs stacked into one :class:`controllers.strategies.KnotTurnRateBatch`; episodes
+  that differ in more than the initial poses and the knots (a searched gain) form separate
+  batches. The search runs the batch integrator at a coarser step than sweeps
+  (:data:`SEARCH_RK_LIMIT`, :data:`SEARCH_MAX_DT`): 2.5 times faster, capture times within
+  3.2e-4 relative and ranges within 2.6 mm of the default step on 64 random inputs of study
+  (a); the worst cases are re-evaluated with the DOP853 reference of ``pe-mujoco run``
+  before they are reported (pe_mujoco.studies.falsify.run), so the coarse step only ranks
+  candidates.
 * mujoco, properties that need only the run's end and extremes (capture-time, max-range):
-  the job's episodes that share a compiled model run together in
-  :func:`pe_mujoco.engines.mujoco.batch.run_batch` (mujoco.batch, the sweep's batched kernel); the
-  best candidates are re-evaluated with the serial run service before they are reported.
+  the job's episodes that share a compiled model run together in the batched MuJoCo kernel
+  (:func:`pe_mujoco.studies.execute._run_mujoco`, the sweep's); the best candidates are
+  re-evaluated with the serial run service before they are reported.
 * mujoco, properties over time (range-majorant, safety-lower, rho-min): each episode through
-  the run service (pe_mujoco.studies.runs.run_model, the serial episode loop ``pe-mujoco run``
-  uses),
-  which records the whole trajectory; the value is what a replay gives, bit for bit.
+  the run service (:func:`pe_mujoco.studies.execute._run_mujoco_serial`, the serial episode
+  loop ``pe-mujoco run`` uses), which records the whole trajectory; the value is what a
+  replay gives, bit for bit.
 
 An episode that raises is a row with status "error" and robustness NaN; the search goes on.
 """
@@ -29,13 +30,18 @@ from __future__ import annotations
 
 import json
 import math
-import time
 import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from pe_mujoco.spec.registry import Engine
+from pe_mujoco.studies.execute import (
+    KinematicOptions,
+    _run_kinematic,
+    _run_mujoco,
+    _run_mujoco_serial,
+)
 from pe_mujoco.studies.falsify.properties import Signals, property_from_key
 
 #: h = clip(SEARCH_RK_LIMIT / stiffness, 1 ms, SEARCH_MAX_DT) in the batch RK4 (sweeps: 0.3,
@@ -52,7 +58,8 @@ COLUMNS = (
 
 
 class Candidate(NamedTuple):
-    """One point to evaluate: where it sits in the search, its resolved episode."""
+    """One point to evaluate: where it sits in the search, its resolved episode (scenario,
+    seed, MuJoCo config: what the execution layer, pe_mujoco.studies.execute, runs)."""
 
     generation: int
     index: int
@@ -60,6 +67,11 @@ class Candidate(NamedTuple):
     seed: int
     x: np.ndarray
     episode_id: str
+
+    @property
+    def config(self):
+        """The MuJoCo config of the episode (pe_mujoco.spec.config.mujoco_config)."""
+        return self.scenario.mujoco
 
 
 def hypotheses_hold(scenario) -> bool:
@@ -71,7 +83,7 @@ def hypotheses_hold(scenario) -> bool:
 
 
 def _row(item, model: str, res: dict[str, Any], status: str, ct, rmin, rmax, wall, msg=""):
-    gen, idx, sc, _seed, x, eid = item
+    gen, idx, sc, x, eid = item.generation, item.index, item.scenario, item.x, item.episode_id
     return {
         "episode_id": eid, "generation": int(gen), "index": int(idx), "model": model,
         "robustness": float(res.get("robustness", math.nan)),
@@ -96,64 +108,30 @@ def _batch_key(sc) -> str:
     return json.dumps(d, sort_keys=True, default=list)
 
 
-class _Recorder:
-    """simulate_batch observer: every accepted step's (t, rho, delta, gamma) per episode."""
-
-    def __init__(self, role: str) -> None:
-        self.parts: list[tuple] = []
-        self.pursuit = role == "pursuit"
-
-    def __call__(self, idx, t, rho, delta, gamma, cmd_p, cmd_e) -> None:
-        ag, op = (cmd_p, cmd_e) if self.pursuit else (cmd_e, cmd_p)
-        cols = (t, rho, delta, gamma, ag[0], ag[1], op[0], op[1])
-        self.parts.append((np.array(idx), *(np.broadcast_to(a, idx.shape).copy()
-                                            for a in cols)))  # fmt: skip
-
-    def series(self, n: int) -> list[tuple[np.ndarray, ...]]:
-        """Per episode: t, rho, delta, gamma, v, omega, v_opp, omega_opp."""
-        ix = np.concatenate([p[0] for p in self.parts])
-        order = np.argsort(ix, kind="stable")  # per episode, in time order
-        cols = [np.concatenate([p[c] for p in self.parts])[order] for c in range(1, 9)]
-        cuts = np.searchsorted(ix[order], np.arange(1, n))
-        return list(zip(*(np.split(c, cuts) for c in cols), strict=True))
+#: The search's kinematic batches: the coarse step (module docstring), knot inputs stacked,
+#: every accepted step recorded for the property, no streamed verdicts.
+SEARCH_KINEMATIC = KinematicOptions(rk_limit=SEARCH_RK_LIMIT, max_dt=SEARCH_MAX_DT,
+                                    stack_opponents=True, series=True, verdicts=False)  # fmt: skip
 
 
 def _kinematic(prop, items) -> list[dict]:
-    from controllers.strategies import KnotTurnRate
-    from pe_mujoco.engines.kinematic import simulate_batch
-
     groups: dict[str, list] = {}
     for it in items:
-        groups.setdefault(_batch_key(it[2]), []).append(it)
+        groups.setdefault(_batch_key(it.scenario), []).append(it)
     rows = []
     for group in groups.values():
-        t0 = time.perf_counter()
-        scs = [it[2] for it in group]
-        sc0 = scs[0]
-        opps = [s.make_opponent() for s in scs]
-        opp = KnotTurnRate.stack(opps) if isinstance(opps[0], KnotTurnRate) else None
-        P = np.array([s.pursuer.as_tuple() for s in scs])
-        E = np.array([s.evader.as_tuple() for s in scs])
-        rec = _Recorder(sc0.role)
-        with np.errstate(all="ignore"):
-            b = simulate_batch(sc0, P, E, opponent=opp, observer=rec, rk_limit=SEARCH_RK_LIMIT,
-                               max_dt=SEARCH_MAX_DT)  # fmt: skip
-        series = rec.series(len(group))
-        wall = (time.perf_counter() - t0) / len(group)
-        for i, it in enumerate(group):
-            t, rho, delta, gamma, v, w, vo, wo = series[i]
-            ct = float(b.capture_time[i]) if b.captured[i] else None
-            status = "captured" if b.captured[i] else (
-                "safety_breach" if b.breached[i] else "time_limit")  # fmt: skip
-            if not np.isfinite(b.final_errors[i]).all():
-                rows.append(_row(it, "kinematic", {}, "diverged", ct, math.nan, math.nan, wall,
-                                 "non-finite state"))  # fmt: skip
+        for it, m in zip(group, _run_kinematic(group, SEARCH_KINEMATIC), strict=True):
+            ct = m["event_time"] if m["captured"] else None
+            if m["status"] == "diverged":
+                rows.append(_row(it, "kinematic", {}, "diverged", ct, math.nan, math.nan,
+                                 m["wall_time_s"], m["message"]))  # fmt: skip
                 continue
+            t, rho, delta, gamma, v, w, vo, wo = m["series"]
             cmds = {"v": v, "omega": w, "v_opp": vo, "omega_opp": wo}
             sig = Signals(t, rho, delta, gamma, ct, float(t[-1]), cmds)
-            res = prop.evaluate(it[2], sig)
-            rows.append(_row(it, "kinematic", res, status, ct, b.min_range[i], b.max_range[i],
-                             wall))  # fmt: skip
+            res = prop.evaluate(it.scenario, sig)
+            rows.append(_row(it, "kinematic", res, m["status"], ct, m["min_range"],
+                             m["max_range"], m["wall_time_s"]))  # fmt: skip
     return rows
 
 
@@ -162,18 +140,16 @@ BATCHABLE = ("capture-time", "max-range")
 
 
 def _mujoco_batch(prop, items) -> list[dict]:
-    from pe_mujoco.engines.mujoco.batch import BatchEpisode, model_key, run_batch
-    from pe_mujoco.spec.config import mujoco_config
+    from pe_mujoco.engines.mujoco.batch import model_key
 
     groups: dict[Any, list] = {}
     for it in items:
-        groups.setdefault(model_key(mujoco_config(it.scenario)), []).append(it)
+        groups.setdefault(model_key(it.config), []).append(it)
     rows = []
     for group in groups.values():
-        eps = [BatchEpisode(it.scenario, mujoco_config(it.scenario), it.seed) for it in group]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = run_batch(eps)
+            res = _run_mujoco(group, 1)
         for it, m in zip(group, res, strict=True):
             if m["status"] in ("error", "diverged"):
                 rows.append(_row(it, "mujoco", {}, m["status"], None, None, None,
@@ -189,23 +165,22 @@ def _mujoco_batch(prop, items) -> list[dict]:
 
 
 def _mujoco(prop, items) -> list[dict]:
-    from pe_mujoco.studies.runs import run_model
-
     rows = []
     for it in items:
-        t0 = time.perf_counter()
-        sc, seed = it[2], it[3]
+        (m,) = _run_mujoco_serial([it])
+        if m["status"] == "error":
+            rows.append(_row(it, "mujoco", {}, "error", None, None, None, m["wall_time_s"],
+                             m["message"]))  # fmt: skip
+            continue
+        traj = m["trajectory"]
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                traj, summary = run_model(sc, "mujoco", seed=seed)
-            res = prop.evaluate(sc, Signals.from_trajectory(traj))
-            rows.append(_row(it, "mujoco", res, traj.status, traj.capture_time,
-                             summary["min_range"], summary["max_range"],
-                             time.perf_counter() - t0))  # fmt: skip
+            res = prop.evaluate(it.scenario, Signals.from_trajectory(traj))
         except Exception as e:  # noqa: BLE001 - recorded in the table, the search goes on
-            rows.append(_row(it, "mujoco", {}, "error", None, None, None,
-                             time.perf_counter() - t0, f"{type(e).__name__}: {e}"))  # fmt: skip
+            rows.append(_row(it, "mujoco", {}, "error", None, None, None, m["wall_time_s"],
+                             f"{type(e).__name__}: {e}"))  # fmt: skip
+            continue
+        rows.append(_row(it, "mujoco", res, traj.status, traj.capture_time, m["min_range"],
+                         m["max_range"], m["wall_time_s"]))  # fmt: skip
     return rows
 
 

@@ -11,8 +11,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from pe_mujoco.spec.scenarios import ScenarioError
-from pe_mujoco.studies import guard
-from pe_mujoco.studies.sweep import execute
+from pe_mujoco.studies import execute, guard
 from pe_mujoco.studies.sweep.execute import run_task
 
 #: Seconds to wait for a Ray cluster's address to answer before giving up.

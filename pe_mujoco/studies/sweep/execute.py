@@ -1,176 +1,21 @@
-"""Executing episodes: grouping those that batch together into tasks, and running one
-task (kinematic batch integrator or batched MuJoCo) in a worker."""
+"""Executing a sweep's episodes: grouping those that batch together into tasks, and running
+one task in a worker through the execution layer (:mod:`pe_mujoco.studies.execute`: the
+kinematic batch integrator, the serial integrator, batched MuJoCo)."""
 
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
-from pe_mujoco.engines.mujoco.episode.hooks import BatchHook
 from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.scenarios import non_default
+from pe_mujoco.studies.execute import (  # noqa: F401 - the runners, as a sweep task names them
+    _error_result,
+    _run_kinematic,
+    _run_kinematic_serial,
+    _run_mujoco,
+)
 from pe_mujoco.studies.sweep.resolution import EpisodeTask, batch_key
-
-
-def _error_result(e: BaseException) -> dict[str, Any]:
-    msg = f"{type(e).__name__}: {e}".replace("\n", " ")
-    return {"status": "error", "message": msg[:500], "captured": False}
-
-
-def _run_kinematic(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
-    from pe_mujoco.engines.kinematic import simulate_batch
-
-    t0 = time.perf_counter()
-    sc = tasks[0].scenario
-    P = np.array([t.scenario.pursuer.as_tuple() for t in tasks])
-    E = np.array([t.scenario.evader.as_tuple() for t in tasks])
-    from pe_mujoco.theory.guarantees import StreamingVerdicts
-
-    # the guarantees' signal verdicts, streamed (no series kept); None for baseline laws
-    verdicts = StreamingVerdicts([t.scenario for t in tasks]) if sc.law.kind == "global" else None
-    try:
-        with np.errstate(all="ignore"):
-            b = simulate_batch(sc, P, E, observer=verdicts)
-    except (ArithmeticError, IndexError) as e:  # an integrator failure, not a bad input
-        if len(tasks) > 1:
-            raise  # run_task runs the episodes one by one: only the failing one is marked
-        msg = f"integrator failed: {type(e).__name__}: {e}".replace("\n", " ")[:500]
-        return [{"status": "diverged", "message": msg, "captured": False}]
-    wall = (time.perf_counter() - t0) / len(tasks)
-    out = []
-    for i in range(len(tasks)):
-        finite = np.isfinite(b.final_errors[i]).all()
-        if b.captured[i]:
-            status = "captured"
-        elif b.breached[i]:
-            status = "safety_breach"
-        elif not finite:
-            status = "diverged"
-        else:
-            status = "time_limit"
-        end = b.capture_time[i] if b.captured[i] else sc.t_final
-        out.append(
-            {
-                "status": status,
-                "message": _diverged_message(b, i) if status == "diverged" else "",
-                "captured": bool(b.captured[i]),
-                "event_time": float(b.capture_time[i]),
-                "end_time": float(end),
-                "min_range": float(b.min_range[i]),
-                "max_range": float(b.max_range[i]),
-                "final_rho": float(b.final_errors[i, 0]),
-                "final_delta": float(b.final_errors[i, 1]),
-                "final_gamma": float(b.final_errors[i, 2]),
-                "wall_time_s": wall,
-                "verdicts": verdicts.results(i) if verdicts is not None else {},
-            }
-        )
-    return out
-
-
-def _diverged_message(b, i: int) -> str:
-    t = b.diverged_time[i] if b.diverged_time is not None else float("nan")
-    where = f" after t = {t:.6g} s" if t == t else ""
-    return f"non-finite state{where} (kinematic batch integrator, RK4)"
-
-
-def _run_kinematic_serial(tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
-    """Each episode with the serial integrator (:func:`pe_mujoco.engines.kinematic.simulate`, what
-    ``pe-mujoco run --model kinematic`` uses): for episodes that share no batch (a gain or
-    opponent sweep), where a batch of one costs ~7x a serial run."""
-    from pe_mujoco.engines.kinematic import simulate
-
-    out = []
-    for t in tasks:
-        if out and progress_sink is not None:
-            progress_sink(len(out))
-        t0 = time.perf_counter()
-        try:
-            with np.errstate(all="ignore"):
-                tr = simulate(t.scenario)
-        except (ArithmeticError, RuntimeError) as e:  # solve_ivp's failure, not bad input
-            msg = f"integrator failed: {type(e).__name__}: {e}".replace("\n", " ")[:500]
-            out.append({"status": "diverged", "message": msg, "captured": False})
-            continue
-        finite = bool(np.isfinite(tr.rho[-1]) and np.isfinite(tr.delta[-1]))
-        status = tr.status if finite else "diverged"
-        out.append(
-            {
-                "status": status,
-                "message": "" if finite else "non-finite state (kinematic serial integrator)",
-                "captured": bool(tr.captured),
-                "event_time": float(tr.capture_time) if tr.captured else math.nan,
-                "end_time": float(tr.t[-1]),
-                "min_range": float(np.min(tr.rho)),
-                "max_range": float(np.max(tr.rho)),
-                "final_rho": float(tr.rho[-1]),
-                "final_delta": float(tr.delta[-1]),
-                "final_gamma": float(tr.gamma[-1]),
-                "wall_time_s": time.perf_counter() - t0,
-                "verdicts": _serial_verdicts(t.scenario, tr) if finite else {},
-            }
-        )
-    return out
-
-
-def _serial_verdicts(sc, tr) -> dict[str, dict[str, Any]]:
-    """The guarantees' signal verdicts of a serial run, in the form StreamingVerdicts gives
-    for batched rows (capture by T2 comes from the row's scalars, as there)."""
-    from pe_mujoco.theory.guarantees import theorem_bounds, verdicts
-
-    if sc.law.kind != "global":
-        return {}
-    b = theorem_bounds(sc)
-    if b is None:
-        return {}
-    out = {}
-    for name, v in verdicts(sc, tr, b, True).items():
-        if name == "capture_by_T2" or v.margin is None or not math.isfinite(v.margin):
-            continue
-        out[name] = {
-            "margin": float(v.margin),
-            "worst_time": v.worst_time,
-            "first_violation_time": v.first_violation_time,
-            "within": v.first_violation_time is None,
-        }
-    return out
-
-
-#: Set by a worker process around each task (pe_mujoco.studies.sweep.backends): called with how many
-#: of the task's episodes have finished, as they finish, so that the sweep's progress moves
-#: inside a long MuJoCo batch rather than once per task. None: nobody listens.
-progress_sink: Callable[[int], None] | None = None
-
-
-class _BatchProgress(BatchHook):
-    """Reports to :data:`progress_sink` each time episodes of the batch finish (the batched
-    kernel's control_step sees the episodes still sampled)."""
-
-    def __init__(self, report: Callable[[int], None]) -> None:
-        self.report = report
-        self.n = 0
-        self.done = 0
-
-    def start(self, plans, batch, sp) -> None:
-        self.n = len(plans)
-
-    def control_step(self, k: int, batch, ids) -> None:
-        done = self.n - len(ids)
-        if done != self.done:
-            self.done = done
-            self.report(done)
-
-
-def _run_mujoco(tasks: list[EpisodeTask], nthread: int) -> list[dict[str, Any]]:
-    from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
-
-    eps = [BatchEpisode(t.scenario, t.config, t.seed) for t in tasks]
-    hooks = [_BatchProgress(progress_sink)] if progress_sink is not None else []
-    return run_batch(eps, nthread=nthread, hooks=hooks)
 
 
 def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]:
