@@ -204,3 +204,24 @@ def test_stl_property_robustness_and_bad_formula(tmp_path, capsys):
     p = _spec(tmp_path, 'property = "stl"\nstl = "always (rhoo >= 1)"\n', "bad")
     assert main(["falsify", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "stl" in capsys.readouterr().err
+
+
+def test_search_where_the_property_is_undefined_is_one_line_before_evaluating(
+    tmp_path, capsys, monkeypatch
+):
+    """law.k searched down to where T2 is undefined (eta <= c0 omega_M/k: k <= 3.23 1/s with
+    omega_M = 0.5): one line naming the key and the range where T2 exists, exit 2, nothing
+    evaluated (the execution layer would raise) and nothing written."""
+    from pe_mujoco.studies import execute
+
+    def never(*a, **k):
+        raise AssertionError("evaluated")
+
+    monkeypatch.setattr(execute, "_run_kinematic", never)
+    p = _spec(tmp_path, SPEC + '\n[search]\n"law.k" = [1.0, 10.0]\n', "undefined")
+    rc = main(["falsify", str(p), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("pe-mujoco: error: search.law.k")
+    edge = 0.5 / 0.15470053837925146  # c0 omega_M / eta_max(0.5): T2 exists above it
+    assert f"within [{edge:.6g}, 10.0]" in err[0]
+    assert not (tmp_path / "o").exists()

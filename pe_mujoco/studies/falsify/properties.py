@@ -172,6 +172,23 @@ PROPERTIES: dict[str, Property] = {
 }  # fmt: skip
 
 
+def bound_missing(name: str, scenario: Scenario) -> bool:
+    """True where property ``name``'s bound is not defined for ``scenario`` (T2 and rho_bar
+    need Theorem 2's eta > c0 omega_M/k; the max-range bound a finite value; rho_lower
+    Theorem 3's r_lower and T_eta): the property cannot be evaluated there. STL formulas
+    need no bound."""
+    if name not in PROPERTIES:
+        return False
+    b = _bounds(scenario)
+    if b is None:
+        return True
+    return bool(
+        (name in ("capture-time", "range-majorant") and b.T2 is None)
+        or (name == "max-range" and not math.isfinite(b.max_range))
+        or (name == "safety-lower" and (b.r_lower is None or b.T_eta is None))
+    )
+
+
 def get_property(name: str, scenario: Scenario, formula: str | None = None) -> Property:
     """The property ``name`` for ``scenario`` (role and bound availability checked); ``stl``
     takes its ``formula`` (checked with rtamt)."""
@@ -195,13 +212,7 @@ def get_property(name: str, scenario: Scenario, formula: str | None = None) -> P
         raise ScenarioError(
             f"law.kind={scenario.law.kind!r}: the theorems' guarantees need law.kind='global'"
         )
-    b = _bounds(scenario)
-    missing = (
-        (name in ("capture-time", "range-majorant") and b.T2 is None)
-        or (name == "max-range" and not math.isfinite(b.max_range))
-        or (name == "safety-lower" and (b.r_lower is None or b.T_eta is None))
-    )
-    if missing:
+    if bound_missing(name, scenario):
         raise ScenarioError(
             f"property={name!r}: its bound is not defined for the base scenario's gains "
             "(eta <= c0 omega_M/k or nu <= 0): allowed gains that meet the theorem's "

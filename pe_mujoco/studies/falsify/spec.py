@@ -37,6 +37,7 @@ lo + (clip(x_j, -1, 1) + 1)/2 (hi - lo). Candidates resolve through the sweep's 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -208,10 +209,82 @@ class Problem:
         self.property: Property = get_property(spec.property, self.base, spec.stl)
         self.omega_max = float(self.base.omega_max)
         self.keys = list(spec.search)
+        self._check_box()
 
     @property
     def dim(self) -> int:
         return self.spec.dim
+
+    #: Corners of the searched box checked by :meth:`_check_box` up to this many keys (2^n
+    #: corners); above it, the centre and each key's two ends with the others centred.
+    MAX_CORNER_KEYS = 8
+
+    def _check_box(self) -> None:
+        """The property must be defined on the whole search box, not only at the base: its
+        bound (T2, the max-range bound, rho_lower) is checked at the box's centre, at each
+        searched key's two ends and (up to :data:`MAX_CORNER_KEYS` keys) at every corner,
+        knots at 0 (the input does not enter the bounds). A point where it is undefined is
+        one ScenarioError naming the key, the value and the range along that key where the
+        property is defined (bisection), before anything is evaluated."""
+        from pe_mujoco.studies.falsify.properties import bound_missing
+
+        s, m = self.spec, len(self.keys)
+        if not m or self.property.formula is not None:
+            return
+        name = self.property.name
+
+        def missing(u: np.ndarray) -> bool:
+            x = np.concatenate([np.zeros(s.knots), u])
+            return bound_missing(name, self.task(x, "kinematic").scenario)
+
+        centre = np.zeros(m)
+        if missing(centre):
+            raise ScenarioError(
+                f"falsify {s.name!r}: property={name!r} is not defined at the centre of the "
+                f"search box ({self._where(centre)}): its bound needs the theorem's "
+                "conditions (eta > c0 omega_M/k, nu > 0): allowed a [search] box where they "
+                "hold"
+            )
+        for j in range(m):
+            for end in (-1.0, 1.0):
+                u = centre.copy()
+                u[j] = end
+                if missing(u):
+                    key, (lo, hi) = self.keys[j], s.search[self.keys[j]]
+                    edge = self._edge(missing, u, j)
+                    ok = f"[{edge:.6g}, {hi!r}]" if end < 0 else f"[{lo!r}, {edge:.6g}]"
+                    raise ScenarioError(
+                        f"search.{key} = [{lo!r}, {hi!r}]: property={name!r} is not defined "
+                        f"at {key} = {(lo if end < 0 else hi)!r} (its bound needs the "
+                        "theorem's conditions, eta > c0 omega_M/k, nu > 0): allowed "
+                        f"search.{key} within {ok}, where it is defined"
+                    )
+        if m <= self.MAX_CORNER_KEYS:
+            for corner in itertools.product((-1.0, 1.0), repeat=m):
+                u = np.array(corner)
+                if missing(u):
+                    raise ScenarioError(
+                        f"falsify {s.name!r}: property={name!r} is not defined at a corner "
+                        f"of the search box ({self._where(u)}): its bound needs the "
+                        "theorem's conditions (eta > c0 omega_M/k, nu > 0): allowed a "
+                        "[search] box where they hold"
+                    )
+
+    def _where(self, u: np.ndarray) -> str:
+        p = self.params(np.concatenate([np.zeros(self.spec.knots), u]), "kinematic")
+        return ", ".join(f"{k} = {p[k]:.6g}" for k in self.keys)
+
+    def _edge(self, missing, u: np.ndarray, j: int) -> float:
+        """The value of key j where the property becomes defined, bisected (40 halvings)
+        between the failing end ``u`` and the box's centre (defined)."""
+        bad, good = float(u[j]), 0.0
+        for _ in range(40):
+            mid = 0.5 * (bad + good)
+            v = u.copy()
+            v[j] = mid
+            bad, good = (mid, good) if missing(v) else (bad, mid)
+        lo, hi = self.spec.search[self.keys[j]]
+        return lo + 0.5 * (good + 1.0) * (hi - lo)
 
     def params(self, x: np.ndarray, model: str) -> dict[str, Any]:
         """The sweep parameters of point ``x`` (decoded as in the module docstring)."""
