@@ -117,7 +117,7 @@ def _run_kinematic(tasks, options: KinematicOptions = SWEEP_KINEMATIC) -> list[d
     # the guarantees' signal verdicts, streamed (no series kept); None for baseline laws
     verdicts = (StreamingVerdicts([t.scenario for t in tasks])
                 if options.verdicts and sc.law.kind == "global" else None)  # fmt: skip
-    rec = _Recorder(sc.role) if options.series else None
+    rec = _Recorder(sc.role) if options.series or sc.stl else None
     observer = verdicts if rec is None else _Observers(verdicts, rec)
     try:
         with np.errstate(all="ignore"):
@@ -156,10 +156,32 @@ def _run_kinematic(tasks, options: KinematicOptions = SWEEP_KINEMATIC) -> list[d
             "wall_time_s": wall,
             "verdicts": verdicts.results(i) if verdicts is not None else {},
         }
-        if series is not None:
+        if sc.stl:
+            t, rho, delta, gamma, v, w, vo, wo = series[i]
+            r["stl"] = _stl(sc, t, {"rho": rho, "delta": delta, "gamma": gamma, "v": v,
+                                    "omega": w, "v_opp": vo, "omega_opp": wo, "t": t})  # fmt: skip
+        if options.series:
             r["series"] = series[i]
         out.append(r)
     return out
+
+
+def _stl(sc, t, sig) -> list[float]:
+    """Robustness at t = 0 of each of the scenario's STL properties (``stl = [...]``,
+    pe_mujoco.spec.stl) on the signals ``sig`` sampled at ``t`` (s); NaN where the run's
+    samples are not finite."""
+    from pe_mujoco.spec.stl import robustness
+
+    if not all(np.isfinite(np.asarray(sig[k], float)).all() for k in ("rho", "delta", "gamma")):
+        return [math.nan] * len(sc.stl)
+    return [robustness(f, t, sig, i) for i, f in enumerate(sc.stl)]
+
+
+def _trajectory_stl(sc, traj) -> list[float]:
+    """:func:`_stl` on a run's Trajectory (the signals pe-mujoco run monitors)."""
+    from pe_mujoco.spec.stl import signals
+
+    return _stl(sc, traj.t, signals(traj, sc.role)) if sc.stl else []
 
 
 def _diverged_message(b, i: int) -> str:
@@ -202,6 +224,7 @@ def _run_kinematic_serial(tasks) -> list[dict[str, Any]]:
                 "final_gamma": float(tr.gamma[-1]),
                 "wall_time_s": time.perf_counter() - t0,
                 "verdicts": _serial_verdicts(t.scenario, tr) if finite else {},
+                "stl": _trajectory_stl(t.scenario, tr),
             }
         )
     return out
@@ -265,11 +288,15 @@ def _run_mujoco(tasks, nthread: int) -> list[dict[str, Any]]:
     return run_batch(eps, nthread=nthread, hooks=hooks)
 
 
-def _run_mujoco_serial(tasks) -> list[dict[str, Any]]:
+def _run_mujoco_serial(tasks, keep_trajectory: bool = True) -> list[dict[str, Any]]:
     """Each episode through the run service (:func:`pe_mujoco.studies.runs.run_model`, the
-    serial episode loop of ``pe-mujoco run``), its whole trajectory kept (raw key
-    ``trajectory``; a replay gives the same samples, bit for bit). An episode that raises is
-    an error result; the others go on."""
+    serial episode loop of ``pe-mujoco run``): the metrics of its summary.json (physical
+    figures, plausibility), its signal verdicts (the ``guarantees.verdicts`` margins, by
+    :func:`_serial_verdicts`), its STL robustness and, with ``keep_trajectory``, its whole
+    trajectory (raw key ``trajectory``; a replay gives the same samples, bit for bit). An
+    episode that raises is an error result; the others go on."""
+    from pe_mujoco.engines.mujoco.plausibility import figures_of
+    from pe_mujoco.spec.metrics import PHYSICAL_METRICS
     from pe_mujoco.studies.runs import run_model
 
     out = []
@@ -284,20 +311,27 @@ def _run_mujoco_serial(tasks) -> list[dict[str, Any]]:
         except Exception as e:  # noqa: BLE001 - recorded as the episode's result
             out.append(_error_result(e) | {"wall_time_s": time.perf_counter() - t0})
             continue
-        out.append(
-            {
-                "status": traj.status,
-                "message": "",
-                "captured": bool(traj.captured),
-                "event_time": float(traj.capture_time) if traj.captured else math.nan,
-                "end_time": float(traj.t[-1]),
-                "min_range": float(summary["min_range"]),
-                "max_range": float(summary["max_range"]),
-                "final_rho": float(traj.rho[-1]),
-                "final_delta": float(traj.delta[-1]),
-                "final_gamma": float(traj.gamma[-1]),
-                "wall_time_s": time.perf_counter() - t0,
-                "trajectory": traj,
-            }
-        )
+        finite = bool(np.isfinite(traj.rho).all() and np.isfinite(traj.delta).all())
+        warn = summary.get("warnings") or {}
+        r = {
+            "status": traj.status,
+            "message": "",
+            "captured": bool(traj.captured),
+            "event_time": float(traj.capture_time) if traj.captured else math.nan,
+            "end_time": float(traj.t[-1]),
+            "min_range": float(summary["min_range"]),
+            "max_range": float(summary["max_range"]),
+            "final_rho": float(traj.rho[-1]),
+            "final_delta": float(traj.delta[-1]),
+            "final_gamma": float(traj.gamma[-1]),
+            **{k: float(summary[k]) for k in PHYSICAL_METRICS if k in summary},
+            **figures_of(traj),  # contact plausibility, as the batched kernel's rows
+            "warnings": ";".join(f"{k}={v}" for k, v in sorted(warn.items())),
+            "wall_time_s": time.perf_counter() - t0,
+            "verdicts": _serial_verdicts(t.scenario, traj) if finite else {},
+            "stl": _trajectory_stl(t.scenario, traj),
+        }
+        if keep_trajectory:
+            r["trajectory"] = traj
+        out.append(r)
     return out

@@ -14,8 +14,17 @@ from pe_mujoco.studies.execute import (  # noqa: F401 - the runners, as a sweep 
     _run_kinematic,
     _run_kinematic_serial,
     _run_mujoco,
+    _run_mujoco_serial,
 )
 from pe_mujoco.studies.sweep.resolution import EpisodeTask, batch_key
+
+#: A task's runner by its kind (pe_mujoco.studies.execute); looked up by name at call time.
+RUNNERS = {
+    "kinematic": lambda group, nthread: _run_kinematic(group),
+    "kinematic-serial": lambda group, nthread: _run_kinematic_serial(group),
+    "mujoco": lambda group, nthread: _run_mujoco(group, nthread),
+    "mujoco-serial": lambda group, nthread: _run_mujoco_serial(group, keep_trajectory=False),
+}
 
 
 def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]:
@@ -26,11 +35,7 @@ def run_task(task: tuple[str, list[EpisodeTask], int]) -> list[tuple[str, dict]]
     model, eps, nthread = task
 
     def run(group):
-        if model == Engine.KINEMATIC:
-            return _run_kinematic(group)
-        if model == "kinematic-serial":
-            return _run_kinematic_serial(group)
-        return _run_mujoco(group, nthread)
+        return RUNNERS[model](group, nthread)
 
     try:
         res = run(eps)
@@ -79,6 +84,11 @@ def make_tasks(
     for t in episodes:
         if t.model == Engine.KINEMATIC:
             key = ("kinematic", t.group or batch_key(non_default(t.scenario)))
+        elif t.scenario.stl:
+            # STL properties need the run's series, which the batched kernel does not keep:
+            # these episodes run through the run service, one a task (their rows then carry
+            # the serial run's full signal verdicts too)
+            key = ("mujoco-serial",)
         else:
             key = ("mujoco", model_key(t.config))
         groups.setdefault(key, []).append(t)
@@ -86,6 +96,9 @@ def make_tasks(
     serial: list[EpisodeTask] = []
     n_total = len(episodes)
     for key, group in groups.items():
+        if key[0] == "mujoco-serial":
+            tasks.extend((key[0], [t], 1) for t in group)
+            continue
         if key[0] == Engine.MUJOCO:
             # episodes with the same laws next to each other: fewer law groups per step
             group = sorted(group, key=lambda t: (repr(t.scenario.make_agent()), t.episode_id))

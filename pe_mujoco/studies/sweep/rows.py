@@ -37,9 +37,12 @@ METRIC_COLUMNS = (
     "unloaded_fraction", "peak_wheel_load_ratio", "peak_caster_load_fraction",
     "peak_contact_slip_m_s", "contact_energy_injected_j", "implausible",
 )  # fmt: skip
+#: The scenario's own STL properties (``stl = [...]``, pe_mujoco.spec.stl), see stl_columns.
+STL_COLUMNS = ("stl_robustness_min", "stl_robustness")
+METRIC_COLUMNS = METRIC_COLUMNS + STL_COLUMNS
 _STR_COLUMNS = {
     "episode_id", "sweep", "model", "role", "law", "opponent", "saturation_policy",
-    "status", "message", "warnings", "implausible",
+    "status", "message", "warnings", "implausible", "stl_robustness",
 }  # fmt: skip
 _BOOL_COLUMNS = {"captured", "safety_breached", "conditions_hold"}
 _INT_COLUMNS = {"seed", "latency_steps"}
@@ -143,4 +146,17 @@ def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
         "peak_contact_slip_m_s": float(m.get("peak_contact_slip_m_s", math.nan)),
         "contact_energy_injected_j": float(m.get("contact_energy_injected_j", math.nan)),
         "implausible": m.get("implausible", "") or "",
+        **stl_columns(sc, m),
     }
+
+
+def stl_columns(sc, m: dict[str, Any]) -> dict[str, Any]:
+    """The STL columns (:data:`STL_COLUMNS`) of a row: the robustness at t = 0 of each of
+    the scenario's STL properties on the run (rtamt, pe_mujoco.spec.stl; > 0 satisfied with
+    that margin, < 0 violated, in the predicates' SI units), as a JSON list in the
+    properties' order, and their minimum (< 0: at least one violated). NaN and "" where the
+    scenario lists none or the run gave no series (an error)."""
+    vals = [float(v) for v in m.get("stl") or []]
+    if not sc.stl or len(vals) != len(sc.stl):
+        return {"stl_robustness_min": math.nan, "stl_robustness": ""}
+    return {"stl_robustness_min": min(vals), "stl_robustness": json.dumps(vals)}
