@@ -2,8 +2,8 @@
 
     python experiments/bench_falsify.py                 # all three targets
     python experiments/bench_falsify.py --only kinematic|mujoco
-    python experiments/bench_falsify.py --compare       # cma (with and without evaluating the
-                                                        # centre first) vs nevergrad vs random
+    python experiments/bench_falsify.py --compare       # the optimisers on the box whose worst
+                                                        # case is known in closed form
 
 Targets (issue 12): a kinematic search of 2,000 evaluations within 2 minutes on this 2-core
 machine; a MuJoCo search of 300 evaluations within 10 minutes; at equal budget the search finds
@@ -15,11 +15,12 @@ machine's load: say whether it was shared when quoting them.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -64,19 +65,47 @@ def bench_mujoco(workers: int, out: Path) -> None:
           f"ratio {wall / 600:.2f}); best robustness {best:.6f}")  # fmt: skip
 
 
-def compare(workers: int, out: Path, budget: int, seeds: int) -> None:
-    spec = STUDIES / "falsify_tightness.toml"
-    print(f"optimisers on study (a) capture-time, budget {budget}, seeds 0..{seeds - 1}:")
-    for opt in ("cma", "cma-nocentre", "nevergrad", "random"):
-        vals, walls = [], []
+def closed_form_robustness(problem: Problem) -> float:
+    """Robustness 1 - T/T2 of the straight chase from the box's largest rho0 (evader fleeing
+    straight away, pursuer heading at it: delta0 = gamma0 = 0, so gamma_tilde0 = 0, T1 = 0 and
+    T2 = 2 rho0/(eps v_e), eq. T1; the range closes at v_p - v_e = eps v_e, eq. 3a and vp):
+    T = (rho0 - r)/(eps v_e), T/T2 = (rho0 - r)/(2 rho0)."""
+    rho0 = problem.spec.search["ic.rho0"][1]
+    r = problem.base.capture_radius
+    return 1.0 - (rho0 - r) / (2.0 * rho0)
+
+
+#: The optimisers compared (pe_mujoco.studies.falsify.optimizers).
+COMPARED = ("cma", "cma-centre", "cma-nocentre", "cma-restart", "nevergrad", "nevergrad-starts",
+            "random")  # fmt: skip
+
+
+def compare(workers: int, out: Path, budget: int, seeds: int, box: str) -> None:
+    spec_path = STUDIES / box
+    problem = Problem(load_spec(spec_path))
+    best_known = closed_form_robustness(problem)
+    print(
+        f"optimisers on {spec_path.name} (closed form 1 - T/T2 = {best_known:.7f}, T/T2 = "
+        f"{1 - best_known:.7f}), budget {budget}, seeds 0..{seeds - 1}, {workers} workers:"
+    )
+    print(
+        "| optimiser | budget | best 1 - T/T2 per seed | distance to the closed form (best - "
+        "closed) | evaluations to within 1e-4 | wall (s) |"
+    )
+    print("|---|---|---|---|---|---|")
+    for opt in COMPARED:
+        vals, gaps, reach, walls = [], [], [], []
         for s in range(seeds):
-            wall, res = _search(spec, "kinematic", opt, budget, workers, s, out)
+            wall, res = _search(spec_path, "kinematic", opt, budget, workers, s, out)
+            r = res.robustness
             vals.append(res.ranked()[0]["robustness"])
+            gaps.append(vals[-1] - best_known)
+            hit = np.flatnonzero(r <= best_known + 1e-4)
+            reach.append(str(int(hit[0]) + 1) if hit.size else "never")
             walls.append(wall)
-        print(
-            f"  {opt:12s} best 1 - T/T2 per seed {', '.join(f'{v:.5f}' for v in vals)}; "
-            f"median {statistics.median(vals):.5f}; median wall {statistics.median(walls):.1f} s"
-        )
+        print(f"| {opt} | {budget} | {', '.join(f'{v:.7f}' for v in vals)} | "
+              f"{', '.join(f'{g:+.1e}' for g in gaps)} | {', '.join(reach)} | "
+              f"{', '.join(f'{w:.0f}' for w in walls)} |")  # fmt: skip
 
 
 def main() -> None:
@@ -86,12 +115,17 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true", help="compare the optimisers instead")
     ap.add_argument("--budget", type=int, default=600, help="--compare: budget per search")
     ap.add_argument("--seeds", type=int, default=3, help="--compare: seeds per optimiser")
+    ap.add_argument(
+        "--box",
+        default="falsify_known_worst.toml",
+        help="--compare: the study (experiments/studies/) to compare on",
+    )
     ap.add_argument("--out", type=Path, default=None, help="keep the tables here")
     a = ap.parse_args()
     out = a.out or Path(tempfile.mkdtemp(prefix="bench_falsify_"))
     out.mkdir(parents=True, exist_ok=True)
     if a.compare:
-        compare(a.workers, out, a.budget, a.seeds)
+        compare(a.workers, out, a.budget, a.seeds, a.box)
         return
     if a.only in (None, "kinematic"):
         bench_kinematic(a.workers, out)

@@ -225,3 +225,29 @@ def test_search_where_the_property_is_undefined_is_one_line_before_evaluating(
     edge = 0.5 / 0.15470053837925146  # c0 omega_M / eta_max(0.5): T2 exists above it
     assert f"within [{edge:.6g}, 10.0]" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("optimizer", ["cma", "cma-centre"])
+def test_search_reaches_the_closed_form_worst_case_beyond_its_start(tmp_path, optimizer):
+    """experiments/studies/falsify_known_worst.toml: rho0 in [3, 8] m, delta0, gamma0 free, an
+    evader in straight flight. The straight chase from the far edge (delta0 = gamma0 = 0, so
+    gamma_tilde0 = 0 and T1 = 0, eq. T1) closes at v_p - v_e = eps v_e (eqs. 3a, vp):
+    T = (rho0 - r)/(eps v_e), T2 = 2 rho0/(eps v_e). The default optimiser, at a small budget,
+    comes within 1e-4 of its robustness 1 - T/T2 from the centre it starts at (rho0 = 5.5 m,
+    2.8e-4 above), in the search and in the reference re-evaluation that is reported; so
+    does CMA-ES started from the centre alone (no edge points), in ~250 evaluations."""
+    from pe_mujoco.studies.falsify.run import _worst
+
+    root = Path(__file__).resolve().parents[1]
+    spec = load_spec(root / "experiments" / "studies" / "falsify_known_worst.toml", budget=384)
+    problem = Problem(spec)
+    rho0, r = spec.search["ic.rho0"][1], problem.base.capture_radius
+    eps, ve = problem.base.law.epsilon, problem.base.opponent.speed
+    closed = 1.0 - ((rho0 - r) / (eps * ve)) / (2.0 * rho0 / (eps * ve))
+    res = run_search(problem, "kinematic", optimizer, spec.budget, tmp_path / "t.csv")
+    start = res.rows[0]["robustness"]
+    assert start == pytest.approx(1.0 - (5.5 - r) / 11.0, abs=1e-6)  # the centre, first
+    best = res.ranked()[0]["robustness"]
+    assert abs(best - closed) < 1e-4 and best < start - 1e-4
+    _sc, exact, _row = _worst(problem, res, "kinematic")
+    assert abs(exact["robustness"] - closed) < 1e-4

@@ -159,9 +159,16 @@ def _falsify(spec, problem, folder, workers, backend, address, video, quiet, sto
             curves[f"{model}: {opt}"] = r.best_so_far()
         res = results[spec.optimizer]
         worst = _worst(problem, res, model)
+        start = _f(res.rows[0]["robustness"]) if res.rows else None
+        best = _f(res.ranked()[0]["robustness"]) if res.ranked() else None
         entry: dict[str, Any] = {
             "evaluations": len(res.rows),
-            "search_best": _f(res.ranked()[0]["robustness"]) if res.ranked() else None,
+            "search_best": best,
+            # the first candidate (cma, nevergrad: the box's centre, evaluated first) and how
+            # far the search got beyond it (robustness lowered by; 0: the start was the best)
+            "start_robustness": start,
+            "gain_over_start": (start - best) if start is not None and best is not None else None,
+            "best_at_evaluation": _first_best(res),
             "wall_s": wall,
             "search_wall_s": walls[spec.optimizer],
         }
@@ -215,6 +222,14 @@ def _falsify(spec, problem, folder, workers, backend, address, video, quiet, sto
     return summary
 
 
+def _first_best(res: SearchResult) -> int | None:
+    """The evaluation (1-based) at which the search first reached its best robustness."""
+    b = res.best_so_far()
+    if not b.size or not np.isfinite(b[-1]):
+        return None
+    return int(np.flatnonzero(b == b[-1])[0]) + 1
+
+
 def _f(v) -> float | None:
     if v is None:
         return None
@@ -238,6 +253,9 @@ def _print_model(spec: FalsifySpec, model: str, e: dict[str, Any]) -> None:
     line = (f"{spec.name} [{model}]: worst {spec.property} robustness {w['robustness']:.6g} "
             f"(value {w['value']}, bound {w['bound']}), hypotheses "
             f"{'hold' if w['hypotheses_hold'] else 'do not hold'}")  # fmt: skip
+    if e.get("gain_over_start") is not None:
+        line += (f"; {e['gain_over_start']:.3g} below its start point ({e['start_robustness']:.6g})"
+                 f", best at evaluation {e['best_at_evaluation']}")  # fmt: skip
     if "random_best" in e:
         line += f"; random sampling at the same budget: {e['random_best']:.6g}"
     print(line)

@@ -107,7 +107,8 @@ def run_search(
     spec = problem.spec
     table = ResultsTable(Path(table_path), list(COLUMNS), stamp=stamp, kinds=COLUMN_KINDS)
     prior = _read_prior(Path(table_path))
-    opt = make_optimizer(optimizer, problem.dim, spec.population, spec.seed, budget)
+    starts = problem.start_points() if hasattr(problem, "start_points") else None
+    opt = make_optimizer(optimizer, problem.dim, spec.population, spec.seed, budget, starts)
     res = SearchResult(optimizer, model)
     n, gen = 0, 0
     while n < budget:

@@ -48,10 +48,10 @@ import numpy as np
 from controllers.strategies import KNOT_INTERPOLATIONS
 from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import ScenarioError, read_toml_file, to_float
+from pe_mujoco.studies.falsify.optimizers import OPTIMIZERS
 from pe_mujoco.studies.falsify.properties import Property, get_property
 
 MODELS = ENGINES
-OPTIMIZERS = ("cma", "nevergrad", "random")
 SPEC_KEYS = (
     "name", "description", "base", "property", "models", "budget", "seed", "optimizer",
     "population", "baseline", "set", "input", "search", "stl",
@@ -214,6 +214,22 @@ class Problem:
     @property
     def dim(self) -> int:
         return self.spec.dim
+
+    def start_points(self) -> list[np.ndarray]:
+        """The points a search evaluates first (pe_mujoco.studies.falsify.optimizers): the
+        box's centre (the opponent holding its heading, every searched key mid-range), then
+        each searched key at either end of its range, the rest at the centre (2 per key):
+        the obvious inputs and the edges a worst case often sits on (the straight chase from
+        the largest rho0, experiments/studies/falsify_known_worst.toml), whatever the
+        optimiser's own sampling reaches in the budget."""
+        s = self.spec
+        pts = [np.zeros(s.dim)]
+        for j in range(len(self.keys)):
+            for end in (-1.0, 1.0):
+                x = np.zeros(s.dim)
+                x[s.knots + j] = end
+                pts.append(x)
+        return pts
 
     #: Corners of the searched box checked by :meth:`_check_box` up to this many keys (2^n
     #: corners); above it, the centre and each key's two ends with the others centred.
