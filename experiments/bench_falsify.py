@@ -80,7 +80,8 @@ COMPARED = ("cma", "cma-centre", "cma-nocentre", "cma-restart", "nevergrad", "ne
             "random")  # fmt: skip
 
 
-def compare(workers: int, out: Path, budget: int, seeds: int, box: str) -> None:
+def compare(workers: int, out: Path, budget: int, seeds: int, box: str,
+            optimizers=COMPARED) -> None:  # fmt: skip
     spec_path = STUDIES / box
     problem = Problem(load_spec(spec_path))
     best_known = closed_form_robustness(problem)
@@ -93,7 +94,7 @@ def compare(workers: int, out: Path, budget: int, seeds: int, box: str) -> None:
         "closed) | evaluations to within 1e-4 | wall (s) |"
     )
     print("|---|---|---|---|---|---|")
-    for opt in COMPARED:
+    for opt in optimizers:
         vals, gaps, reach, walls = [], [], [], []
         for s in range(seeds):
             wall, res = _search(spec_path, "kinematic", opt, budget, workers, s, out)
@@ -108,6 +109,28 @@ def compare(workers: int, out: Path, budget: int, seeds: int, box: str) -> None:
               f"{', '.join(f'{w:.0f}' for w in walls)} |")  # fmt: skip
 
 
+def ngopt_probe(budget: int = 2000, workers: int = 32, dim: int = 3) -> None:
+    """What nevergrad's NGOpt does on a quadratic in the falsifier's setting (why it is not
+    offered: pe_mujoco.studies.falsify.optimizers.NGOPT_NOTE)."""
+    import nevergrad as ng
+
+    param = ng.p.Array(shape=(dim,), lower=-1.0, upper=1.0)
+    param.random_state = np.random.RandomState(0)
+    opt = ng.optimizers.NGOpt(parametrization=param, budget=budget, num_workers=workers)
+    print(f"nevergrad {ng.__version__} NGOpt selects {opt._select_optimizer_cls().__name__}")
+    n, t0 = 0, time.perf_counter()
+    try:
+        while n < budget:
+            cands = [opt.ask() for _ in range(workers)]
+            for c in cands:
+                opt.tell(c, float(np.sum((c.value - 0.7) ** 2)))
+            n += workers
+        print(f"finished {n} evaluations in {time.perf_counter() - t0:.1f} s")
+    except Exception as e:  # noqa: BLE001 - what it raised is the finding
+        print(f"raised after {n} evaluations ({time.perf_counter() - t0:.1f} s): "
+              f"{type(e).__name__}: {e}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--only", choices=("kinematic", "mujoco"))
@@ -120,12 +143,19 @@ def main() -> None:
         default="falsify_known_worst.toml",
         help="--compare: the study (experiments/studies/) to compare on",
     )
+    ap.add_argument(
+        "--optimizers", default=",".join(COMPARED), help="--compare: comma-separated subset"
+    )
+    ap.add_argument("--ngopt", action="store_true", help="probe nevergrad's NGOpt instead")
     ap.add_argument("--out", type=Path, default=None, help="keep the tables here")
     a = ap.parse_args()
     out = a.out or Path(tempfile.mkdtemp(prefix="bench_falsify_"))
     out.mkdir(parents=True, exist_ok=True)
+    if a.ngopt:
+        ngopt_probe()
+        return
     if a.compare:
-        compare(a.workers, out, a.budget, a.seeds, a.box)
+        compare(a.workers, out, a.budget, a.seeds, a.box, a.optimizers.split(","))
         return
     if a.only in (None, "kinematic"):
         bench_kinematic(a.workers, out)

@@ -35,10 +35,11 @@ from pe_mujoco.spec.scenarios import ScenarioError
 
 #: Why nevergrad's NGOpt portfolio is not offered (measured, experiments/studies/README.md).
 NGOPT_NOTE = (
-    "NGOpt (nevergrad 1.0.12) with 32 workers in 3 dimensions selects a metamodel-assisted "
-    "method that fits a surrogate at every ask and raised a TypeError inside nevergrad's "
-    "metamodel on this numpy; for other budgets its portfolio picks a scipy method run in "
-    "a helper thread that keeps the interpreter from exiting"
+    "NGOpt (nevergrad 1.0.12; budget 2000, 32 workers, 3 dimensions) selects NGOpt16, whose "
+    "metamodel step raised TypeError ('only 0-dimensional arrays can be converted to Python "
+    "scalars') in its second generation (python experiments/bench_falsify.py --ngopt); for "
+    "other budgets its portfolio picks a scipy method run in a helper thread that keeps the "
+    "interpreter from exiting"
 )
 
 RANDOM_BATCH = 256
