@@ -223,7 +223,7 @@ def test_search_where_the_property_is_undefined_is_one_line_before_evaluating(
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith("pe-mujoco: error: search.law.k")
     edge = 0.5 / 0.15470053837925146  # c0 omega_M / eta_max(0.5): T2 exists above it
-    assert f"within [{edge:.6g}, 10.0]" in err[0]
+    assert f"within [{edge:.6g}, 10]" in err[0]
     assert not (tmp_path / "o").exists()
 
 

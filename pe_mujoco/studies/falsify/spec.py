@@ -238,67 +238,63 @@ class Problem:
     def _check_box(self) -> None:
         """The property must be defined on the whole search box, not only at the base: its
         bound (T2, the max-range bound, rho_lower) is checked at the box's centre, at each
-        searched key's two ends and (up to :data:`MAX_CORNER_KEYS` keys) at every corner,
-        knots at 0 (the input does not enter the bounds). A point where it is undefined is
-        one ScenarioError naming the key, the value and the range along that key where the
-        property is defined (bisection), before anything is evaluated."""
+        searched key's two ends (the others centred) and (up to :data:`MAX_CORNER_KEYS`
+        keys) at every corner, knots at 0 (the input does not enter the bounds). A point
+        where it is undefined is one ScenarioError, before anything is evaluated, naming the
+        key, the value and the range along that key where the property is defined (its
+        edges bisected), or the point where no single key's range helps."""
         from pe_mujoco.studies.falsify.properties import bound_missing
 
         s, m = self.spec, len(self.keys)
         if not m or self.property.formula is not None:
             return
         name = self.property.name
+        why = "its bound needs the theorem's conditions, eta > c0 omega_M/k, nu > 0"
 
         def missing(u: np.ndarray) -> bool:
             x = np.concatenate([np.zeros(s.knots), u])
             return bound_missing(name, self.task(x, "kinematic").scenario)
 
-        centre = np.zeros(m)
-        if missing(centre):
-            raise ScenarioError(
-                f"falsify {s.name!r}: property={name!r} is not defined at the centre of the "
-                f"search box ({self._where(centre)}): its bound needs the theorem's "
-                "conditions (eta > c0 omega_M/k, nu > 0): allowed a [search] box where they "
-                "hold"
-            )
         for j in range(m):
-            for end in (-1.0, 1.0):
-                u = centre.copy()
-                u[j] = end
-                if missing(u):
-                    key, (lo, hi) = self.keys[j], s.search[self.keys[j]]
-                    edge = self._edge(missing, u, j)
-                    ok = f"[{edge:.6g}, {hi!r}]" if end < 0 else f"[{lo!r}, {edge:.6g}]"
-                    raise ScenarioError(
-                        f"search.{key} = [{lo!r}, {hi!r}]: property={name!r} is not defined "
-                        f"at {key} = {(lo if end < 0 else hi)!r} (its bound needs the "
-                        "theorem's conditions, eta > c0 omega_M/k, nu > 0): allowed "
-                        f"search.{key} within {ok}, where it is defined"
-                    )
-        if m <= self.MAX_CORNER_KEYS:
-            for corner in itertools.product((-1.0, 1.0), repeat=m):
-                u = np.array(corner)
-                if missing(u):
-                    raise ScenarioError(
-                        f"falsify {s.name!r}: property={name!r} is not defined at a corner "
-                        f"of the search box ({self._where(u)}): its bound needs the "
-                        "theorem's conditions (eta > c0 omega_M/k, nu > 0): allowed a "
-                        "[search] box where they hold"
-                    )
+            pts = {}
+            for v in (-1.0, 0.0, 1.0):
+                u = np.zeros(m)
+                u[j] = v
+                pts[v] = missing(u)
+            if not any(pts.values()):
+                continue
+            good = next((v for v in (0.0, -1.0, 1.0) if not pts[v]), None)
+            if good is None:
+                continue  # undefined along this whole axis: the centre's message below
+            key, (lo, hi) = self.keys[j], s.search[self.keys[j]]
+            ends = [self._edge(missing, m, j, -1.0, good) if pts[-1.0] else lo,
+                    self._edge(missing, m, j, 1.0, good) if pts[1.0] else hi]  # fmt: skip
+            at = lo if pts[-1.0] else (hi if pts[1.0] else lo + 0.5 * (hi - lo))
+            raise ScenarioError(
+                f"search.{key} = [{lo!r}, {hi!r}]: property={name!r} is not defined at "
+                f"{key} = {at!r} ({why}): allowed search.{key} within "
+                f"[{ends[0]:.6g}, {ends[1]:.6g}], where it is defined"
+            )
+        corners = itertools.product((-1.0, 1.0), repeat=m) if m <= self.MAX_CORNER_KEYS else ()
+        for u in (np.zeros(m), *map(np.array, corners)):
+            if missing(u):
+                raise ScenarioError(
+                    f"falsify {s.name!r}: property={name!r} is not defined at "
+                    f"{self._where(u)} in the search box ({why}): allowed a [search] box "
+                    "where it is defined"
+                )
 
     def _where(self, u: np.ndarray) -> str:
         p = self.params(np.concatenate([np.zeros(self.spec.knots), u]), "kinematic")
         return ", ".join(f"{k} = {p[k]:.6g}" for k in self.keys)
 
-    def _edge(self, missing, u: np.ndarray, j: int) -> float:
-        """The value of key j where the property becomes defined, bisected (40 halvings)
-        between the failing end ``u`` and the box's centre (defined)."""
-        bad, good = float(u[j]), 0.0
+    def _edge(self, missing, m: int, j: int, bad: float, good: float) -> float:
+        """The value of key j (the others centred) where the property becomes defined,
+        bisected (40 halvings) between the failing coordinate ``bad`` and ``good``."""
         for _ in range(40):
-            mid = 0.5 * (bad + good)
-            v = u.copy()
-            v[j] = mid
-            bad, good = (mid, good) if missing(v) else (bad, mid)
+            u = np.zeros(m)
+            u[j] = mid = 0.5 * (bad + good)
+            bad, good = (mid, good) if missing(u) else (bad, mid)
         lo, hi = self.spec.search[self.keys[j]]
         return lo + 0.5 * (good + 1.0) * (hi - lo)
 
