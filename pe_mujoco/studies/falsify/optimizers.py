@@ -71,9 +71,11 @@ class CMA:
         opts = {"bounds": [-1.0, 1.0], "popsize": population, "seed": seed + 1,
                 "verbose": -9, "CMA_stds": None}  # fmt: skip  # seed 0 would mean "random"
         self.es = cma.CMAEvolutionStrategy(np.zeros(max(dim, 2)), 0.5, opts)
-        starts = _starts(dim, starts)
-        if starts:
-            self.es.inject([_pad(s, max(dim, 2)) for s in starts], force=True)
+        # cma injects genotypes: through the bound transform's inverse, so the candidate
+        # asked is the start point itself (an edge at 1.0 injected as is comes back at 0.9875)
+        inverse = self.es.boundary_handler.inverse
+        self.es.inject([inverse(_pad(s, max(dim, 2))) for s in _starts(dim, starts)],
+                       force=True)  # fmt: skip
         self.dim = dim
         self.state = np.random.get_state()  # noqa: NPY002 - cma's own generator
         np.random.set_state(saved)  # noqa: NPY002
