@@ -69,6 +69,17 @@ class Verdict:
     bound: float | None
     relation: str  # "<=" or ">="
     note: str | None = None
+    #: s between the instants compared: 0.0 where extremes and crossings were located on a
+    #: dense output between the samples, else the sample spacing (MuJoCo: the control step)
+    resolution_s: float | None = None
+    #: the worst margin is the tie at t = 0 that the bound has by construction (rho_bar(0) =
+    #: rho0, the majorant at 0 is |gt0|, ...): not a measured margin of 0
+    tight_at_start: bool = False
+    #: on a physical run (see :func:`classify`): "held" | "assumption_failed" |
+    #: "counterexample"; None where the theorem does not apply or it is undecided
+    outcome: str | None = None
+    #: the run's failed model hypotheses: ({name, first_failed_time, before_break}, ...)
+    failed_assumptions: tuple = ()
 
     @property
     def broken(self) -> bool:
@@ -78,6 +89,9 @@ class Verdict:
     def as_dict(self) -> dict:
         d = asdict(self)
         d.pop("name")
+        d["failed_assumptions"] = [
+            {k: _clean(x) for k, x in a.items()} for a in self.failed_assumptions
+        ]
         return {k: _clean(v) for k, v in d.items()}
 
 
@@ -106,6 +120,101 @@ def _unavailable(name: str, label: str, unit: str, relation: str, note: str) -> 
     )
 
 
+#: Local minima of the sampled margin refined on a dense output (the smallest ones).
+REFINE_CANDIDATES = 8
+#: Golden-section iterations per refined minimum: the bracket (two sample intervals)
+#: shrinks by 0.618 each, 60 of them to ~1e-14 of it; bisection of a crossing likewise.
+REFINE_ITERATIONS = 60
+
+_GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
+
+
+def _golden_min(f, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum of f on each bracket [a_i, b_i] (vectorised golden section): (t, f(t))."""
+    a, b = a.astype(float).copy(), b.astype(float).copy()
+    x1, x2 = b - _GOLD * (b - a), a + _GOLD * (b - a)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(REFINE_ITERATIONS):
+        left = f1 < f2  # the minimum is in [a, x2]
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        x2n = np.where(left, x1, a + _GOLD * (b - a))
+        x1n = np.where(left, b - _GOLD * (b - a), x2)
+        f2n = np.where(left, f1, np.nan)
+        f1n = np.where(left, np.nan, f2)
+        need1, need2 = np.isnan(f1n), np.isnan(f2n)
+        x1, x2 = x1n, x2n
+        if need1.any():
+            f1n[need1] = f(x1[need1])
+        if need2.any():
+            f2n[need2] = f(x2[need2])
+        f1, f2 = f1n, f2n
+    tm = 0.5 * (a + b)
+    return tm, f(tm)
+
+
+def _bisect_crossing(f, a: float, b: float, level: float) -> float:
+    """The first time in [a, b] where f drops below ``level`` (f(a) >= level > f(b))."""
+    for _ in range(REFINE_ITERATIONS):
+        m = 0.5 * (a + b)
+        if f(np.array([m]))[0] < level:
+            b = m
+        else:
+            a = m
+    return b
+
+
+def _refine(t, m, margin_at, tol):
+    """(worst margin, its time, first violation time or None) of the margin m(t) from the
+    samples (t, m) and, with ``margin_at(times) -> margins`` (a dense output), between
+    them: the REFINE_CANDIDATES smallest local minima of the sampled margin are located by
+    golden section over their two neighbouring intervals, and the first crossing below
+    -tol by bisection of the interval that holds it."""
+    i = int(np.argmin(m))
+    worst, t_worst = float(m[i]), float(t[i])
+    bad = np.flatnonzero(m < -tol)
+    first = float(t[bad[0]]) if bad.size else None
+    if margin_at is None or t.size < 2:
+        return worst, t_worst, first
+    n = t.size
+    mm = np.where(np.isfinite(m), m, np.inf)
+    left = np.concatenate(([np.inf], mm[:-1]))
+    right = np.concatenate((mm[1:], [np.inf]))
+    loc = np.flatnonzero((mm <= left) & (mm <= right) & np.isfinite(mm))
+    loc = loc[np.argsort(mm[loc], kind="stable")[:REFINE_CANDIDATES]]
+    a = t[np.maximum(loc - 1, 0)]
+    b = t[np.minimum(loc + 1, n - 1)]
+
+    def f(x):
+        return np.asarray(margin_at(np.asarray(x, dtype=float)), dtype=float)
+
+    tm, fm = _golden_min(f, a, b)
+    k = int(np.argmin(fm))
+    if fm[k] < worst:
+        worst, t_worst = float(fm[k]), float(tm[k])
+    # first crossing: the earliest sampled violation, or a dip between samples
+    starts = []
+    if bad.size:
+        j = int(bad[0])
+        starts.append((t[j - 1] if j > 0 else t[0], t[j]))
+    for q in np.flatnonzero(fm < -tol):
+        j = int(np.searchsorted(t, tm[q], side="right")) - 1  # sample at or before the dip
+        starts.append((t[j], tm[q]))
+    if starts:
+        a0, b0 = min(starts, key=lambda ab: ab[1])
+        if f(np.array([a0]))[0] < -tol:
+            first = float(a0)  # already below at the interval's start (t = 0)
+        else:
+            first = float(_bisect_crossing(f, float(a0), float(b0), -tol))
+    return worst, t_worst, first
+
+
+def _resolution(t: np.ndarray, margin_at) -> float | None:
+    if margin_at is not None:
+        return 0.0
+    return float(np.max(np.diff(t))) if t.size > 1 else None
+
+
 def signal_verdict(
     name: str,
     label: str,
@@ -116,9 +225,13 @@ def signal_verdict(
     unit: str,
     applies: bool,
     note: str | None = None,
+    at=None,
 ) -> Verdict:
     """value(t) <= bound(t) (relation '<=') or >= (relation '>=') at every sample where the
-    bound is finite. Margin = bound - value ('<=') or value - bound ('>='), minimised over t."""
+    bound is finite. Margin = bound - value ('<=') or value - bound ('>='), minimised over t.
+
+    ``at(times) -> (value, bound)`` (optional): the same signal and bound on a dense output,
+    for extremes and crossings between the samples (:func:`_refine`)."""
     t = np.asarray(t, dtype=float)
     v = np.asarray(value, dtype=float)
     b = np.broadcast_to(np.asarray(bound, dtype=float), v.shape)
@@ -126,24 +239,39 @@ def signal_verdict(
     if not ok.any():
         return _unavailable(name, label, unit, relation, note or "bound not defined on the run")
     m = np.where(ok, (b - v) if relation == "<=" else (v - b), np.inf)
-    i = int(np.argmin(m))
     tol = _tol(float(np.max(np.abs(b[ok]))))
-    bad = np.flatnonzero(m < -tol)
-    within = bad.size == 0
+    margin_at = None
+    if at is not None:
+
+        def margin_at(x):
+            vx, bx = (np.broadcast_to(np.asarray(a, dtype=float), np.shape(x)) for a in at(x))
+            mx = (bx - vx) if relation == "<=" else (vx - bx)
+            return np.where(np.isfinite(mx), mx, np.inf)
+
+    worst, t_worst, first = _refine(t, m, margin_at, tol)
+    i = int(np.argmin(m))
+    val, bnd = float(v[i]), float(b[i])
+    if at is not None and t_worst != float(t[i]):
+        vx, bx = at(np.array([t_worst]))
+        val = float(np.ravel(vx)[0])
+        bnd = float(np.ravel(np.broadcast_to(bx, np.shape(vx)))[0])
+    within = first is None
     return Verdict(
         name,
         label,
         _kind(applies, True),
         within if applies else None,
         within,
-        float(m[i]),
+        worst,
         unit,
-        float(t[i]),
-        float(t[bad[0]]) if bad.size else None,
-        float(v[i]),
-        float(b[i]),
+        t_worst,
+        first,
+        val,
+        bnd,
         relation,
         note,
+        resolution_s=_resolution(t, margin_at),
+        tight_at_start=bool(t_worst - t[0] <= 1e-9 * max(1.0, t[-1]) and abs(worst) <= tol),
     )
 
 
@@ -208,31 +336,65 @@ def capture_verdict(
 
 
 def speed_verdict(
-    t: np.ndarray, v: np.ndarray, v_min: float, v_max: float, applies: bool, who: str
+    t: np.ndarray,
+    v: np.ndarray,
+    v_min: float,
+    v_max: float,
+    applies: bool,
+    who: str,
+    at=None,
+    note: str | None = None,
 ) -> Verdict:
-    """v_min <= v(t) < v_max (m/s): margin min over t of min(v - v_min, v_max - v)."""
+    """v_min <= v(t) < v_max (m/s): margin min over t of min(v - v_min, v_max - v).
+    ``at(times) -> v`` (optional): the speed on a dense output (see :func:`signal_verdict`)."""
     t = np.asarray(t, dtype=float)
     v = np.asarray(v, dtype=float)
     lo, hi = v - v_min, v_max - v
     m = np.minimum(lo, hi)
+    tol = _tol(v_max)
+    margin_at = None
+    if at is not None:
+
+        def margin_at(x):
+            vx = np.asarray(at(x), dtype=float)
+            return np.minimum(vx - v_min, v_max - vx)
+
+    worst, t_worst, first = _refine(t, m, margin_at, tol)
     i = int(np.argmin(m))
-    bad = np.flatnonzero(m < -_tol(v_max))
-    within = bad.size == 0
-    upper = hi[i] < lo[i]
+    val = float(v[i])
+    if at is not None and t_worst != float(t[i]):
+        val = float(np.ravel(at(np.array([t_worst])))[0])
+    upper = (v_max - val) < (val - v_min)
+    within = first is None
     return Verdict(
         "speed_bounds",
         f"{who} speed bounds",
         _kind(applies, True),
         within if applies else None,
         within,
-        float(m[i]),
+        worst,
         "m/s",
-        float(t[i]),
-        float(t[bad[0]]) if bad.size else None,
-        float(v[i]),
+        t_worst,
+        first,
+        val,
         v_max if upper else v_min,
         "<=" if upper else ">=",
+        note,
+        resolution_s=_resolution(t, margin_at),
+        tight_at_start=bool(t_worst - t[0] <= 1e-9 * max(1.0, t[-1]) and abs(worst) <= tol),
     )
+
+
+def _dense_of(dense, key, fn=None):
+    """``times -> fn(dense(times)[key])`` or None without a dense output."""
+    if dense is None:
+        return None
+
+    def at(x):
+        y = np.asarray(dense(x)[key], dtype=float)
+        return y if fn is None else fn(y)
+
+    return at
 
 
 def pursuit_verdicts(
@@ -243,36 +405,34 @@ def pursuit_verdicts(
     v_p: np.ndarray,
     capture_time: float | None,
     applies: bool,
+    dense=None,
+    speed_note: str | None = None,
 ) -> dict[str, Verdict]:
     """Theorem 2's guarantees on a run; ``b`` is a controllers.bounds.PursuitBounds.
 
     ``t`` (s), ``rho`` (m), ``gamma_tilde`` (rad, eq. 5b), ``v_p`` (m/s, the pursuer's speed)
     are the run's samples, up to capture or the end; ``capture_time`` (s) or None.
+    ``dense(times) -> {"rho", "reorientation_error", "speed"}`` (optional): the same signals
+    on a dense output, so that extremes and crossings are located between the samples.
     """
     t = np.asarray(t, dtype=float)
     rho = np.asarray(rho, dtype=float)
     agt = np.abs(np.asarray(gamma_tilde, dtype=float))
+    rho_at = _dense_of(dense, "rho")
+    agt_at = _dense_of(dense, "reorientation_error", np.abs)
     out = [capture_verdict(b.T2, capture_time, float(t[-1]), applies)]
     if math.isfinite(b.max_range):
-        i = int(np.argmax(rho))
+        mr = b.max_range
+        at = None if rho_at is None else (lambda x: (rho_at(x), mr))
         out.append(
             signal_verdict(
-                "max_range",
-                "max-range bound",
-                t[i : i + 1],
-                rho[i : i + 1],
-                b.max_range,
-                "<=",
-                "m",
-                applies,
+                "max_range", "max-range bound", t, rho, mr, "<=", "m", applies, at=at
             )
         )
-        v = out[-1]
-        bad = np.flatnonzero(rho > b.max_range + _tol(b.max_range))
-        out[-1] = _replace(v, first_violation_time=float(t[bad[0]]) if bad.size else None)
     else:
         out.append(_unavailable("max_range", "max-range bound", "m", "<=", "k = 0"))
     if b.T2 is not None:
+        at = None if rho_at is None else (lambda x: (rho_at(x), b.rho_bar(x)))
         out.append(
             signal_verdict(
                 "range_majorant",
@@ -283,6 +443,7 @@ def pursuit_verdicts(
                 "<=",
                 "m",
                 applies,
+                at=at,
             )
         )
     else:
@@ -296,6 +457,7 @@ def pursuit_verdicts(
             )
         )
     if b.k > 0:
+        at = None if agt_at is None else (lambda x: (agt_at(x), b.gamma_tilde_majorant(x)))
         out.append(
             signal_verdict(
                 "gamma_tilde_majorant",
@@ -306,47 +468,57 @@ def pursuit_verdicts(
                 "<=",
                 "rad",
                 applies,
+                at=at,
             )
         )
-        i = int(np.argmax(agt))
-        v = signal_verdict(
-            "gamma_tilde_bound",
-            "gamma_tilde bound",
-            t[i : i + 1],
-            agt[i : i + 1],
-            b.max_gamma_tilde,
-            "<=",
-            "rad",
-            applies,
+        mg = b.max_gamma_tilde
+        at = None if agt_at is None else (lambda x: (agt_at(x), mg))
+        out.append(
+            signal_verdict(
+                "gamma_tilde_bound", "gamma_tilde bound", t, agt, mg, "<=", "rad", applies, at=at
+            )
         )
-        bad = np.flatnonzero(agt > b.max_gamma_tilde + _tol(b.max_gamma_tilde))
-        out.append(_replace(v, first_violation_time=float(t[bad[0]]) if bad.size else None))
     else:
         for n, lab in (
             ("gamma_tilde_majorant", "gamma_tilde majorant"),
             ("gamma_tilde_bound", "gamma_tilde bound"),
         ):
             out.append(_unavailable(n, lab, "rad", "<=", "k = 0"))
-    out.append(speed_verdict(t, v_p, b.speed_min, b.speed_max, applies, "pursuer"))
+    out.append(
+        speed_verdict(
+            t, v_p, b.speed_min, b.speed_max, applies, "pursuer",
+            at=_dense_of(dense, "speed"), note=speed_note,
+        )  # fmt: skip
+    )
     return {v.name: v for v in out}
 
 
 def evasion_verdicts(
-    b, t: np.ndarray, rho: np.ndarray, v_e: np.ndarray, applies: bool
+    b,
+    t: np.ndarray,
+    rho: np.ndarray,
+    v_e: np.ndarray,
+    applies: bool,
+    dense=None,
+    speed_note: str | None = None,
 ) -> dict[str, Verdict]:
     """Theorem 3's guarantees on a run; ``b`` is a controllers.bounds.EvasionBounds.
 
-    ``t`` (s), ``rho`` (m), ``v_e`` (m/s, the evader's speed) are the run's samples.
+    ``t`` (s), ``rho`` (m), ``v_e`` (m/s, the evader's speed) are the run's samples;
+    ``dense`` as in :func:`pursuit_verdicts`.
     """
     t = np.asarray(t, dtype=float)
     rho = np.asarray(rho, dtype=float)
+    rho_at = _dense_of(dense, "rho")
     out = []
     lo = b.rho_lower(t)
     if np.isfinite(lo).any():
+        at = None if rho_at is None else (lambda x: (rho_at(x), b.rho_lower(x)))
         out.append(
             signal_verdict(
-                "range_minorant", "safety lower bound rho_lower(t)", t, rho, lo, ">=", "m", applies
-            )
+                "range_minorant", "safety lower bound rho_lower(t)", t, rho, lo, ">=", "m",
+                applies, at=at,
+            )  # fmt: skip
         )
     else:
         why = "nu = c - (3+2eps) v_p <= 0" if b.r_lower is None else "eta <= c0 omega_M/k"
@@ -354,16 +526,24 @@ def evasion_verdicts(
             _unavailable("range_minorant", "safety lower bound rho_lower(t)", "m", ">=", why)
         )
     # rho > rho_min is strict: a sample at rho_min is a breach (the runners stop there).
+    at = None if rho_at is None else (lambda x: (rho_at(x), b.rho_min))
     v = signal_verdict(
-        "safety_margin", "safety margin rho > rho_min", t, rho, b.rho_min, ">=", "m", applies
-    )
+        "safety_margin", "safety margin rho > rho_min", t, rho, b.rho_min, ">=", "m", applies,
+        at=at,
+    )  # fmt: skip
     bad = np.flatnonzero(rho <= b.rho_min)
     if bad.size and v.within:
         v = _replace(v, within=False, holds=False if applies else None)
-    if bad.size:
+    if bad.size and v.first_violation_time is None:
         v = _replace(v, first_violation_time=float(t[bad[0]]))
+    v = _replace(v, tight_at_start=False)  # rho0 > rho_min is a hypothesis, not a tie
     out.append(v)
-    out.append(speed_verdict(t, v_e, b.speed_min, b.speed_max, applies, "evader"))
+    out.append(
+        speed_verdict(
+            t, v_e, b.speed_min, b.speed_max, applies, "evader",
+            at=_dense_of(dense, "speed"), note=speed_note,
+        )  # fmt: skip
+    )
     return {v.name: v for v in out}
 
 
@@ -384,6 +564,10 @@ class Hypothesis:
     margin: float | None
     unit: str
     detail: str
+    #: s, the first sample where it failed (None: it held, or it is a static condition)
+    first_failed_time: float | None = None
+    #: share of the run's samples where it failed (0..1; None for a static condition)
+    failed_fraction: float | None = None
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -435,3 +619,153 @@ def opponent_hypotheses(
             f"up to {dv_max:.3g} m/s (tolerance {tolerance:g} relative)",
         ),
     ]
+
+
+def series_hypothesis(
+    name: str, t: np.ndarray, excess: np.ndarray, value: np.ndarray, limit, unit: str,
+    what: str,
+) -> Hypothesis:
+    """A hypothesis that must hold at every sample: it fails where ``excess`` > 0 (the
+    signal past its limit, in ``unit``). ``value`` and ``limit`` are the signal and its
+    limit (arrays or scalars, reported at the largest excess); ``what`` names them."""
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(excess, dtype=float)
+    if e.size == 0:
+        return Hypothesis(name, True, None, None, None, unit, f"{what}: no samples", None, 0.0)
+    e = np.where(np.isfinite(e), e, np.inf)
+    bad = e > 0
+    i = int(np.argmax(e))
+    val = float(np.broadcast_to(np.asarray(value, float), e.shape)[i])
+    lim = float(np.broadcast_to(np.asarray(limit, float), e.shape)[i])
+    holds = not bad.any()
+    first = None if holds else float(t[np.argmax(bad)])
+    frac = float(np.mean(bad))
+    tail = (
+        "held at every sample"
+        if holds
+        else f"failed first at t = {first:.4g} s, in {100 * frac:.1f} % of the samples"
+    )
+    detail = f"{what}: worst {val:.4g} {unit} against {lim:.4g} {unit}; {tail}"
+    return Hypothesis(name, holds, val, lim, -float(e[i]), unit, detail, first, frac)
+
+
+@dataclass(frozen=True)
+class ExecutionTolerance:
+    """How closely a physical agent must carry out its command for the theorem's model
+    (the commanded (v, omega) is what its unicycle does) to count as met.
+
+    speed_abs (m/s), speed_rel (-): |v_realised - v_cmd| <= speed_abs + speed_rel |v_cmd|;
+    turn_abs (rad/s), turn_rel (-): likewise for omega; slip (m/s): the largest sideways
+    axle speed of a rolling (not skidding) robot."""
+
+    speed_abs: float
+    speed_rel: float
+    turn_abs: float
+    turn_rel: float
+    slip: float
+
+
+def execution_hypotheses(
+    who: str,
+    t: np.ndarray,
+    cmd: np.ndarray,
+    realised: np.ndarray | None,
+    saturated: np.ndarray | None,
+    torque_at_limit: np.ndarray | None,
+    executed: np.ndarray | None,
+    mu_g: float | None,
+    slip: np.ndarray | None,
+    tol: ExecutionTolerance,
+) -> list[Hypothesis]:
+    """The theorem's model assumption on a run: the agent's unicycle does what its law
+    commands (Theorems 2 and 3 take the commanded (v, omega) as applied exactly).
+
+    ``cmd`` (N, 2): the law's (v m/s, omega rad/s); ``realised`` (N, 2): what the robot did
+    (chassis speed along its heading, yaw rate), None where the model applies the command
+    exactly; ``saturated`` (N,): 1 where the wheel-speed limit changed the command;
+    ``torque_at_limit`` (N,): 1 where a motor was at its torque limit; ``executed`` (N, 2):
+    the command after saturation, whose lateral demand |v omega| must stay within ``mu_g``
+    (m/s^2, the floor's friction; None: no friction in the model); ``slip`` (N,): the
+    measured sideways axle speed (m/s). Each present series gives one hypothesis
+    (:func:`series_hypothesis`) named ``<who>_<what>``."""
+    t = np.asarray(t, dtype=float)
+    cmd = np.asarray(cmd, dtype=float)
+    out = []
+    if saturated is not None:
+        sat = np.asarray(saturated, dtype=float)
+        out.append(series_hypothesis(
+            f"{who}_wheel_saturation", t, sat - 0.5, sat, 0.0, "",
+            f"{who}'s wheels within their speed limit (1 = saturated)",
+        ))  # fmt: skip
+    if torque_at_limit is not None:
+        tq = np.asarray(torque_at_limit, dtype=float)
+        out.append(series_hypothesis(
+            f"{who}_torque_limit", t, tq - 0.5, tq, 0.0, "",
+            f"{who}'s motors below their torque limit (1 = at the limit)",
+        ))  # fmt: skip
+    if realised is not None:
+        r = np.asarray(realised, dtype=float)
+        dv = np.abs(r[:, 0] - cmd[:, 0])
+        lim_v = tol.speed_abs + tol.speed_rel * np.abs(cmd[:, 0])
+        out.append(series_hypothesis(
+            f"{who}_speed_tracking", t, dv - lim_v, dv, lim_v, "m/s",
+            f"{who}'s realised speed against its command, |v - v_cmd| (tolerance "
+            f"{tol.speed_abs:g} m/s + {tol.speed_rel:g} |v_cmd|)",
+        ))  # fmt: skip
+        dw = np.abs(r[:, 1] - cmd[:, 1])
+        lim_w = tol.turn_abs + tol.turn_rel * np.abs(cmd[:, 1])
+        out.append(series_hypothesis(
+            f"{who}_turn_rate_tracking", t, dw - lim_w, dw, lim_w, "rad/s",
+            f"{who}'s realised yaw rate against its command, |omega - omega_cmd| (tolerance "
+            f"{tol.turn_abs:g} rad/s + {tol.turn_rel:g} |omega_cmd|)",
+        ))  # fmt: skip
+    if executed is not None and mu_g is not None:
+        ex = np.asarray(executed, dtype=float)
+        dem = np.abs(ex[:, 0] * ex[:, 1])
+        out.append(series_hypothesis(
+            f"{who}_grip", t, dem - mu_g, dem, mu_g, "m/s^2",
+            f"{who}'s executed lateral demand |v omega| within mu g",
+        ))  # fmt: skip
+    if slip is not None:
+        sl = np.abs(np.asarray(slip, dtype=float))
+        out.append(series_hypothesis(
+            f"{who}_slip", t, sl - tol.slip, sl, tol.slip, "m/s",
+            f"{who}'s sideways axle speed (rolling, not skidding)",
+        ))  # fmt: skip
+    return out
+
+
+#: Outcomes of a guarantee on a run (:func:`classify`).
+OUTCOMES = ("held", "assumption_failed", "counterexample")
+
+
+def classify(v: Verdict, hypotheses) -> Verdict:
+    """``v`` with its outcome against the run's model hypotheses (:func:`execution_hypotheses`):
+
+    - "held": a guarantee (the theorem applies) within its bound;
+    - "assumption_failed": broken, and at least one model hypothesis failed at or before
+      the break (its first violation; the worst time where it has none);
+    - "counterexample": broken while every model hypothesis held through [0, break].
+
+    ``failed_assumptions`` lists every failed hypothesis with its first failure and whether
+    that was at or before the break. Comparisons, undecided and undefined verdicts keep
+    outcome None."""
+    failed = [h for h in hypotheses if not h.holds and h.first_failed_time is not None]
+    if v.kind != "guarantee" or v.holds is None:
+        return v
+    if v.holds:
+        fa = tuple(
+            {"name": h.name, "first_failed_time": h.first_failed_time, "before_break": None}
+            for h in failed
+        )
+        return _replace(v, outcome="held", failed_assumptions=fa)
+    t_b = v.first_violation_time if v.first_violation_time is not None else v.worst_time
+    t_b = math.inf if t_b is None else float(t_b)
+    eps = 1e-9 * max(1.0, abs(t_b)) if math.isfinite(t_b) else 0.0
+    fa = tuple(
+        {"name": h.name, "first_failed_time": h.first_failed_time,
+         "before_break": bool(h.first_failed_time <= t_b + eps)}
+        for h in sorted(failed, key=lambda h: h.first_failed_time)
+    )  # fmt: skip
+    outcome = "assumption_failed" if any(a["before_break"] for a in fa) else "counterexample"
+    return _replace(v, outcome=outcome, failed_assumptions=fa)

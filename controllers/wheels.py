@@ -147,6 +147,25 @@ def saturate_wheels(
     return _saturate(wl, wr, float(w_max), policy)
 
 
+def saturate_unicycle(
+    v: float, omega: float, geom: WheelGeometry, w_max: float, policy: str = "scale"
+) -> tuple[float, float, bool]:
+    """The unicycle command (v m/s, omega rad/s) a differential drive with wheel-speed limit
+    ``w_max`` (rad/s) realises in steady state for the command (v, omega): inverse
+    kinematics with ``geom``, :func:`saturate_wheels` with ``policy``, forward kinematics.
+    Returns ``(v, omega, saturated)``; a command both wheels reach comes back unchanged.
+
+    The one rule for "what the saturated robot does": the MuJoCo wheel layer's start state
+    and the kinematic engine's wheel-limited unicycle both call it."""
+    v, omega = float(v), float(omega)
+    wl, wr = unicycle_to_wheels(v, omega, geom)
+    wl, wr, saturated = _saturate(wl, wr, float(w_max), policy)
+    if not saturated:
+        return v, omega, False
+    v_s, w_s = wheels_to_unicycle(wl, wr, geom)
+    return float(v_s), float(w_s), True
+
+
 def _resolve(owner: str, name: str, lo: float | None, hi: float | None, unit: str):
     """(min, max) with None -> unlimited and min defaulting to -max; validated."""
     for label, val in ((f"min_{name}", lo), (f"max_{name}", hi)):

@@ -24,6 +24,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from controllers.angles import wrap_to_pi
+from controllers.wheels import WheelGeometry, saturate_unicycle
+from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import OPPONENTS
 from pe_mujoco.spec.scenarios import Scenario, ScenarioError
 from pe_mujoco.spec.trajectory import Trajectory
@@ -108,7 +110,10 @@ def _initial_state(pursuer_pose, evader_pose):
 
 
 class _ClosedLoop:
-    """Right-hand side of the two-unicycle closed loop for one scenario."""
+    """Right-hand side of the two-unicycle closed loop for one scenario.
+
+    With ``scenario.kinematic.wheel_limit`` each robot's command passes through the robot's
+    wheel-speed limit (controllers.wheels.saturate_unicycle) before it moves the unicycle."""
 
     def __init__(self, scenario: Scenario, off_d, off_g):
         self.role = scenario.role
@@ -116,6 +121,25 @@ class _ClosedLoop:
         self.opponent = scenario.make_opponent()
         self.off_d = off_d
         self.off_g = off_g
+        self.limit = None
+        if scenario.kinematic.wheel_limit:
+            mj = scenario.mujoco
+            rs = mj.robot_spec
+            self.limit = (WheelGeometry(rs.wheel_radius_m, rs.track_m),
+                          float(mj.wheel_speed_limit_rad_s), mj.saturation_policy)  # fmt: skip
+
+    def executed(self, v, w):
+        """(v, omega, saturated) the unicycle executes for the command (v m/s, omega rad/s):
+        the command itself without a wheel limit; elementwise on arrays."""
+        if self.limit is None:
+            return v, w, np.zeros(np.shape(v))
+        if np.ndim(v) == 0 and np.ndim(w) == 0:
+            return saturate_unicycle(v, w, *self.limit)
+        vb, wb = np.broadcast_arrays(np.asarray(v, float), np.asarray(w, float))
+        out = np.array([saturate_unicycle(a, b, *self.limit) for a, b in zip(vb.ravel(),
+                                                                              wb.ravel())])
+        return (out[:, 0].reshape(vb.shape), out[:, 1].reshape(vb.shape),
+                out[:, 2].reshape(vb.shape))  # fmt: skip
 
     def errors(self, y):
         """(rho, delta, gamma) from state(s) y (..., 7)."""
@@ -136,6 +160,9 @@ class _ClosedLoop:
 
     def __call__(self, t, y):
         (vp, wp), (ve, we) = self.commands(t, y)
+        if self.limit is not None:
+            vp, wp, _ = self.executed(vp, wp)
+            ve, we, _ = self.executed(ve, we)
         cp, sp = math.cos(y[2]), math.sin(y[2])
         ce, se = math.cos(y[5]), math.sin(y[5])
         dxp, dyp = vp * cp, vp * sp
@@ -211,16 +238,53 @@ def simulate(scenario: Scenario) -> Trajectory:
         if m.any():
             Y[m] = s.sol(np.clip(t[m], s.t[0], s.t[-1])).T
     Y[-1] = y  # exact end state (event location)
-    return _to_trajectory(scenario, f, t, Y, status)
+    traj = _to_trajectory(scenario, f, t, Y, status)
+
+    def state(times):
+        times = np.clip(np.asarray(times, dtype=float), 0.0, t_end)
+        i = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(sols) - 1)
+        out = np.empty((times.size, 7))
+        for j, s in enumerate(sols):
+            m = i == j
+            if m.any():
+                out[m] = s.sol(np.clip(times[m], s.t[0], s.t[-1])).T
+        return times, out
+
+    def dense(times):
+        """The run's series (as in the Trajectory) at any ``times`` in [0, end] (s), from
+        the integrator's dense output (DOP853: its 7th-order interpolant)."""
+        tt, Yd = state(times)
+        return _series(scenario, f, tt, Yd)
+
+    traj.dense = dense
+    return traj
 
 
-def _to_trajectory(scenario: Scenario, f: _ClosedLoop, t, Y, status: str) -> Trajectory:
+def _series(scenario: Scenario, f: _ClosedLoop, t, Y) -> dict[str, np.ndarray]:
+    """The Trajectory's series of states Y (..., 7) at times t (s): errors, the laws'
+    commands, the reorientation error and, with a wheel limit, the executed commands."""
     rho, delta, gamma = f.errors(Y)
     (vp, wp), (ve, we) = f.commands(t, Y)
     bc = np.broadcast_to
     cmd_p = np.stack([bc(vp, t.shape), bc(wp, t.shape)], axis=1).astype(float)
     cmd_e = np.stack([bc(ve, t.shape), bc(we, t.shape)], axis=1).astype(float)
     reo = np.asarray(f.agent.reorientation_error(rho, delta, gamma), dtype=float)
+    out = {"t": t, "rho": rho, "delta": delta, "gamma": gamma, "cmd_pursuer": cmd_p,
+           "cmd_evader": cmd_e, "reorientation_error": bc(reo, t.shape).copy()}  # fmt: skip
+    if f.limit is not None:
+        for role, cmd in (("pursuer", cmd_p), ("evader", cmd_e)):
+            v, w, sat = f.executed(cmd[:, 0], cmd[:, 1])
+            out[f"{role}_forward_speed_m_s"] = np.asarray(v, float)
+            out[f"{role}_yaw_rate_rad_s"] = np.asarray(w, float)
+            out[f"{role}_saturated"] = np.asarray(sat, float)
+    return out
+
+
+def _to_trajectory(scenario: Scenario, f: _ClosedLoop, t, Y, status: str) -> Trajectory:
+    ser = _series(scenario, f, t, Y)
+    rho, cmd_p, cmd_e = ser["rho"], ser["cmd_pursuer"], ser["cmd_evader"]
+    delta, gamma, reo = ser["delta"], ser["gamma"], ser["reorientation_error"]
+    bc = np.broadcast_to
     captured = status == "captured"
     breached = status == "safety_breach"
     if scenario.role == "evasion" and not breached:
@@ -241,10 +305,12 @@ def _to_trajectory(scenario: Scenario, f: _ClosedLoop, t, Y, status: str) -> Tra
         safety_violated=breached,
         breach_time=float(t[-1]) if status == "safety_breach" else None,
         status=status,
+        extra={k: v for k, v in ser.items() if k.endswith(("_m_s", "_rad_s", "_saturated"))},
         meta={
             "model": "kinematic",
             "scenario": scenario.name,
             "integrator": integrator_for(scenario),
+            "wheel_limit": bool(scenario.kinematic.wheel_limit),
         },  # fmt: skip
     )
 
@@ -328,6 +394,11 @@ def simulate_batch(
     with different opponent inputs run together (the falsifier's populations); the
     scenario's breakpoints must cover its switching times.
     """
+    if scenario.kinematic.wheel_limit:
+        raise UserError(
+            f"{scenario.name}: kinematic.wheel_limit=true: the batched kinematic kernel has no "
+            "wheel limit (allowed: false); run the scenario on its own (pe-mujoco run)"
+        )
     if dt is not None and not dt > 0:
         raise ValueError(f"dt={dt!r} is out of range: allowed dt > 0 (s) or None (adaptive)")
     if not max_dt > 0:

@@ -204,6 +204,15 @@ class MujocoConfig:
         return cls(**data)
 
     @property
+    def ik_geometry(self) -> tuple[float, float]:
+        """(radius m, track m) of the wheel layer's inverse kinematics: the calibrated
+        rolling radius (or the nominal one) and the geometric track, each times its
+        calibration scale."""
+        rs = self.robot_spec
+        radius = rs.rolling_radius_m if self.calibrated_radius else rs.wheel_radius_m
+        return radius * self.ik_radius_scale, rs.track_m * self.ik_track_scale
+
+    @property
     def control_dt(self) -> float:
         return 1.0 / self.control_rate_hz
 

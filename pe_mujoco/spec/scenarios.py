@@ -152,6 +152,20 @@ class OpponentConfig:
 
 
 @dataclass(frozen=True)
+class KinematicConfig:
+    """Options of the kinematic reference (pe_mujoco.engines.kinematic), ``[kinematic]``.
+
+    wheel_limit: False (default): the ideal unicycles of eq. (unicycle), each command applied
+        exactly. True: each robot's command passes through the robot's wheel-speed limit
+        first (``mujoco.wheel_speed_limit_rad_s``, ``mujoco.saturation_policy``, the
+        robot's nominal wheel radius and track; controllers.wheels.saturate_unicycle), an ideal unicycle
+        with the physical robot's saturation and nothing else of its physics.
+    """
+
+    wheel_limit: bool = False
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One run's full specification (immutable). Build with :func:`get_scenario`."""
 
@@ -169,6 +183,7 @@ class Scenario:
     seed: int = 0
     description: str = ""
     mujoco: MujocoConfig = field(default_factory=MujocoConfig)
+    kinematic: KinematicConfig = field(default_factory=KinematicConfig)
     #: STL properties over the run's signals, monitored beside the verdicts (pe_mujoco.spec.stl)
     stl: tuple[str, ...] = ()
 
@@ -249,10 +264,13 @@ class Scenario:
         # Field by field rather than dataclasses.asdict(replace(...)): that rebuilt and
         # re-validated a Scenario and a default MujocoConfig and deep-copied every leaf, about
         # 1 ms a call, and sweeps call this for every episode they resolve.
-        return {
+        out = {
             f.name: self.mujoco.overrides() if f.name == "mujoco" else _plain(getattr(self, f.name))
             for f in dataclasses.fields(self)
         }
+        if self.kinematic == _DEFAULT_KINEMATIC:
+            del out["kinematic"]  # like mujoco: only what differs from the defaults
+        return out
 
     # -- validation -----------------------------------------------------------------
     def validate(self) -> Scenario:
@@ -334,7 +352,9 @@ class Scenario:
 
 
 # --- building from dictionaries, files and overrides ------------------------------------
-_SECTIONS = {"pursuer": Pose, "evader": Pose, "law": LawConfig, "opponent": OpponentConfig}
+_SECTIONS = {"pursuer": Pose, "evader": Pose, "law": LawConfig, "opponent": OpponentConfig,
+             "kinematic": KinematicConfig}  # fmt: skip
+_DEFAULT_KINEMATIC = KinematicConfig()
 _TOP_FLOATS = ("omega_max", "t_final", "capture_radius", "rho_min", "sample_dt")
 
 
@@ -401,6 +421,10 @@ def _coerce(cls, section: str, data: dict[str, Any]):
                 raise ScenarioError(
                     f"{name}={value!r}: expected a list of [amplitude, frequency] pairs"
                 ) from None
+        elif ftype == "bool":
+            if not isinstance(value, bool):
+                raise ScenarioError(f"{name}={value!r}: expected true or false")
+            kw[key] = value
         elif ftype == "int":
             if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
                 raise ScenarioError(f"{name}={value!r}: expected an integer")

@@ -13,6 +13,7 @@ import dataclasses
 import json
 import mmap
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,6 +46,12 @@ class Trajectory:
     status: str = "time_limit"  # "captured", "safety_breach", "time_limit", "contact", ...
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    #: The kinematic reference's dense output: ``dense(times)`` gives the series above (and
+    #: its extra series) at any times in [0, end] (s), between the samples too; None where
+    #: the model has only its samples (MuJoCo, a loaded file). Not saved.
+    dense: Callable[[np.ndarray], dict[str, np.ndarray]] | None = field(
+        default=None, repr=False, compare=False
+    )
 
     @property
     def phi(self) -> np.ndarray:

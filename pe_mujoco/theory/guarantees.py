@@ -47,13 +47,17 @@ import numpy as np
 
 from controllers.bounds import evasion_bounds, pursuit_bounds
 from controllers.verdicts import (
+    ExecutionTolerance,
     Hypothesis,
     Verdict,
     capture_verdict,
+    classify,
     evasion_verdicts,
+    execution_hypotheses,
     opponent_hypotheses,
     pursuit_verdicts,
 )
+from controllers.wheels import WheelGeometry, saturate_unicycle
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.registry import ENGINES, Engine
 from pe_mujoco.spec.scenarios import Scenario
@@ -70,6 +74,13 @@ SLIP_NAMED_M_S = 0.05
 #: floor at a 0.21 m half length, so about 0.024 rad tips the chassis onto one; 0.05 is twice.
 TILT_NAMED_RAD = 0.05
 G = 9.81  # m/s^2
+#: How closely a MuJoCo agent must carry out its command for the theorem's model to count
+#: as met (controllers.verdicts.ExecutionTolerance): the velocity servo tracks a smooth
+#: command with a lag of a few ms, so 0.05 m/s + 5 % and 0.1 rad/s + 5 %; a skid is a
+#: sideways axle speed above SLIP_NAMED_M_S.
+EXECUTION_TOL = ExecutionTolerance(
+    speed_abs=0.05, speed_rel=0.05, turn_abs=0.1, turn_rel=0.05, slip=SLIP_NAMED_M_S
+)
 
 
 def theorem_bounds(scenario: Scenario):
@@ -172,7 +183,63 @@ def _cmd(traj: Trajectory, role: str) -> np.ndarray:
 
 
 def _is_mujoco(traj: Trajectory) -> bool:
-    return traj.meta.get("model") == Engine.MUJOCO or f"{C.PURSUER}_saturated" in traj.extra
+    return traj.meta.get("model") == Engine.MUJOCO
+
+
+def _realised(traj: Trajectory, role: str) -> np.ndarray | None:
+    """(N, 2) realised (v m/s along the heading, omega rad/s) of ``role`` where the model
+    logs it (MuJoCo: the chassis; the wheel-limited kinematic unicycle: its executed
+    command), else None (the ideal unicycle does its command exactly)."""
+    ex = traj.extra
+    v, w = ex.get(f"{role}_forward_speed_m_s"), ex.get(f"{role}_yaw_rate_rad_s")
+    if v is None or w is None:
+        return None
+    return np.stack([np.asarray(v, float), np.asarray(w, float)], axis=1)
+
+
+def executed_commands(scenario: Scenario, cmd: np.ndarray) -> np.ndarray:
+    """(N, 2) the commands (v m/s, omega rad/s) after the MuJoCo robot's wheel-speed limit
+    and saturation policy (its wheel layer's geometry; controllers.wheels.saturate_unicycle):
+    what the robot is told, before its dynamics."""
+    mj = scenario.mujoco
+    geom = WheelGeometry(*mj.ik_geometry)
+    w_max, pol = float(mj.wheel_speed_limit_rad_s), mj.saturation_policy
+    cmd = np.asarray(cmd, dtype=float)
+    out = np.empty_like(cmd)
+    for i, (v, w) in enumerate(cmd):
+        if math.isfinite(v) and math.isfinite(w):
+            out[i, 0], out[i, 1], _ = saturate_unicycle(v, w, geom, w_max, pol)
+        else:
+            out[i] = v, w
+    return out
+
+
+def model_hypotheses(scenario: Scenario, traj: Trajectory) -> list[Hypothesis]:
+    """The theorem's model assumption on the run (controllers.verdicts.execution_hypotheses):
+    the agent does what its law commands. MuJoCo: wheel saturation, the torque limit,
+    realised speed and yaw rate against the command (EXECUTION_TOL), the executed command's
+    lateral demand against mu g and the measured slip. The wheel-limited kinematic unicycle:
+    saturation and tracking. The ideal unicycle: none (it applies the command exactly)."""
+    if scenario.conditions() is None:
+        return []
+    agent, _ = _roles(scenario)
+    cmd = _cmd(traj, agent)
+    ex = traj.extra
+    sat = ex.get(f"{agent}_saturated")
+    tq = mu_g = executed = slip = None
+    if _is_mujoco(traj):
+        env = robot_envelope(scenario)
+        tau = ex.get(f"{agent}_wheel_torque_nm")
+        if tau is not None:
+            lim = env.torque_limit
+            tq = np.any(np.abs(np.asarray(tau)) >= lim * (1 - 1e-6), axis=-1).astype(float)
+        mu_g = env.friction * G
+        executed = executed_commands(scenario, cmd)
+        slip = ex.get(f"{agent}_lateral_slip_m_s")
+    return execution_hypotheses(
+        agent, traj.t, cmd, _realised(traj, agent), sat, tq, executed, mu_g, slip,
+        EXECUTION_TOL,
+    )  # fmt: skip
 
 
 def theorem_applies(scenario: Scenario, traj: Trajectory) -> Applicability:
@@ -231,11 +298,32 @@ def verdicts(scenario: Scenario, traj: Trajectory, bounds, applies: bool) -> dic
     if bounds is None:
         return {}
     agent, _ = _roles(scenario)
-    v = _cmd(traj, agent)[:, 0]
+    real = _realised(traj, agent)
+    v = _cmd(traj, agent)[:, 0] if real is None else real[:, 0]
+    note = (
+        "on the commanded speed (the ideal unicycle applies it)"
+        if real is None
+        else "on the realised speed (chassis speed along its heading)"
+    )
+    dense = None
+    if traj.dense is not None:
+        key = f"{agent}_forward_speed_m_s"
+
+        def dense(x):
+            d = traj.dense(x)
+            return {
+                "rho": d["rho"],
+                "reorientation_error": d["reorientation_error"],
+                "speed": d[key] if key in d else d[f"cmd_{agent}"][:, 0],
+            }
+
     if scenario.role == "pursuit":
         cap = traj.capture_time if traj.captured else None
-        return pursuit_verdicts(bounds, traj.t, traj.rho, traj.reorientation_error, v, cap, applies)
-    return evasion_verdicts(bounds, traj.t, traj.rho, v, applies)
+        return pursuit_verdicts(
+            bounds, traj.t, traj.rho, traj.reorientation_error, v, cap, applies,
+            dense=dense, speed_note=note,
+        )  # fmt: skip
+    return evasion_verdicts(bounds, traj.t, traj.rho, v, applies, dense=dense, speed_note=note)
 
 
 # --- realisability -------------------------------------------------------------------------
@@ -270,9 +358,16 @@ def _effect(effect: str, value: float, unit: str, detail: str) -> dict[str, Any]
 
 
 def causes(
-    scenario: Scenario, traj: Trajectory, t_break: float, app: Applicability
+    scenario: Scenario,
+    traj: Trajectory,
+    t_break: float,
+    app: Applicability,
+    model: list[Hypothesis] | None = None,
 ) -> dict[str, Any]:
-    """The physical effects measured in [0, t_break] of a MuJoCo run (module docstring)."""
+    """The physical effects measured in [0, t_break] of a run (module docstring): what the
+    robot did (its executed, saturated command and its realised motion), never the law's
+    unsaturated request. ``model``: the run's model hypotheses (their failures in the
+    window are listed too)."""
     ex = traj.extra
     win = traj.t <= t_break + 1e-12
     if not win.any():
@@ -341,7 +436,7 @@ def causes(
         if lat is None:
             continue
         peak = float(np.max(np.abs(np.asarray(lat)[win])))
-        cmd = _cmd(traj, role)[win]
+        cmd = executed_commands(scenario, _cmd(traj, role)[win])
         demand = np.abs(cmd[:, 0] * cmd[:, 1])
         mu = float(cfg.get("floor_friction", env.friction))
         over = float(np.mean(demand > mu * G))
@@ -351,8 +446,8 @@ def causes(
                     f"{role} lateral slip",
                     peak,
                     "m/s",
-                    f"{role} sideways axle speed up to {peak:.3g} m/s; the law "
-                    f"asked for |v omega| > mu g = {mu * G:.3g} m/s^2 in "
+                    f"{role} sideways axle speed up to {peak:.3g} m/s; the executed "
+                    f"(saturated) command asked for |v omega| > mu g = {mu * G:.3g} m/s^2 in "
                     f"{100 * over:.1f} % of the steps",
                 )
             )
@@ -362,8 +457,8 @@ def causes(
                     f"{role} lateral demand above mu g",
                     100 * over,
                     "%",
-                    f"|v omega| of the command above mu g = {mu * G:.3g} m/s^2 "
-                    f"in {100 * over:.1f} % of the steps (slip peak "
+                    f"|v omega| of the executed (saturated) command above mu g = "
+                    f"{mu * G:.3g} m/s^2 in {100 * over:.1f} % of the steps (slip peak "
                     f"{peak:.3g} m/s)",
                 )
             )
@@ -379,6 +474,22 @@ def causes(
                             f"{key} in {100 * f:.1f} % of the steps",
                         )
                     )
+    real = _realised(traj, agent)
+    b = theorem_bounds(scenario)
+    if real is not None and b is not None:
+        v = real[win, 0]
+        below = v < b.speed_min * (1 - 1e-9)
+        if below.any():
+            effects.append(
+                _effect(
+                    f"{agent} realised speed below the bound",
+                    100 * float(np.mean(below)),
+                    "%",
+                    f"{agent}'s realised speed down to {float(np.min(v)):.3g} m/s, below "
+                    f"{b.speed_min:.4g} m/s in {100 * float(np.mean(below)):.1f} % of the "
+                    "samples",
+                )
+            )
     lat_steps = int(cfg.get("latency_steps", 0) or 0)
     if lat_steps:
         ms = 1000.0 * lat_steps / float(cfg.get("control_rate_hz", 100.0))
@@ -410,21 +521,26 @@ def guarantees_block(scenario: Scenario, traj: Trajectory, bounds) -> dict[str, 
     :func:`verdicts`."""
     app = theorem_applies(scenario, traj)
     vs = verdicts(scenario, traj, bounds, bool(app.applies))
+    model = model_hypotheses(scenario, traj)
+    vs = {k: classify(v, model) for k, v in vs.items()}
     block: dict[str, Any] = {
         "theorem": app.theorem,
         "applies": app.applies,
         "reasons": app.reasons,
         "hypotheses": {h.name: h.as_dict() for h in app.hypotheses},
+        "assumptions_met": None if app.theorem is None else all(h.holds for h in model),
+        "model_hypotheses": {h.name: h.as_dict() for h in model},
         "verdicts": {k: v.as_dict() for k, v in vs.items()},
         "broken": [k for k, v in vs.items() if v.holds is False],
+        "outcomes": {k: v.outcome for k, v in vs.items() if v.outcome is not None},
+        "counterexamples": [k for k, v in vs.items() if v.outcome == "counterexample"],
         "exceeded": [k for k, v in vs.items() if v.kind == "comparison" and v.within is False],
         "realisability": realisability(scenario, traj),
         "causes": {},
     }
-    if _is_mujoco(traj):
-        for k, v in vs.items():
-            if v.within is False and v.first_violation_time is not None:
-                block["causes"][k] = causes(scenario, traj, v.first_violation_time, app)
+    for k, v in vs.items():
+        if v.within is False and v.first_violation_time is not None:
+            block["causes"][k] = causes(scenario, traj, v.first_violation_time, app, model)
     return block
 
 
@@ -436,11 +552,56 @@ def _num(x: float | None, unit: str) -> str:
     return f"{x:.{d}f}"
 
 
+def _hyp_label(name: str) -> str:
+    return name.replace("_", " ")
+
+
+def assumption_text(v: dict[str, Any]) -> str:
+    """The failed model hypotheses of a verdict, e.g. "pursuer wheel saturation from
+    0.00 s, pursuer turn rate tracking from 0.01 s"; those first failing after the break
+    are marked so."""
+    parts = []
+    for a in v.get("failed_assumptions") or ():
+        when = f"{_hyp_label(a['name'])} from {a['first_failed_time']:.2f} s"
+        if a.get("before_break") is False:
+            when += " (after the break)"
+        parts.append(when)
+    return ", ".join(parts)
+
+
+def outcome_text(v: dict[str, Any]) -> str:
+    """A verdict's outcome in words: "held", "broken, assumption failed (...)",
+    "COUNTEREXAMPLE (every model hypothesis held up to the break)", or, for a comparison,
+    "exceeded (comparison, not a guarantee)"; "" where there is none."""
+    o = v.get("outcome")
+    if o == "held":
+        return "held"
+    if o == "assumption_failed":
+        before = [a for a in v["failed_assumptions"] if a.get("before_break")]
+        return "broken, assumption failed: " + assumption_text({"failed_assumptions": before})
+    if o == "counterexample":
+        later = assumption_text(v)
+        return "COUNTEREXAMPLE (every model hypothesis held up to the break" + (
+            f"; failed later: {later})" if later else ")"
+        )
+    if v.get("kind") == "comparison" and v.get("within") is False:
+        return "exceeded (comparison, not a guarantee)"
+    return ""
+
+
+def resolution_text(v: dict[str, Any]) -> str:
+    """"dense" (located between the samples) or "at 0.01 s steps"; "" when unknown."""
+    r = v.get("resolution_s")
+    if r is None:
+        return ""
+    return "dense" if r == 0 else f"at {r:.3g} s steps"
+
+
 def verdict_line(model: str, name: str, block: dict[str, Any]) -> str:
     """The console line of one verdict outside its bound (see :func:`verdict_lines`)."""
     v = block["verdicts"][name]
     rel = ">" if v["relation"] == "<=" else "<"
-    what = "broken" if v["kind"] == "guarantee" else "exceeded (comparison, not a guarantee)"
+    what = outcome_text(v) or "broken"
     t = v["first_violation_time"] if v["worst_time"] is None else v["worst_time"]
     if v["value"] is None:
         line = f"{model}: {v['label']} {what}: {v.get('note') or ''}"
@@ -449,6 +610,8 @@ def verdict_line(model: str, name: str, block: dict[str, Any]) -> str:
             f"{model}: {v['label']} {what}: {_num(v['value'], v['unit'])} {rel} "
             f"{_num(v['bound'], v['unit'])} {v['unit']} at t = {t:.2f} s"
         )
+        if resolution_text(v):
+            line += f" ({resolution_text(v)})"
     c = block["causes"].get(name)
     if c is not None:
         parts = [_effect_text(e) for e in c["effects"]]
@@ -466,12 +629,28 @@ def verdict_lines(model: str, block: dict[str, Any]) -> list[str]:
     lines = [verdict_line(model, name, block) for name in block["broken"] + block["exceeded"]]
     if block["applies"] and not block["broken"]:
         kept = [v for v in vs.values() if v["holds"] is True and v["margin"] is not None]
+        measured = [v for v in kept if not v.get("tight_at_start")]
         if kept:
-            m = min(kept, key=lambda v: v["margin"] / max(abs(v["bound"] or 1.0), 1e-12))
+            tail = ""
+            if measured:
+                m = min(measured, key=lambda v: v["margin"] / max(abs(v["bound"] or 1.0), 1e-12))
+                tail = f"tightest: {m['label']}, margin {_num(m['margin'], m['unit'])} {m['unit']}"
+                if resolution_text(m):
+                    tail += f", {resolution_text(m)}"
+            ties = [v["label"] for v in kept if v.get("tight_at_start")]
+            if ties:
+                tail += ("; " if tail else "") + (
+                    f"tight at t = 0 by construction: {', '.join(ties)}"
+                )
             lines.append(
-                f"{model}: {block['theorem']}: all {len(kept)} decided guarantees held "
-                f"(tightest: {m['label']}, margin {_num(m['margin'], m['unit'])} {m['unit']})"
+                f"{model}: {block['theorem']}: all {len(kept)} decided guarantees held ({tail})"
             )
+    if block.get("counterexamples"):
+        lines.append(
+            f"{model}: COUNTEREXAMPLE to {block['theorem']}: "
+            + ", ".join(vs[n]["label"] for n in block["counterexamples"])
+            + " broken while every model hypothesis held up to the break"
+        )
     return lines
 
 
@@ -512,11 +691,22 @@ def verdict_cell(v: dict[str, Any] | None) -> str:
     if v["within"] is None:
         return "undecided"
     m = f"{v['margin']:+.3g} {v['unit']}"
+    if v.get("tight_at_start") and v["within"]:
+        m = "tight at t = 0 by construction"
     if not v["within"]:
         m += f", first at {v['first_violation_time']:.3g} s"
+    if resolution_text(v):
+        m += f", {resolution_text(v)}"
     if v["kind"] == "comparison":
         return f"({'within' if v['within'] else 'EXCEEDED'}, {m})"
-    return f"{'held' if v['holds'] else 'BROKEN'} ({m})"
+    if v["holds"]:
+        return f"held ({m})"
+    o = v.get("outcome")
+    if o == "counterexample":
+        return f"**COUNTEREXAMPLE** ({m})"
+    if o == "assumption_failed":
+        return f"BROKEN, assumption failed ({m}; {outcome_text(v).split(': ', 1)[1]})"
+    return f"BROKEN ({m})"
 
 
 def verdict_markdown(cases: dict[str, dict[str, dict[str, Any] | None]]) -> list[str]:

@@ -21,9 +21,7 @@ from controllers.wheels import (
     WheelCommand,
     WheelCommandMapper,
     WheelGeometry,
-    saturate_wheels,
-    unicycle_to_wheels,
-    wheels_to_unicycle,
+    saturate_unicycle,
 )
 from pe_mujoco.spec.config import MujocoConfig
 from pe_mujoco.spec.robots import robot
@@ -97,12 +95,9 @@ class WheelLayer:
         v, omega = float(v), float(omega)
         if self.config.w_max is None or not (math.isfinite(v) and math.isfinite(omega)):
             return v, omega  # a non-finite command is the kernels' divergence to record
-        wl, wr = unicycle_to_wheels(v, omega, self.geometry)
-        wl, wr, saturated = saturate_wheels(wl, wr, self.config.w_max, self.config.policy)
-        if not saturated:
-            return v, omega
-        v_s, w_s = wheels_to_unicycle(wl, wr, self.geometry)
-        return float(v_s), float(w_s)
+        v_s, w_s, _ = saturate_unicycle(v, omega, self.geometry, self.config.w_max,
+                                        self.config.policy)  # fmt: skip
+        return v_s, w_s
 
     def reset(self, v0: float = 0.0, omega0: float = 0.0) -> None:
         """Start from a steady command (v0 m/s, omega0 rad/s): limiters and extrapolation."""
@@ -125,8 +120,7 @@ class WheelLayer:
 def wheel_layer_config(cfg: MujocoConfig) -> WheelLayerConfig:
     """The wheel layer of a robot configured by ``[mujoco]`` (IK radius and track with their
     calibration scales, wheel-speed limit in rad/s, rate limits, saturation policy)."""
-    rs = cfg.robot_spec
-    radius = rs.rolling_radius_m if cfg.calibrated_radius else rs.wheel_radius_m
+    radius, track = cfg.ik_geometry
     lin = None
     if cfg.max_linear_acceleration is not None or cfg.max_linear_jerk is not None:
         lin = AxisLimits(max_acceleration=cfg.max_linear_acceleration, max_jerk=cfg.max_linear_jerk)
@@ -137,8 +131,8 @@ def wheel_layer_config(cfg: MujocoConfig) -> WheelLayerConfig:
         )
     return WheelLayerConfig(
         control_dt=cfg.control_dt,
-        radius=radius * cfg.ik_radius_scale,
-        track=rs.track_m * cfg.ik_track_scale,
+        radius=radius,
+        track=track,
         w_max=cfg.wheel_speed_limit_rad_s,
         policy=cfg.saturation_policy,
         linear=lin,
