@@ -344,14 +344,32 @@ def speed_verdict(
     who: str,
     at=None,
     note: str | None = None,
+    tolerance=0.0,
 ) -> Verdict:
     """v_min <= v(t) < v_max (m/s): margin min over t of min(v - v_min, v_max - v).
-    ``at(times) -> v`` (optional): the speed on a dense output (see :func:`signal_verdict`)."""
+    ``at(times) -> v`` (optional): the speed on a dense output (see :func:`signal_verdict`).
+    ``tolerance`` (m/s, scalar or per sample): how far a *realised* speed may depart from
+    its command and still count as the command carried out (the commanded speed meets the
+    bounds by construction, eq. bound_vp / bound_ve, so a realised break within it is the
+    robot's tracking, which its own hypothesis judges); the margin is reported unchanged.
+    A run without a dense output compares the samples."""
     t = np.asarray(t, dtype=float)
     v = np.asarray(v, dtype=float)
     lo, hi = v - v_min, v_max - v
+    tol_v = np.broadcast_to(np.asarray(tolerance, dtype=float), v.shape)
     m = np.minimum(lo, hi)
     tol = _tol(v_max)
+    if tol_v.any():
+        # judge m + tolerance (the verdict), report m (the margin)
+        bad = np.flatnonzero(m + tol_v < -tol)
+        i = int(np.argmin(m))
+        return Verdict(
+            "speed_bounds", f"{who} speed bounds", _kind(applies, True),
+            (bad.size == 0) if applies else None, bad.size == 0, float(m[i]), "m/s",
+            float(t[i]), float(t[bad[0]]) if bad.size else None, float(v[i]),
+            v_max if hi[i] < lo[i] else v_min, "<=" if hi[i] < lo[i] else ">=", note,
+            resolution_s=_resolution(t, None),
+        )  # fmt: skip
     margin_at = None
     if at is not None:
 
@@ -407,6 +425,7 @@ def pursuit_verdicts(
     applies: bool,
     dense=None,
     speed_note: str | None = None,
+    speed_tolerance=0.0,
 ) -> dict[str, Verdict]:
     """Theorem 2's guarantees on a run; ``b`` is a controllers.bounds.PursuitBounds.
 
@@ -414,6 +433,7 @@ def pursuit_verdicts(
     are the run's samples, up to capture or the end; ``capture_time`` (s) or None.
     ``dense(times) -> {"rho", "reorientation_error", "speed"}`` (optional): the same signals
     on a dense output, so that extremes and crossings are located between the samples.
+    ``speed_note``, ``speed_tolerance``: see :func:`speed_verdict`.
     """
     t = np.asarray(t, dtype=float)
     rho = np.asarray(rho, dtype=float)
@@ -487,7 +507,7 @@ def pursuit_verdicts(
     out.append(
         speed_verdict(
             t, v_p, b.speed_min, b.speed_max, applies, "pursuer",
-            at=_dense_of(dense, "speed"), note=speed_note,
+            at=_dense_of(dense, "speed"), note=speed_note, tolerance=speed_tolerance,
         )  # fmt: skip
     )
     return {v.name: v for v in out}
@@ -501,6 +521,7 @@ def evasion_verdicts(
     applies: bool,
     dense=None,
     speed_note: str | None = None,
+    speed_tolerance=0.0,
 ) -> dict[str, Verdict]:
     """Theorem 3's guarantees on a run; ``b`` is a controllers.bounds.EvasionBounds.
 
@@ -541,7 +562,7 @@ def evasion_verdicts(
     out.append(
         speed_verdict(
             t, v_e, b.speed_min, b.speed_max, applies, "evader",
-            at=_dense_of(dense, "speed"), note=speed_note,
+            at=_dense_of(dense, "speed"), note=speed_note, tolerance=speed_tolerance,
         )  # fmt: skip
     )
     return {v.name: v for v in out}
@@ -645,7 +666,8 @@ def series_hypothesis(
         if holds
         else f"failed first at t = {first:.4g} s, in {100 * frac:.1f} % of the samples"
     )
-    detail = f"{what}: worst {val:.4g} {unit} against {lim:.4g} {unit}; {tail}"
+    worst = f"worst {val:.4g} {unit} against {lim:.4g} {unit}; " if unit else ""
+    detail = f"{what}: {worst}{tail}"
     return Hypothesis(name, holds, val, lim, -float(e[i]), unit, detail, first, frac)
 
 
@@ -695,13 +717,13 @@ def execution_hypotheses(
         sat = np.asarray(saturated, dtype=float)
         out.append(series_hypothesis(
             f"{who}_wheel_saturation", t, sat - 0.5, sat, 0.0, "",
-            f"{who}'s wheels within their speed limit (1 = saturated)",
+            f"{who}'s wheels within their speed limit",
         ))  # fmt: skip
     if torque_at_limit is not None:
         tq = np.asarray(torque_at_limit, dtype=float)
         out.append(series_hypothesis(
             f"{who}_torque_limit", t, tq - 0.5, tq, 0.0, "",
-            f"{who}'s motors below their torque limit (1 = at the limit)",
+            f"{who}'s motors below their torque limit",
         ))  # fmt: skip
     if realised is not None:
         r = np.asarray(realised, dtype=float)

@@ -303,8 +303,16 @@ def verdicts(scenario: Scenario, traj: Trajectory, bounds, applies: bool) -> dic
     note = (
         "on the commanded speed (the ideal unicycle applies it)"
         if real is None
-        else "on the realised speed (chassis speed along its heading)"
+        else "on the realised speed (the unicycle's executed command)"
     )
+    tol = 0.0
+    if real is not None and _is_mujoco(traj):
+        e = EXECUTION_TOL
+        tol = e.speed_abs + e.speed_rel * np.abs(_cmd(traj, agent)[:, 0])
+        note = (
+            "on the realised speed (chassis speed along its heading), judged within the "
+            f"speed-tracking tolerance ({e.speed_abs:g} m/s + {e.speed_rel:g} |v_cmd|)"
+        )
     dense = None
     if traj.dense is not None:
         key = f"{agent}_forward_speed_m_s"
@@ -321,9 +329,11 @@ def verdicts(scenario: Scenario, traj: Trajectory, bounds, applies: bool) -> dic
         cap = traj.capture_time if traj.captured else None
         return pursuit_verdicts(
             bounds, traj.t, traj.rho, traj.reorientation_error, v, cap, applies,
-            dense=dense, speed_note=note,
+            dense=dense, speed_note=note, speed_tolerance=tol,
         )  # fmt: skip
-    return evasion_verdicts(bounds, traj.t, traj.rho, v, applies, dense=dense, speed_note=note)
+    return evasion_verdicts(
+        bounds, traj.t, traj.rho, v, applies, dense=dense, speed_note=note, speed_tolerance=tol
+    )
 
 
 # --- realisability -------------------------------------------------------------------------
