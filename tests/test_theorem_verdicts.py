@@ -97,8 +97,12 @@ def _judge(cases, expected: set[str]) -> list[str]:
         g = guarantees_block(sc, traj, theorem_bounds(sc))
         assert g["applies"] is True, g["reasons"]
         assert set(g["verdicts"]) == expected
+        # the ideal unicycle meets the theorem's model by construction: never "assumption
+        # failed", and a counterexample here would be a bug or a real one
+        assert g["assumptions_met"] is True and g["model_hypotheses"] == {}
+        assert g["counterexamples"] == []
         for name, v in g["verdicts"].items():
-            if v["holds"] is not True:
+            if v["holds"] is not True or v["outcome"] != "held":
                 failures.append(f"{sc.initial_errors} {sc.opponent.kind}: {name} {v}")
     return failures
 

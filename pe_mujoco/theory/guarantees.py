@@ -75,11 +75,12 @@ SLIP_NAMED_M_S = 0.05
 TILT_NAMED_RAD = 0.05
 G = 9.81  # m/s^2
 #: How closely a MuJoCo agent must carry out its command for the theorem's model to count
-#: as met (controllers.verdicts.ExecutionTolerance): the velocity servo tracks a smooth
-#: command with a lag of a few ms, so 0.05 m/s + 5 % and 0.1 rad/s + 5 %; a skid is a
-#: sideways axle speed above SLIP_NAMED_M_S.
+#: as met (controllers.verdicts.ExecutionTolerance). Inside its envelope the robot tracks
+#: the command to 1.0e-4 m/s and 1.2e-3 rad/s (the example pursuit-theorem2-random at
+#: omega_M 0.05, k 1, v_e 0.5 m/s); the tolerance keeps a factor >= 15 over that; a skid is
+#: a sideways axle speed above SLIP_NAMED_M_S.
 EXECUTION_TOL = ExecutionTolerance(
-    speed_abs=0.05, speed_rel=0.05, turn_abs=0.1, turn_rel=0.05, slip=SLIP_NAMED_M_S
+    speed_abs=0.01, speed_rel=0.01, turn_abs=0.02, turn_rel=0.01, slip=SLIP_NAMED_M_S
 )
 
 
