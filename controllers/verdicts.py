@@ -445,9 +445,7 @@ def pursuit_verdicts(
         mr = b.max_range
         at = None if rho_at is None else (lambda x: (rho_at(x), mr))
         out.append(
-            signal_verdict(
-                "max_range", "max-range bound", t, rho, mr, "<=", "m", applies, at=at
-            )
+            signal_verdict("max_range", "max-range bound", t, rho, mr, "<=", "m", applies, at=at)
         )
     else:
         out.append(_unavailable("max_range", "max-range bound", "m", "<=", "k = 0"))
@@ -506,8 +504,15 @@ def pursuit_verdicts(
             out.append(_unavailable(n, lab, "rad", "<=", "k = 0"))
     out.append(
         speed_verdict(
-            t, v_p, b.speed_min, b.speed_max, applies, "pursuer",
-            at=_dense_of(dense, "speed"), note=speed_note, tolerance=speed_tolerance,
+            t,
+            v_p,
+            b.speed_min,
+            b.speed_max,
+            applies,
+            "pursuer",
+            at=_dense_of(dense, "speed"),
+            note=speed_note,
+            tolerance=speed_tolerance,
         )  # fmt: skip
     )
     return {v.name: v for v in out}
@@ -537,8 +542,15 @@ def evasion_verdicts(
         at = None if rho_at is None else (lambda x: (rho_at(x), b.rho_lower(x)))
         out.append(
             signal_verdict(
-                "range_minorant", "safety lower bound rho_lower(t)", t, rho, lo, ">=", "m",
-                applies, at=at,
+                "range_minorant",
+                "safety lower bound rho_lower(t)",
+                t,
+                rho,
+                lo,
+                ">=",
+                "m",
+                applies,
+                at=at,
             )  # fmt: skip
         )
     else:
@@ -561,8 +573,15 @@ def evasion_verdicts(
     out.append(v)
     out.append(
         speed_verdict(
-            t, v_e, b.speed_min, b.speed_max, applies, "evader",
-            at=_dense_of(dense, "speed"), note=speed_note, tolerance=speed_tolerance,
+            t,
+            v_e,
+            b.speed_min,
+            b.speed_max,
+            applies,
+            "evader",
+            at=_dense_of(dense, "speed"),
+            note=speed_note,
+            tolerance=speed_tolerance,
         )  # fmt: skip
     )
     return {v.name: v for v in out}
@@ -643,7 +662,12 @@ def opponent_hypotheses(
 
 
 def series_hypothesis(
-    name: str, t: np.ndarray, excess: np.ndarray, value: np.ndarray, limit, unit: str,
+    name: str,
+    t: np.ndarray,
+    excess: np.ndarray,
+    value: np.ndarray,
+    limit,
+    unit: str,
     what: str,
 ) -> Hypothesis:
     """A hypothesis that must hold at every sample: it fails where ``excess`` > 0 (the

@@ -165,8 +165,14 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     assert g["realisability"]["evader"]["saturated_fraction"] > 0.5
     assert g["realisability"]["evader"]["peak_demanded_turn_rate"] > 12.5
     lines = verdict_lines("mujoco", g)
-    brk = [ln for ln in lines if ln.startswith("mujoco: safety margin rho > rho_min broken: ")]
+    brk = [
+        ln
+        for ln in lines
+        if ln.startswith("mujoco: safety margin rho > rho_min broken, assumption failed: ")
+    ]
     assert len(brk) == 1 and "evader saturated" in brk[0] and " m at t = " in brk[0]
+    assert "evader wheel saturation from 0.00 s" in brk[0]
+    assert v["outcome"] == "assumption_failed" and g["counterexamples"] == []
     # the rerun recording: a WARN event at each first violation, with the console text
     from pe_mujoco.outputs.recording import read_recording
 
@@ -186,7 +192,7 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
                           {"mujoco": g})  # fmt: skip
     ax_xy, ax_rho = fig.axes[0], fig.axes[1]
     labels = [t.get_text() for t in ax_rho.get_legend().get_texts()]
-    assert "safety margin rho > rho_min broken (mujoco)" in labels
+    assert "safety margin rho > rho_min broken (assumption failed) (mujoco)" in labels
     assert any("breach" in t.get_text() for t in ax_xy.get_legend().get_texts())
     marks = [ln for ln in ax_rho.get_lines() if ln.get_marker() not in ("None", None, "")]
     assert any(ln.get_xdata()[0] == pytest.approx(v["first_violation_time"]) for ln in marks)

@@ -18,7 +18,7 @@ from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.files import check_input_file
 from pe_mujoco.spec.registry import ENGINES
 from pe_mujoco.spec.scenarios import (
-    PAPER_CASES,
+    REPRODUCE_CASES,
     Scenario,
     get_scenario,
     list_scenarios,
@@ -204,7 +204,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     reproduce(
         Path(args.out),
-        cases=args.cases or list(PAPER_CASES),
+        cases=args.cases or list(REPRODUCE_CASES),
         models=args.model,
         videos=not args.no_video,
         recordings=not args.no_rrd,
@@ -358,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the paper's four cases, kinematic and MuJoCo, with figures and a summary table",
     )
     sp.add_argument("--out", default="report", metavar="DIR", help="report folder (default report)")
-    sp.add_argument("--cases", nargs="*", choices=list(PAPER_CASES), help="subset of the cases")
+    sp.add_argument("--cases", nargs="*", choices=list(REPRODUCE_CASES), help="subset of the cases")
     sp.add_argument("--model", choices=MODELS, default="both", help="which models (default both)")
     sp.add_argument("--no-video", action="store_true", help="skip the videos")
     sp.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")

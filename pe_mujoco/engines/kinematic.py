@@ -136,8 +136,8 @@ class _ClosedLoop:
         if np.ndim(v) == 0 and np.ndim(w) == 0:
             return saturate_unicycle(v, w, *self.limit)
         vb, wb = np.broadcast_arrays(np.asarray(v, float), np.asarray(w, float))
-        out = np.array([saturate_unicycle(a, b, *self.limit) for a, b in zip(vb.ravel(),
-                                                                              wb.ravel())])
+        pairs = zip(vb.ravel(), wb.ravel(), strict=True)
+        out = np.array([saturate_unicycle(a, b, *self.limit) for a, b in pairs])
         return (out[:, 0].reshape(vb.shape), out[:, 1].reshape(vb.shape),
                 out[:, 2].reshape(vb.shape))  # fmt: skip
 

@@ -302,11 +302,16 @@ def _mark_violations(
             if tv is None:
                 continue
             guarantee = v["kind"] == "guarantee"
-            what = "broken" if guarantee else "exceeded"
+            what = _OUTCOME_WORDS.get(v.get("outcome"), "broken") if guarantee else "exceeded"
             ax.plot(tv, float(np.interp(tv, traj.t, traj.rho)), ls="none",
                     marker=shapes[j % len(shapes)], color="tab:red" if guarantee else "0.6",
                     mec="k", mew=0.6, ms=7, zorder=6,
                     label=f"{v['label']} {what} ({key})")  # fmt: skip
+
+
+#: How a broken guarantee's mark is labelled, by its outcome (summary.json's guarantees).
+_OUTCOME_WORDS = {"assumption_failed": "broken (assumption failed)",
+                  "counterexample": "broken: COUNTEREXAMPLE"}  # fmt: skip
 
 
 def _verdict_note(bounds: Mapping, verdicts: Mapping | None) -> str | None:

@@ -436,7 +436,11 @@ def _log_verdicts(w: _Batch, key: str, scenario: Scenario, traj: Trajectory) -> 
 
 
 def _mark_label(v: Mapping[str, Any]) -> str:
-    return f"{v['label']} {'broken' if v['kind'] == 'guarantee' else 'exceeded'}"
+    if v["kind"] != "guarantee":
+        return f"{v['label']} exceeded"
+    words = {"assumption_failed": "broken (assumption failed)",
+             "counterexample": "broken: COUNTEREXAMPLE"}  # fmt: skip
+    return f"{v['label']} {words.get(v.get('outcome'), 'broken')}"
 
 
 def _role_rgb(role: str, variant: int = 0) -> list[int]:

@@ -601,7 +601,7 @@ def outcome_text(v: dict[str, Any]) -> str:
 
 
 def resolution_text(v: dict[str, Any]) -> str:
-    """"dense" (located between the samples) or "at 0.01 s steps"; "" when unknown."""
+    """ "dense" (located between the samples) or "at 0.01 s steps"; "" when unknown."""
     r = v.get("resolution_s")
     if r is None:
         return ""
@@ -704,6 +704,8 @@ def verdict_cell(v: dict[str, Any] | None) -> str:
     m = f"{v['margin']:+.3g} {v['unit']}"
     if v.get("tight_at_start") and v["within"]:
         m = "tight at t = 0 by construction"
+    elif v["within"] and v["margin"] < 0:
+        m += ", within the tracking tolerance"
     if not v["within"]:
         m += f", first at {v['first_violation_time']:.3g} s"
     if resolution_text(v):

@@ -38,9 +38,10 @@ from typing import Any
 
 from pe_mujoco.spec.config import effective_scenario
 from pe_mujoco.spec.registry import ENGINES, Engine
-from pe_mujoco.spec.scenarios import PAPER_CASES, Scenario, get_scenario
+from pe_mujoco.spec.scenarios import REPRODUCE_CASES, Scenario, get_scenario
 from pe_mujoco.spec.trajectory import Trajectory
 from pe_mujoco.studies.runs import run_to_dir
+from pe_mujoco.theory.guarantees import assumption_text, resolution_text
 
 MODELS = (*ENGINES, "both")
 
@@ -235,7 +236,9 @@ def case_row(res: CaseResult, out: Path) -> dict[str, Any]:
         "evader_path_rms_m": _get(comp, "evader_path_rms_m"),
         "same_event": _get(comp, "same_event"),
         "failed_conditions": "; ".join(
-            k for k, v in (any_s.get("conditions") or {}).items() if v is False
+            _condition_numbers(any_s, k)
+            for k, v in (any_s.get("conditions") or {}).items()
+            if v is False
         )
         or None,
         "control_period_s": _control_period(res.scenario) if mj is not None else None,
@@ -255,6 +258,15 @@ def case_row(res: CaseResult, out: Path) -> dict[str, Any]:
         "notes": "; ".join(res.notes) or None,
     }
     return row
+
+
+def _condition_numbers(summary: dict[str, Any], name: str) -> str:
+    """A failed condition with both of its numbers, e.g. "k > c0*omega_M/eta (k=0.1,
+    c0*omega_M/eta=24.96)" (the hypothesis detail of summary.json's guarantees block)."""
+    h = _get(summary, "guarantees", "hypotheses", name)
+    detail = (h or {}).get("detail") or ""
+    numbers = detail.split(": ", 1)[1] if detail.startswith(f"{name}: ") else ""
+    return f"{name} ({numbers})" if numbers else name
 
 
 NA = "\u2014"  # an em dash: not applicable (the reason is in the cell or a note)
@@ -509,22 +521,42 @@ def report_tables(
     return tables
 
 
-def _verdict_text(v: dict[str, Any] | None) -> str:
-    """One verdict of summary.json's guarantees block as a cell."""
+def _verdict_text(v: dict[str, Any] | None, name: str = "") -> str:
+    """One verdict of summary.json's guarantees block as a cell: HOLDS; VIOLATED with its
+    outcome (assumption failed: which, from when; or COUNTEREXAMPLE); formula only (the
+    theorem does not apply); the safety margin as the run's fact; undefined."""
     if not v:
         return NA
     kind, unit = v.get("kind"), v.get("unit") or ""
     margin = v.get("margin")
     m = f", margin {margin:.4g} {unit}".rstrip() if isinstance(margin, int | float) else ""
+    if v.get("tight_at_start") and v.get("within"):
+        m = ", tight at t = 0 by construction"
+    elif v.get("within") and isinstance(margin, int | float) and margin < 0:
+        m += ", within the tracking tolerance"
+    res = resolution_text(v)
+    if res and m:
+        m += f" ({res})"
     first = v.get("first_violation_time")
     if kind == "unavailable":
         return "undefined" + (f": {v['note']}" if v.get("note") else "")
     if kind == "guarantee":
         if v.get("holds"):
             return f"HOLDS{m}"
+        if v.get("holds") is None:
+            return "undecided" + (f": {v['note']}" if v.get("note") else "")
         at = f" at t = {first:.3f} s" if isinstance(first, int | float) else ""
+        if v.get("outcome") == "counterexample":
+            return f"**COUNTEREXAMPLE**: VIOLATED{at}{m}, every model hypothesis held"
+        if v.get("outcome") == "assumption_failed":
+            before = [a for a in v["failed_assumptions"] if a.get("before_break")]
+            why = assumption_text({"failed_assumptions": before})
+            return f"VIOLATED{at}{m}; assumption failed: {why}"
         return f"VIOLATED{at}{m}"
     within = v.get("within")
+    if name == "safety_margin" and within is not None:
+        # rho > rho_min is a plain fact of the run, guaranteed or not
+        return f"not guaranteed; the run {'kept' if within else 'BREACHED'} it{m}"
     word = "within" if within else ("exceeded" if within is False else NA)
     return f"formula only: {word}{m}"
 
@@ -537,7 +569,7 @@ def guarantee_table(results: Sequence[CaseResult], models: Sequence[str]) -> Tab
         keys = next((list(v) for v in per_model.values() if v), [])
         for key in keys:
             label = next(v[key].get("label", key) for v in per_model.values() if v and key in v)
-            cells = [_verdict_text((per_model[m] or {}).get(key)) for m in models]
+            cells = [_verdict_text((per_model[m] or {}).get(key), key) for m in models]
             rows.append([res.case, label, *cells])
     if not rows:
         return None
@@ -545,10 +577,15 @@ def guarantee_table(results: Sequence[CaseResult], models: Sequence[str]) -> Tab
         "Guarantees: what bound applies and whether it held",
         ["case", "bound"] + [("MuJoCo" if m == Engine.MUJOCO else m) for m in models],
         rows,
-        notes=["HOLDS / VIOLATED: a guarantee of the theorem (its conditions hold); "
-               "'formula only': the bound's formula compared with the run although the "
-               "conditions fail; undefined: the formula has no value. Details in "
-               "`CASE/<model>/summary.json` under `guarantees`."],
+        notes=["HOLDS / VIOLATED: a guarantee of the theorem (its conditions hold). A "
+               "violation is either 'assumption failed' (a model hypothesis of the run, "
+               "e.g. wheel saturation, failed at or before the break: named with the time it "
+               "first failed) or a COUNTEREXAMPLE (every model hypothesis held up to the "
+               "break). 'formula only': the bound's formula compared with the run although "
+               "the conditions fail; undefined: the formula has no value. Resolution: "
+               "'dense' = located on the integrator's dense output between the samples; "
+               "MuJoCo at its control steps. Details in `CASE/<model>/summary.json` under "
+               "`guarantees` (`model_hypotheses`, `outcomes`, `counterexamples`)."],
     )  # fmt: skip
 
 
@@ -631,7 +668,7 @@ def summary_markdown(
 # --- entry point ------------------------------------------------------------------------
 def reproduce(
     out: Path,
-    cases: Sequence[str] = PAPER_CASES,
+    cases: Sequence[str] = REPRODUCE_CASES,
     models: str = "both",
     videos: bool = True,
     recordings: bool = True,
@@ -642,7 +679,8 @@ def reproduce(
 
     Args:
         out: report folder (created); see the module docstring for its layout.
-        cases: scenarios to run (default the paper's four).
+        cases: scenarios to run (default the paper's four, then the cases where the
+            theorem applies: pe_mujoco.spec.scenarios.REPRODUCE_CASES).
         models: "kinematic", "mujoco" or "both".
         videos: render each case's MP4 (offscreen OpenGL, 30 frames/s; runs longer than
             20 s play sped up, see :func:`pe_mujoco.outputs.video.auto_speed`).
