@@ -122,45 +122,46 @@ def _unavailable(name: str, label: str, unit: str, relation: str, note: str) -> 
 
 #: Local minima of the sampled margin refined on a dense output (the smallest ones).
 REFINE_CANDIDATES = 8
-#: Golden-section iterations per refined minimum: the bracket (two sample intervals)
-#: shrinks by 0.618 each, 60 of them to ~1e-14 of it; bisection of a crossing likewise.
-REFINE_ITERATIONS = 60
-
-_GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
-
-
-def _golden_min(f, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum of f on each bracket [a_i, b_i] (vectorised golden section): (t, f(t))."""
-    a, b = a.astype(float).copy(), b.astype(float).copy()
-    x1, x2 = b - _GOLD * (b - a), a + _GOLD * (b - a)
-    f1, f2 = f(x1), f(x2)
-    for _ in range(REFINE_ITERATIONS):
-        left = f1 < f2  # the minimum is in [a, x2]
-        b = np.where(left, x2, b)
-        a = np.where(left, a, x1)
-        x2n = np.where(left, x1, a + _GOLD * (b - a))
-        x1n = np.where(left, b - _GOLD * (b - a), x2)
-        f2n = np.where(left, f1, np.nan)
-        f1n = np.where(left, np.nan, f2)
-        need1, need2 = np.isnan(f1n), np.isnan(f2n)
-        x1, x2 = x1n, x2n
-        if need1.any():
-            f1n[need1] = f(x1[need1])
-        if need2.any():
-            f2n[need2] = f(x2[need2])
-        f1, f2 = f1n, f2n
-    tm = 0.5 * (a + b)
-    return tm, f(tm)
+#: Zoom search on a dense output: each level evaluates REFINE_POINTS instants across the
+#: bracket (all candidates in one call) and keeps the two spacings around the best (or the
+#: first crossing); REFINE_LEVELS levels shrink a two-sample bracket by (REFINE_POINTS - 1)
+#: / 2 each, 0.02 s to ~1e-8 s with the defaults (a margin at a smooth minimum is then
+#: exact to ~1e-14 of its curvature).
+REFINE_POINTS = 25
+REFINE_LEVELS = 6
 
 
-def _bisect_crossing(f, a: float, b: float, level: float) -> float:
-    """The first time in [a, b] where f drops below ``level`` (f(a) >= level > f(b))."""
-    for _ in range(REFINE_ITERATIONS):
-        m = 0.5 * (a + b)
-        if f(np.array([m]))[0] < level:
-            b = m
-        else:
-            a = m
+def _zoom_min(f, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum of f on each bracket [a_i, b_i] by zoom search: (t, f(t))."""
+    a, b = a.astype(float), b.astype(float)
+    u = np.linspace(0.0, 1.0, REFINE_POINTS)
+    for _ in range(REFINE_LEVELS):
+        X = a[:, None] + (b - a)[:, None] * u[None, :]
+        F = f(X.ravel()).reshape(X.shape)
+        k = np.argmin(F, axis=1)
+        h = (b - a) / (REFINE_POINTS - 1)
+        c = X[np.arange(len(a)), k]
+        a, b = np.maximum(c - h, a), np.minimum(c + h, b)
+    X = a[:, None] + (b - a)[:, None] * u[None, :]
+    F = f(X.ravel()).reshape(X.shape)
+    k = np.argmin(F, axis=1)
+    r = np.arange(len(a))
+    return X[r, k], F[r, k]
+
+
+def _zoom_crossing(f, a: float, b: float, level: float) -> float:
+    """The first time in [a, b] where f drops below ``level`` (f(a) >= level > f(b)), to
+    the zoom search's resolution; the returned instant is below the level."""
+    u = np.linspace(0.0, 1.0, REFINE_POINTS)
+    for _ in range(REFINE_LEVELS):
+        X = a + (b - a) * u
+        below = np.flatnonzero(f(X) < level)
+        if below.size == 0:  # not resolved at this level: keep the right end
+            return b
+        k = int(below[0])
+        if k == 0:
+            return float(X[0])
+        a, b = float(X[k - 1]), float(X[k])
     return b
 
 
@@ -168,8 +169,8 @@ def _refine(t, m, margin_at, tol):
     """(worst margin, its time, first violation time or None) of the margin m(t) from the
     samples (t, m) and, with ``margin_at(times) -> margins`` (a dense output), between
     them: the REFINE_CANDIDATES smallest local minima of the sampled margin are located by
-    golden section over their two neighbouring intervals, and the first crossing below
-    -tol by bisection of the interval that holds it."""
+    zoom search over their two neighbouring intervals, and the first crossing below -tol
+    likewise in the interval that holds it."""
     i = int(np.argmin(m))
     worst, t_worst = float(m[i]), float(t[i])
     bad = np.flatnonzero(m < -tol)
@@ -188,7 +189,7 @@ def _refine(t, m, margin_at, tol):
     def f(x):
         return np.asarray(margin_at(np.asarray(x, dtype=float)), dtype=float)
 
-    tm, fm = _golden_min(f, a, b)
+    tm, fm = _zoom_min(f, a, b)
     k = int(np.argmin(fm))
     if fm[k] < worst:
         worst, t_worst = float(fm[k]), float(tm[k])
@@ -205,7 +206,7 @@ def _refine(t, m, margin_at, tol):
         if f(np.array([a0]))[0] < -tol:
             first = float(a0)  # already below at the interval's start (t = 0)
         else:
-            first = float(_bisect_crossing(f, float(a0), float(b0), -tol))
+            first = float(_zoom_crossing(f, float(a0), float(b0), -tol))
     return worst, t_worst, first
 
 

@@ -1,4 +1,4 @@
-"""The verdict table of both models for the paper's four cases and issue 9's two examples.
+"""The verdict table of both models for the reproduce page's cases and the example files.
 
     python experiments/verdict_table.py [--cases NAME_OR_TOML ...] [--out FILE.md]
 
@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 
 from pe_mujoco.spec.config import effective_scenario
-from pe_mujoco.spec.scenarios import PAPER_CASES, get_scenario
+from pe_mujoco.spec.scenarios import REPRODUCE_CASES, get_scenario
 from pe_mujoco.studies.runs import run_model
 from pe_mujoco.theory.guarantees import verdict_markdown
 
@@ -26,7 +26,7 @@ EXAMPLES = tuple(str(p) for p in sorted((ROOT / "experiments" / "examples").glob
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", nargs="*", default=[*PAPER_CASES, *EXAMPLES])
+    ap.add_argument("--cases", nargs="*", default=[*REPRODUCE_CASES, *EXAMPLES])
     ap.add_argument("--out", type=Path, help="also write the table to this markdown file")
     args = ap.parse_args(argv)
     table = {}
