@@ -7,12 +7,15 @@ equal times (MuJoCo - kinematic): the distance between the two pursuer paths and
 two evader paths (m), Delta rho (m), Delta delta and Delta gamma (rad).
 
 How each line is identified (on screen and in grey-scale print):
-    model   colour and width: the kinematic reference a wide grey band, MuJoCo a thin
-            vermilion line drawn over it (other keys: further colours, thin).
+    model   colour and width: the kinematic reference a wide light-grey band (opaque, so
+            that where the models coincide the thin vermilion MuJoCo line drawn over it
+            stays vermilion inside a grey band, not one brown line), other keys: further
+            colours, thin.
     robot   line style in the x-y and path-difference panels: pursuer solid, evader dashed.
     events  markers at the end of each run: capture (open circle), chassis contact (X),
             safety breach (star), time limit (open square); dots at the starts.
-Legends list only what is drawn. A bound too large for the axis is not drawn: its value is
+Legends list only what is drawn; those of the x-y and range panels sit below their panel,
+so that they hide no marker or line end (the evader's end in evasion-case1). A bound too large for the axis is not drawn: its value is
 written in the panel ("off scale"), as are the theorem's failing conditions (then no bound
 is a guarantee and T2 is not defined).
 
@@ -66,7 +69,7 @@ class ModelStyle:
 
 
 MODEL_STYLES = {
-    "kinematic": ModelStyle("0.35", 3.2, 0.55, "kinematic", 2.0),
+    "kinematic": ModelStyle("0.72", 4.0, 1.0, "kinematic", 2.0),
     "mujoco": ModelStyle("#D55E00", 1.2, 1.0, "MuJoCo", 3.0),
 }
 _EXTRA_COLORS = ("#0072B2", "#009E73", "#CC79A7", "#E69F00")
@@ -93,6 +96,11 @@ _STYLE = {
     "lines.linewidth": 1.3,
     "legend.framealpha": 0.85,
 }
+
+
+def _legend_below(ax: Axes, **kw: Any) -> None:
+    """The panel's legend under its x axis, in two columns: it covers no data."""
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, **kw)
 
 
 def model_style(key: str, index: int = 0) -> ModelStyle:
@@ -183,7 +191,7 @@ def _plot_paths(ax: Axes, trajectories: Mapping[str, Trajectory]) -> None:
     for label, marker in events.items():
         handles.append(Line2D([], [], ls="none", marker=marker, mfc="none", mec="0.3", ms=8,
                               label=label))  # fmt: skip
-    ax.legend(handles=handles, loc="best")
+    _legend_below(ax, handles=handles)
 
 
 def _plot_rho(ax: Axes, trajectories: Mapping[str, Trajectory], bounds: Mapping) -> None:
@@ -194,7 +202,9 @@ def _plot_rho(ax: Axes, trajectories: Mapping[str, Trajectory], bounds: Mapping)
         label = r"$\rho$" if len(trajectories) == 1 else rf"$\rho$, {st.label}"
         ax.plot(t, rho, **_line_kw(st), label=label)
         marker, _ = _event(traj)
-        ax.plot(t[-1], rho[-1], marker, mfc="none", mec=st.color, ms=8, mew=1.3, zorder=5)
+        # not clipped: an end at the panel's edge (t_final) stays a whole marker
+        ax.plot(t[-1], rho[-1], marker, mfc="none", mec=st.color, ms=8, mew=1.3, zorder=5,
+                clip_on=False)  # fmt: skip
         peak = max(peak, float(np.nanmax(rho)))
     t_end = _t_end(trajectories)
     ax.set_xlabel(r"$t$ (s)")
@@ -202,7 +212,7 @@ def _plot_rho(ax: Axes, trajectories: Mapping[str, Trajectory], bounds: Mapping)
     top = _draw_range_bounds(ax, bounds, t_end, peak)
     ax.set_xlim(0.0, t_end)
     ax.set_ylim(0.0, 1.08 * top if top > 0 else 1.0)
-    ax.legend(loc="upper right")
+    _legend_below(ax)
 
 
 def _draw_range_bounds(ax: Axes, bounds: Mapping, t_end: float, peak: float) -> float:
@@ -465,7 +475,7 @@ def make_run_figure(
         _plot_rho(ax_rho, trajectories, bounds)
         if verdicts:
             _mark_violations(ax_rho, trajectories, verdicts)
-            ax_rho.legend(loc="upper right")
+            _legend_below(ax_rho)
         _plot_angle(ax_delta, trajectories, "delta")
         _plot_angle(ax_gamma, trajectories, "gamma")
         t_right = _mark_bound_times([ax_rho, ax_delta, ax_gamma], bounds, _t_end(trajectories))

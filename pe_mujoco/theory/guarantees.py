@@ -637,7 +637,19 @@ def verdict_lines(model: str, block: dict[str, Any]) -> list[str]:
     if not block or block.get("theorem") is None:
         return []
     vs = block["verdicts"]
-    lines = [verdict_line(model, name, block) for name in block["broken"] + block["exceeded"]]
+    lines = []
+    failed = [(n, h) for n, h in (block.get("model_hypotheses") or {}).items() if not h["holds"]]
+    if failed:
+        lines.append(
+            f"{model}: the run did not meet the model of {block['theorem']} (the agent does what "
+            "its law commands): "
+            + ", ".join(
+                f"{_hyp_label(n)} from {h['first_failed_time']:.2f} s "
+                f"({100 * h['failed_fraction']:.1f} % of the samples)"
+                for n, h in failed
+            )
+        )
+    lines += [verdict_line(model, name, block) for name in block["broken"] + block["exceeded"]]
     if block["applies"] and not block["broken"]:
         kept = [v for v in vs.values() if v["holds"] is True and v["margin"] is not None]
         measured = [v for v in kept if not v.get("tight_at_start")]
