@@ -251,6 +251,7 @@ def test_sweep_verdict_columns_match_the_trajectory_verdicts(tmp_path):
     run_sweep(spec, tmp_path / "out", workers=1, progress=False)
     cols = read_results(tmp_path / "out")
     assert (cols["theorem_applies"] == 1.0).all()
+    assert (cols["assumptions_met"] == 1.0).all() and (cols["counterexamples"] == 0.0).all()
     for g in ("capture_by_T2", "max_range", "range_majorant", "gamma_tilde_majorant",
               "gamma_tilde_bound", "speed_bounds"):  # fmt: skip
         assert (cols[f"{g}_holds"] == 1.0).all(), g
@@ -270,4 +271,4 @@ def test_sweep_verdict_columns_match_the_trajectory_verdicts(tmp_path):
     md = (write_report(tmp_path / "out") / "report.md").read_text()
     assert "## Guarantees kept, by model\n" in md
     assert "## Guarantees kept, by model and ic.gamma0" in md
-    assert "| kinematic | pursuit | 3 | 1 | 3/3 |" in md
+    assert "| kinematic | pursuit | 3 | 1 | 0 in 3 | 3/3 |" in md

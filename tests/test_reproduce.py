@@ -56,7 +56,7 @@ def test_one_case_both_models(tmp_path):
     assert float(csv_row["capture_time_mujoco_s"]) == pytest.approx(mj["capture_time"])
     assert csv_row["T2_s"] == ""
     md = (tmp_path / "summary.md").read_text()
-    assert "| pursuit-case1 | pursuit | fail: k > c0*omega_M/eta |" in md
+    assert "| pursuit-case1 | pursuit | fail: k = 0.1 <= c0*omega_M/eta = 24.96 |" in md
     assert "captured / captured" in md
     # fixed decimals, so the pair lines up; the reasons are written, not just "n/a"
     assert f"{kin['capture_time']:.4f} / {mj['capture_time']:.4f}" in md

@@ -15,9 +15,9 @@ How each line is identified (on screen and in grey-scale print):
     events  markers at the end of each run: capture (open circle), chassis contact (X),
             safety breach (star), time limit (open square); dots at the starts.
 Legends list only what is drawn; those of the x-y and range panels sit below their panel,
-so that they hide no marker or line end (the evader's end in evasion-case1). A bound too large for the axis is not drawn: its value is
-written in the panel ("off scale"), as are the theorem's failing conditions (then no bound
-is a guarantee and T2 is not defined).
+so that they hide no marker or line end (the evader's end in evasion-case1). A bound too
+large for the axis is not drawn: its value is written in the panel ("off scale"), as are
+the theorem's failing conditions (then no bound is a guarantee and T2 is not defined).
 
 The drawing of bounds and guarantee marks lives in separate helpers (``_draw_range_bounds``,
 ``_mark_bound_times``, ``_bound_note``) so that verdict marks can be added there.

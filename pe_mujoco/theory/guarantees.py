@@ -785,10 +785,13 @@ GUARANTEES = {
     ),
     "evasion": ("range_minorant", "safety_margin", "speed_bounds"),
 }
-#: Sweep columns: whether the theorem applies, then per guarantee ``<g>_holds`` (1 held,
-#: 0 broken, empty where the theorem does not apply or it was not measured) and
-#: ``<g>_margin`` (signed, SI; where the theorem does not apply, the comparison's margin).
-GUARANTEE_COLUMNS = ("theorem_applies",) + tuple(
+#: Sweep columns: whether the theorem applies; whether the run met the theorem's model
+#: (``assumptions_met``, 1/0) and how many guarantees it broke while every model hypothesis
+#: held (``counterexamples``), both empty where not measured; then per guarantee
+#: ``<g>_holds`` (1 held, 0 broken, empty where the theorem does not apply or it was not
+#: measured) and ``<g>_margin`` (signed, SI; where the theorem does not apply, the
+#: comparison's margin).
+GUARANTEE_COLUMNS = ("theorem_applies", "assumptions_met", "counterexamples") + tuple(
     f"{g}_{x}"
     for g in dict.fromkeys(GUARANTEES["pursuit"] + GUARANTEES["evasion"])
     for x in ("holds", "margin")
@@ -972,10 +975,18 @@ class StreamingVerdicts:
         return out
 
 
-def row_columns(scenario: Scenario, raw: dict[str, Any]) -> dict[str, Any]:
+def row_columns(
+    scenario: Scenario, raw: dict[str, Any], model: str | None = None
+) -> dict[str, Any]:
     """The guarantee columns (GUARANTEE_COLUMNS) of a sweep row from a worker's raw result:
     its streamed ``verdicts`` where present (kinematic), else what the row's scalars decide
     (capture by T2, the max-range bound, the safety margin); the rest empty (not measured).
+
+    ``assumptions_met`` / ``counterexamples``: the raw result's own (``assumptions_met``,
+    ``counterexamples``: a worker that judged the run with :func:`guarantees_block`); else,
+    for the ideal kinematic unicycle (``model`` "kinematic", no wheel limit), 1 and the
+    number of broken guarantees (no model hypothesis can fail there, so every break is a
+    counterexample); else empty.
     """
     out: dict[str, Any] = {c: math.nan for c in GUARANTEE_COLUMNS}
     applies = static_applies(scenario)
@@ -1001,4 +1012,10 @@ def row_columns(scenario: Scenario, raw: dict[str, Any]) -> dict[str, Any]:
     for g, v in got.items():
         out[f"{g}_margin"] = float(v["margin"])
         out[f"{g}_holds"] = float(v["within"]) if applies else math.nan
+    if "assumptions_met" in raw:
+        out["assumptions_met"] = float(bool(raw["assumptions_met"]))
+        out["counterexamples"] = float(len(raw.get("counterexamples") or ()))
+    elif model == "kinematic" and not scenario.kinematic.wheel_limit and applies:
+        out["assumptions_met"] = 1.0
+        out["counterexamples"] = float(sum(not v["within"] for v in got.values()))
     return out

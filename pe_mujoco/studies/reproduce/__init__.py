@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import shutil
 import sys
 from collections.abc import Iterable, Sequence
@@ -260,12 +261,22 @@ def case_row(res: CaseResult, out: Path) -> dict[str, Any]:
     return row
 
 
+_NEGATED = {">": "<=", ">=": "<", "<": ">=", "<=": ">"}
+
+
 def _condition_numbers(summary: dict[str, Any], name: str) -> str:
-    """A failed condition with both of its numbers, e.g. "k > c0*omega_M/eta (k=0.1,
-    c0*omega_M/eta=24.96)" (the hypothesis detail of summary.json's guarantees block)."""
+    """A failed condition with both of its numbers, e.g. "k = 0.1 <= c0*omega_M/eta = 24.96"
+    for "k > c0*omega_M/eta" (from the hypothesis detail of summary.json's guarantees
+    block, "k=0.1, c0*omega_M/eta=24.96"); the name with its detail in brackets where the
+    detail is not two numbers."""
     h = _get(summary, "guarantees", "hypotheses", name)
     detail = (h or {}).get("detail") or ""
     numbers = detail.split(": ", 1)[1] if detail.startswith(f"{name}: ") else ""
+    cond = re.fullmatch(r"(.+?) (>=|>|<=|<) (.+)", name)
+    vals = re.fullmatch(r"([^=,]+)=([^,]+), ([^=,]+)=([^,]+)", numbers)
+    if cond and vals:
+        a, x, b, y = (g.strip() for g in vals.groups())
+        return f"{a} = {x} {_NEGATED[cond.group(2)]} {b} = {y}"
     return f"{name} ({numbers})" if numbers else name
 
 

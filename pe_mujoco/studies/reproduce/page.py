@@ -37,6 +37,15 @@ def _e(x: Any) -> str:
     return html.escape(str(x), quote=True)
 
 
+def _cell(text: Any) -> str:
+    """A table cell: escaped, with **bold** spans (a COUNTEREXAMPLE) as <strong> in red."""
+    parts = str(text).split("**")
+    return "".join(
+        f'<strong style="color:#c00">{_e(p)}</strong>' if i % 2 else _e(p)
+        for i, p in enumerate(parts)
+    )
+
+
 def _code(text: str) -> str:
     """Escape ``text``, with `backticked` spans as <code>."""
     parts = str(text).split("`")
@@ -51,7 +60,7 @@ def _table(tab) -> list[str]:
     out.append("<thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in tab.header) + "</tr></thead>")
     out.append("<tbody>")
     for row in tab.rows:
-        out.append("<tr>" + "".join(f"<td>{_e(c)}</td>" for c in row) + "</tr>")
+        out.append("<tr>" + "".join(f"<td>{_cell(c)}</td>" for c in row) + "</tr>")
     out.append("</tbody></table>")
     out += [f'<p class="note">{_code(n)}</p>' for n in tab.notes]
     return out

@@ -129,6 +129,12 @@ def guarantee_rows(cols: dict, by: list[str]) -> list[dict]:
             m &= cols[b] == v
         row = {**dict(zip(by, key, strict=True)), "n": int(m.sum()),
                "theorem applies": _mean(cols["theorem_applies"][m])}  # fmt: skip
+        if "counterexamples" in cols:
+            ce = cols["counterexamples"][m]
+            fin = np.isfinite(ce)
+            row["counterexamples"] = (
+                f"{int(ce[fin].sum())} in {int(fin.sum())}" if fin.any() else "not measured"
+            )
         for g in names:
             h = cols[f"{g}_holds"][m]
             dec = np.isfinite(h)
@@ -146,7 +152,9 @@ def guarantee_sections(cols: dict) -> list[str]:
           "Per guarantee: episodes where it held / episodes where the theorem applies and "
           "the verdict was decided; median signed margin (SI units; >= 0 inside the "
           "bound). MuJoCo rows carry the verdicts a row's scalars decide (capture by T2, "
-          "max-range bound, safety margin).\n",
+          "max-range bound, safety margin). counterexamples: guarantees broken while "
+          "every model hypothesis held, in the rows where that was measured (the ideal "
+          "unicycle meets the theorem's model by construction).\n",
           markdown_table(guarantee_rows(cols, ["model", "role"]))]  # fmt: skip
     for key in [c for c in cols if c.startswith("p:") and c not in ("p:model", "p:seed")]:
         if _varies(cols, key):

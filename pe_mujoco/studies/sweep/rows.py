@@ -136,7 +136,7 @@ def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
         "end_time": float(m.get("end_time", math.nan)),
         "warnings": m.get("warnings", ""),
         "wall_time_s": float(m.get("wall_time_s", math.nan)),
-        **row_columns(sc, m),
+        **row_columns(sc, m, t.model),
         "unloaded_fraction": float(m.get("unloaded_fraction", math.nan)),
         "peak_wheel_load_ratio": float(m.get("peak_wheel_load_ratio", math.nan)),
         "peak_caster_load_fraction": float(m.get("peak_caster_load_fraction", math.nan)),
