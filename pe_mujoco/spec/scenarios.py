@@ -158,8 +158,8 @@ class KinematicConfig:
     wheel_limit: False (default): the ideal unicycles of eq. (unicycle), each command applied
         exactly. True: each robot's command passes through the robot's wheel-speed limit
         first (``mujoco.wheel_speed_limit_rad_s``, ``mujoco.saturation_policy``, the
-        robot's nominal wheel radius and track; controllers.wheels.saturate_unicycle), an ideal unicycle
-        with the physical robot's saturation and nothing else of its physics.
+        robot's nominal wheel radius and track; controllers.wheels.saturate_unicycle): an
+        ideal unicycle with the physical robot's saturation and nothing else of its physics.
     """
 
     wheel_limit: bool = False
