@@ -34,6 +34,16 @@ the bound's magnitude, at least 1) of its bound counts as within: that is the fl
 resolution of the bounds, which are tight at t = 0 (rho_bar(0) = rho0, the majorant at 0 is
 |gt0|), not a modelling tolerance.
 
+Where a run has a dense output (the kinematic reference), extremes and first crossings are
+located between the samples (:func:`_refine`: zoom search around the smallest local minima
+of the sampled margin); ``resolution_s`` says which (0) or the sample spacing. A worst margin
+that is the bound's tie at t = 0 by construction is flagged ``tight_at_start``.
+
+On a physical run each guarantee gets an outcome (:func:`classify`) against the model
+hypotheses of :func:`execution_hypotheses` (the agent's unicycle does what its law
+commands): "held", "assumption_failed" (a hypothesis failed at or before the break) or
+"counterexample" (every hypothesis held up to the break).
+
 Hypotheses on the realised run (:func:`opponent_hypotheses`): the opponent's largest |omega|
 against omega_M and its speed against the constant speed the law assumes, each with a stated
 relative tolerance.

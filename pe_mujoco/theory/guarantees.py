@@ -4,8 +4,15 @@
 README, section "summary.json"):
 
     theorem      "Theorem 2 (pursuit)" | "Theorem 3 (evasion)" | null (baseline laws)
-    applies      true when the sufficient conditions hold on the gains AND the run meets the
-                 theorem's assumptions (:func:`theorem_applies`); null for baselines
+    applies      true when the sufficient conditions hold on the gains AND the opponent
+                 meets the theorem's assumptions (:func:`theorem_applies`); null for baselines
+    assumptions_met, model_hypotheses
+                 whether the run met the theorem's model (the agent's unicycle does what its
+                 law commands): :func:`model_hypotheses`, each with the time it first failed
+                 and the share of samples it failed in
+    outcomes, counterexamples
+                 per decided guarantee "held" | "assumption_failed" | "counterexample"
+                 (controllers.verdicts.classify); the names of the counterexamples
     reasons      one line per failed hypothesis (empty when the theorem applies)
     hypotheses   {name: {holds, value, limit, margin, unit, detail}}
     verdicts     {guarantee: {kind, holds, within, margin, unit, worst_time,
@@ -26,13 +33,15 @@ assumes (exact up to ``COMMAND_TOL``); in MuJoCo also the opponent robot's reali
 and chassis speed, within ``REALISED_TOL`` (relative) of those limits, since a physical robot
 tracks its command only approximately.
 
-Effects named as causes (MuJoCo, measured in the window): wheel saturation of either robot
-(fraction of control steps), the motor torque limit (fraction of steps at the limit), a start
-state outside the envelope (wheel speeds above the limit at t = 0), chassis tilt (roll or
-pitch above ``TILT_NAMED_RAD``), lateral
-slip (peak sideways axle speed, named above ``SLIP_NAMED_M_S``) and the lateral demand
-|v omega| of the law against mu g, unloaded wheels (where the trajectory holds a plausibility
-series), actuation latency and pose noise (as configured), a failed opponent hypothesis.
+Effects named as causes (measured in the window, from what the robot did: the executed,
+saturated command and the realised motion, never the law's unsaturated request): wheel
+saturation of either robot (fraction of control steps), the motor torque limit (fraction
+of steps at the limit), a start state outside the envelope (wheel speeds above the limit at
+t = 0), chassis tilt (roll or pitch above ``TILT_NAMED_RAD``), lateral slip (peak sideways
+axle speed, named above ``SLIP_NAMED_M_S``) and the lateral demand |v omega| of the
+executed command against mu g, the agent's realised speed below its bound, unloaded wheels
+(where the trajectory holds a plausibility series), actuation latency and pose noise (as
+configured), a failed opponent hypothesis.
 Nothing else is guessed: with none of these measured, the cause list says so.
 """
 
