@@ -1024,7 +1024,7 @@ def row_columns(
     if "assumptions_met" in raw:
         out["assumptions_met"] = float(bool(raw["assumptions_met"]))
         out["counterexamples"] = float(len(raw.get("counterexamples") or ()))
-    elif model == "kinematic" and not scenario.kinematic.wheel_limit and applies:
+    elif model == Engine.KINEMATIC and not scenario.kinematic.wheel_limit and applies:
         out["assumptions_met"] = 1.0
         out["counterexamples"] = float(sum(not v["within"] for v in got.values()))
     return out
