@@ -569,6 +569,6 @@ def get_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = No
 PAPER_CASES = ("pursuit-case1", "pursuit-case2", "evasion-case1", "evasion-case2")
 #: Cases where the theorem applies (issue 17): one the robot can carry out (every guarantee
 #: should hold in both models), one where wheel saturation breaks a bound, one evasion.
-THEOREM_CASES = ("pursuit-theorem2-envelope", "pursuit-theorem2-saturated", "evasion-theorem3")
+THEOREM_CASES = ("pursuit-theorem2-envelope", "pursuit-theorem2-saturated", "evasion-theorem3-10s")
 #: What ``pe-mujoco reproduce`` runs: the paper's four cases, then THEOREM_CASES.
 REPRODUCE_CASES = PAPER_CASES + THEOREM_CASES
