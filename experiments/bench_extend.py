@@ -3,7 +3,7 @@ folder, and run with ``extend=True`` into a folder that already holds another 10
 sweep (another random seed). Pairs interleaved; prints each pair's times and their ratio
 (target: about 1; issue 19 measured 49x before the fix, the tasks cut to 8 episodes).
 
-    python experiments/bench_extend.py [--episodes 10000] [--pairs 2] [--workers 2]
+    python experiments/bench_extend.py [--episodes 10000] [--pairs 2] [--workers 2] [--smoke]
 """
 
 from __future__ import annotations
@@ -38,7 +38,10 @@ def main(argv=None) -> list[float]:
     ap.add_argument("--episodes", type=int, default=10_000)
     ap.add_argument("--pairs", type=int, default=2)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--smoke", action="store_true", help="one pair of 200 episodes, 1 worker")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.episodes, args.pairs, args.workers = 200, 1, 1
     first, second = _spec(args.episodes, 7), _spec(args.episodes, 8)
     ratios = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -148,7 +148,12 @@ def main() -> None:
     )
     ap.add_argument("--ngopt", action="store_true", help="probe nevergrad's NGOpt instead")
     ap.add_argument("--out", type=Path, default=None, help="keep the tables here")
+    ap.add_argument("--smoke", action="store_true",
+                    help="the optimiser comparison at a budget of 24, one seed, cma and random "
+                    "only, into a temporary folder (checks the script runs)")  # fmt: skip
     a = ap.parse_args()
+    if a.smoke:
+        a.compare, a.budget, a.seeds, a.optimizers, a.workers = True, 24, 1, "cma,random", 1
     out = a.out or Path(tempfile.mkdtemp(prefix="bench_falsify_"))
     out.mkdir(parents=True, exist_ok=True)
     if a.ngopt:

@@ -28,12 +28,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=[*REPRODUCE_CASES, *EXAMPLES])
     ap.add_argument("--out", type=Path, help="also write the table to this markdown file")
+    ap.add_argument(
+        "--smoke",
+        action="store_true",
+        help="one case, 1 s long (checks the script runs; not the table)",
+    )
     args = ap.parse_args(argv)
+    overrides = {"t_final": 1.0} if args.smoke else None
+    if args.smoke:
+        args.cases, args.out = args.cases[:1], None
     table = {}
     for case in args.cases:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the table says when a theorem does not apply
-            s = effective_scenario(get_scenario(case))
+            s = effective_scenario(get_scenario(case, overrides))
         blocks = {}
         for model in ("kinematic", "mujoco"):
             _, summary = run_model(s, model, seed=s.seed)
