@@ -183,3 +183,16 @@ def test_a_new_metric_of_any_series_is_one_entry(monkeypatch):
     ps = physical_summary(Episode(sc, seed=5).run())
     for key in added:
         assert math.isfinite(row[key]) and row[key] == ps[key], key
+
+
+def test_every_metric_reaches_the_reproduce_table_and_the_sweep_report():
+    """reproduce and report take their metric columns from PHYSICAL_METRICS, not a list."""
+    import inspect
+
+    from pe_mujoco.studies import reproduce
+    from pe_mujoco.studies.sweep import report
+
+    assert set(PHYSICAL_METRICS) <= set(reproduce.CSV_COLUMNS)
+    for name in PHYSICAL_METRICS:  # named nowhere by hand
+        assert f'"{name}"' not in inspect.getsource(reproduce)
+        assert f'"{name}"' not in inspect.getsource(report)

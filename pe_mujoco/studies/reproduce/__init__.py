@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from pe_mujoco.spec.config import effective_scenario
+from pe_mujoco.spec.metrics import PHYSICAL_METRICS
 from pe_mujoco.spec.registry import ENGINES, Engine
 from pe_mujoco.spec.scenarios import REPRODUCE_CASES, Scenario, get_scenario
 from pe_mujoco.spec.trajectory import Trajectory
@@ -60,7 +61,7 @@ CSV_COLUMNS = (
     "capture_time_ratio", "max_path_error_m", "range_max_diff_m",
     "pursuer_path_max_m", "pursuer_path_rms_m", "evader_path_max_m", "evader_path_rms_m",
     "same_event", "failed_conditions", "control_period_s",
-    "peak_lateral_slip_m_s", "saturated_fraction", "peak_wheel_torque_nm",
+    *PHYSICAL_METRICS,  # every registered physical metric of the MuJoCo run
     "ideal_capture_radius_m", "ideal_status", "ideal_capture_time_s",
     "ideal_min_range_m", "ideal_max_range_m", "ideal_delta_end_rad", "ideal_gamma_end_rad",
     "figure", "recording", "video", "notes",
@@ -243,9 +244,7 @@ def case_row(res: CaseResult, out: Path) -> dict[str, Any]:
         )
         or None,
         "control_period_s": _control_period(res.scenario) if mj is not None else None,
-        "peak_lateral_slip_m_s": _get(mj, "peak_lateral_slip_m_s"),
-        "saturated_fraction": _get(mj, "saturated_fraction"),
-        "peak_wheel_torque_nm": _get(mj, "peak_wheel_torque_nm"),
+        **{name: _get(mj, name) for name in PHYSICAL_METRICS},
         "ideal_capture_radius_m": _get(res.ideal, "capture_radius"),
         "ideal_status": _get(res.ideal, "status"),
         "ideal_capture_time_s": _get(res.ideal, "capture_time"),
@@ -467,8 +466,7 @@ def report_tables(
                 _pair(r["evader_path_max_m"], r["evader_path_rms_m"], 3),
                 _num(r["range_max_diff_m"], 3),
                 f"{mm - mk:+.4f}" if mk is not None and mm is not None else NA,
-                _num(r["peak_lateral_slip_m_s"]), _num(r["saturated_fraction"], 3),
-                _num(r["peak_wheel_torque_nm"], 2),
+                *(_num(r[name], 3) for name in PHYSICAL_METRICS),
             ])  # fmt: skip
         tables.append(
             Table(
@@ -480,9 +478,7 @@ def report_tables(
                     "evader path max / RMS (m)",
                     "max abs Δρ (m)",
                     "min range MuJoCo − kinematic (m)",
-                    "peak lateral slip (m/s)",
-                    "saturated fraction",
-                    "peak wheel torque (N m)",
+                    *(f"{m.doc} ({m.unit})" for m in PHYSICAL_METRICS.values()),
                 ],
                 fid_rows,
                 notes=[

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pe_mujoco.spec.metrics import PHYSICAL_METRICS
 from pe_mujoco.studies.sweep import read_results
 
 FAILED = ("error", "diverged")
@@ -101,8 +102,14 @@ def summarize_groups(cols: dict, by: list[str], mask=None) -> list[dict]:
                 "T / T2": _med(cols["capture_time_ratio"][ok]),
                 "breach rate": float(cols["safety_breached"][ok].mean()) if ok.any() else math.nan,
                 "min range / rho_min": _med(cols["min_range_ratio"][ok]),
-                "peak slip (m/s)": _med(cols["peak_lateral_slip_m_s"][ok]),
-                "saturated": _mean(cols["saturated_fraction"][ok]),
+                # every registered physical metric: peaks as medians, fractions as means
+                **{
+                    f"{name} ({mt.unit})": (_mean if mt.reduce == "fraction" else _med)(
+                        cols[name][ok]
+                    )
+                    for name, mt in PHYSICAL_METRICS.items()
+                    if name in cols
+                },
                 "unloaded (max)": _max(cols.get("unloaded_fraction"), m),
                 "wheel load / static (max)": _max(cols.get("peak_wheel_load_ratio"), m),
                 "failed": int((m & ~ok & ~bad_contact).sum()),
