@@ -4,11 +4,16 @@ Interleaved, best of N (robust to other load on a shared machine): (1) a bare ``
 loop on the compiled scene (the sensors, plausibility ones included, are computed inside
 mj_step in every loop); (2) the serial episode loop without the plausibility hook; (3) the
 episode loop as shipped (:class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityHook`: one copy
-of the
-sensor history per control step, vectorised reductions every 256 control steps). Prints
-physics steps per second and the ratios; the target is episode loop (3) >= 0.8 x bare.
+of the used sensor columns per control step, vectorised reductions); (4) with ``--batch N``,
+N episodes through :func:`pe_mujoco.engines.mujoco.batch.run_batch` (its monitor's buffer
+and episodes per second are printed: compare two checkouts by running this script in
+each, interleaved). Prints physics steps per second and the ratios; the target is episode
+loop (3) >= 0.8 x bare.
 
     python experiments/bench_plausibility.py [--scenario pursuit-case2] [--repeats 7]
+        [--batch 32] [--smoke]
+
+``--smoke``: a 0.5 s episode, one repeat, a batch of 4 (tests/test_plausibility.py runs it).
 """
 
 from __future__ import annotations
@@ -18,19 +23,36 @@ import time
 
 import mujoco
 
-from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook
+import pe_mujoco.engines.mujoco.serial as serial
+from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
+from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config
 from pe_mujoco.spec.scenarios import get_scenario
+
+
+class _Off(EpisodeHook):
+    """Stands in for the plausibility hook in run (2): measures nothing."""
+
+    def __init__(self, log=None) -> None:
+        pass
+
+    def finish(self, n: int) -> dict:
+        return {"plausibility": {}}
 
 
 def _episode(scenario, with_hook: bool) -> tuple[float, int]:
     cfg = mujoco_config(scenario)
     ep = Episode(scenario, cfg, physics=build_physics(cfg))
+    shipped = serial.PlausibilityHook
     if not with_hook:
-        ep.hooks = [h for h in ep.hooks if not isinstance(h, PlausibilityHook)]
-    t0 = time.perf_counter()
-    traj = ep.run()
-    wall = time.perf_counter() - t0
+        serial.PlausibilityHook = _Off  # the kernel adds the hook itself in every run
+    try:
+        t0 = time.perf_counter()
+        traj = ep.run()
+        wall = time.perf_counter() - t0
+    finally:
+        serial.PlausibilityHook = shipped
     n = (len(traj.t) - 1) * ep.nsub
     return n / wall, n
 
@@ -46,13 +68,29 @@ def _bare(scenario, n_steps: int) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
+def _batch(scenario, n: int) -> float:
+    """Episodes per second of ``n`` copies of ``scenario`` in one run_batch call."""
+    eps = [BatchEpisode(scenario, seed=i) for i in range(n)]
+    t0 = time.perf_counter()
+    run_batch(eps)
+    return n / (time.perf_counter() - t0)
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="pursuit-case2")
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--batch", type=int, default=0, help="also time N batched episodes")
+    ap.add_argument("--smoke", action="store_true", help="seconds: a check that it runs")
     args = ap.parse_args(argv)
-    sc = get_scenario(args.scenario, {"capture_radius": 0.1, "mujoco.pass_through": True})
+    over = {"capture_radius": 0.1, "mujoco.pass_through": True}
+    if args.smoke:
+        over["t_final"] = 0.5
+        args.repeats, args.batch = 1, args.batch or 4
+    sc = get_scenario(args.scenario, over)
     best = {"bare": 0.0, "no_hook": 0.0, "hook": 0.0}
+    if args.batch:
+        best["batch"] = 0.0
     n = 0
     for _ in range(args.repeats):
         r, n = _episode(sc, True)
@@ -60,10 +98,20 @@ def main(argv=None) -> dict:
         r, _ = _episode(sc, False)
         best["no_hook"] = max(best["no_hook"], r)
         best["bare"] = max(best["bare"], _bare(sc, n))
+        if args.batch:
+            best["batch"] = max(best["batch"], _batch(sc, args.batch))
     print(f"scenario {sc.name}: {n} physics steps per run, best of {args.repeats}")
-    for k, v in best.items():
+    for k in ("bare", "no_hook", "hook"):
+        v = best[k]
         print(f"{k:<8}: {v:12.0f} steps/s  ratio to bare {v / best['bare']:.3f}")
     print(f"plausibility hook costs {1 - best['hook'] / best['no_hook']:.1%} of the episode loop")
+    if args.batch:
+        mon = PlausibilityMonitor(Episode(sc).sp.model, nsim=args.batch)
+        print(
+            f"batch of {args.batch}: {best['batch']:.2f} episodes/s; monitor buffer "
+            f"{mon._buf.nbytes / 1e6:.3f} MB ({mon._buf.shape[0]} control steps x "
+            f"{mon._buf.shape[2]} columns)"
+        )
     return best
 
 

@@ -5,7 +5,8 @@ serial kernel with a per-physics-step hook that reads ``data.contact`` and
 ``mujoco.mj_contactForce`` after every physics step (not the touch sensors the plausibility
 monitor uses), and prints, per episode and as a summary over the episodes:
 
-* ``load``: peak driven-wheel normal force / static load m g / 2 (the worse robot);
+* ``load``: peak driven-wheel normal force / its static load (the weight less what the
+  casters carry at rest, halved; the worse robot);
 * ``unl%``: share of physics steps with a driven wheel below 1 % of its static load;
 * ``caster/W``: peak caster normal force / robot weight m g;
 * ``pitch mrad``: largest |chassis pitch| (rad x 1e3) of either robot;
@@ -37,6 +38,7 @@ import mujoco
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.engines.mujoco.plausibility import caster_static_load
 from pe_mujoco.engines.mujoco.serial import Episode
 from pe_mujoco.spec import constants as C
 from pe_mujoco.studies.sweep.resolution import iter_resolved
@@ -72,7 +74,9 @@ class ContactProbe(EpisodeHook):
         self.weight = np.array(
             [float(m.body_subtreemass[sp.robots[role].frame_body]) * g for role in C.ROLES]
         )
-        self.static = 0.5 * self.weight
+        # the wheels' static load: the weight less what the casters carry at rest
+        preload = np.array([caster_static_load(m, role) for role in C.ROLES])
+        self.static = 0.5 * (self.weight - 2.0 * preload)
         self.qadr = [int(sp.robots[role].qpos) for role in C.ROLES]  # freejoint qpos address
         self.wheel_body = {g: int(m.geom_bodyid[g]) for g in self.wheel}
         self.f6 = np.zeros(6)
@@ -155,10 +159,23 @@ def _keep(params: dict, where: list[str]) -> bool:
     return True
 
 
+#: Model overrides of a scan (``--friction-timeconst``, ``--impratio``); None keeps the model's.
+IMPRATIO = None
+NORMAL_TIMECONST = None
+
+
 def _episode(scenario, config=None, seed=0, hooks=(), friction_timeconst=None):
     """A serial Episode; ``friction_timeconst`` (s) overrides the wheel-ground pairs'
-    solreffriction time constant on its compiled model (a scan; None keeps the model's)."""
+    solreffriction time constant on its compiled model (a scan; None keeps the model's),
+    :data:`IMPRATIO` the friction-to-normal impedance ratio."""
     ep = Episode(scenario, config, seed=seed, hooks=list(hooks))
+    if IMPRATIO is not None:
+        ep.sp.model.opt.impratio = IMPRATIO
+    if NORMAL_TIMECONST is not None:  # the pairs' normal rows (friction rows keep theirs)
+        m = ep.sp.model
+        if friction_timeconst is None:
+            m.pair_solreffriction[:] = m.pair_solref
+        m.pair_solref[:, 0] = NORMAL_TIMECONST
     if friction_timeconst is not None:
         ep.sp.model.pair_solreffriction[:, 0] = friction_timeconst
         ep.sp.model.pair_solreffriction[:, 1] = 1.0
@@ -207,7 +224,7 @@ def probe(task, friction_timeconst=None) -> dict:
 
 def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("spec", help="sweep TOML")
+    ap.add_argument("spec", nargs="?", help="sweep TOML (none: --fidelity only)")
     ap.add_argument("--where", action="append", default=[], help="KEY=VALUE or KEY~A,B")
     ap.add_argument("--limit", type=int, default=0, help="at most N episodes (0: all)")
     ap.add_argument("--smoke", action="store_true", help="the spec's smoke variant")
@@ -219,9 +236,18 @@ def main(argv=None) -> list[dict]:
     ap.add_argument(
         "--fidelity", action="store_true", help="also the four paper cases' nominal fidelity"
     )
+    ap.add_argument("--impratio", type=float, default=None, help="override opt.impratio")
+    ap.add_argument(
+        "--normal-timeconst", type=float, default=None,
+        help="override the wheel-ground pairs' normal solref time constant (s)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    global IMPRATIO, NORMAL_TIMECONST
+    IMPRATIO, NORMAL_TIMECONST = args.impratio, args.normal_timeconst
     if args.fidelity:
         fidelity(args.friction_timeconst)
+    if args.spec is None:
+        return []
     spec = load_spec(args.spec, smoke=args.smoke)
     rows = []
     head = "  ".join(h for h, _, _ in COLUMNS)
@@ -250,7 +276,8 @@ def main(argv=None) -> list[dict]:
     print(f"summary over {len(rows)} episodes ({time.perf_counter() - t0:.0f} s):")
     for h, k, f in COLUMNS:
         x = np.array([r[k] for r in rows])
-        print(f"  {h:<11} max {f.format(x.max()).strip():>9}  median {f.format(np.median(x)).strip()}")
+        top, mid = f.format(x.max()).strip(), f.format(np.median(x)).strip()
+        print(f"  {h:<11} max {top:>9}  median {mid}")
     load = np.array([r["load"] for r in rows])
     cast = np.array([r["caster"] for r in rows])
     unl = np.array([r["unloaded_pct"] for r in rows])

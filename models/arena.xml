@@ -33,6 +33,21 @@
       <geom type="plane" contype="1" conaffinity="2" condim="3" priority="1"
         friction="1 0.005 0.0001" solref="0.004 1" solimp="0 0.95 0.001 0.5 2"/>
     </default>
+    <!-- Wheel-ground contact: one explicit <pair> per wheel and floor geom (added by
+         pe_mujoco/engines/mujoco/arena.py; the wheels have no contype/conaffinity). A pair
+         is the only place MuJoCo 4.2 takes solreffriction (geoms and geom defaults refuse
+         it), so the friction rows' time constant is a knob of its own. Its damping
+         B_f = 2 / (0.95 tc) sets two things in opposite ways (models/README.md, "Friction
+         rows' time constant"): the separating acceleration mu B_f v_slip a sliding wheel
+         meets when it re-grips (the patch-edge spike) and the soft friction's creep
+         a / B_f in a turn (nominal fidelity). Measured, 4 ms (B_f 526 1/s) is the only
+         value that keeps evasion-case2's paths within 0.1 m; 8 ms halves the spike but
+         moves them 0.6 m. Normal rows as the floor's. The pair's sliding friction is the
+         floor geom's it pairs with. -->
+    <default class="wheel_ground">
+      <pair condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.004 1"
+        solimp="0 0.95 0.001 0.5 2" solreffriction="0.004 1"/>
+    </default>
   </default>
 
   <asset>

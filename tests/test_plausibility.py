@@ -10,9 +10,13 @@ import numpy as np
 import pytest
 
 from pe_mujoco.engines.mujoco.plausibility import (
-    ENVELOPE,
+    BUFFER_BYTES,
     FIGURES,
+    Envelope,
+    PlausibilityMonitor,
+    caster_static_load,
     drive_straight,
+    envelope_of,
     figures_of,
     replay_contacts,
     verdict,
@@ -27,8 +31,10 @@ from pe_mujoco.spec.scenarios import get_scenario
 R = robot()  # the default robot (pe_mujoco.spec.robots)
 
 G = 9.81
-STATIC = 0.5 * R.mass_kg * G  # N per driven wheel
 WEIGHT = R.mass_kg * G
+#: what one caster carries at rest (its mount's preload and the ball), N
+CASTER_STATIC = caster_static_load(build_physics(MujocoConfig())[1].model)
+STATIC = 0.5 * (WEIGHT - 2.0 * CASTER_STATIC)  # N per driven wheel
 
 
 def _episode(case="pursuit-case1", **over):
@@ -94,7 +100,9 @@ def test_home_keyframe_rests_on_the_wheels():
         wheels = [d.sensor(C.scoped(role, n)).data[0] for n in C.WHEEL_LOAD_SENSORS]
         casters = [d.sensor(C.scoped(role, n)).data[0] for n in C.CASTER_LOAD_SENSORS]
         assert wheels == pytest.approx([STATIC, STATIC], rel=1e-3)
-        assert max(casters) <= 1e-3 * WEIGHT  # the casters carry no weight
+        # the sprung caster mounts hold their assemblies: the casters touch at zero load
+        assert max(casters) <= 1e-3 * WEIGHT
+        assert CASTER_STATIC == pytest.approx(0.0, abs=1e-3)  # N
         assert sp.axle_height_m(role) == pytest.approx(R.settled_axle_height_m, abs=2e-6)
 
 
@@ -150,15 +158,44 @@ def test_start_above_the_wheel_speed_limit_is_saturated_not_braked():
 
 
 def test_envelope_verdict_names_the_figure():
+    env = Envelope.derive(1.0, com_height_m=0.082, caster_arm_m=0.19, track_m=0.4)
     ok = {"unloaded_fraction": 0.0, "peak_wheel_load_ratio": 1.2,
           "peak_caster_load_fraction": 0.02, "contact_energy_injected_j": 0.01}  # fmt: skip
-    assert verdict(ok) == []
-    bad = dict(ok, unloaded_fraction=0.2)
-    (msg,) = verdict(bad)
-    assert (
-        msg.startswith("unloaded_fraction=0.2 >") and f"{ENVELOPE.max_unloaded_fraction:g}" in msg
-    )
-    assert verdict(dict(ok, peak_wheel_load_ratio=math.nan))  # not measured = not plausible
+    assert verdict(ok, env) == []
+    (msg,) = verdict(dict(ok, peak_caster_load_fraction=0.44), env)
+    assert msg == "peak_caster_load_fraction=0.44 > 0.4316"  # mu h / L
+    (msg,) = verdict(dict(ok, unloaded_fraction=1e-5), env)  # a wheel may never lift
+    assert msg.startswith("unloaded_fraction=1e-05 > 0")
+    assert verdict(dict(ok, peak_wheel_load_ratio=math.nan), env)  # not measured = not plausible
+
+
+def test_envelope_is_derived_from_the_robot():
+    """models/README.md, "Plausibility envelope": h, L, b read from the compiled scene,
+    thresholds m a h / L (casters) and 1 + 2 mu h / b (wheels) at a = mu g."""
+    _, sp = build_physics(MujocoConfig(floor_friction=2.0))
+    env = envelope_of(sp.model)
+    h = (R.mass_kg - 2.0) / R.mass_kg * (R.settled_axle_height_m - 0.02) + (
+        2.0 / R.mass_kg
+    ) * R.settled_axle_height_m  # chassis 2 cm below the axle, 1 kg wheels on it
+    h += R.rolling_radius_m - R.settled_axle_height_m  # from the contact points
+    assert env.max_caster_load_fraction == pytest.approx(2.0 * h / 0.19, rel=1e-3)
+    assert env.max_wheel_load_ratio == pytest.approx(1.0 + 2.0 * 2.0 * h / R.track_m, rel=1e-3)
+    assert env.max_unloaded_fraction == 0.0
+    # never below mu = 1 (ENVELOPE_MIN_FRICTION): h / L = 0.432 of the weight
+    slippery = build_physics(MujocoConfig(floor_friction=0.05))[1]
+    assert envelope_of(slippery.model).max_caster_load_fraction == pytest.approx(h / 0.19, 1e-3)
+
+
+def test_monitor_copies_only_used_columns_into_a_bounded_buffer():
+    _, sp = build_physics(MujocoConfig())
+    m = sp.model
+    for nsim in (1, 32, 512):
+        mon = PlausibilityMonitor(m, nsim=nsim)
+        assert mon._buf.nbytes <= BUFFER_BYTES
+        assert mon._buf.shape[-1] == len(mon.layout.cols) < m.nhistory
+    # per robot: 2 wheel + 2 caster loads, 2 x 3 linvel, 2 x 2 angvel, per sample; + times
+    n = mon.layout.n
+    assert len(mon.layout.cols) == 2 * 14 * n + n
 
 
 @pytest.mark.parametrize(
@@ -177,3 +214,19 @@ def test_summary_reports_plausibility():
         assert math.isfinite(s[key]) and math.isfinite(s[f"pursuer_{key}"])
     assert s["plausible"] is True and s["implausible"] == ""
     assert s["peak_caster_load_fraction"] <= 0.05  # nominal: casters carry no weight
+
+
+def test_bench_plausibility_smoke(capsys):
+    """experiments/bench_plausibility.py runs (it crashed on the kernel's hook list) and
+    prints its ratios and the batch monitor's buffer (within BUFFER_BYTES)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "bench_plausibility.py"
+    spec = importlib.util.spec_from_file_location("bench_plausibility", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    best = bench.main(["--smoke"])
+    out = capsys.readouterr().out
+    assert "ratio to bare" in out and "plausibility hook costs" in out and "batch of 4" in out
+    assert best["hook"] > 0 and best["no_hook"] > 0 and best["batch"] > 0

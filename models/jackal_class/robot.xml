@@ -53,9 +53,10 @@
         </default>
         <default class="wheel">
           <!-- Sphere of the wheel radius centred on the axle: one contact point below the
-               axle. The floor has priority, so the floor's solref/solimp and friction are
-               the contact's (models/arena.xml). -->
-          <geom type="sphere" size="0.1" friction="1 0.005 0.0001"/>
+               axle. No contype/conaffinity: the wheel touches the floor through explicit
+               <pair> elements of class wheel_ground (models/arena.xml), whose friction rows
+               have their own time constant (solreffriction). -->
+          <geom type="sphere" size="0.1" friction="1 0.005 0.0001" contype="0" conaffinity="0"/>
         </default>
         <default class="caster">
           <!-- Frictionless ball: condim 1 and priority 2 (above the floor's 1), so the
@@ -73,10 +74,26 @@
       <default class="suspension">
         <!-- Sprung, damped wheel travel along the chassis z axis (q > 0: wheel up). The
              spring is preloaded (springref = -sag) so that q = 0 is the static ride height:
-             sag = (15 kg x 9.81 / 2) / 4737 N/m = 15.53 mm. Travel -15 mm (droop, at the
-             end of the preload) to +25 mm (bump). -->
+             the sprung 15 kg (14.4 kg chassis, 2 x 0.3 kg caster assemblies hanging on
+             their mounts), sag = (15 kg x 9.81 / 2) / 4737 N/m = 15.53 mm. Travel -15 mm
+             (droop, at the end of the preload) to +25 mm (bump). -->
         <joint type="slide" axis="0 0 1" stiffness="4737" damping="264" springref="-0.015532"
           range="-0.015 0.025" armature="0" frictionloss="0"/>
+      </default>
+      <default class="caster_mount">
+        <!-- Caster mount travel along the chassis z axis (q > 0: ball up). 13850 N/m and
+             288 N s/m per caster: pitch stiffness 2 k L^2 = 1000 N m/rad (the motors' full
+             reaction, 2 x 10 N m, pitches the chassis 20 mrad), 10.7 Hz and damping ratio
+             0.7 on the chassis' pitch inertia (0.22 kg m^2 about the axle). The spring holds
+             the 0.3 kg caster assembly (springref +0.2125 mm = m g / k), so at q = 0, the
+             static ride height, the ball touches the floor at zero load: the weight stays on
+             the driven wheels. Travel -8 mm (droop) to +25 mm. Measured: a 1925 N/m mount
+             (4 Hz) let the chassis pitch 0.21 rad at the slip-patch starts; a 0.1 kg ball
+             at 288 N s/m (c dt / m = 5.8) drove a 1.1 Hz pitch-surge limit cycle (+-1 %
+             speed) in straight driving, 0.3 kg (1.9) is steady; a 4.4 N preload moved the
+             ride height and every static load, so the mounts carry none. -->
+        <joint type="slide" axis="0 0 1" stiffness="13850" damping="288" springref="0.0002125"
+          range="-0.008 0.025" armature="0" frictionloss="0"/>
       </default>
       <default class="touch">
         <!-- Touch-sensor volume: invisible (group 4), no physics. -->
@@ -102,23 +119,16 @@
     <body name="chassis" childclass="pe_robot">
       <!-- 15 kg sprung chassis: a 5 kg shell (0.42 x 0.31 x 0.18 m box centred 3 cm above
            the axle) and a 10 kg battery and drive-train tray (0.36 x 0.26 x 0.03 m, 4.5 cm
-           below the axle, on the chassis floor). Centre of mass 2 cm below the axle on its
-           vertical; inertia of the two boxes about it (models/README.md). -->
-      <inertial pos="0 0 -0.02" mass="15" diaginertia="0.1294 0.2145 0.2779"/>
+           below the axle, on the chassis floor), 0.6 kg of it the two caster assemblies on
+           their mounts. Centre of mass of the 15 kg 2 cm below the axle on its vertical;
+           inertia of the two boxes about it (models/README.md). -->
+      <inertial pos="0 0 -0.017940" mass="14.4" diaginertia="0.1294 0.2145 0.2779"/>
       <site name="reference" pos="0 0 0" size="0.01" group="4"/>
       <geom name="chassis_collision" class="chassis" size="0.21 0.155 0.09" pos="0 0 0.03"/>
       <geom name="chassis_visual" class="visual" size="0.21 0.155 0.09" pos="0 0 0.03"
         material="body_paint"/>
       <geom name="heading_visual" class="visual" size="0.06 0.03 0.005"
         pos="0.14 0 0.125" material="heading_mark"/>
-      <!-- Casters 0.19 m ahead of and behind the axle; their bottom is at the floor when
-           the robot stands at its static ride height (axle 0.099431 m above the floor). -->
-      <geom name="front_caster" class="caster" pos="0.19 0 -0.069431" material="caster_metal"/>
-      <geom name="rear_caster" class="caster" pos="-0.19 0 -0.069431" material="caster_metal"/>
-      <!-- Touch volumes of the plausibility sensors (pe_mujoco/plausibility.py): each holds
-           one caster's contact point and nothing else of the chassis. -->
-      <site name="front_caster_touch" class="touch" pos="0.19 0 -0.069431" size="0.035"/>
-      <site name="rear_caster_touch" class="touch" pos="-0.19 0 -0.069431" size="0.035"/>
       <body name="left_wheel" pos="0 0.2 0">
         <!-- 1 kg wheel (unsprung mass): solid disc, I = m r^2 / 2 about the axle. -->
         <inertial pos="0 0 0" mass="1" diaginertia="0.0027 0.005 0.0027"/>
@@ -140,6 +150,25 @@
         <geom name="right_hub_visual" class="visual" size="0.07 0.027 0.012"
           material="hub"/>
       </body>
+      <!-- Casters 0.19 m ahead of and behind the axle, each on a sprung, damped mount
+           (class caster_mount): at the static ride height (axle 0.099433 m above the floor,
+           mount at q = 0) the ball's bottom is at the floor at zero load, so the pitch
+           moment of accelerating and braking goes through two spring-dampers (1000 N m/rad,
+           damping ratio 0.7), not into two hard stops. The touch volumes of the
+           plausibility sensors (pe_mujoco/engines/mujoco/plausibility.py) ride with the
+           balls: each holds one caster's contact point and nothing else. -->
+      <body name="front_caster_mount" pos="0.19 0 -0.069431">
+        <inertial pos="0 0 0" mass="0.3" diaginertia="1.1e-4 1.1e-4 1.1e-4"/>
+        <joint name="front_caster_spring" class="caster_mount"/>
+        <geom name="front_caster" class="caster" material="caster_metal"/>
+        <site name="front_caster_touch" class="touch" size="0.035"/>
+      </body>
+      <body name="rear_caster_mount" pos="-0.19 0 -0.069431">
+        <inertial pos="0 0 0" mass="0.3" diaginertia="1.1e-4 1.1e-4 1.1e-4"/>
+        <joint name="rear_caster_spring" class="caster_mount"/>
+        <geom name="rear_caster" class="caster" material="caster_metal"/>
+        <site name="rear_caster_touch" class="touch" size="0.035"/>
+      </body>
     </body>
   </worldbody>
 
@@ -149,9 +178,10 @@
   </actuator>
 
   <keyframe>
-    <!-- Static ride height: suspension at its preloaded equilibrium (q = 0), wheels at 0.
-         qpos order: left_suspension, left_wheel, right_suspension, right_wheel. -->
-    <key name="home" qpos="0 0 0 0"/>
+    <!-- Static ride height: suspension and caster mounts at their preloaded equilibrium
+         (q = 0), wheels at 0. qpos order: left_suspension, left_wheel, right_suspension,
+         right_wheel, front_caster_spring, rear_caster_spring. -->
+    <key name="home" qpos="0 0 0 0 0 0"/>
   </keyframe>
 
   <sensor>

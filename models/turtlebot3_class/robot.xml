@@ -41,8 +41,10 @@
           <geom type="box" contype="6" conaffinity="5"/>
         </default>
         <default class="wheel">
-          <!-- Sphere of the wheel radius centred on the axle: one contact point below it. -->
-          <geom type="sphere" size="0.033" friction="1 0.005 0.0001"/>
+          <!-- Sphere of the wheel radius centred on the axle: one contact point below it.
+               No contype/conaffinity: it touches the floor through the scene's explicit
+               wheel_ground pairs (models/arena.xml). -->
+          <geom type="sphere" size="0.033" friction="1 0.005 0.0001" contype="0" conaffinity="0"/>
         </default>
         <default class="caster">
           <!-- Frictionless ball (condim 1, priority 2 over the floor), soft (20 ms). -->

@@ -180,18 +180,45 @@ def build_scene(
                 act.ctrlrange = (-w, w)
         arena.add_free_entity(entity)
         robots[role] = entity
-    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=home_qpos(robot))
+    add_wheel_ground_pairs(arena, robots)
+    joints = len(robots[C.PURSUER].mjcf_model.find_all("joint"))  # besides the freejoint
+    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=home_qpos(robot, joints))
     return arena, robots
 
 
-def home_qpos(robot: str = DEFAULT_ROBOT) -> list[float]:
+#: Default class (models/arena.xml) of the wheel-ground contact pairs.
+WHEEL_GROUND_CLASS = "wheel_ground"
+
+
+def add_wheel_ground_pairs(arena: PursuitEvasionArena, robots: dict) -> None:
+    """One explicit contact pair per driven wheel and floor collision geom (the plane, or the
+    patches and floor tiles), class :data:`WHEEL_GROUND_CLASS`: the pair's friction rows
+    have their own time constant (``solreffriction``, models/arena.xml); its sliding
+    friction (both tangent directions) is that of the floor geom it pairs with."""
+    ground = (*arena.patches, *arena.floor_tiles) if arena.patches else (arena.floor,)
+    for role in C.ROLES:
+        for wheel in robots[role].wheel_geoms:
+            for g in ground:
+                mu = float(g.friction[0])
+                arena.mjcf_model.contact.add(
+                    "pair",
+                    dclass=WHEEL_GROUND_CLASS,
+                    geom1=g,
+                    geom2=wheel,
+                    friction=(mu, mu, 0.005, 0.0001, 0.0001),
+                )
+
+
+def home_qpos(robot: str, joints_per_robot: int) -> list[float]:
     """qpos of the scene's ``home`` keyframe (attachment order: pursuer, then evader; per
-    robot the freejoint (x, y, z, qw, qx, qy, qz), then the suspension and wheel joints),
-    at the ``robot``'s settled axle height."""
+    robot the freejoint (x, y, z, qw, qx, qy, qz), then its other joints: suspension, wheels
+    and any caster mounts, one qpos each, all 0 at the static ride height), at the
+    ``robot``'s settled axle height; ``joints_per_robot``: joints besides the freejoint."""
     z = robot_spec(robot).settled_axle_height_m
+    n = int(joints_per_robot)
     q = []
     for role in C.ROLES:
         x, y, yaw = HOME_POSES[role]
         q += [x, y, z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
-        q += [0.0] * (2 * len(C.WHEEL_JOINTS))  # suspension at equilibrium, wheel angles 0
+        q += [0.0] * n
     return q

@@ -51,7 +51,7 @@ from pe_mujoco.engines.mujoco.episode import rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.engines.mujoco.episode.scene import build_physics
-from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids
+from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids, ground_pair_sources
 from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
@@ -232,6 +232,11 @@ def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoCon
     for j in range(len(configs[0].low_friction_patches)):
         g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{C.PATCH_PREFIX}{j}")
         fr[:, g, 0] = [c.low_friction_patches[j].friction for c in configs]
+    pf = batch.expand("pair_friction")  # the wheels touch the ground through pairs
+    for p, j in ground_pair_sources(m):
+        mu = [c.floor_friction if j < 0 else c.low_friction_patches[j].friction for c in configs]
+        pf[:, p, 0] = mu
+        pf[:, p, 1] = mu
     acts = np.concatenate([r.actuators for r in sp.robots.values()])
     tau = np.array([c.torque_limit_nm for c in configs])
     wmax = np.array([c.wheel_speed_limit_rad_s for c in configs])
@@ -277,7 +282,9 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
-    monitor = PlausibilityMonitor(m, nsim=n)  # every physics step, from sensor histories
+    # every physics step, from sensor histories; each episode's envelope from its friction
+    mu = [max([c.floor_friction] + [p.friction for p in c.low_friction_patches]) for c in cfgs]
+    monitor = PlausibilityMonitor(m, nsim=n, mu=np.array(mu), robot=sp.robot_spec)
     physical = _PhysicalMetrics(sp, [c.motor_kv for c in cfgs], [c.torque_limit_nm for c in cfgs])
     history = batch.bind("history")
     stepped = np.zeros(n, dtype=bool)

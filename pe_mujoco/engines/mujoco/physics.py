@@ -81,6 +81,24 @@ def floor_geom_ids(model: mujoco.MjModel) -> np.ndarray:
     return np.array(ids, dtype=np.intp)
 
 
+def ground_pair_sources(model: mujoco.MjModel) -> list[tuple[int, int]]:
+    """(pair id, source) of every wheel-ground contact pair
+    (pe_mujoco.engines.mujoco.arena.add_wheel_ground_pairs): source -1 for a pair with the
+    floor (plane or floor tile), j for one with low-friction patch j. The pair's friction
+    is the contact's, so a run that changes floor or patch friction sets ``pair_friction``
+    of these pairs."""
+    floors = set(floor_geom_ids(model).tolist())
+    out = []
+    for p in range(model.npair):
+        g = int(model.pair_geom1[p])
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if g in floors:
+            out.append((p, -1))
+        elif name.startswith(C.PATCH_PREFIX):
+            out.append((p, int(name[len(C.PATCH_PREFIX) :])))
+    return out
+
+
 class _RobotIndex:
     """Cached addresses of one attached robot in a compiled model."""
 

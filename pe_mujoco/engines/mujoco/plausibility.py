@@ -9,8 +9,10 @@ the robot's robot.xml, one sample per physics step, without stepping one physics
 * per robot, per physics step: the normal load of each driven wheel and of each caster
   (``touch`` sensors, N), and the world-frame linear and angular velocity of each wheel
   (``framelinvel`` / ``frameangvel``), from which the contact-point slip velocity
-  v + omega x (0, 0, -r) (m/s; r = wheel radius, the contact lies under the axle of a
-  sphere wheel on a flat floor) and the normal contact power F_n v_z (W) follow;
+  v + omega x (0, 0, -r) (m/s; r = the robot's calibrated rolling radius: the contact
+  point lies that far under the axle of a sphere wheel on a flat floor, not the geometric
+  radius 0.28 mm further down, which reads 5-8 mm/s of slip in pure rolling) and the normal
+  contact power F_n v_z (W) follow;
 * the sensors keep ``nsample`` = physics steps per control step values in MuJoCo's sensor
   history buffer (``MjData.history``; set by :func:`pe_mujoco.engines.mujoco.arena.build_scene`),
   so the
@@ -23,10 +25,11 @@ without):
 
 * ``unloaded_fraction``: share of physics steps in which a driven wheel carries less than
   :data:`UNLOADED_LOAD_FRACTION` of its static load (the wheel is off the floor);
-* ``peak_wheel_load_ratio``: largest wheel normal force over the static load m g / 2;
+* ``peak_wheel_load_ratio``: largest wheel normal force over its static load, (m g less
+  what the casters carry at rest, :func:`caster_static_load`) / 2;
 * ``peak_caster_load_n`` and ``peak_caster_load_fraction`` (of the robot's weight m g),
-  ``caster_contact_fraction`` (share of steps with a caster carrying more than
-  :data:`CASTER_LOADED_FRACTION` of the weight);
+  ``caster_contact_fraction`` (share of steps with a caster carrying more than its
+  static load plus :data:`CASTER_LOADED_FRACTION` of the weight);
 * ``peak_contact_slip_m_s``: largest contact-point slip speed of a loaded driven wheel
   (the axle's sideways speed, ``peak_lateral_slip_m_s``, misses the wheel's spin);
 * ``contact_energy_injected_j``: the largest net work the wheels' normal contact forces do
@@ -34,8 +37,11 @@ without):
   (J). A passive contact gives back at most the energy it stored (F_n^2 / 2k, millijoules);
   a wheel knocked off the floor by its contact shows up here.
 
-:class:`Envelope` holds the documented thresholds (models/README.md, "Contact
-plausibility"); :func:`verdict` names the figures outside it.
+:class:`Envelope` holds the thresholds, derived from the robot (load transfer m a h / L at
+the accelerations friction allows: :meth:`Envelope.derive`, :func:`envelope_of`;
+models/README.md, "Plausibility envelope"); :func:`verdict` names the figures outside it.
+The monitor copies only the sensor columns it reads, into a buffer of at most
+:data:`BUFFER_BYTES` whatever the batch size.
 """
 
 from __future__ import annotations
@@ -48,11 +54,13 @@ import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.robots import RobotSpec
+from pe_mujoco.spec.robots import robot as default_robot
 
 #: A driven wheel whose normal load is below this share of its static load is "unloaded".
 UNLOADED_LOAD_FRACTION = 0.01
-#: A caster whose load exceeds this share of the robot's weight counts as loaded (the
-#: casters touch the floor at zero load at the ride height, so mere contact means nothing).
+#: A caster whose load exceeds its static load (its mount's preload) by this share of the
+#: robot's weight counts as loaded (taking a pitch moment; mere contact means nothing).
 CASTER_LOADED_FRACTION = 0.01
 #: Control steps buffered before a vectorised reduction.
 CHUNK = 256
@@ -84,28 +92,48 @@ KEYS = (
 
 @dataclass(frozen=True)
 class Envelope:
-    """Thresholds of a plausible wheel-ground contact (models/README.md).
+    """Thresholds of a plausible wheel-ground contact, derived from the robot
+    (models/README.md, "Plausibility envelope"; :meth:`derive`).
 
     Attributes:
-        max_unloaded_fraction: share of physics steps with a driven wheel unloaded.
-        max_wheel_load_ratio: peak wheel normal force over the static load m g / 2.
-        max_caster_load_fraction: peak caster load over the robot's weight m g. A caster
-            may take load under hard braking or acceleration (it is what it is for), but a
-            frictionless caster that carries half the robot means the chassis is pitched
-            onto it, a regime the model does not represent (no caster friction).
-        max_energy_injected_j: largest net normal-contact work over any interval (J).
+        max_unloaded_fraction: share of physics steps with a driven wheel unloaded. A wheel
+            lifts only when the lateral load transfer m a_y h / b exceeds its static load,
+            i.e. at a_y > g b / (2 h) = 2.4 g, beyond any mu <= 1: 0.
+        max_wheel_load_ratio: peak wheel normal force over the static load m g / 2: the
+            lateral load transfer at the largest acceleration friction allows,
+            1 + 2 mu h / b (b track, h centre-of-mass height).
+        max_caster_load_fraction: peak caster load over the robot's weight m g: the
+            longitudinal load transfer at the largest acceleration friction allows,
+            mu h / L (L: the caster's distance from the axle).
+        max_energy_injected_j: largest net normal-contact work over any interval (J); not
+            derived (a passive contact returns millijoules; a wheel thrown off the floor
+            tenths of joules).
     """
 
-    max_unloaded_fraction: float = 0.01
-    max_wheel_load_ratio: float = 3.0
-    max_caster_load_fraction: float = 0.5
+    max_unloaded_fraction: float = 0.0
+    max_wheel_load_ratio: float = 1.41
+    max_caster_load_fraction: float = 0.43
     max_energy_injected_j: float = 0.5
 
+    @classmethod
+    def derive(
+        cls, mu: float, com_height_m: float, caster_arm_m: float, track_m: float,
+        caster_static_fraction: float = 0.0,
+    ):  # fmt: skip
+        """The envelope of a robot with its centre of mass ``com_height_m`` above the floor
+        on the axle's vertical, casters ``caster_arm_m`` ahead of and behind the axle, wheels
+        ``track_m`` apart, each caster carrying ``caster_static_fraction`` of the weight at
+        rest (its mount's preload), on ground of friction up to ``mu`` (accelerations up to
+        mu g): a caster carries at most its static share plus the whole pitch moment,
+        caster_static_fraction + mu h / L."""
+        return cls(
+            max_unloaded_fraction=0.0,
+            max_wheel_load_ratio=1.0 + 2.0 * mu * com_height_m / track_m,
+            max_caster_load_fraction=caster_static_fraction + mu * com_height_m / caster_arm_m,
+        )
 
-ENVELOPE = Envelope()
 
-
-def verdict(figures: dict, envelope: Envelope = ENVELOPE) -> list[str]:
+def verdict(figures: dict, envelope: Envelope) -> list[str]:
     """Names (with values and thresholds) of the run's figures outside ``envelope``."""
     checks = (
         ("unloaded_fraction", envelope.max_unloaded_fraction),
@@ -117,7 +145,7 @@ def verdict(figures: dict, envelope: Envelope = ENVELOPE) -> list[str]:
     for key, limit in checks:
         value = figures.get(key, math.nan)
         if not (value <= limit):  # NaN is outside too
-            out.append(f"{key}={value:.4g} > {limit:g}")
+            out.append(f"{key}={value:.4g} > {limit:.4g}")
     return out
 
 
@@ -148,7 +176,7 @@ class PlausibilityHook(EpisodeHook):
         self.log = log
 
     def start(self, plan, sp) -> None:
-        self.monitor = PlausibilityMonitor(sp.model, series=True)
+        self.monitor = PlausibilityMonitor(sp.model, series=True, robot=sp.robot_spec)
         self._record = self.monitor.record
         self._history = sp.data.history
         if self.log is not None:
@@ -174,10 +202,94 @@ class PlausibilityHook(EpisodeHook):
         return out
 
 
-class _Layout:
-    """Indices of the plausibility sensors' samples inside ``MjData.history``."""
+#: Largest buffer of sensor samples a monitor holds between reductions (bytes), whatever
+#: the batch size: the chunk of control steps shrinks as the batch grows.
+BUFFER_BYTES = 1 << 20
 
-    def __init__(self, model: mujoco.MjModel) -> None:
+
+def ground_friction(model: mujoco.MjModel) -> float:
+    """The largest sliding friction a driven wheel meets in ``model``: over the wheel-ground
+    contact pairs (pe_mujoco.engines.mujoco.arena.add_wheel_ground_pairs)."""
+    return float(model.pair_friction[:, 0].max()) if model.npair else C.FLOOR_FRICTION
+
+
+def robot_geometry(
+    model: mujoco.MjModel, robot: RobotSpec | None = None, role: str = C.PURSUER
+) -> dict[str, float]:
+    """The robot's load-transfer geometry (m) in ``model`` at its ``home`` ride height:
+    centre-of-mass height above the floor, caster distance from the axle, track; and the
+    share of the weight one caster carries at rest. ``robot``: the scene's robot (its
+    rolling radius; default the default robot)."""
+    d = mujoco.MjData(model)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
+    if key >= 0:
+        mujoco.mj_resetDataKeyframe(model, d, key)
+    mujoco.mj_forward(model, d)
+
+    def gid(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(role, name))
+
+    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(role, C.CHASSIS_BODY))
+    frame = int(model.body_parentid[chassis])
+    wheels = [d.geom_xpos[gid(n)] for n in C.WHEEL_GEOMS]
+    axle = 0.5 * (wheels[0] + wheels[1])
+    floor = axle[2] - (robot or default_robot()).rolling_radius_m  # the contact points' height
+    arm = np.mean([np.hypot(*(d.geom_xpos[gid(n)] - axle)[:2]) for n in C.CASTER_GEOMS])
+    weight = float(model.body_subtreemass[frame]) * float(np.linalg.norm(model.opt.gravity))
+    return {
+        "com_height_m": float(d.subtree_com[frame][2] - floor),
+        "caster_arm_m": float(arm),
+        "track_m": float(np.hypot(*(wheels[0] - wheels[1])[:2])),
+        "caster_static_fraction": caster_static_load(model, role) / weight,
+    }
+
+
+#: The envelope's friction is never below the tyre on dry ground (mu 1, the nominal floor):
+#: on a slippery floor the quasi-static transfer mu h / L is tighter than the few per cent
+#: the unmodelled vertical dynamics (suspension settling, the chassis' pitch pendulum) add
+#: (pursuit-case1 at speed on mu 0.05: peak wheel load 1.025 static against 1 + 2 mu h / b
+#: = 1.021), so the bound is taken at the largest friction a wheel can meet.
+ENVELOPE_MIN_FRICTION = C.FLOOR_FRICTION
+
+
+def envelope_friction(mu: float) -> float:
+    """The friction (dimensionless) the envelope of a run whose largest ground friction is
+    ``mu`` is derived at: max(mu, :data:`ENVELOPE_MIN_FRICTION`)."""
+    return max(float(mu), ENVELOPE_MIN_FRICTION)
+
+
+def caster_static_load(model: mujoco.MjModel, role: str = C.PURSUER) -> float:
+    """What one caster of ``role`` carries at the static ride height (N): its mount's spring
+    preload k (0 - springref) plus the ball's weight (models/robot.xml, class caster_mount);
+    0 for a caster fixed to the chassis. The driven wheels carry the rest of the weight."""
+    g = float(np.linalg.norm(model.opt.gravity))
+    out = []
+    for name in C.CASTER_GEOMS:
+        body = int(model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM,
+                                                       C.scoped(role, name))])  # fmt: skip
+        j = int(model.body_jntadr[body])
+        if int(model.body_jntnum[body]) != 1 or model.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE:
+            out.append(0.0)
+            continue
+        spring = float(model.jnt_stiffness[j]) * -float(model.qpos_spring[model.jnt_qposadr[j]])
+        out.append(spring + float(model.body_mass[body]) * g)
+    return float(np.mean(out))
+
+
+def envelope_of(
+    model: mujoco.MjModel, mu: float | None = None, robot: RobotSpec | None = None
+) -> Envelope:
+    """The derived envelope (:meth:`Envelope.derive`) of the robot in ``model`` for a run
+    whose largest ground friction is ``mu`` (default :func:`ground_friction`)."""
+    mu = ground_friction(model) if mu is None else float(mu)
+    return Envelope.derive(envelope_friction(mu), **robot_geometry(model, robot))
+
+
+class _Layout:
+    """Where the plausibility sensors' samples lie: in ``MjData.history`` (``cols``) and in
+    the monitor's compact copy of those columns (every other index)."""
+
+    def __init__(self, model: mujoco.MjModel, robot: RobotSpec | None = None) -> None:
         def sensor(role, name):
             i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, C.scoped(role, name))
             if i < 0:
@@ -193,42 +305,57 @@ class _Layout:
                 "control step)"
             )
         adr0 = int(model.sensor_historyadr[first])
-        self.time_idx = adr0 + 2 + np.arange(self.n)
+        time_idx = adr0 + 2 + np.arange(self.n)
 
-        def values(role, name, dim):
+        def values(role, name, dim, used=None):
             i = sensor(role, name)
             if int(model.sensor_history[i, 0]) != self.n or int(model.sensor_dim[i]) != dim:
                 raise ValueError(f"sensor {C.scoped(role, name)!r}: nsample/dim mismatch")
             adr = int(model.sensor_historyadr[i]) + 2 + self.n
-            return adr + np.arange(self.n * dim).reshape(self.n, dim)
+            idx = adr + np.arange(self.n * dim).reshape(self.n, dim)
+            return idx if used is None else idx[:, used]
 
-        self.wheel_load, self.caster_load, self.linvel, self.angvel = {}, {}, {}, {}
-        self.static_load, self.weight = {}, {}
+        wheel_load, caster_load, linvel, angvel = {}, {}, {}, {}
+        self.static_load, self.weight, self.caster_static = {}, {}, {}
         g = float(np.linalg.norm(model.opt.gravity))
         for role in C.ROLES:
-            self.wheel_load[role] = np.stack(
+            wheel_load[role] = np.stack(
                 [values(role, s, 1)[:, 0] for s in C.WHEEL_LOAD_SENSORS], axis=-1
             )  # (n, 2)
-            self.caster_load[role] = np.stack(
+            caster_load[role] = np.stack(
                 [values(role, s, 1)[:, 0] for s in C.CASTER_LOAD_SENSORS], axis=-1
             )
-            self.linvel[role] = np.stack(
+            linvel[role] = np.stack(
                 [values(role, s, 3) for s in C.WHEEL_LINVEL_SENSORS], axis=-2
             )  # (n, 2, 3)
-            self.angvel[role] = np.stack(
-                [values(role, s, 3) for s in C.WHEEL_ANGVEL_SENSORS], axis=-2
-            )
+            angvel[role] = np.stack(  # only x and y enter the contact-point slip
+                [values(role, s, 3, [0, 1]) for s in C.WHEEL_ANGVEL_SENSORS], axis=-2
+            )  # (n, 2, 2)
             chassis = mujoco.mj_name2id(
                 model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(role, C.CHASSIS_BODY)
             )
             frame = int(model.body_parentid[chassis])  # attachment frame (freejoint)
             mass = float(model.body_subtreemass[frame])
             self.weight[role] = mass * g
-            self.static_load[role] = 0.5 * mass * g
-        wheel = mujoco.mj_name2id(
-            model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(C.PURSUER, C.WHEEL_GEOMS[0])
-        )
-        self.radius = float(model.geom_size[wheel, 0])
+            self.caster_static[role] = caster_static_load(model, role)
+            self.static_load[role] = 0.5 * (mass * g - 2.0 * self.caster_static[role])
+        # the columns read: only these are copied out of the history each control step
+        parts = [time_idx] + [
+            a[role].ravel() for a in (wheel_load, caster_load, linvel, angvel) for role in C.ROLES
+        ]
+        self.cols = np.unique(np.concatenate(parts))
+
+        def local(idx):
+            return np.searchsorted(self.cols, idx)
+
+        self.time_idx = local(time_idx)
+        self.wheel_load = {r: local(v) for r, v in wheel_load.items()}
+        self.caster_load = {r: local(v) for r, v in caster_load.items()}
+        self.linvel = {r: local(v) for r, v in linvel.items()}
+        self.angvel = {r: local(v) for r, v in angvel.items()}
+        #: slip is measured at the contact point, the rolling radius below the axle
+        #: (models/README.md, "Rolling radius"), not at the geometric radius
+        self.radius = (robot or default_robot()).rolling_radius_m
 
 
 class PlausibilityMonitor:
@@ -239,23 +366,35 @@ class PlausibilityMonitor:
             ``nsample`` = physics steps per control step).
         nsim: simulations recorded together (1 for the serial loop, the batch size for
             :mod:`pe_mujoco.engines.mujoco.batch`).
-        chunk: control steps buffered between reductions.
+        chunk: at most this many control steps buffered between reductions; fewer when
+            ``nsim`` is large, so that the buffer stays within :data:`BUFFER_BYTES`.
+        mu: (nsim,) largest ground friction of each simulation (the batch gives each its
+            own); default :func:`ground_friction` of ``model``. Sets each simulation's
+            derived envelope (:func:`envelope_of`, at :func:`envelope_friction`).
+        robot: the scene's robot (pe_mujoco.spec.robots; its rolling radius), default the
+            default robot.
 
     Call :meth:`record` after every ``mj_step(m, d, nsub)`` with ``MjData.history`` (shape
     (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
     """
 
     def __init__(
-        self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False
-    ) -> None:
-        self.layout = _Layout(model)
+        self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False,
+        mu=None, robot: RobotSpec | None = None,
+    ) -> None:  # fmt: skip
+        self.layout = _Layout(model, robot)
         # per record (control interval) series of simulation 0, for recordings: {name: list
         # of float arrays, one per flush}, or handed to series_sink(name, values) when set
         self.series = {name: [] for name in SERIES} if series else None
         self.series_sink = None
         self.dt = float(model.opt.timestep)
         self.nsim = int(nsim)
-        self._buf = np.zeros((chunk, self.nsim, int(model.nhistory)))
+        geometry = robot_geometry(model, robot)
+        mus = np.broadcast_to(ground_friction(model) if mu is None else mu, (self.nsim,))
+        self.envelopes = [Envelope.derive(envelope_friction(u), **geometry) for u in mus]
+        ncols = len(self.layout.cols)
+        chunk = max(1, min(int(chunk), BUFFER_BYTES // (8 * self.nsim * ncols)))
+        self._buf = np.zeros((chunk, self.nsim, ncols))
         self._mask = np.zeros((chunk, self.nsim), dtype=bool)
         self._j = 0
         z = np.zeros
@@ -287,7 +426,7 @@ class PlausibilityMonitor:
         """Buffer one control step's sensor history (``active``: (nsim,) bool mask of the
         simulations that were stepped; default all)."""
         j = self._j
-        self._buf[j] = history
+        self._buf[j] = history[..., self.layout.cols]  # the used columns only
         if active is None:
             self._mask[j] = True
         else:
@@ -317,11 +456,12 @@ class PlausibilityMonitor:
             loaded = Fw >= UNLOADED_LOAD_FRACTION * static  # (k, S, n, 2)
             unl = (~loaded.all(axis=-1)) & Mf
             a["unloaded"] += unl.sum(axis=(0, 2))
-            cst = (Fc > CASTER_LOADED_FRACTION * L.weight[role]).any(axis=-1) & Mf
+            over = L.caster_static[role] + CASTER_LOADED_FRACTION * L.weight[role]
+            cst = (Fc > over).any(axis=-1) & Mf
             a["caster_steps"] += cst.sum(axis=(0, 2))
             a["peak_wheel"] = np.maximum(a["peak_wheel"], np.where(Mf, Fw.max(-1), 0).max((0, 2)))
             a["peak_caster"] = np.maximum(a["peak_caster"], np.where(Mf, Fc.max(-1), 0).max((0, 2)))
-            r = L.radius
+            r = L.radius  # contact point: the rolling radius below the axle
             sx = v[..., 0] - r * w[..., 1]
             sy = v[..., 1] + r * w[..., 0]
             slip = np.where(loaded & Mf[..., None], np.hypot(sx, sy), 0.0)
@@ -342,9 +482,9 @@ class PlausibilityMonitor:
             a["work_min"] = wmin[:, -1].copy()
         self._j = 0
 
-    def results(self, envelope: Envelope = ENVELOPE) -> list[dict]:
+    def results(self) -> list[dict]:
         """One dict of figures per simulation (keys :data:`KEYS`); ``implausible`` lists the
-        figures outside ``envelope`` ("" when plausible)."""
+        figures outside the simulation's derived envelope ("" when plausible)."""
         self._flush()
         L = self.layout
         out = []
@@ -366,7 +506,7 @@ class PlausibilityMonitor:
                 res[f"{role}_contact_energy_injected_j"] = float(a["peak_inject"][i])
             for f in FIGURES:
                 res[f] = max(res[f"{role}_{f}"] for role in C.ROLES)
-            bad = verdict(res, envelope) if self._steps[i] > 0 else []
+            bad = verdict(res, self.envelopes[i]) if self._steps[i] > 0 else []
             res["plausible"] = not bad
             res["implausible"] = "; ".join(bad)
             out.append({k: res[k] for k in KEYS})
@@ -396,8 +536,10 @@ def replay_contacts(episode, traj) -> dict:
             wheel_geoms[int(gid)] = (role, j)
         for j, gid in enumerate(r.caster_geoms):
             caster_geoms[int(gid)] = (role, j)
-    radius = float(m.geom_size[sp.pursuer.wheel_geoms[0], 0])
+    radius = sp.robot_spec.rolling_radius_m  # the contact point, as the monitor's
     mass = {role: float(m.body_subtreemass[sp.robots[role].frame_body]) for role in C.ROLES}
+    caster_static = {role: caster_static_load(m, role) for role in C.ROLES}
+    static_load = {r: 0.5 * (mass[r] * g - 2.0 * caster_static[r]) for r in C.ROLES}
     acc = {
         role: {"unl": 0, "cst": 0, "pw": 0.0, "pc": 0.0, "slip": 0.0, "W": 0.0, "Wmin": 0.0,
                "inj": 0.0}
@@ -436,10 +578,11 @@ def replay_contacts(episode, traj) -> dict:
                             fc[role][j] += normal
             for role in C.ROLES:
                 a = acc[role]
-                static = 0.5 * mass[role] * g
+                static = static_load[role]
                 loaded = fn[role] >= UNLOADED_LOAD_FRACTION * static
                 a["unl"] += int(not loaded.all())
-                a["cst"] += int((fc[role] > CASTER_LOADED_FRACTION * mass[role] * g).any())
+                over = caster_static[role] + CASTER_LOADED_FRACTION * mass[role] * g
+                a["cst"] += int((fc[role] > over).any())
                 a["pw"] = max(a["pw"], float(fn[role].max()))
                 a["pc"] = max(a["pc"], float(fc[role].max()))
                 if loaded.any():
@@ -450,7 +593,7 @@ def replay_contacts(episode, traj) -> dict:
     out = {}
     for role in C.ROLES:
         a = acc[role]
-        static = 0.5 * mass[role] * g
+        static = static_load[role]
         out[f"{role}_unloaded_fraction"] = a["unl"] / max(1, steps)
         out[f"{role}_peak_wheel_load_ratio"] = a["pw"] / static
         out[f"{role}_peak_caster_load_n"] = a["pc"]
