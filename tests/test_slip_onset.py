@@ -79,3 +79,53 @@ def test_no_slip_where_demand_stays_below_mu_g(mu):
     assert demand.max() < mu * G
     assert s.max() == 0.0
     assert lat.max() < CREEP
+
+
+def _ramp(mu, jerk=6.0, seconds=1.2):
+    """Straight start under an acceleration demand rising at ``jerk`` (m/s^3): wheel set
+    points v(t) / r with v = jerk t^2 / 2, torque limit out of the way. Returns t, the
+    demand jerk t (m/s^2), the body's forward speed and the wheels' rim speed (m/s), and the
+    robot's load-transfer geometry."""
+    from pe_mujoco.engines.mujoco.plausibility import robot_geometry
+    from pe_mujoco.engines.mujoco.serial import build_physics
+    from pe_mujoco.spec import constants as C
+    from pe_mujoco.spec.config import MujocoConfig
+
+    _, sp = build_physics(MujocoConfig(floor_friction=mu, pass_through=True, torque_limit_nm=100.0))
+    r = sp.robot_spec.rolling_radius_m
+    sp.set_planar_state(C.PURSUER, (0.0, 0.0, 0.0))
+    sp.set_planar_state(C.EVADER, (0.0, 50.0, 0.0))
+    sp.forward()
+    n = int(seconds / sp.timestep)
+    t = sp.timestep * np.arange(1, n + 1)
+    fwd, rim = np.zeros(n), np.zeros(n)
+    for k in range(n):
+        w = 0.5 * jerk * t[k] ** 2 / r
+        sp.set_wheel_command(C.PURSUER, w, w)
+        sp.step()
+        fwd[k] = sp.velocity_body(C.PURSUER)[0]
+        rim[k] = r * float(np.mean(sp.wheel_speed_rad_s(C.PURSUER)))
+    return t, jerk * t, fwd, rim, robot_geometry(sp.model, sp.robot_spec)
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.5])
+def test_longitudinal_onset_is_the_load_transfer_limit(mu):
+    """Why longitudinal slip starts at 0.84-0.90 mu g: accelerating pitches the chassis onto
+    a caster, which takes m a h / L of the normal load off the driven wheels, so traction
+    ends at a = mu g / (1 + mu h / L) (0.885 mu g at mu 0.3, 0.822 at 0.5), not at mu g.
+    With that limit the onset (0.05 m/s of sliding, creep a / B_f taken off) is predicted
+    within one control period."""
+    t, demand, fwd, rim, geo = _ramp(mu)
+    dt = float(t[1] - t[0])
+    a_max = mu * G / (1.0 + mu * geo["com_height_m"] / geo["caster_arm_m"])
+    accel = np.convolve(np.gradient(fwd, dt), np.ones(10) / 10, mode="same")
+    peak = accel[20:-20].max()
+    assert peak == pytest.approx(a_max, rel=0.03)
+    assert peak < 0.93 * mu * G  # mu g would be 8-18 % too high
+    s = np.cumsum(np.maximum(0.0, demand - a_max)) * dt  # friction-limited robot's sliding
+    creep = CREEP_TIME_S * np.minimum(demand, a_max)
+    t_pred, t_mj = _crossing(t, s, EPS), _crossing(t, rim - fwd - creep, EPS)
+    assert t_pred is not None and t_mj is not None
+    assert abs(t_mj - t_pred) <= 0.01  # one control period (100 Hz)
+    t_mu_g = _crossing(t, np.cumsum(np.maximum(0.0, demand - mu * G)) * dt, EPS)
+    assert t_mu_g - t_mj > 0.03  # the mu g prediction comes tens of ms late
