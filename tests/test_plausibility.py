@@ -158,32 +158,39 @@ def test_start_above_the_wheel_speed_limit_is_saturated_not_braked():
 
 
 def test_envelope_verdict_names_the_figure():
-    env = Envelope.derive(1.0, com_height_m=0.082, caster_arm_m=0.19, track_m=0.4)
+    env = Envelope.derive(
+        1.0, 10.0, com_height_m=0.082, caster_arm_m=0.19, track_m=0.4, wheel_radius_m=0.1,
+        weight_n=166.77,
+    )  # fmt: skip
     ok = {"unloaded_fraction": 0.0, "peak_wheel_load_ratio": 1.2,
           "peak_caster_load_fraction": 0.02, "contact_energy_injected_j": 0.01}  # fmt: skip
     assert verdict(ok, env) == []
-    (msg,) = verdict(dict(ok, peak_caster_load_fraction=0.44), env)
-    assert msg == "peak_caster_load_fraction=0.44 > 0.4316"  # mu h / L
+    (msg,) = verdict(dict(ok, peak_caster_load_fraction=0.75), env)
+    assert msg == "peak_caster_load_fraction=0.75 > 0.7259"  # (2 tau + mu W |r - h|) / (W L)
     (msg,) = verdict(dict(ok, unloaded_fraction=1e-5), env)  # a wheel may never lift
     assert msg.startswith("unloaded_fraction=1e-05 > 0")
     assert verdict(dict(ok, peak_wheel_load_ratio=math.nan), env)  # not measured = not plausible
 
 
 def test_envelope_is_derived_from_the_robot():
-    """models/README.md, "Plausibility envelope": h, L, b read from the compiled scene,
-    thresholds m a h / L (casters) and 1 + 2 mu h / b (wheels) at a = mu g."""
-    _, sp = build_physics(MujocoConfig(floor_friction=2.0))
+    """models/README.md, "Plausibility envelope": h, L, b, r, W read from the compiled
+    scene; wheels 1 + 2 mu h / b (lateral transfer at a = mu g); casters
+    max(mu W h, 2 tau_max + mu W |r - h|) / (W L) (pitch balance with the wheels' spin-up)."""
+    _, sp = build_physics(MujocoConfig(floor_friction=2.0, torque_limit_nm=1.0))
     env = envelope_of(sp.model)
     h = (R.mass_kg - 2.0) / R.mass_kg * (R.settled_axle_height_m - 0.02) + (
         2.0 / R.mass_kg
     ) * R.settled_axle_height_m  # chassis 2 cm below the axle, 1 kg wheels on it
-    h += R.rolling_radius_m - R.settled_axle_height_m  # from the contact points
-    assert env.max_caster_load_fraction == pytest.approx(2.0 * h / 0.19, rel=1e-3)
+    r = R.rolling_radius_m
+    h += r - R.settled_axle_height_m  # from the contact points
+    assert env.max_caster_load_fraction == pytest.approx(2.0 * h / 0.19, rel=1e-3)  # grip
     assert env.max_wheel_load_ratio == pytest.approx(1.0 + 2.0 * 2.0 * h / R.track_m, rel=1e-3)
     assert env.max_unloaded_fraction == 0.0
-    # never below mu = 1 (ENVELOPE_MIN_FRICTION): h / L = 0.432 of the weight
+    # the default motors (10 N m) on a slippery floor: mu never below 1, the motors' reaction
     slippery = build_physics(MujocoConfig(floor_friction=0.05))[1]
-    assert envelope_of(slippery.model).max_caster_load_fraction == pytest.approx(h / 0.19, 1e-3)
+    spin = (2.0 * R.torque_limit_nm / WEIGHT + abs(r - h)) / 0.19
+    assert envelope_of(slippery.model).max_caster_load_fraction == pytest.approx(spin, 1e-3)
+    assert 0.72 < spin < 0.73
 
 
 def test_monitor_copies_only_used_columns_into_a_bounded_buffer():

@@ -284,7 +284,10 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     batch.forward()
     # every physics step, from sensor histories; each episode's envelope from its friction
     mu = [max([c.floor_friction] + [p.friction for p in c.low_friction_patches]) for c in cfgs]
-    monitor = PlausibilityMonitor(m, nsim=n, mu=np.array(mu), robot=sp.robot_spec)
+    tau = np.array([c.torque_limit_nm for c in cfgs])
+    monitor = PlausibilityMonitor(
+        m, nsim=n, mu=np.array(mu), robot=sp.robot_spec, torque_limit_nm=tau
+    )
     physical = _PhysicalMetrics(sp, [c.motor_kv for c in cfgs], [c.torque_limit_nm for c in cfgs])
     history = batch.bind("history")
     stepped = np.zeros(n, dtype=bool)

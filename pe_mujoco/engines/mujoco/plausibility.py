@@ -102,9 +102,14 @@ class Envelope:
         max_wheel_load_ratio: peak wheel normal force over the static load m g / 2: the
             lateral load transfer at the largest acceleration friction allows,
             1 + 2 mu h / b (b track, h centre-of-mass height).
-        max_caster_load_fraction: peak caster load over the robot's weight m g: the
-            longitudinal load transfer at the largest acceleration friction allows,
-            mu h / L (L: the caster's distance from the axle).
+        max_caster_load_fraction: peak caster load over the robot's weight W = m g. The
+            robot's pitch balance about its centre of mass, N L = F h + d(spin)/dt, with
+            the wheels' spin-up fed by the motors (sum I alpha = 2 tau - F r), gives
+            N L = 2 tau + F (h - r): with traction F <= mu W and motor torque |tau| <=
+            tau_max, N <= max(mu W h, 2 tau_max + mu W |r - h|) / L (L: the caster's
+            distance from the axle, r the rolling radius), plus what the caster carries at
+            rest. With wheels that grip (no spin-up) it is the load transfer mu h / L; with
+            wheels spinning under a saturated motor the motors' reaction 2 tau_max / L.
         max_energy_injected_j: largest net normal-contact work over any interval (J); not
             derived (a passive contact returns millijoules; a wheel thrown off the floor
             tenths of joules).
@@ -112,24 +117,27 @@ class Envelope:
 
     max_unloaded_fraction: float = 0.0
     max_wheel_load_ratio: float = 1.41
-    max_caster_load_fraction: float = 0.43
+    max_caster_load_fraction: float = 0.726
     max_energy_injected_j: float = 0.5
 
     @classmethod
     def derive(
-        cls, mu: float, com_height_m: float, caster_arm_m: float, track_m: float,
+        cls, mu: float, torque_limit_nm: float, com_height_m: float, caster_arm_m: float,
+        track_m: float, wheel_radius_m: float, weight_n: float,
         caster_static_fraction: float = 0.0,
     ):  # fmt: skip
-        """The envelope of a robot with its centre of mass ``com_height_m`` above the floor
-        on the axle's vertical, casters ``caster_arm_m`` ahead of and behind the axle, wheels
-        ``track_m`` apart, each caster carrying ``caster_static_fraction`` of the weight at
-        rest (its mount's preload), on ground of friction up to ``mu`` (accelerations up to
-        mu g): a caster carries at most its static share plus the whole pitch moment,
-        caster_static_fraction + mu h / L."""
+        """The envelope of a robot of weight ``weight_n`` (N) with its centre of mass
+        ``com_height_m`` above the floor on the axle's vertical, casters ``caster_arm_m``
+        ahead of and behind the axle, wheels of rolling radius ``wheel_radius_m`` ``track_m``
+        apart, motors of up to ``torque_limit_nm`` (N m per wheel), each caster carrying
+        ``caster_static_fraction`` of the weight at rest, on ground of friction up to
+        ``mu`` (see the attributes for the formulas)."""
+        h, L, r = com_height_m, caster_arm_m, wheel_radius_m
+        pitch = max(mu * h, 2.0 * torque_limit_nm / weight_n + mu * abs(r - h)) / L
         return cls(
             max_unloaded_fraction=0.0,
-            max_wheel_load_ratio=1.0 + 2.0 * mu * com_height_m / track_m,
-            max_caster_load_fraction=caster_static_fraction + mu * com_height_m / caster_arm_m,
+            max_wheel_load_ratio=1.0 + 2.0 * mu * h / track_m,
+            max_caster_load_fraction=caster_static_fraction + pitch,
         )
 
 
@@ -217,9 +225,9 @@ def robot_geometry(
     model: mujoco.MjModel, robot: RobotSpec | None = None, role: str = C.PURSUER
 ) -> dict[str, float]:
     """The robot's load-transfer geometry (m) in ``model`` at its ``home`` ride height:
-    centre-of-mass height above the floor, caster distance from the axle, track; and the
-    share of the weight one caster carries at rest. ``robot``: the scene's robot (its
-    rolling radius; default the default robot)."""
+    centre-of-mass height above the floor, caster distance from the axle, track, rolling
+    radius; its weight (N) and the share of it one caster carries at rest. ``robot``: the
+    scene's robot (its rolling radius; default the default robot)."""
     d = mujoco.MjData(model)
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
     if key >= 0:
@@ -237,6 +245,8 @@ def robot_geometry(
     arm = np.mean([np.hypot(*(d.geom_xpos[gid(n)] - axle)[:2]) for n in C.CASTER_GEOMS])
     weight = float(model.body_subtreemass[frame]) * float(np.linalg.norm(model.opt.gravity))
     return {
+        "weight_n": weight,
+        "wheel_radius_m": float(axle[2] - floor),
         "com_height_m": float(d.subtree_com[frame][2] - floor),
         "caster_arm_m": float(arm),
         "track_m": float(np.hypot(*(wheels[0] - wheels[1])[:2])),
@@ -276,13 +286,21 @@ def caster_static_load(model: mujoco.MjModel, role: str = C.PURSUER) -> float:
     return float(np.mean(out))
 
 
+def torque_limit(model: mujoco.MjModel) -> float:
+    """The largest motor torque (N m) of the compiled scene's wheel actuators."""
+    return float(np.abs(model.actuator_forcerange).max())
+
+
 def envelope_of(
-    model: mujoco.MjModel, mu: float | None = None, robot: RobotSpec | None = None
-) -> Envelope:
+    model: mujoco.MjModel, mu: float | None = None, robot: RobotSpec | None = None,
+    torque_limit_nm: float | None = None,
+) -> Envelope:  # fmt: skip
     """The derived envelope (:meth:`Envelope.derive`) of the robot in ``model`` for a run
-    whose largest ground friction is ``mu`` (default :func:`ground_friction`)."""
+    whose largest ground friction is ``mu`` (default :func:`ground_friction`) and motor
+    torque limit ``torque_limit_nm`` (default :func:`torque_limit`)."""
     mu = ground_friction(model) if mu is None else float(mu)
-    return Envelope.derive(envelope_friction(mu), **robot_geometry(model, robot))
+    tau = torque_limit(model) if torque_limit_nm is None else float(torque_limit_nm)
+    return Envelope.derive(envelope_friction(mu), tau, **robot_geometry(model, robot))
 
 
 class _Layout:
@@ -373,6 +391,8 @@ class PlausibilityMonitor:
             derived envelope (:func:`envelope_of`, at :func:`envelope_friction`).
         robot: the scene's robot (pe_mujoco.spec.robots; its rolling radius), default the
             default robot.
+        torque_limit_nm: (nsim,) motor torque limit of each simulation (N m); default
+            :func:`torque_limit` of ``model``.
 
     Call :meth:`record` after every ``mj_step(m, d, nsub)`` with ``MjData.history`` (shape
     (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
@@ -380,7 +400,7 @@ class PlausibilityMonitor:
 
     def __init__(
         self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False,
-        mu=None, robot: RobotSpec | None = None,
+        mu=None, robot: RobotSpec | None = None, torque_limit_nm=None,
     ) -> None:  # fmt: skip
         self.layout = _Layout(model, robot)
         # per record (control interval) series of simulation 0, for recordings: {name: list
@@ -391,7 +411,13 @@ class PlausibilityMonitor:
         self.nsim = int(nsim)
         geometry = robot_geometry(model, robot)
         mus = np.broadcast_to(ground_friction(model) if mu is None else mu, (self.nsim,))
-        self.envelopes = [Envelope.derive(envelope_friction(u), **geometry) for u in mus]
+        taus = np.broadcast_to(
+            torque_limit(model) if torque_limit_nm is None else torque_limit_nm, (self.nsim,)
+        )
+        self.envelopes = [
+            Envelope.derive(envelope_friction(u), float(t), **geometry)
+            for u, t in zip(mus, taus, strict=True)
+        ]
         ncols = len(self.layout.cols)
         chunk = max(1, min(int(chunk), BUFFER_BYTES // (8 * self.nsim * ncols)))
         self._buf = np.zeros((chunk, self.nsim, ncols))
