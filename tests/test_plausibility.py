@@ -237,3 +237,27 @@ def test_bench_plausibility_smoke(capsys):
     out = capsys.readouterr().out
     assert "ratio to bare" in out and "plausibility hook costs" in out and "batch of 4" in out
     assert best["hook"] > 0 and best["no_hook"] > 0 and best["batch"] > 0
+
+
+def test_monitor_figures_do_not_depend_on_the_chunking():
+    """The buffer's length follows the batch size; the figures must not (bit for bit)."""
+    ep, tr = _episode(t_final=1.0, **{"mujoco.floor_friction": 0.3})
+    hist = []
+
+    class Grab(PlausibilityMonitor):
+        def record(self, history, active=None):
+            hist.append(np.array(history))
+            super().record(history, active)
+
+    ep2 = Episode(ep.scenario, ep.config)
+    mon = Grab(ep2.sp.model, robot=ep2.sp.robot_spec)
+    ep2.reset()
+    for _ in range(100):
+        mujoco.mj_step(ep2.sp.model, ep2.sp.data, ep2.nsub)
+        mon.record(ep2.sp.data.history)
+    ref = mon.results()[0]
+    for chunk in (1, 7, 33):
+        other = PlausibilityMonitor(ep2.sp.model, chunk=chunk, robot=ep2.sp.robot_spec)
+        for h in hist:
+            other.record(h)
+        assert other.results()[0] == ref

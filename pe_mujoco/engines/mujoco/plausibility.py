@@ -117,7 +117,7 @@ class Envelope:
 
     max_unloaded_fraction: float = 0.0
     max_wheel_load_ratio: float = 1.41
-    max_caster_load_fraction: float = 0.726
+    max_caster_load_fraction: float = 0.724
     max_energy_injected_j: float = 0.5
 
     @classmethod
@@ -212,7 +212,7 @@ class PlausibilityHook(EpisodeHook):
 
 #: Largest buffer of sensor samples a monitor holds between reductions (bytes), whatever
 #: the batch size: the chunk of control steps shrinks as the batch grows.
-BUFFER_BYTES = 1 << 20
+BUFFER_BYTES = 1_000_000
 
 
 def ground_friction(model: mujoco.MjModel) -> float:
@@ -500,8 +500,10 @@ class PlausibilityMonitor:
             # normal contact power, in time order, then the largest rise of its integral
             P = np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0)  # (k, S, n)
             P = np.take_along_axis(P, order, axis=-1)
-            Wk = np.cumsum(P.transpose(1, 0, 2).reshape(self.nsim, -1) * self.dt, axis=1)
-            Wk += a["work"][:, None]
+            # one left-to-right running sum from the work so far: the same bits however the
+            # control steps are chunked (the buffer's length depends on the batch size)
+            steps = P.transpose(1, 0, 2).reshape(self.nsim, -1) * self.dt
+            Wk = np.cumsum(np.concatenate([a["work"][:, None], steps], axis=1), axis=1)[:, 1:]
             wmin = np.minimum(np.minimum.accumulate(Wk, axis=1), a["work_min"][:, None])
             a["peak_inject"] = np.maximum(a["peak_inject"], (Wk - wmin).max(axis=1))
             a["work"] = Wk[:, -1].copy()
