@@ -8,7 +8,9 @@ of the used sensor columns per control step, vectorised reductions); (4) with ``
 N episodes through :func:`pe_mujoco.engines.mujoco.batch.run_batch` (its monitor's buffer
 and episodes per second are printed: compare two checkouts by running this script in
 each, interleaved). Prints physics steps per second and the ratios; the target is episode
-loop (3) >= 0.8 x bare.
+loop (3) >= 0.8 x bare. Then the bare physics of the shipped scene against the same scene
+with the issue-20 contact changes undone (fixed casters, dynamic wheel contacts), compiled in
+this process, interleaved: the model's cost ratio (target >= 0.9).
 
     python experiments/bench_plausibility.py [--scenario pursuit-case2] [--repeats 7]
         [--batch 32] [--smoke]
@@ -68,6 +70,42 @@ def _bare(scenario, n_steps: int) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
+def _scene_models(scenario) -> dict:
+    """{"shipped": compiled scene, "fixed casters, dynamic contacts": the same scene with the
+    issue-20 contact changes undone in its MJCF (caster mount joints removed, so the balls
+    are fixed to the chassis at the same place; wheel-ground pairs removed, wheels colliding
+    through contype/conaffinity again)}: the model before, compiled in this process."""
+    from dm_control import mjcf
+
+    from pe_mujoco.engines.mujoco.episode.scene import scene_for
+
+    cfg = mujoco_config(scenario)
+    out = {"shipped": mjcf.Physics.from_mjcf_model(scene_for(cfg)[0].mjcf_model).model.ptr}
+    arena, robots = scene_for(cfg)
+    for pair in list(arena.mjcf_model.contact.get_children("pair")):
+        pair.remove()
+    for robot in robots.values():
+        for g in robot.wheel_geoms:
+            g.contype, g.conaffinity = 2, 1
+        for j in robot.mjcf_model.find_all("joint"):
+            if j.name.endswith("caster_spring"):
+                j.remove()
+    for key in arena.mjcf_model.find_all("key"):
+        key.remove()
+    model = mjcf.Physics.from_mjcf_model(arena.mjcf_model).model.ptr
+    out["fixed casters, dynamic contacts"] = model
+    return out
+
+
+def _steps_per_s(model, n_steps: int) -> float:
+    """Bare mj_step rate of ``model`` with both robots driving at 10 rad/s from qpos0."""
+    d = mujoco.MjData(model)
+    d.ctrl[:] = 10.0
+    t0 = time.perf_counter()
+    mujoco.mj_step(model, d, n_steps)
+    return n_steps / (time.perf_counter() - t0)
+
+
 def _batch(scenario, n: int) -> float:
     """Episodes per second of ``n`` copies of ``scenario`` in one run_batch call."""
     eps = [BatchEpisode(scenario, seed=i) for i in range(n)]
@@ -105,6 +143,15 @@ def main(argv=None) -> dict:
         v = best[k]
         print(f"{k:<8}: {v:12.0f} steps/s  ratio to bare {v / best['bare']:.3f}")
     print(f"plausibility hook costs {1 - best['hook'] / best['no_hook']:.1%} of the episode loop")
+    models = _scene_models(sc)
+    rate = dict.fromkeys(models, 0.0)
+    for _ in range(args.repeats):  # interleaved, best of
+        for name, model in models.items():
+            rate[name] = max(rate[name], _steps_per_s(model, max(500, n // 4)))
+    for name, r in rate.items():
+        print(f"model {name:<32}: {r:12.0f} steps/s")
+    ratio = rate["shipped"] / rate["fixed casters, dynamic contacts"]
+    print(f"model cost: shipped / before = {ratio:.3f}")
     if args.batch:
         mon = PlausibilityMonitor(Episode(sc).sp.model, nsim=args.batch)
         print(
