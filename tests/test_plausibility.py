@@ -261,3 +261,25 @@ def test_monitor_figures_do_not_depend_on_the_chunking():
         for h in hist:
             other.record(h)
         assert other.results()[0] == ref
+
+
+def test_contact_probe_agrees_with_the_monitor():
+    """experiments/contact_probe.py (mj_contactForce after every physics step) gives the
+    monitor's (touch sensors) peak wheel load and caster load on a slip-patch smoke row."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        "contact_probe", root / "experiments" / "contact_probe.py"
+    )
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    (row,) = probe.main(
+        [str(root / "experiments" / "studies" / "slip_patches.toml"), "--smoke", "--limit", "1"]
+    )
+    mon = row["monitor"]
+    assert row["steps"] > 0
+    assert row["load"] == pytest.approx(mon["peak_wheel_load_ratio"], rel=1e-9)
+    assert row["caster"] == pytest.approx(mon["peak_caster_load_fraction"], rel=1e-9, abs=1e-12)
+    assert row["unloaded_pct"] == pytest.approx(100.0 * mon["unloaded_fraction"], abs=1e-9)
