@@ -3,14 +3,15 @@
 Interleaved, best of N (robust to other load on a shared machine): (1) a bare ``mj_step``
 loop on the compiled scene (the sensors, plausibility ones included, are computed inside
 mj_step in every loop); (2) the serial episode loop without the plausibility hook; (3) the
-episode loop as shipped (:class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityHook`: one copy
-of the used sensor columns per control step, vectorised reductions); (4) with ``--batch N``,
-N episodes through :func:`pe_mujoco.engines.mujoco.batch.run_batch` (its monitor's buffer
-and episodes per second are printed: compare two checkouts by running this script in
-each, interleaved). Prints physics steps per second and the ratios; the target is episode
-loop (3) >= 0.8 x bare. Then the bare physics of the shipped scene against the same scene
-with the issue-20 contact changes undone (fixed casters, dynamic wheel contacts), compiled in
-this process, interleaved: the model's cost ratio (target >= 0.9).
+episode loop as shipped (:class:`pe_mujoco.engines.mujoco.plausibility.PlausibilityHook`:
+one copy of the used sensor columns per control step, vectorised reductions); (4) with
+``--batch N``, N episodes through :func:`pe_mujoco.engines.mujoco.batch.run_batch` (its
+monitor's buffer and episodes per second), interleaved with the same batch whose monitor
+also keeps the old full-history buffer (:class:`_OldBuffer`): the buffer's cost, all else
+equal. Prints physics steps per second and the ratios; the target is episode loop (3)
+>= 0.8 x bare. Then the bare physics of the shipped scene against the same scene with the
+issue-20 contact changes undone (fixed casters, dynamic wheel contacts), compiled in this
+process, interleaved: the model's cost ratio (target >= 0.9).
 
     python experiments/bench_plausibility.py [--scenario pursuit-case2] [--repeats 7]
         [--batch 32] [--smoke]
@@ -24,7 +25,9 @@ import argparse
 import time
 
 import mujoco
+import numpy as np
 
+import pe_mujoco.engines.mujoco.batch as batch_kernel
 import pe_mujoco.engines.mujoco.serial as serial
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
@@ -106,12 +109,34 @@ def _steps_per_s(model, n_steps: int) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
-def _batch(scenario, n: int) -> float:
-    """Episodes per second of ``n`` copies of ``scenario`` in one run_batch call."""
+class _OldBuffer(PlausibilityMonitor):
+    """The shipped monitor plus the buffer it had before issue 20: every history column of
+    every simulation copied each control step into 256 x nsim x nhistory doubles (18 MB at
+    32 episodes), so a batch pays the old buffer's memory traffic, all else equal."""
+
+    def __init__(self, model, nsim: int = 1, **kw) -> None:
+        super().__init__(model, nsim=nsim, **kw)
+        self._old = np.zeros((256, nsim, int(model.nhistory)))
+        self._k = 0
+
+    def record(self, history, active=None) -> None:
+        self._old[self._k] = history
+        self._k = (self._k + 1) % len(self._old)
+        super().record(history, active)
+
+
+def _batch(scenario, n: int, monitor=PlausibilityMonitor) -> float:
+    """Episodes per second of ``n`` copies of ``scenario`` in one run_batch call, the batch
+    kernel's monitor class ``monitor``."""
     eps = [BatchEpisode(scenario, seed=i) for i in range(n)]
-    t0 = time.perf_counter()
-    run_batch(eps)
-    return n / (time.perf_counter() - t0)
+    shipped = batch_kernel.PlausibilityMonitor
+    batch_kernel.PlausibilityMonitor = monitor
+    try:
+        t0 = time.perf_counter()
+        run_batch(eps)
+        return n / (time.perf_counter() - t0)
+    finally:
+        batch_kernel.PlausibilityMonitor = shipped
 
 
 def main(argv=None) -> dict:
@@ -128,7 +153,7 @@ def main(argv=None) -> dict:
     sc = get_scenario(args.scenario, over)
     best = {"bare": 0.0, "no_hook": 0.0, "hook": 0.0}
     if args.batch:
-        best["batch"] = 0.0
+        best["batch"] = best["old_buffer"] = 0.0
     n = 0
     for _ in range(args.repeats):
         r, n = _episode(sc, True)
@@ -138,6 +163,7 @@ def main(argv=None) -> dict:
         best["bare"] = max(best["bare"], _bare(sc, n))
         if args.batch:
             best["batch"] = max(best["batch"], _batch(sc, args.batch))
+            best["old_buffer"] = max(best["old_buffer"], _batch(sc, args.batch, _OldBuffer))
     print(f"scenario {sc.name}: {n} physics steps per run, best of {args.repeats}")
     for k in ("bare", "no_hook", "hook"):
         v = best[k]
@@ -157,7 +183,8 @@ def main(argv=None) -> dict:
         print(
             f"batch of {args.batch}: {best['batch']:.2f} episodes/s; monitor buffer "
             f"{mon._buf.nbytes / 1e6:.3f} MB ({mon._buf.shape[0]} control steps x "
-            f"{mon._buf.shape[2]} columns)"
+            f"{mon._buf.shape[2]} columns); with the old full-history buffer "
+            f"{best['old_buffer']:.2f} episodes/s: ratio {best['batch'] / best['old_buffer']:.3f}"
         )
     return best
 
