@@ -40,7 +40,10 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--at-rest", action="store_true", help="mujoco.start_at_speed = false")
     ap.add_argument("--check", action="store_true", help="also replay with mj_contactForce")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--smoke", action="store_true", help="one 1 s run (checks the script runs)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.set = [*args.set, "t_final=1.0"]
     rows = []
     for case in args.cases:
         for mu in args.mu:

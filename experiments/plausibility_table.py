@@ -46,8 +46,14 @@ def _line(label, fig, tr) -> str:
     )
 
 
+#: overrides of every run (--smoke: 1 s runs)
+_SHORTER: dict = {}
+
+
 def _run(case, over):
-    sc = get_scenario(case, {"capture_radius": 0.1, "mujoco.pass_through": True, **over})
+    sc = get_scenario(
+        case, {"capture_radius": 0.1, "mujoco.pass_through": True, **over, **_SHORTER}
+    )
     tr = Episode(sc, mujoco_config(sc)).run()
     return figures_of(tr), tr
 
@@ -66,7 +72,15 @@ def _straight(patches, x0, seconds):
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer situations")
+    ap.add_argument(
+        "--smoke",
+        action="store_true",
+        help="the --quick situations, each 1 s long (checks the script runs)",
+    )
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.quick = True
+        _SHORTER["t_final"] = 1.0
     print("| situation | end | unloaded (pursuer) | peak/static | caster peak (loaded) "
           "| contact slip m/s | injected J |")  # fmt: skip
     print("|---|---|---|---|---|---|---|")

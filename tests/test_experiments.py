@@ -1,0 +1,43 @@
+"""Every script of experiments/ has a smoke mode that runs: ``python SCRIPT --smoke`` exits 0
+within its budget, prints what it measured, and writes nothing inside the repository."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPTS = sorted(
+    p.relative_to(REPO).as_posix()
+    for p in (REPO / "experiments").rglob("*.py")
+    if 'if __name__ == "__main__"' in p.read_text()
+)
+#: wall-clock budget of one smoke run (s), generous for a loaded 2-core machine
+BUDGET_S = 240
+
+
+def _status() -> str:
+    out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=REPO,
+                         capture_output=True, text=True, check=False)  # fmt: skip
+    return out.stdout
+
+
+def test_every_script_is_found():
+    assert "experiments/bench.py" in SCRIPTS and len(SCRIPTS) >= 8
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_script_smoke_mode_runs(script, tmp_path):
+    before = _status()
+    path = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": path, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    p = subprocess.run([sys.executable, str(REPO / script), "--smoke"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=BUDGET_S, env=env)  # fmt: skip
+    assert p.returncode == 0, f"{script} --smoke: exit {p.returncode}\n{p.stderr[-2000:]}"
+    assert (p.stdout + p.stderr).strip(), f"{script} --smoke printed nothing"
+    assert _status() == before, f"{script} --smoke wrote inside the repository"
