@@ -115,6 +115,46 @@ def test_replay_command_reruns_a_row_from_its_id(tmp_path, capsys):
     assert len(err) == 1 and "is not among the 3 episodes" in err[0], err
 
 
+#: The committed study tables (experiments/studies/figures/NAME/results.csv) and their specs.
+COMMITTED = sorted(
+    p.parent.name for p in (REPO / "experiments" / "studies" / "figures").glob("*/results.csv")
+)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("study", COMMITTED)
+def test_committed_study_rows_replay_on_the_current_code(study):
+    """Rows of every committed study table, sampled (seeded), resolve from the study's spec
+    by their id and replay with `pe-mujoco run`'s service: MuJoCo rows to the bit, kinematic
+    rows to 1e-5 relative in capture time, the stated accuracy of the sweep's batched RK4
+    integrator against `run`'s DOP853 (pe_mujoco.engines.kinematic.simulate_batch), and to
+    2 mm in the range extremes, which the batch takes on its accepted steps where `run`
+    locates them on the dense output (measured: up to 1.2 mm, an early maximum)."""
+    from pe_mujoco.studies.sweep.table import read_results as read_table
+
+    spec = load_spec(REPO / "experiments" / "studies" / f"{study}.toml")
+    cols = read_table(REPO / "experiments" / "studies" / "figures" / study)
+    tasks = {t.episode_id: t for _, t in resolve(spec)}
+    assert set(cols["episode_id"]) <= set(tasks), "rows whose ids no longer resolve: re-run"
+    rng = np.random.default_rng(0)
+    for model in sorted(set(cols["model"])):
+        js = np.flatnonzero(cols["model"] == model)
+        js = js[np.argsort(cols["end_time"][js])[: max(1, len(js) // 4)]]  # the shorter rows
+        for j in rng.choice(js, size=min(2, len(js)), replace=False):
+            t = tasks[cols["episode_id"][j]]
+            _, s = run_model(t.scenario, t.model, seed=t.seed)
+            tol = 0.0 if model == "mujoco" else 1e-5
+            range_tol = 0.0 if model == "mujoco" else 2e-3  # m
+            assert cols["status"][j] == s["status"], (study, t.episode_id)
+            for col, key in (("min_range", "min_range"), ("max_range", "max_range"),
+                             ("capture_time", "capture_time")):  # fmt: skip
+                got = math.nan if s[key] is None else s[key]
+                atol = tol if col == "capture_time" else range_tol
+                assert math.isclose(cols[col][j], got, rel_tol=tol, abs_tol=atol) or (
+                    math.isnan(cols[col][j]) and math.isnan(got)
+                ), (study, t.episode_id, col, cols[col][j], got)
+
+
 @pytest.mark.slow
 def test_globality_rows_that_differed_replay_exactly():
     """The half-global globality episodes whose batched rows differed from the serial run
