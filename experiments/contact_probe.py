@@ -33,6 +33,7 @@ import argparse
 import math
 import sys
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -227,7 +228,8 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("spec", nargs="?", help="sweep TOML (none: --fidelity only)")
     ap.add_argument("--where", action="append", default=[], help="KEY=VALUE or KEY~A,B")
     ap.add_argument("--limit", type=int, default=0, help="at most N episodes (0: all)")
-    ap.add_argument("--smoke", action="store_true", help="the spec's smoke variant")
+    ap.add_argument("--smoke", action="store_true",
+                    help="the spec's smoke variant (no spec: slip_patches.toml's)")  # fmt: skip
     ap.add_argument("--quiet", action="store_true", help="summary only")
     ap.add_argument(
         "--friction-timeconst", type=float, default=None,
@@ -246,6 +248,8 @@ def main(argv=None) -> list[dict]:
     IMPRATIO, NORMAL_TIMECONST = args.impratio, args.normal_timeconst
     if args.fidelity:
         fidelity(args.friction_timeconst)
+    if args.spec is None and args.smoke:  # --smoke alone: the slip-patch study's smoke rows
+        args.spec = str(Path(__file__).resolve().parent / "studies" / "slip_patches.toml")
     if args.spec is None:
         return []
     spec = load_spec(args.spec, smoke=args.smoke)

@@ -18,6 +18,7 @@ import sys
 import time
 import warnings
 from collections import Counter, defaultdict
+from pathlib import Path
 
 from pe_mujoco.engines.mujoco.serial import simulate_mujoco
 from pe_mujoco.studies.sweep.resolution import iter_resolved
@@ -50,10 +51,14 @@ def evaluate(path: str, every: int, smoke: bool) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("specs", nargs="+")
+    ap.add_argument("specs", nargs="*", help="sweep TOMLs (--smoke alone: slip.toml's smoke)")
     ap.add_argument("--every", type=int, default=1, help="every K-th MuJoCo episode (>= 1)")
     ap.add_argument("--smoke", action="store_true", help="the specs' [smoke] variants")
     args = ap.parse_args(argv)
+    if not args.specs:
+        if not args.smoke:
+            ap.error("give at least one sweep spec (or --smoke)")
+        args.specs = [str(Path(__file__).resolve().parent / "studies" / "slip.toml")]
     if args.every < 1:
         print(f"pe-mujoco: error: --every={args.every}: allowed >= 1", file=sys.stderr)
         return 2
