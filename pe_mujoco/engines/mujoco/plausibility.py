@@ -270,7 +270,7 @@ def envelope_friction(mu: float) -> float:
 
 def caster_static_load(model: mujoco.MjModel, role: str = C.PURSUER) -> float:
     """What one caster of ``role`` carries at the static ride height (N): its mount's spring
-    preload k (0 - springref) plus the ball's weight (models/robot.xml, class caster_mount);
+    preload k (0 - springref) plus the ball's weight (the robot's robot.xml, class caster_mount);
     0 for a caster fixed to the chassis. The driven wheels carry the rest of the weight."""
     g = float(np.linalg.norm(model.opt.gravity))
     out = []
