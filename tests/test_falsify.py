@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHORT_PURSUIT_TOML
 
 from controllers.strategies import KnotTurnRate
 from pe_mujoco.cli.main import main
@@ -18,28 +19,7 @@ from pe_mujoco.studies.falsify.search import run_search
 from pe_mujoco.studies.falsify.spec import Problem
 from pe_mujoco.studies.runs import run_model
 
-# A short pursuit whose gains meet Theorem 2 (eta_max(0.5) = 0.155, c0 omega_M/eta = 3.2 < k).
-SCENARIO = """
-name = "short-pursuit"
-role = "pursuit"
-omega_max = 0.5
-capture_radius = 0.05
-t_final = 16.0
-[pursuer]
-theta = "pi/2"
-[evader]
-x = 3.0
-[law]
-epsilon = 0.5
-c0 = 1.0
-c = 1.0
-k = 5.0
-[opponent]
-kind = "constant"
-speed = 1.0
-[mujoco]
-pass_through = true
-"""
+SCENARIO = SHORT_PURSUIT_TOML
 
 
 def _spec(tmp_path: Path, body: str, name: str = "spec") -> Path:

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import SHORT_PURSUIT_TOML
 
 from pe_mujoco.cli.main import main
 from pe_mujoco.studies import guard
@@ -221,25 +222,7 @@ def test_a_refused_extend_leaves_spec_json_as_it_was(swept, tmp_path, capsys):
 
 
 # --- falsify: the same guard ----------------------------------------------------------------
-FALSIFY_BASE = """
-name = "short-pursuit"
-role = "pursuit"
-omega_max = 0.5
-capture_radius = 0.05
-t_final = 16.0
-[pursuer]
-theta = "pi/2"
-[evader]
-x = 3.0
-[law]
-epsilon = 0.5
-c0 = 1.0
-c = 1.0
-k = 5.0
-[opponent]
-kind = "constant"
-speed = 1.0
-"""
+FALSIFY_BASE = SHORT_PURSUIT_TOML
 FALSIFY = """base = "base.toml"
 property = "capture-time"
 budget = 8

@@ -209,25 +209,41 @@ def _run_kinematic_serial(tasks) -> list[dict[str, Any]]:
             out.append({"status": "diverged", "message": msg, "captured": False})
             continue
         finite = bool(np.isfinite(tr.rho[-1]) and np.isfinite(tr.delta[-1]))
-        status = tr.status if finite else "diverged"
         out.append(
-            {
-                "status": status,
-                "message": "" if finite else "non-finite state (kinematic serial integrator)",
-                "captured": bool(tr.captured),
-                "event_time": float(tr.capture_time) if tr.captured else math.nan,
-                "end_time": float(tr.t[-1]),
-                "min_range": float(np.min(tr.rho)),
-                "max_range": float(np.max(tr.rho)),
-                "final_rho": float(tr.rho[-1]),
-                "final_delta": float(tr.delta[-1]),
-                "final_gamma": float(tr.gamma[-1]),
-                "wall_time_s": time.perf_counter() - t0,
-                "verdicts": _serial_verdicts(t.scenario, tr) if finite else {},
-                "stl": _trajectory_stl(t.scenario, tr),
-            }
+            _trajectory_result(
+                t,
+                tr,
+                t0,
+                finite,
+                status=tr.status if finite else "diverged",
+                message="" if finite else "non-finite state (kinematic serial integrator)",
+                extent=(float(np.min(tr.rho)), float(np.max(tr.rho))),
+            )  # fmt: skip
         )
     return out
+
+
+def _trajectory_result(task, tr, t0: float, finite: bool, *, status: str, message: str,
+                       extent: tuple[float, float], extra: dict | None = None) -> dict:  # fmt: skip
+    """The raw result of a serially run episode from its trajectory (both serial runners):
+    outcome, event and end times (s), range extremes ``extent`` (m), final errors, then
+    ``extra`` (a runner's own figures), the wall time, the signal verdicts and STL."""
+    return {
+        "status": status,
+        "message": message,
+        "captured": bool(tr.captured),
+        "event_time": float(tr.capture_time) if tr.captured else math.nan,
+        "end_time": float(tr.t[-1]),
+        "min_range": extent[0],
+        "max_range": extent[1],
+        "final_rho": float(tr.rho[-1]),
+        "final_delta": float(tr.delta[-1]),
+        "final_gamma": float(tr.gamma[-1]),
+        **(extra or {}),
+        "wall_time_s": time.perf_counter() - t0,
+        "verdicts": _serial_verdicts(task.scenario, tr) if finite else {},
+        "stl": _trajectory_stl(task.scenario, tr),
+    }
 
 
 def _serial_verdicts(sc, tr) -> dict[str, dict[str, Any]]:
@@ -313,24 +329,15 @@ def _run_mujoco_serial(tasks, keep_trajectory: bool = True) -> list[dict[str, An
             continue
         finite = bool(np.isfinite(traj.rho).all() and np.isfinite(traj.delta).all())
         warn = summary.get("warnings") or {}
-        r = {
-            "status": traj.status,
-            "message": "",
-            "captured": bool(traj.captured),
-            "event_time": float(traj.capture_time) if traj.captured else math.nan,
-            "end_time": float(traj.t[-1]),
-            "min_range": float(summary["min_range"]),
-            "max_range": float(summary["max_range"]),
-            "final_rho": float(traj.rho[-1]),
-            "final_delta": float(traj.delta[-1]),
-            "final_gamma": float(traj.gamma[-1]),
+        extra = {
             **{k: float(summary[k]) for k in PHYSICAL_METRICS if k in summary},
             **figures_of(traj),  # contact plausibility, as the batched kernel's rows
             "warnings": ";".join(f"{k}={v}" for k, v in sorted(warn.items())),
-            "wall_time_s": time.perf_counter() - t0,
-            "verdicts": _serial_verdicts(t.scenario, traj) if finite else {},
-            "stl": _trajectory_stl(t.scenario, traj),
         }
+        r = _trajectory_result(
+            t, traj, t0, finite, status=traj.status, message="",
+            extent=(float(summary["min_range"]), float(summary["max_range"])), extra=extra,
+        )  # fmt: skip
         if keep_trajectory:
             r["trajectory"] = traj
         out.append(r)

@@ -89,37 +89,18 @@ class PursuitEvasionArena(composer.Arena):
         self._patches = []
         self._tiles = []
         check_patches(patches)
-        z = -TILE_HALF_THICKNESS_M  # box centres: tops at the floor plane z = 0
         for i, patch in enumerate(patches):
-            cx, cy = patch.center_xy
-            hx, hy = patch.half_size_xy
-            geom = root.worldbody.add(
-                "geom",
-                name=f"{C.PATCH_PREFIX}{i}",
-                dclass="ground",
-                type="box",
-                size=(hx, hy, TILE_HALF_THICKNESS_M),
-                pos=(cx, cy, z),
-                friction=(float(patch.friction), 0.005, 0.0001),
-                material=C.PATCH_MATERIAL,
-            )
+            box = (*patch.center_xy, *patch.half_size_xy)
+            geom = _ground_box(root, f"{C.PATCH_PREFIX}{i}", box, patch.friction,
+                               material=C.PATCH_MATERIAL)  # fmt: skip
             self._patches.append(geom)
         if patches:
             # the plane is drawn only; the tiles around the patches are the floor's contact
             self._floor.contype = 0
             self._floor.conaffinity = 0
-            for i, (cx, cy, hx, hy) in enumerate(floor_tiles(patches)):
-                tile = root.worldbody.add(
-                    "geom",
-                    name=f"{C.FLOOR_TILE_PREFIX}{i}",
-                    dclass="ground",
-                    type="box",
-                    size=(hx, hy, TILE_HALF_THICKNESS_M),
-                    pos=(cx, cy, z),
-                    friction=(float(floor_friction), 0.005, 0.0001),
-                    rgba=(0.0, 0.0, 0.0, 0.0),
-                    group=3,
-                )
+            for i, box in enumerate(floor_tiles(patches)):
+                tile = _ground_box(root, f"{C.FLOOR_TILE_PREFIX}{i}", box,
+                                   floor_friction, rgba=(0.0, 0.0, 0.0, 0.0), group=3)  # fmt: skip
                 self._tiles.append(tile)
 
     @property
@@ -134,6 +115,18 @@ class PursuitEvasionArena(composer.Arena):
     def floor_tiles(self):
         """Floor collision boxes around the patches (empty without patches)."""
         return tuple(self._tiles)
+
+
+def _ground_box(root, name: str, box, friction: float, **look):
+    """A floor collision box (class ``ground``), top flush with the floor plane: ``box`` =
+    (centre x, centre y, half x, half y) in m, sliding friction ``friction``; ``look``: its
+    material or colour and group."""
+    cx, cy, hx, hy = box
+    return root.worldbody.add(
+        "geom", name=name, dclass="ground", type="box",
+        size=(hx, hy, TILE_HALF_THICKNESS_M), pos=(cx, cy, -TILE_HALF_THICKNESS_M),
+        friction=(float(friction), 0.005, 0.0001), **look,
+    )  # fmt: skip
 
 
 def build_scene(
