@@ -45,6 +45,7 @@ from controllers.angles import polar_errors_wrapped
 from controllers.conditions import ConditionReport, check_evasion, check_pursuit
 from controllers.evasion import EvasionGains
 from controllers.pursuit import PursuitGains
+from controllers.team import THREAT_RULES
 from pe_mujoco.spec.config import MujocoConfig
 from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import LAWS, OPPONENTS, law_kinds
@@ -165,6 +166,45 @@ class KinematicConfig:
     wheel_limit: bool = False
 
 
+PLACEMENTS = ("even", "cluster")
+#: most pursuers a team may have (issue 21)
+MAX_PURSUERS = 8
+
+
+@dataclass(frozen=True)
+class TeamConfig:
+    """A team of pursuers generated from the first one, ``[team]`` (issue 21). Units SI.
+
+    n: number of pursuers, 1..MAX_PURSUERS (1: the paper's one-on-one game). Pursuer i
+        (i = 0..n-1; 0 is ``[pursuer]``) is pursuer 0's pose rotated about the evader's start
+        position by the bearing offset alpha_i, so every pursuer starts at the same range rho0
+        and the same gamma0: ``placement`` "even": alpha_i = 2 pi i / n (evenly spaced
+        bearings); "cluster": alpha_i = spread i / (n - 1) (bearings within ``spread`` rad).
+        Derived from the start poses, so a sweep over starts moves the whole team.
+    spread: bearing span of a cluster (rad), 0 < spread <= 2 pi.
+    evader_rule: how the evader (its law in evasion, its strategy in pursuit) reacts to
+        several pursuers: "nearest" or "weighted" (controllers.team; no theorem covers either).
+    hysteresis: h of the "nearest" rule, 0 <= h < 1: switch target only when another
+        pursuer is nearer by the factor (1 - h).
+    """
+
+    n: int = 1
+    placement: str = "even"
+    spread: float = math.pi / 3
+    evader_rule: str = "nearest"
+    hysteresis: float = 0.05
+
+
+@dataclass(frozen=True)
+class Teammate:
+    """A further pursuer listed in ``[[pursuers]]`` (issue 21): its start pose and its own law
+    (role pursuit) or strategy (role evasion); None: the scenario's ``[law]`` / ``[opponent]``."""
+
+    pose: Pose
+    law: LawConfig | None = None
+    opponent: OpponentConfig | None = None
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One run's full specification (immutable). Build with :func:`get_scenario`."""
@@ -186,6 +226,10 @@ class Scenario:
     kinematic: KinematicConfig = field(default_factory=KinematicConfig)
     #: STL properties over the run's signals, monitored beside the verdicts (pe_mujoco.spec.stl)
     stl: tuple[str, ...] = ()
+    #: a team of pursuers (issue 21): generated from ``pursuer`` by ``team``, or listed in
+    #: ``teammates`` (pursuers 2..N of a ``[[pursuers]]`` file); see :meth:`pair`
+    team: TeamConfig = field(default_factory=TeamConfig)
+    teammates: tuple[Teammate, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.mujoco, MujocoConfig):  # a plain [mujoco] table
@@ -215,6 +259,51 @@ class Scenario:
     @property
     def opponent_speed(self) -> float:
         return self.opponent.speed
+
+    # -- teams (issue 21) ------------------------------------------------------------
+    @property
+    def n_pursuers(self) -> int:
+        """Number of pursuers N (1 for the paper's one-on-one game)."""
+        return 1 + len(self.teammates) if self.teammates else self.team.n
+
+    def pursuer_poses(self) -> tuple[Pose, ...]:
+        """The start poses of the N pursuers; pursuer 0 is ``pursuer``."""
+        if self.teammates:
+            return (self.pursuer, *(m.pose for m in self.teammates))
+        n, p, e = self.team.n, self.pursuer, self.evader
+        out = [p]
+        for i in range(1, n):
+            a = (2 * math.pi * i / n if self.team.placement == "even"
+                 else self.team.spread * i / (n - 1))  # fmt: skip
+            ca, sa = math.cos(a), math.sin(a)
+            dx, dy = p.x - e.x, p.y - e.y
+            out.append(Pose(e.x + ca * dx - sa * dy, e.y + sa * dx + ca * dy, p.theta + a))
+        return tuple(out)
+
+    def pair(self, i: int) -> Scenario:
+        """The one-on-one scenario of pursuer i (0-based) against the evader: its pose, its
+        law (pursuit) or strategy (evasion), everything else shared. Each pair's theorem,
+        conditions and bounds are those of this scenario (pe_mujoco.theory)."""
+        if self.n_pursuers == 1:
+            return self
+        return self.derived(f"pair{i}", lambda: self._pair(i))
+
+    def _pair(self, i: int) -> Scenario:
+        if not 0 <= i < self.n_pursuers:
+            raise IndexError(f"pursuer {i}: this scenario has {self.n_pursuers}")
+        kw: dict[str, Any] = {"team": _DEFAULT_TEAM, "teammates": (),
+                              "pursuer": self.pursuer_poses()[i]}  # fmt: skip
+        if i > 0 and self.teammates:
+            m = self.teammates[i - 1]
+            if m.law is not None:
+                kw["law"] = m.law
+            if m.opponent is not None:
+                kw["opponent"] = m.opponent
+        return dataclasses.replace(self, name=f"{self.name}/P{i + 1}", **kw)
+
+    def pairs(self) -> tuple[Scenario, ...]:
+        """:meth:`pair` of every pursuer."""
+        return tuple(self.pair(i) for i in range(self.n_pursuers))
 
     def pursuit_gains(self) -> PursuitGains:
         return PursuitGains(self.law.epsilon, self.law.c0, self.law.c, self.law.k)
@@ -270,6 +359,10 @@ class Scenario:
         }
         if self.kinematic == _DEFAULT_KINEMATIC:
             del out["kinematic"]  # like mujoco: only what differs from the defaults
+        if self.team == _DEFAULT_TEAM:
+            del out["team"]
+        if not self.teammates:
+            del out["teammates"]
         return out
 
     # -- validation -----------------------------------------------------------------
@@ -300,6 +393,7 @@ class Scenario:
                     "rho_min is required for role 'evasion': allowed rho_min > 0 (m)"
                 )
             _check("rho_min", self.rho_min, self.rho_min > 0, "rho_min > 0 (m)")
+        self._check_team()
         self._check_start_range()
         if self.role == "pursuit" and self.rho_min is not None:
             warnings.warn(
@@ -324,8 +418,67 @@ class Scenario:
             )
         return self
 
+    def _check_team(self) -> None:
+        """The ``[team]`` table and the ``[[pursuers]]`` entries; each further pursuer's pair
+        is validated as a one-on-one scenario (its law's gains and conditions)."""
+        tm = self.team
+        if self.teammates and tm.n != 1:
+            raise ScenarioError(
+                f"team.n={tm.n!r} with a [[pursuers]] list: give one of them (the list "
+                "sets N)"
+            )
+        if not (isinstance(tm.n, int) and 1 <= tm.n <= MAX_PURSUERS):
+            raise ScenarioError(f"team.n={tm.n!r} is out of range: allowed 1..{MAX_PURSUERS}")
+        if 1 + len(self.teammates) > MAX_PURSUERS:
+            raise ScenarioError(
+                f"[[pursuers]]: {1 + len(self.teammates)} pursuers: allowed 1..{MAX_PURSUERS}"
+            )
+        if tm.placement not in PLACEMENTS:
+            raise ScenarioError(f"team.placement={tm.placement!r}: allowed {', '.join(PLACEMENTS)}")
+        _check("team.spread", tm.spread, 0 < tm.spread <= 2 * math.pi, "0 < spread <= 2 pi (rad)")
+        if tm.evader_rule not in THREAT_RULES:
+            raise ScenarioError(
+                f"team.evader_rule={tm.evader_rule!r}: allowed {', '.join(THREAT_RULES)}"
+            )
+        _check("team.hysteresis", tm.hysteresis, 0 <= tm.hysteresis < 1, "0 <= hysteresis < 1")
+        for j, m in enumerate(self.teammates, start=2):
+            if self.role == "pursuit" and m.opponent is not None:
+                raise ScenarioError(
+                    f"pursuers[{j}].opponent: in role 'pursuit' the pursuers run laws "
+                    f"([pursuers.law]); the evader's strategy is [opponent]"
+                )
+            if self.role == "evasion" and m.law is not None:
+                raise ScenarioError(
+                    f"pursuers[{j}].law: in role 'evasion' the pursuers run strategies "
+                    f"([pursuers.opponent]); the evader's law is [law]"
+                )
+        if self.n_pursuers > 1:
+            for i in range(1, self.n_pursuers):
+                pr = self.pair(i)
+                if pr.law.kind not in LAW_KINDS[self.role]:
+                    raise ScenarioError(f"pursuers[{i + 1}].law.kind={pr.law.kind!r}: allowed "
+                                        f"{', '.join(LAW_KINDS[self.role])}")  # fmt: skip
+                if pr.opponent.kind not in OPPONENT_KINDS:
+                    raise ScenarioError(f"pursuers[{i + 1}].opponent.kind={pr.opponent.kind!r}: "
+                                        f"allowed {', '.join(OPPONENT_KINDS)}")  # fmt: skip
+                try:
+                    pr.make_agent()
+                    pr.make_opponent()
+                    pr.conditions()
+                except ScenarioError:
+                    raise
+                except ValueError as e:
+                    raise ScenarioError(f"{self.name}: pursuer {i + 1}: {e}") from None
+
     def _check_start_range(self) -> None:
-        """The start's range: rho0 > capture_radius and, in evasion, rho0 > rho_min."""
+        """The start's range: rho0 > capture_radius and, in evasion, rho0 > rho_min (for
+        every pursuer of a team)."""
+        if self.n_pursuers > 1:
+            for i in range(1, self.n_pursuers):
+                rho_i = self.pair(i).initial_errors[0]
+                _check(f"initial range of pursuer {i + 1}", rho_i, rho_i > self.capture_radius
+                       and (self.role != "evasion" or rho_i > self.rho_min),
+                       "rho0 > capture_radius (and > rho_min in evasion)")  # fmt: skip
         rho0 = self.initial_errors[0]
         _check("initial range rho0", rho0, rho0 > self.capture_radius, "rho0 > capture_radius")
         if self.role == "evasion":
@@ -353,8 +506,9 @@ class Scenario:
 
 # --- building from dictionaries, files and overrides ------------------------------------
 _SECTIONS = {"pursuer": Pose, "evader": Pose, "law": LawConfig, "opponent": OpponentConfig,
-             "kinematic": KinematicConfig}  # fmt: skip
+             "kinematic": KinematicConfig, "team": TeamConfig}  # fmt: skip
 _DEFAULT_KINEMATIC = KinematicConfig()
+_DEFAULT_TEAM = TeamConfig()
 _TOP_FLOATS = ("omega_max", "t_final", "capture_radius", "rho_min", "sample_dt")
 
 
@@ -440,7 +594,7 @@ def _coerce(cls, section: str, data: dict[str, Any]):
 
 def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Scenario:
     """Build and validate a Scenario from a nested dict (the TOML structure)."""
-    data = dict(data)
+    data = _team_from_list(dict(data))
     allowed_top = {f.name for f in dataclasses.fields(Scenario)}
     for key in data:
         if key not in allowed_top:
@@ -467,6 +621,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
         from pe_mujoco.spec.stl import check_formulas
 
         kw["stl"] = check_formulas(data["stl"])  # one line naming a bad property
+    kw["teammates"] = tuple(_teammate(j, m) for j, m in enumerate(data.get("teammates", ()), 2))
     mj = data.get("mujoco", {})
     if not isinstance(mj, dict):
         raise ScenarioError(f"[mujoco] must be a table, got {mj!r}")
@@ -475,6 +630,55 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
     except UserError as e:
         raise ScenarioError(str(e)) from None
     return Scenario(**kw).validate()
+
+
+def _team_from_list(data: dict[str, Any]) -> dict[str, Any]:
+    """A ``[[pursuers]]`` list (each entry x, y, theta and optional ``law`` / ``opponent``
+    tables whose keys override the scenario's ``[law]`` / ``[opponent]``) in the scenario's
+    own form: entry 1 becomes ``[pursuer]`` (its law or strategy the scenario's), entries
+    2..N become ``teammates``."""
+    if "pursuers" not in data:
+        return data
+    lst = data.pop("pursuers")
+    if "pursuer" in data or "teammates" in data:
+        raise ScenarioError("give the pursuers either as [pursuer] or as [[pursuers]], not both")
+    if not isinstance(lst, list) or not lst or not all(isinstance(m, dict) for m in lst):
+        raise ScenarioError(f"[[pursuers]] must be a list of 1..{MAX_PURSUERS} tables (x, y, "
+                            "theta, optional law and opponent tables)")  # fmt: skip
+    mates = []
+    base = {sec: dict(data.get(sec, {})) for sec in ("law", "opponent")}
+    for j, entry in enumerate(lst, start=1):
+        entry = dict(entry)
+        unknown = set(entry) - {"x", "y", "theta", "law", "opponent"}
+        if unknown:
+            raise ScenarioError(f"unknown key pursuers[{j}].{sorted(unknown)[0]}: allowed x, y, "
+                                "theta, law, opponent")  # fmt: skip
+        own = {}
+        for sec in ("law", "opponent"):
+            if sec in entry:
+                if not isinstance(entry[sec], dict):
+                    raise ScenarioError(f"pursuers[{j}].{sec} must be a table")
+                own[sec] = {**base[sec], **entry.pop(sec)}
+        if j == 1:
+            data["pursuer"] = entry
+            data.update(own)
+        else:
+            mates.append({"pose": entry, **own})
+    data["teammates"] = mates
+    return data
+
+
+def _teammate(j: int, m: Any) -> Teammate:
+    """One entry of ``teammates`` (the form :func:`_team_from_list` and ``to_dict`` give)."""
+    if not isinstance(m, dict) or not isinstance(m.get("pose"), dict):
+        raise ScenarioError(f"pursuers[{j}]: expected a table with x, y, theta")
+    law = m.get("law")
+    opp = m.get("opponent")
+    return Teammate(
+        _coerce(Pose, f"pursuers[{j}]", m["pose"]),
+        None if law is None else _coerce(LawConfig, f"pursuers[{j}].law", law),
+        None if opp is None else _coerce(OpponentConfig, f"pursuers[{j}].opponent", opp),
+    )
 
 
 def _builtin_dir():

@@ -5,6 +5,17 @@ continuous (unwrapped) heading; (rho, delta, gamma) are the relative polar error
 as continuous representatives. ``cmd_*`` are the unicycle commands (v m/s, omega rad/s) each
 robot was given. ``extra`` holds model-specific series (for MuJoCo: wheel speeds, torques,
 saturation flags, lateral slip), each with leading dimension len(t).
+
+A team run (N > 1 pursuers, issue 21) keeps the same fields: the series are pursuer 1's pair
+(index 0), ``captured``/``capture_time``/``status`` are the team's (capture by any pursuer),
+and ``extra`` adds the team's series, stacked over the pursuers on axis 1 (:data:`TEAM_SERIES`):
+``team_pursuer_pose`` (T, N, 3), ``team_rho``/``team_delta``/``team_gamma``/
+``team_reorientation_error`` (T, N), ``team_cmd_pursuer`` (T, N, 2) and ``team_target`` (T,)
+(the pursuer the evader reacts to, -1 under the weighted rule); model-specific series of
+pursuer i >= 1 are the one-on-one keys with ``pursuer`` spelt ``pursuer{i+1}``
+(``pursuer2_forward_speed_m_s``). ``meta`` holds ``n_pursuers``, ``captured_by`` (0-based
+index or None) and ``teammate_contacts`` (MuJoCo: a list of {t, pair, impulse_n_s}).
+:meth:`Trajectory.pair` gives pursuer i's one-on-one view, which every verdict reads.
 """
 
 from __future__ import annotations
@@ -24,6 +35,18 @@ from pe_mujoco.spec.files import atomic_output
 #: The per-sample series of a Trajectory (besides ``extra``), as saved in the .npz.
 _SERIES = ("t", "pursuer_pose", "evader_pose", "rho", "delta", "gamma", "cmd_pursuer",
            "cmd_evader", "reorientation_error")  # fmt: skip
+
+
+#: The team series in ``extra`` of an N-pursuer run, keyed by the one-on-one series they stack.
+TEAM_SERIES = {"team_pursuer_pose": "pursuer_pose", "team_rho": "rho", "team_delta": "delta",
+               "team_gamma": "gamma", "team_cmd_pursuer": "cmd_pursuer",
+               "team_reorientation_error": "reorientation_error"}  # fmt: skip
+
+
+def pursuer_key(name: str, i: int) -> str:
+    """The ``extra`` key of pursuer i's (0-based) copy of a one-on-one series ``name``
+    (``pursuer_forward_speed_m_s`` -> ``pursuer3_forward_speed_m_s`` for i = 2; i = 0 keeps it)."""
+    return name if i == 0 else name.replace("pursuer", f"pursuer{i + 1}", 1)
 
 
 @dataclass
@@ -52,6 +75,59 @@ class Trajectory:
     dense: Callable[[np.ndarray], dict[str, np.ndarray]] | None = field(
         default=None, repr=False, compare=False
     )
+
+    @property
+    def n_pursuers(self) -> int:
+        """Number of pursuers N of the run (1: one-on-one)."""
+        return int(self.meta.get("n_pursuers", 1))
+
+    def pair(self, i: int) -> Trajectory:
+        """Pursuer i's (0-based) one-on-one view of a team run: its pose, errors and command
+        against the evader's, its own model-specific series, ``captured`` only if it made the
+        capture (status "teammate_capture" when another pursuer did). Itself for N = 1."""
+        n = self.n_pursuers
+        if n == 1:
+            return self
+        if not 0 <= i < n:
+            raise IndexError(f"pursuer {i}: this run has {n}")
+        x = self.extra
+        series = {one: np.asarray(x[team][:, i]) for team, one in TEAM_SERIES.items()}
+        own = f"pursuer{i + 1}_"
+        extra = {}
+        for k, v in x.items():
+            if k.startswith("team_"):
+                continue
+            if i > 0 and k.startswith(own):
+                extra["pursuer_" + k[len(own):]] = v
+            elif not (k.startswith("pursuer") and k[len("pursuer")].isdigit()) and not (
+                i > 0 and k.startswith("pursuer_")):
+                extra[k] = v
+        by = self.meta.get("captured_by")
+        mine = self.captured and by == i
+        status = self.status if (mine or not self.captured) else "teammate_capture"
+        if self.safety_violated and self.meta.get("breached_by") != i:
+            status = "teammate_breach"
+        meta = {k: v for k, v in self.meta.items() if k not in ("n_pursuers",)}
+        meta["pair"] = i
+        dense = None
+        if self.dense is not None:
+            team_dense = self.dense
+
+            def dense(times):
+                d = team_dense(times)
+                out = {k: v for k, v in d.items() if not k.startswith(("team_", "pursuer"))}
+                out.update({one: d[team][:, i] for team, one in TEAM_SERIES.items() if team in d})
+                for k, v in d.items():
+                    if k.startswith(own if i > 0 else "pursuer_"):
+                        out["pursuer_" + k[len(own if i > 0 else "pursuer_"):]] = v
+                return out
+
+        breached = self.safety_violated and self.meta.get("breached_by") == i
+        return dataclasses.replace(
+            self, **series, captured=mine, capture_time=self.capture_time if mine else None,
+            safety_violated=breached, breach_time=self.breach_time if breached else None,
+            status=status, extra=extra, meta=meta, dense=dense,
+        )  # fmt: skip
 
     @property
     def phi(self) -> np.ndarray:
