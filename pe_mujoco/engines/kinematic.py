@@ -24,11 +24,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from controllers.angles import wrap_to_pi
+from controllers.team import nearest_target, switch_margins, weighted_command
 from controllers.wheels import WheelGeometry, saturate_unicycle
 from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import OPPONENTS
 from pe_mujoco.spec.scenarios import Scenario, ScenarioError
-from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.spec.trajectory import Trajectory, pursuer_key
 
 RTOL = 1e-10
 ATOL = 1e-10
@@ -109,6 +110,16 @@ def _initial_state(pursuer_pose, evader_pose):
     return y0, off_d, off_g
 
 
+def _wheel_limit(scenario: Scenario):
+    """(geometry, wheel-speed limit rad/s, policy) of ``[kinematic] wheel_limit``, else None."""
+    if not scenario.kinematic.wheel_limit:
+        return None
+    mj = scenario.mujoco
+    rs = mj.robot_spec
+    return (WheelGeometry(rs.wheel_radius_m, rs.track_m), float(mj.wheel_speed_limit_rad_s),
+            mj.saturation_policy)  # fmt: skip
+
+
 class _ClosedLoop:
     """Right-hand side of the two-unicycle closed loop for one scenario.
 
@@ -121,12 +132,7 @@ class _ClosedLoop:
         self.opponent = scenario.make_opponent()
         self.off_d = off_d
         self.off_g = off_g
-        self.limit = None
-        if scenario.kinematic.wheel_limit:
-            mj = scenario.mujoco
-            rs = mj.robot_spec
-            self.limit = (WheelGeometry(rs.wheel_radius_m, rs.track_m),
-                          float(mj.wheel_speed_limit_rad_s), mj.saturation_policy)  # fmt: skip
+        self.limit = _wheel_limit(scenario)
 
     def executed(self, v, w):
         """(v, omega, saturated) the unicycle executes for the command (v m/s, omega rad/s):
@@ -172,36 +178,164 @@ class _ClosedLoop:
         return np.array([dxp, dyp, wp, dxe, dye, we, lam_dot])
 
 
+class _TeamLoop:
+    """Right-hand side of N pursuers and one evader (issue 21), N >= 2.
+
+    State y: pursuer 1's pose, the evader's pose and the LOS angle lambda_1 (as the
+    one-on-one state), then per further pursuer i its pose and lambda_i: 7 + 4 (N - 1) values.
+    Each pursuer's law (pursuit) or strategy (evasion) reacts to its own pair's errors; the
+    evader's strategy (pursuit) or law (evasion) to its target (rule ``nearest``: ``target``,
+    fixed between the switch events :meth:`switches`) or to every pair (``weighted``):
+    controllers.team."""
+
+    def __init__(self, scenario: Scenario, off_d, off_g):
+        self.role = scenario.role
+        self.n = scenario.n_pursuers
+        self.rule = scenario.team.evader_rule
+        self.h = scenario.team.hysteresis
+        pairs = scenario.pairs()
+        if self.role == "pursuit":
+            self.pursuers = [pr.make_agent() for pr in pairs]
+            self.evader = scenario.make_opponent()
+        else:
+            self.pursuers = [pr.make_opponent() for pr in pairs]
+            self.evader = scenario.make_agent()
+        #: the laws whose reorientation error each pair reports (as one-on-one: the agent's)
+        self.agents = self.pursuers if self.role == "pursuit" else [self.evader] * self.n
+        self.off_d = np.asarray(off_d, float)
+        self.off_g = np.asarray(off_g, float)
+        self.pose = np.array([0] + [7 + 4 * (i - 1) for i in range(1, self.n)])
+        self.lam = np.array([6] + [10 + 4 * (i - 1) for i in range(1, self.n)])
+        self.target = 0
+        self.limit = _wheel_limit(scenario)
+
+    executed = _ClosedLoop.executed
+
+    def errors(self, y):
+        """(rho, delta, gamma), each (..., N), from state(s) y (..., 7 + 4 (N - 1))."""
+        px = y[..., self.pose]
+        py = y[..., self.pose + 1]
+        pth = y[..., self.pose + 2]
+        ex, ey, eth = y[..., 3:4], y[..., 4:5], y[..., 5:6]
+        rho = np.hypot(px - ex, py - ey)
+        lam = y[..., self.lam]
+        delta = lam + np.pi - eth + self.off_d
+        gamma = lam + np.pi - pth + self.off_g
+        return rho, delta, gamma
+
+    def commands(self, t, y, target=None):
+        """(v_p, w_p) each (..., N) and (v_e, w_e) (...,) at state(s) y; ``target``: the
+        evader's target (an index, or an index array over samples) under the nearest rule."""
+        rho, delta, gamma = self.errors(y)
+        vp, wp = [], []
+        for i, law in enumerate(self.pursuers):
+            v, w = law.command(t, rho[..., i], delta[..., i], gamma[..., i])
+            vp.append(np.broadcast_to(v, np.shape(rho[..., i])))
+            wp.append(np.broadcast_to(w, np.shape(rho[..., i])))
+        vp, wp = np.stack(vp, axis=-1), np.stack(wp, axis=-1)
+        if self.rule == "weighted":
+            ev, ew = [], []
+            for i in range(self.n):
+                v, w = self.evader.command(t, rho[..., i], delta[..., i], gamma[..., i])
+                ev.append(np.broadcast_to(v, np.shape(rho[..., i])))
+                ew.append(np.broadcast_to(w, np.shape(rho[..., i])))
+            ve, we = weighted_command(np.stack(ev, -1), np.stack(ew, -1), rho)
+        else:
+            j = self.target if target is None else target
+            if np.ndim(j) == 0:
+                ve, we = self.evader.command(t, rho[..., j], delta[..., j], gamma[..., j])
+            else:
+                ix = np.arange(len(j))
+                ve, we = self.evader.command(t, rho[ix, j], delta[ix, j], gamma[ix, j])
+        return (vp, wp), (ve, we)
+
+    def switches(self):
+        """Event functions of the nearest rule: pursuer j becomes the target when
+        rho_j < (1 - h) rho_target (controllers.team.switch_margins)."""
+        out = []
+        for j in range(self.n):
+
+            def ev(t, y, j=j):
+                rho = self.errors(y)[0]
+                return float(switch_margins(rho, self.target, self.h)[j])
+
+            ev.terminal = True
+            ev.direction = -1
+            out.append(ev)
+        return out
+
+    def __call__(self, t, y):
+        (vp, wp), (ve, we) = self.commands(t, y)
+        if self.limit is not None:
+            vp, wp, _ = self.executed(vp, wp)
+            ve, we, _ = self.executed(ve, we)
+        ce, se = math.cos(y[5]), math.sin(y[5])
+        dxe, dye = ve * ce, ve * se
+        out = np.empty_like(y)
+        out[3], out[4], out[5] = dxe, dye, we
+        th = y[self.pose + 2]
+        dxp, dyp = vp * np.cos(th), vp * np.sin(th)
+        dx, dy = y[self.pose] - y[3], y[self.pose + 1] - y[4]
+        out[self.pose], out[self.pose + 1], out[self.pose + 2] = dxp, dyp, wp
+        out[self.lam] = (dx * (dyp - dye) - dy * (dxp - dxe)) / (dx * dx + dy * dy)
+        return out
+
+
+def _team_initial_state(scenario: Scenario):
+    """(state, delta offsets, gamma offsets) of a team (the layout of :class:`_TeamLoop`)."""
+    e = scenario.evader.as_tuple()
+    parts, od, og = [], [], []
+    for i, p in enumerate(scenario.pursuer_poses()):
+        y0, d, g = _initial_state(p.as_tuple(), e)
+        parts.append(y0 if i == 0 else np.append(y0[0:3], y0[6]))
+        od.append(float(d))
+        og.append(float(g))
+    return np.concatenate(parts), np.array(od), np.array(og)
+
+
 def simulate(scenario: Scenario) -> Trajectory:
     """Integrate the ideal closed loop of ``scenario`` until capture, breach or t_final.
 
     Returns a Trajectory sampled every ``scenario.sample_dt`` s, plus the exact end point.
-    Raises :class:`IntegrationStalled` (a ScenarioError: one line) when the loop switches on
-    its own state and the integrator stops making progress (see ``STALL_EVALS_PER_S``).
+    A team (N > 1 pursuers, issue 21) integrates N + 1 unicycles (:class:`_TeamLoop`): capture
+    by any pursuer, in evasion a breach by any pursuer, and the evader's target switches of the
+    nearest rule are events located by the integrator; the Trajectory has the team series
+    (pe_mujoco.spec.trajectory). Raises :class:`IntegrationStalled` (a ScenarioError: one line)
+    when the loop switches on its own state and the integrator stops making progress (see
+    ``STALL_EVALS_PER_S``).
     """
-    y0, off_d, off_g = _initial_state(scenario.pursuer.as_tuple(), scenario.evader.as_tuple())
-    f = _ClosedLoop(scenario, float(off_d), float(off_g))
+    team = scenario.n_pursuers > 1
+    if team:
+        y0, off_d, off_g = _team_initial_state(scenario)
+        f = _TeamLoop(scenario, off_d, off_g)
+        f.target = nearest_target(f.errors(y0)[0], None, f.h)
+        events = _team_events(scenario, f)
+    else:
+        y0, off_d, off_g = _initial_state(scenario.pursuer.as_tuple(), scenario.evader.as_tuple())
+        f = _ClosedLoop(scenario, float(off_d), float(off_g))
 
-    def capture(t, y):
-        return math.hypot(y[0] - y[3], y[1] - y[4]) - scenario.capture_radius
+        def capture(t, y):
+            return math.hypot(y[0] - y[3], y[1] - y[4]) - scenario.capture_radius
 
-    capture.terminal = True
-    capture.direction = -1
-    events = [capture]
-    if scenario.role == "evasion":
+        capture.terminal = True
+        capture.direction = -1
+        events = [capture]
+        if scenario.role == "evasion":
 
-        def breach(t, y):
-            return math.hypot(y[0] - y[3], y[1] - y[4]) - scenario.rho_min
+            def breach(t, y):
+                return math.hypot(y[0] - y[3], y[1] - y[4]) - scenario.rho_min
 
-        breach.terminal = True
-        breach.direction = -1
-        events.append(breach)
+            breach.terminal = True
+            breach.direction = -1
+            events.append(breach)
+    n_end = scenario.n_pursuers * (2 if scenario.role == "evasion" else 1) if team else len(events)
 
     # Integrate piecewise between the strategy's switching times so no step straddles one.
     edges = [0.0, *scenario.breakpoints(), scenario.t_final]
     sols, y, status, t_end = [], y0, "time_limit", scenario.t_final
     method = integrator_for(scenario)
     guard = _ProgressGuard(scenario.name, law_gain(scenario) if method == "LSODA" else 0.0)
+    by, switched = None, []  # the pursuer that ended the run; the target switches (t, j)
 
     def rhs(t, y):
         guard(t)
@@ -209,19 +343,33 @@ def simulate(scenario: Scenario) -> Trajectory:
 
     for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
         guard.start(t0)
-        sol = solve_ivp(
-            rhs, (t0, t1), y, method=method, rtol=RTOL, atol=ATOL, dense_output=True,
-            events=events,
-        )  # fmt: skip
-        if sol.status == -1:
-            raise RuntimeError(
-                f"{scenario.name}: integration failed at t={sol.t[-1]:.6g}: {sol.message}"
-            )
-        sols.append(sol)
-        y = sol.y[:, -1]
-        if sol.status == 1:  # a terminal event
+        while True:
+            sol = solve_ivp(
+                rhs, (t0, t1), y, method=method, rtol=RTOL, atol=ATOL, dense_output=True,
+                events=events,
+            )  # fmt: skip
+            if sol.status == -1:
+                raise RuntimeError(
+                    f"{scenario.name}: integration failed at t={sol.t[-1]:.6g}: {sol.message}"
+                )
+            sols.append(sol)
+            y = sol.y[:, -1]
+            if sol.status != 1:
+                break
+            fired = min(range(len(events)), key=lambda k: (len(sol.t_events[k]) == 0, k))
+            if fired >= n_end:  # the evader's target switched (nearest rule): go on
+                f.target = fired - n_end
+                t0 = float(sol.t[-1])
+                switched.append((t0, f.target))
+                continue
             t_end = float(sol.t[-1])
-            status = "captured" if len(sol.t_events[0]) else "safety_breach"
+            if team:
+                status = "captured" if fired < scenario.n_pursuers else "safety_breach"
+                by = fired % scenario.n_pursuers
+            else:
+                status = "captured" if len(sol.t_events[0]) else "safety_breach"
+            break
+        if status != "time_limit":
             break
 
     n = int(math.floor(t_end / scenario.sample_dt + 1e-9))
@@ -230,34 +378,146 @@ def simulate(scenario: Scenario) -> Trajectory:
         t = np.append(t, t_end)
     else:
         t[-1] = t_end
-    Y = np.empty((t.size, 7))
+    width = y0.size
     starts = [s.t[0] for s in sols]
-    idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(sols) - 1)
-    for i, s in enumerate(sols):
-        m = idx == i
-        if m.any():
-            Y[m] = s.sol(np.clip(t[m], s.t[0], s.t[-1])).T
-    Y[-1] = y  # exact end state (event location)
-    traj = _to_trajectory(scenario, f, t, Y, status)
 
     def state(times):
         times = np.clip(np.asarray(times, dtype=float), 0.0, t_end)
         i = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(sols) - 1)
-        out = np.empty((times.size, 7))
+        out = np.empty((times.size, width))
         for j, s in enumerate(sols):
             m = i == j
             if m.any():
                 out[m] = s.sol(np.clip(times[m], s.t[0], s.t[-1])).T
         return times, out
 
-    def dense(times):
-        """The run's series (as in the Trajectory) at any ``times`` in [0, end] (s), from
-        the integrator's dense output (DOP853: its 7th-order interpolant)."""
-        tt, Yd = state(times)
-        return _series(scenario, f, tt, Yd)
+    Y = state(t)[1]
+    Y[-1] = y  # exact end state (event location)
+    if team:
+        initial = nearest_target(f.errors(y0)[0], None, f.h)
+        traj = _team_trajectory(scenario, f, t, Y, status, by, initial, switched)
+
+        def dense(times):
+            tt, Yd = state(times)
+            return _team_series(scenario, f, tt, Yd, initial, switched)
+    else:
+        traj = _to_trajectory(scenario, f, t, Y, status)
+
+        def dense(times):
+            """The run's series (as in the Trajectory) at any ``times`` in [0, end] (s), from
+            the integrator's dense output (DOP853: its 7th-order interpolant)."""
+            tt, Yd = state(times)
+            return _series(scenario, f, tt, Yd)
 
     traj.dense = dense
     return traj
+
+
+#: A team evasion run ends as a safety breach when a range falls to rho_min (1 + this): the
+#: evasion law's gain c / (rho - rho_min) diverges at the margin and, against several pursuers,
+#: nothing keeps rho away from it (a pincer drives two ranges to rho_min together, the turn rate
+#: to +-infinity), so no integrator reaches rho = rho_min itself; 1e-4 is 0.5 mm at 5 m.
+TEAM_BREACH_REL = 1e-4
+
+
+def breach_level(scenario: Scenario) -> float | None:
+    """The range (m) at which a run ends as a safety breach: rho_min, or for a team
+    rho_min (1 + :data:`TEAM_BREACH_REL`); None in pursuit."""
+    if scenario.role != "evasion":
+        return None
+    return scenario.rho_min * (1 + TEAM_BREACH_REL) if scenario.n_pursuers > 1 else scenario.rho_min
+
+
+def _team_events(scenario: Scenario, f: _TeamLoop) -> list:
+    """Capture by each pursuer, in evasion a breach by each (:func:`breach_level`), then
+    (nearest rule) the evader's target switches: the events of a team run, in that order."""
+    levels = [scenario.capture_radius]
+    if scenario.role == "evasion":
+        levels.append(breach_level(scenario))
+    events = []
+    for level in levels:
+        for i in range(f.n):
+
+            def ev(t, y, i=i, level=level):
+                return float(f.errors(y)[0][i]) - level
+
+            ev.terminal = True
+            ev.direction = -1
+            events.append(ev)
+    if f.rule == "nearest":
+        events += f.switches()
+    return events
+
+
+def _targets(t, initial: int, switched, rule: str) -> np.ndarray:
+    """The evader's target at each time (s): -1 under the weighted rule."""
+    if rule == "weighted":
+        return np.full(np.shape(t), -1, dtype=int)
+    out = np.full(np.shape(t), initial, dtype=int)
+    for ts, j in switched:
+        out[np.asarray(t) >= ts] = j
+    return out
+
+
+def _team_series(scenario, f: _TeamLoop, t, Y, initial, switched) -> dict[str, np.ndarray]:
+    """A team run's series at times t (s) from states Y: pursuer 1's one-on-one series, the
+    team's stacked ``team_*`` series and, with a wheel limit, each robot's executed command
+    (pe_mujoco.spec.trajectory)."""
+    rho, delta, gamma = f.errors(Y)
+    target = _targets(t, initial, switched, f.rule)
+    (vp, wp), (ve, we) = f.commands(t, Y, target=np.maximum(target, 0))
+    bc = np.broadcast_to
+    reo = np.stack([
+        np.asarray(bc(a.reorientation_error(rho[:, i], delta[:, i], gamma[:, i]), t.shape), float)
+        for i, a in enumerate(f.agents)
+    ], axis=1)  # fmt: skip
+    cmd_p = np.stack([vp, wp], axis=2).astype(float)
+    cmd_e = np.stack([bc(ve, t.shape), bc(we, t.shape)], axis=1).astype(float)
+    pose = np.stack([Y[:, i : i + 3] for i in f.pose], axis=1)
+    out = {"t": t, "rho": rho[:, 0], "delta": delta[:, 0], "gamma": gamma[:, 0],
+           "cmd_pursuer": cmd_p[:, 0], "cmd_evader": cmd_e,
+           "reorientation_error": reo[:, 0].copy(), "team_pursuer_pose": pose,
+           "team_rho": rho, "team_delta": delta, "team_gamma": gamma, "team_cmd_pursuer": cmd_p,
+           "team_reorientation_error": reo, "team_target": target}  # fmt: skip
+    if f.limit is not None:
+        cmds = [(pursuer_key("pursuer", i), cmd_p[:, i]) for i in range(f.n)]
+        for role, cmd in [*cmds, ("evader", cmd_e)]:
+            v, w, sat = f.executed(cmd[:, 0], cmd[:, 1])
+            out[f"{role}_forward_speed_m_s"] = np.asarray(v, float)
+            out[f"{role}_yaw_rate_rad_s"] = np.asarray(w, float)
+            out[f"{role}_saturated"] = np.asarray(sat, float)
+    return out
+
+
+def _team_trajectory(scenario, f: _TeamLoop, t, Y, status, by, initial, switched) -> Trajectory:
+    ser = _team_series(scenario, f, t, Y, initial, switched)
+    captured = status == "captured"
+    breached = status == "safety_breach"
+    breached_by = by if breached else None
+    if scenario.role == "evasion" and not breached:
+        below = np.any(ser["team_rho"] <= breach_level(scenario), axis=0)
+        if below.any():
+            breached, breached_by = True, int(np.argmax(below))
+    team = {k: v for k, v in ser.items() if k.startswith("team_")}
+    extra = {k: v for k, v in ser.items() if k.endswith(("_m_s", "_rad_s", "_saturated"))}
+    return Trajectory(
+        t=t, pursuer_pose=Y[:, 0:3].copy(), evader_pose=Y[:, 3:6].copy(), rho=ser["rho"],
+        delta=ser["delta"], gamma=ser["gamma"], cmd_pursuer=ser["cmd_pursuer"],
+        cmd_evader=ser["cmd_evader"], reorientation_error=ser["reorientation_error"],
+        role=scenario.role, captured=captured,
+        capture_time=float(t[-1]) if captured else None, safety_violated=breached,
+        breach_time=float(t[-1]) if status == "safety_breach" else None, status=status,
+        extra={**team, **extra},
+        meta={
+            "model": "kinematic", "scenario": scenario.name,
+            "integrator": integrator_for(scenario),
+            "wheel_limit": bool(scenario.kinematic.wheel_limit),
+            "n_pursuers": scenario.n_pursuers, "captured_by": by if captured else None,
+            "breached_by": breached_by, "evader_rule": f.rule,
+            "breach_level_m": breach_level(scenario),
+            "target_switches": [[float(ts), int(j)] for ts, j in switched],
+        },
+    )  # fmt: skip
 
 
 def _series(scenario: Scenario, f: _ClosedLoop, t, Y) -> dict[str, np.ndarray]:
