@@ -654,6 +654,11 @@ def simulate_batch(
     with different opponent inputs run together (the falsifier's populations); the
     scenario's breakpoints must cover its switching times.
     """
+    if scenario.n_pursuers > 1:
+        raise ScenarioError(
+            f"{scenario.name}: {scenario.n_pursuers} pursuers: the batched reference integrates "
+            "one pair (allowed team.n = 1); a team runs in simulate"
+        )
     if scenario.kinematic.wheel_limit:
         raise UserError(
             f"{scenario.name}: kinematic.wheel_limit=true: the batched kinematic kernel has no "

@@ -424,8 +424,7 @@ class Scenario:
         tm = self.team
         if self.teammates and tm.n != 1:
             raise ScenarioError(
-                f"team.n={tm.n!r} with a [[pursuers]] list: give one of them (the list "
-                "sets N)"
+                f"team.n={tm.n!r} with a [[pursuers]] list: give one of them (the list sets N)"
             )
         if not (isinstance(tm.n, int) and 1 <= tm.n <= MAX_PURSUERS):
             raise ScenarioError(f"team.n={tm.n!r} is out of range: allowed 1..{MAX_PURSUERS}")

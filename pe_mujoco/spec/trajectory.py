@@ -98,9 +98,10 @@ class Trajectory:
             if k.startswith("team_"):
                 continue
             if i > 0 and k.startswith(own):
-                extra["pursuer_" + k[len(own):]] = v
+                extra["pursuer_" + k[len(own) :]] = v
             elif not (k.startswith("pursuer") and k[len("pursuer")].isdigit()) and not (
-                i > 0 and k.startswith("pursuer_")):
+                i > 0 and k.startswith("pursuer_")
+            ):
                 extra[k] = v
         by = self.meta.get("captured_by")
         mine = self.captured and by == i
@@ -108,7 +109,7 @@ class Trajectory:
         if self.safety_violated and self.meta.get("breached_by") != i:
             status = "teammate_breach"
         meta = {k: v for k, v in self.meta.items() if k not in ("n_pursuers",)}
-        meta["pair"] = i
+        meta["pair"], meta["team_size"] = i, n
         dense = None
         if self.dense is not None:
             team_dense = self.dense
@@ -119,7 +120,7 @@ class Trajectory:
                 out.update({one: d[team][:, i] for team, one in TEAM_SERIES.items() if team in d})
                 for k, v in d.items():
                     if k.startswith(own if i > 0 else "pursuer_"):
-                        out["pursuer_" + k[len(own if i > 0 else "pursuer_"):]] = v
+                        out["pursuer_" + k[len(own if i > 0 else "pursuer_") :]] = v
                 return out
 
         breached = self.safety_violated and self.meta.get("breached_by") == i

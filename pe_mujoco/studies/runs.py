@@ -33,9 +33,13 @@ def _print_verdicts(model: str, summary: dict[str, Any]) -> None:
     """The run's guarantee verdicts: one line per broken guarantee (pe_mujoco.theory.guarantees)."""
     from pe_mujoco.spec.stl import stl_lines
     from pe_mujoco.theory.guarantees import verdict_lines
+    from pe_mujoco.theory.team import team_lines
 
     block = summary.get("guarantees") or {}
-    for line in verdict_lines(model, block) + stl_lines(model, block.get("stl") or []):
+    lines = verdict_lines(model, block) + stl_lines(model, block.get("stl") or [])
+    if summary.get("team"):  # a team: every pair's and the team's (pursuer 1's are in them)
+        lines = team_lines(model, summary["team"])
+    for line in lines:
         print(line)
 
 
@@ -74,6 +78,11 @@ def run_model(
         traj = simulate(scenario)
         return traj, summarize(scenario, traj, "kinematic")
     mujoco_sim = _mujoco_sim()
+    if scenario.n_pursuers > 1 and not getattr(mujoco_sim, "TEAMS", False):
+        raise UserError(
+            f"{scenario.name}: {scenario.n_pursuers} pursuers: the MuJoCo engine runs one "
+            "pursuer in this version (allowed team.n = 1); teams run in --model kinematic"
+        )
     scenario = effective_scenario(scenario)  # the same object when already in effect
     hooks = []
     if progress and sys.stderr.isatty():

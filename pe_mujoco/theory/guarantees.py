@@ -275,6 +275,14 @@ def theorem_applies(scenario: Scenario, traj: Trajectory) -> Applicability:
                 f"rho0 = {r0:.4g} m vs rho_min = {scenario.rho_min:g} m",
             )
         )
+    team = int(traj.meta.get("team_size", 1))
+    if scenario.role == "evasion" and team > 1:
+        rule = traj.meta.get("evader_rule", "nearest")
+        hyps.append(Hypothesis(
+            "one_pursuer", False, float(team), 1.0, 1.0 - team, "",
+            f"the evader's law reacts to {team} pursuers (rule {rule!r}, controllers.team): "
+            "Theorem 3 is stated for one pursuer, and no theorem covers several",
+        ))  # fmt: skip
     _, opp = _roles(scenario)
     oc = _cmd(traj, opp)
     n = _samples_until_end(traj)

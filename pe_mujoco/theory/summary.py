@@ -26,6 +26,7 @@ import numpy as np
 from pe_mujoco.spec.scenarios import Scenario
 from pe_mujoco.spec.trajectory import Trajectory
 from pe_mujoco.theory.guarantees import guarantees_block, theorem_bounds  # noqa: F401 - re-exported
+from pe_mujoco.theory.team import team_block
 
 
 def _f(x) -> float | None:
@@ -125,7 +126,11 @@ def summarize(scenario: Scenario, traj: Trajectory, model: str) -> dict[str, Any
         "min_safety_margin": min_margin,
         "seed": scenario.seed,
     }
-    out["guarantees"] = guarantees_block(scenario, traj, b)
+    # a team run (issue 21): these fields are pursuer 1's pair, status and capture the
+    # team's; the "team" block has every pair and the team (pe_mujoco.theory.team)
+    out["guarantees"] = guarantees_block(scenario, traj.pair(0), b)
+    if scenario.n_pursuers > 1:
+        out["team"] = team_block(scenario, traj)
     if scenario.stl:
         from pe_mujoco.spec.stl import evaluate
 

@@ -1,0 +1,225 @@
+"""Teams of pursuers (issue 21): the spec, the kinematic reference of N + 1 unicycles and the
+per-pair and team verdicts (pe_mujoco.theory.team)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.team import nearest_target, range_weights, switch_margins, weighted_command
+from pe_mujoco.engines.kinematic import simulate
+from pe_mujoco.spec.scenarios import ScenarioError, get_scenario, scenario_from_dict
+from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.theory.summary import summarize
+from pe_mujoco.theory.team import team_block
+
+#: Theorem 2 gains that hold for omega_M = 1 at v_e = 1 (k > c0 omega_M / eta = 6.46)
+GAINS = {"kind": "global", "epsilon": 0.5, "c0": 1.0, "c": 1.0, "k": 15.0}
+
+
+def _team(pursuers, evader=(0.0, 0.0, 0.0), opponent=None, role="pursuit", **top):
+    data = {
+        "name": "team-test", "role": role, "omega_max": 1.0, "t_final": 40.0,
+        "capture_radius": 0.1, "evader": dict(zip("x y theta".split(), evader, strict=True)),
+        "law": dict(GAINS), "opponent": opponent or {"kind": "constant", "speed": 1.0},
+        "pursuers": [dict(zip("x y theta".split(), p, strict=True)) for p in pursuers],
+        **top,
+    }  # fmt: skip
+    return scenario_from_dict(data)
+
+
+# --- tier 1: the threat rules ---------------------------------------------------------------
+def test_nearest_rule_switches_only_past_the_hysteresis():
+    assert nearest_target([3.0, 2.0, 4.0], None, 0.1) == 1
+    assert nearest_target([2.0, 2.0], None, 0.1) == 0  # a tie: the lowest index
+    assert nearest_target([2.0, 1.85], 0, 0.1) == 0  # 7.5 % nearer: not enough
+    assert nearest_target([2.0, 1.79], 0, 0.1) == 1
+    m = switch_margins(np.array([2.0, 1.79]), 0, 0.1)
+    assert m[0] > 0 and m[1] < 0
+
+
+def test_weighted_rule_is_the_inverse_square_range_mean():
+    w = range_weights([1.0, 2.0])
+    np.testing.assert_allclose(w, [0.8, 0.2])
+    v, om = weighted_command(np.array([1.0, 3.0]), np.array([-1.0, 1.0]), np.array([1.0, 2.0]))
+    assert v == pytest.approx(1.4) and om == pytest.approx(-0.6)
+
+
+# --- the spec -------------------------------------------------------------------------------
+def test_pursuers_list_of_one_is_the_one_on_one_scenario_bit_for_bit():
+    one = get_scenario("pursuit-case2")
+    d = one.to_dict()
+    d.pop("teammates", None)
+    d["pursuers"] = [d.pop("pursuer")]
+    listed = scenario_from_dict(d)
+    assert listed == one and listed.n_pursuers == 1
+    a, b = simulate(one), simulate(listed)
+    for k in ("t", "pursuer_pose", "evader_pose", "rho", "delta", "gamma", "cmd_pursuer"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert "team" not in summarize(listed, b, "kinematic")
+
+
+def test_team_placement_even_and_cluster():
+    sc = get_scenario("pursuit-case2", {"team.n": 4})
+    poses = sc.pursuer_poses()
+    e = sc.evader
+    r = [math.hypot(p.x - e.x, p.y - e.y) for p in poses]
+    np.testing.assert_allclose(r, r[0], rtol=1e-12)
+    bearings = np.unwrap([math.atan2(p.y - e.y, p.x - e.x) for p in poses])
+    np.testing.assert_allclose(np.diff(bearings), math.pi / 2, atol=1e-12)
+    # every pair starts with the same gamma0 (rotated copies of pursuer 1)
+    g0 = [pr.initial_errors[2] for pr in sc.pairs()]
+    np.testing.assert_allclose(g0, g0[0], atol=1e-12)
+    cl = get_scenario("pursuit-case2", {"team.n": 3, "team.placement": "cluster",
+                                        "team.spread": 0.5})  # fmt: skip
+    b = [math.atan2(p.y - e.y, p.x - e.x) for p in cl.pursuer_poses()]
+    np.testing.assert_allclose(np.diff(np.unwrap(b)), 0.25, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("over", "needle"),
+    [
+        ({"team.n": 9}, "team.n=9 is out of range: allowed 1..8"),
+        ({"team.n": 0}, "allowed 1..8"),
+        ({"team.placement": "ring"}, "team.placement='ring': allowed even, cluster"),
+        ({"team.evader_rule": "closest"}, "allowed nearest, weighted"),
+        ({"team.hysteresis": 1.0}, "team.hysteresis"),
+        ({"team.spread": -1}, "team.spread"),
+    ],
+)
+def test_bad_team_values_name_the_field_and_range(over, needle):
+    with pytest.raises(ScenarioError, match=None) as e:
+        get_scenario("pursuit-case2", over)
+    assert needle in str(e.value)
+
+
+def test_pursuers_list_errors():
+    with pytest.raises(ScenarioError, match="either as \\[pursuer\\] or as \\[\\[pursuers\\]\\]"):
+        scenario_from_dict({**_team([(5, 0, 0), (0, 5, 0)]).to_dict(), "pursuers": [{}]})
+    with pytest.raises(ScenarioError, match="pursuers\\[2\\].opponent: in role 'pursuit'"):
+        _team([(5, 0, 0), (0, 5, 0)]).to_dict()  # builds
+        d = _team([(5, 0, 0)]).to_dict()
+        d["teammates"] = [{"pose": {"x": 0, "y": 5}, "opponent": {"kind": "constant"}}]
+        scenario_from_dict(d)
+    with pytest.raises(ScenarioError, match="pursuer 2: .*k"):
+        d = _team([(5, 0, 0)]).to_dict()
+        d["teammates"] = [{"pose": {"x": 0, "y": 5}, "law": {**GAINS, "k": -1.0}}]
+        scenario_from_dict(d)
+    with pytest.raises(ScenarioError, match="initial range of pursuer 2"):
+        _team([(5, 0, 0), (0.05, 0, 0)])
+
+
+def test_each_pursuer_can_have_its_own_law():
+    d = _team([(5, 0, 0)]).to_dict()
+    d.pop("teammates", None)
+    d["pursuers"] = [{"x": 5, "y": 0, "theta": 0}, {"x": -4, "y": 3, "theta": 1, "law": {"k": 20}}]
+    d.pop("pursuer")
+    sc = scenario_from_dict(d)
+    assert [p.law.k for p in sc.pairs()] == [15.0, 20.0]
+    assert scenario_from_dict(sc.to_dict()) == sc  # the round trip of to_dict
+
+
+# --- tier 3: the team in the kinematic reference -----------------------------------------------
+def test_mirrored_pursuers_give_mirrored_paths():
+    """Two pursuers mirrored about the evader's straight path, under both threat rules (the
+    weighted rule's tanh-los evader then goes straight too: the mix of tanh(gamma_i) is 0)."""
+    for rule, opp in (("nearest", {"kind": "constant", "speed": 1.0}),
+                      ("weighted", {"kind": "tanh-los", "speed": 1.0, "gain": 1.0})):  # fmt: skip
+        sc = _team([(-3.0, 4.0, -0.7), (-3.0, -4.0, 0.7)], opponent=opp,
+                   team={"evader_rule": rule})  # fmt: skip
+        tr = simulate(sc)
+        P = tr.extra["team_pursuer_pose"]
+        np.testing.assert_allclose(P[:, 0, 0], P[:, 1, 0], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(P[:, 0, 1], -P[:, 1, 1], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(P[:, 0, 2], -P[:, 1, 2], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(tr.evader_pose[:, 1], 0.0, atol=1e-9)
+        assert tr.captured
+
+
+def test_team_captures_no_later_than_its_best_pursuer_alone():
+    sc = _team([(6.0, 0.0, 0.0), (-3.0, 2.0, 2.0), (0.0, -4.0, 1.0)],
+               opponent={"kind": "constant", "speed": 1.0, "omega0": 0.4})  # fmt: skip
+    tr = simulate(sc)
+    block = summarize(sc, tr, "kinematic")["team"]
+    assert block["n_pursuers"] == 3 and len(block["pairs"]) == 3
+    tg = block["team_guarantee"]
+    assert tg["applies_to"] == [1, 2, 3]
+    assert tg["verdict"]["holds"] is True and tg["verdict"]["outcome"] == "held"
+    assert tg["bound_s"] == min(p["T2_s"] for p in block["pairs"])
+    by = block["captured_by"]
+    assert by is not None and tr.pair(by - 1).captured
+    assert all(not tr.pair(i).captured for i in range(3) if i != by - 1)
+    assert tr.pair(by % 3).status == "teammate_capture"
+    alone = [simulate(pr).capture_time for pr in sc.pairs()]
+    assert tr.capture_time <= min(alone) + 1e-9  # here the evader ignores them all
+
+
+def test_trajectory_of_a_team_saves_and_loads(tmp_path):
+    sc = get_scenario("pursuit-case2", {"team.n": 2, "t_final": 5.0})
+    tr = simulate(sc)
+    back = Trajectory.load(tr.save(tmp_path / "t.npz"))
+    assert back.n_pursuers == 2
+    for i in range(2):
+        a, b = tr.pair(i), back.pair(i)
+        assert np.array_equal(a.rho, b.rho) and np.array_equal(a.pursuer_pose, b.pursuer_pose)
+    assert team_block(sc, back)["pairs"][1]["min_range_m"] == float(np.min(tr.pair(1).rho))
+
+
+def test_evasion_against_several_pursuers_is_no_theorem():
+    sc = get_scenario("evasion-case1", {"team.n": 3, "t_final": 10.0})
+    tr = simulate(sc)
+    s = summarize(sc, tr, "kinematic")
+    block = s["team"]
+    assert "team_guarantee" not in block and block["safety"]["theorem"] is None
+    for p in block["pairs"]:
+        g = p["guarantees"]
+        assert g["applies"] is False
+        assert g["hypotheses"]["one_pursuer"]["holds"] is False
+        assert not g["counterexamples"]
+    # evasion-case1 with three evenly placed pursuers: the evader is caught in a pincer
+    assert tr.status == "safety_breach" and block["safety"]["kept"] is False
+    assert block["breached_by"] is not None
+    assert all(0 <= j < 3 for _, j in tr.meta["target_switches"])
+
+
+@pytest.mark.slow
+def test_random_teams_keep_every_pair_and_the_team_guarantee():
+    """120 seeded random cases, N = 2..4, evaders within the theorem's assumptions (|omega_e|
+    <= omega_M at constant speed, reacting to the team or not): every pair's Theorem 2
+    verdicts and the team guarantee hold; nothing is a counterexample."""
+    rng = np.random.default_rng(2026)
+    kinds = ("constant", "sinusoids", "tanh-los", "random", "bang-bang")
+    n_cases = 0
+    for case in range(120):
+        n = 2 + case % 3
+        kind = kinds[case % len(kinds)]
+        opp = {"kind": kind, "speed": 1.0}
+        if kind == "constant":
+            opp["omega0"] = float(rng.uniform(-1, 1))
+        elif kind == "sinusoids":
+            opp["sin_terms"] = [[float(rng.uniform(0, 0.6)), float(rng.uniform(0.1, 2))]]
+            opp["cos_terms"] = [[float(rng.uniform(0, 0.4)), float(rng.uniform(0.1, 2))]]
+        elif kind == "tanh-los":
+            opp["gain"] = float(rng.uniform(0.1, 1.0))
+        elif kind == "bang-bang":
+            opp["amplitude"], opp["period"] = 1.0, float(rng.uniform(1, 6))
+        pursuers = []
+        for _ in range(n):
+            r, b = rng.uniform(1.0, 6.0), rng.uniform(-math.pi, math.pi)
+            th = float(rng.uniform(-math.pi, math.pi))
+            pursuers.append((r * math.cos(b), r * math.sin(b), th))
+        sc = _team(pursuers, evader=(0.0, 0.0, float(rng.uniform(-math.pi, math.pi))),
+                   opponent=opp, seed=case, t_final=60.0,
+                   team={"evader_rule": ("nearest", "weighted")[case % 2]})  # fmt: skip
+        tr = simulate(sc)
+        block = summarize(sc, tr, "kinematic")["team"]
+        for p in block["pairs"]:
+            g = p["guarantees"]
+            assert g["applies"] is True, (case, g["reasons"])
+            assert g["broken"] == [] and g["counterexamples"] == [], (case, p["pursuer"])
+        v = block["team_guarantee"]["verdict"]
+        assert tr.captured and v["holds"] is True and v["outcome"] == "held", (case, v)
+        n_cases += 1
+    assert n_cases == 120
