@@ -220,8 +220,13 @@ def run_to_dir(
         from pe_mujoco.outputs.plots import figure_bounds, plot_run
 
         verdicts = {m: results[m].get("guarantees") for m in trajs}
-        png = plot_run(trajs, figure_bounds(scenario, trajs), out / "figure.png",
-                       title=scenario.name, verdicts=verdicts)  # fmt: skip
+        if scenario.n_pursuers > 1:  # every robot's path and each pair's range and bounds
+            from pe_mujoco.outputs.team_plots import plot_team
+
+            png = plot_team(scenario, trajs, {m: results[m] for m in trajs}, out / "figure.png")
+        else:
+            png = plot_run(trajs, figure_bounds(scenario, trajs), out / "figure.png",
+                           title=scenario.name, verdicts=verdicts)  # fmt: skip
         if not quiet:
             print(f"figure -> {png}")
     if rrd is not None:
