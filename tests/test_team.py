@@ -223,3 +223,19 @@ def test_random_teams_keep_every_pair_and_the_team_guarantee():
         assert tr.captured and v["holds"] is True and v["outcome"] == "held", (case, v)
         n_cases += 1
     assert n_cases == 120
+
+
+# --- what a researcher sees ---------------------------------------------------------------------
+def test_team_run_writes_its_figure_and_a_recording_of_every_robot(tmp_path, capsys):
+    from pe_mujoco.outputs.recording import read_recording
+    from pe_mujoco.studies.runs import run_to_dir
+
+    sc = _team([(5.0, 0.0, 0.0), (-4.0, 3.0, 1.0), (0.0, -6.0, 2.0)])
+    run_to_dir(sc, "kinematic", tmp_path, plot=True, rrd=tmp_path / "run.rrd")
+    out = capsys.readouterr().out
+    assert "[kinematic] team: capture by min_i T2_i" in out
+    assert out.count("[kinematic] pursuer ") == 3
+    assert (tmp_path / "figure.png").stat().st_size > 10_000
+    rec = read_recording(tmp_path / "run.rrd")
+    for name in ("pursuer", "pursuer2", "pursuer3", "evader"):
+        assert f"/world/kinematic/{name}" in rec

@@ -69,7 +69,7 @@ from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import Engine
 from pe_mujoco.spec.robots import RobotSpec
 from pe_mujoco.spec.scenarios import Scenario
-from pe_mujoco.spec.trajectory import Trajectory
+from pe_mujoco.spec.trajectory import Trajectory, pursuer_key
 from pe_mujoco.theory.summary import bound_curves
 
 APP_ID = "pe_mujoco"
@@ -332,11 +332,11 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
     wireframe = key != Engine.MUJOCO
     hx, hy, hz = robot.chassis_half_extents_m
     t = traj.t
-    for role, pose in ((C.PURSUER, traj.pursuer_pose), (C.EVADER, traj.evader_pose)):
+    for name, pose, rgb in _robots(traj):
         pose = np.asarray(pose, dtype=float)
-        rgb = _shade(ROLE_RGB[role], shade)
-        base = f"world/{key}/{role}"
-        rp = traj.extra.get(f"{role}_roll_pitch_rad")
+        rgb = _shade(rgb, shade)
+        base = f"world/{key}/{name}"
+        rp = traj.extra.get(f"{name}_roll_pitch_rad")
         rp = np.asarray(rp, dtype=float) if rp is not None and np.shape(rp) == (len(t), 2) else None
         z = np.full(len(t), robot.settled_axle_height_m)
         translation = np.column_stack([pose[:, 0], pose[:, 1], z])
@@ -356,6 +356,8 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
                 half_sizes=[(hx, hy, hz), (r, 0.025, r), (r, 0.025, r)],
                 colors=_rgba([rgb, (30, 30, 30), (30, 30, 30)]),
                 fill_mode="majorwireframe" if wireframe else "solid",
+                # a team's robots are labelled (P1..PN, the evader); a pair's are not
+                labels=[_label(name), "", ""] if traj.n_pursuers > 1 else None,
             ),
         )
         w.static(
@@ -369,12 +371,12 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
         )
         trail = np.column_stack([pose[:, 0], pose[:, 1], np.full(len(pose), TRAIL_HEIGHT_M)])
         w.static(
-            f"world/{key}/{role}_trail",
+            f"world/{key}/{name}_trail",
             rr.Points3D.from_fields(colors=_rgba([rgb]), radii=TRAIL_RADIUS_M),
         )
-        w.columns(f"world/{key}/{role}_trail", t, rr.Points3D.columns(positions=trail))
+        w.columns(f"world/{key}/{name}_trail", t, rr.Points3D.columns(positions=trail))
         w.static(
-            f"world/{key}/{role}_trail",
+            f"world/{key}/{name}_trail",
             rr.LineStrips3D([trail], colors=_rgba([[*rgb, 70]]), radii=0.01),
         )
     # event marker and text
@@ -404,6 +406,30 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
         np.array([float(t[0]), t_ev]),
         rr.TextLog.columns(text=text, level=["INFO", "INFO"]),
     )
+
+
+#: A team's further pursuers (P2..P8, issue 21): the pursuer's colour turned towards these
+TEAM_TINTS = ((0, 114, 178), (0, 158, 115), (204, 121, 167), (230, 159, 0), (86, 180, 233),
+              (240, 228, 66), (153, 153, 153))  # fmt: skip
+
+
+def _robots(traj: Trajectory):
+    """(entity name, pose series, RGB) of every robot of a run: the pursuer and the
+    evader, then a team's further pursuers ``pursuer2``.. (pe_mujoco.spec.trajectory)."""
+    out = [(C.PURSUER, traj.pursuer_pose, ROLE_RGB[C.PURSUER]),
+           (C.EVADER, traj.evader_pose, ROLE_RGB[C.EVADER])]  # fmt: skip
+    team = traj.extra.get("team_pursuer_pose")
+    for i in range(1, traj.n_pursuers if team is not None else 1):
+        tint = TEAM_TINTS[(i - 1) % len(TEAM_TINTS)]
+        out.append((pursuer_key(C.PURSUER, i), team[:, i], tint))
+    return out
+
+
+def _label(name: str) -> str:
+    """P1..PN for a team's pursuers, "evader"."""
+    if name == C.EVADER:
+        return name
+    return "P" + (name[len(C.PURSUER) :] or "1")
 
 
 def _log_verdicts(w: _Batch, key: str, scenario: Scenario, traj: Trajectory) -> None:
@@ -468,6 +494,10 @@ def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Sce
         )
 
     add("range", traj.rho, "ρ", SERIES_RGB["rho"])
+    if traj.n_pursuers > 1:  # a team: every pair's range, in its pursuer's colour
+        for i in range(1, traj.n_pursuers):
+            add("range", traj.extra["team_rho"][:, i], f"ρ P{i + 1}",
+                TEAM_TINTS[(i - 1) % len(TEAM_TINTS)])  # fmt: skip
     add("angles", traj.delta, "δ", SERIES_RGB["delta"])
     add("angles", traj.gamma, "γ", SERIES_RGB["gamma"])
     reo = "γ̃" if traj.role == "pursuit" else "δ̃"
@@ -479,6 +509,8 @@ def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Sce
         add("speed", cmd[:, 0], f"v {role}", _role_rgb(role))
         add("turn_rate", cmd[:, 1], f"ω {role}", _role_rgb(role))
     for name, values in traj.extra.items():
+        if name.startswith("team_"):  # the team's stacked series: drawn per robot above
+            continue
         values = np.asarray(values)
         if values.ndim not in (1, 2) or values.shape[0] != n:
             continue

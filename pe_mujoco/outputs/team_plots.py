@@ -108,6 +108,6 @@ def _title(summaries: Mapping[str, dict]) -> str:
                 res = "broken, assumption failed"
             parts.append(f"{model}: team bound {res}, by P{block.get('captured_by')}")
         elif "safety" in block:
-            parts.append(f"{model}: rho > rho_min {'kept' if block['safety']['kept'] else 'NOT kept'}"
-                         " (no theorem)")  # fmt: skip
+            kept = "kept" if block["safety"]["kept"] else "NOT kept"
+            parts.append(f"{model}: rho > rho_min {kept} (no theorem)")
     return "; ".join(parts)
