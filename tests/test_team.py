@@ -239,3 +239,52 @@ def test_team_run_writes_its_figure_and_a_recording_of_every_robot(tmp_path, cap
     rec = read_recording(tmp_path / "run.rrd")
     for name in ("pursuer", "pursuer2", "pursuer3", "evader"):
         assert f"/world/kinematic/{name}" in rec
+
+
+def _poses(sc):
+    return (np.array([[p.x, p.y, p.theta] for p in sc.pursuer_poses()])[None],
+            np.array([sc.evader.as_tuple()]))  # fmt: skip
+
+
+def test_team_batch_agrees_with_the_exact_reference():
+    """simulate_team_batch against simulate on random teams: the capturing pursuer equal,
+    capture times within 1e-4 relative (evaders that do not react to the team) and 2 % (a
+    tanh-los evader under the nearest rule, whose switch the batch takes at step ends)."""
+    from pe_mujoco.engines.kinematic import simulate_team_batch
+
+    rng = np.random.default_rng(11)
+    for case in range(8):
+        kind = ("random", "constant", "tanh-los", "sinusoids")[case % 4]
+        opp = {"kind": kind, "speed": 1.0}
+        opp.update({"constant": {"omega0": 0.5}, "tanh-los": {"gain": 0.8},
+                    "sinusoids": {"sin_terms": [[0.5, 0.7]]}}.get(kind, {}))  # fmt: skip
+        n = 2 + case % 3
+        ps = []
+        for _ in range(n):
+            r, b = rng.uniform(3, 8), rng.uniform(-math.pi, math.pi)
+            ps.append((r * math.cos(b), r * math.sin(b), float(rng.uniform(-3, 3))))
+        sc = _team(ps, opponent=opp, team={"evader_rule": ("nearest", "weighted")[case % 2]})
+        tr = simulate(sc)
+        b = simulate_team_batch(sc, *_poses(sc))
+        assert b.captured[0] and tr.captured
+        assert int(b.captured_by[0]) == tr.meta["captured_by"], case
+        tol = 2e-2 if kind == "tanh-los" and case % 2 == 0 else 1e-4
+        assert b.capture_time[0] == pytest.approx(tr.capture_time, rel=tol), case
+        # extremes over the batch's step ends against the 0.01 s samples
+        np.testing.assert_allclose(
+            b.min_range[0], tr.extra["team_rho"].min(axis=0), rtol=5e-3, atol=3e-3
+        )
+
+
+def test_team_batch_of_one_pursuer_matches_the_one_pair_batch():
+    from pe_mujoco.engines.kinematic import simulate_batch, simulate_team_batch
+
+    sc = get_scenario("pursuit-case2")
+    rng = np.random.default_rng(3)
+    P = np.array(sc.pursuer.as_tuple()) + rng.normal(0, 2.0, (16, 3))
+    E = np.tile(sc.evader.as_tuple(), (16, 1))
+    a = simulate_batch(sc, P, E)
+    b = simulate_team_batch(sc, P[:, None, :], E)
+    np.testing.assert_array_equal(a.captured, b.captured)
+    np.testing.assert_allclose(b.capture_time, a.capture_time, rtol=1e-5)
+    np.testing.assert_allclose(b.max_range[:, 0], a.max_range, rtol=1e-6)

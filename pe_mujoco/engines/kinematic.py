@@ -948,3 +948,192 @@ def _hermite_root(r0, d0, r1, d1, h, level):
             return sn
         s = sn
     return s
+
+
+@dataclass
+class TeamBatchResult:
+    """Per-episode results of :func:`simulate_team_batch` (E episodes, N pursuers)."""
+
+    captured: np.ndarray  # (E,) bool
+    capture_time: np.ndarray  # (E,) s, NaN if not captured
+    captured_by: np.ndarray  # (E,) int, 0-based; -1 if not captured
+    breached: np.ndarray  # (E,) bool, some rho_i <= the breach level (evasion)
+    breached_by: np.ndarray  # (E,) int, 0-based; -1 if not breached
+    min_range: np.ndarray  # (E, N) m, each pair's
+    max_range: np.ndarray  # (E, N) m
+    end_time: np.ndarray  # (E,) s
+
+
+def simulate_team_batch(
+    scenario: Scenario,
+    pursuer_poses,
+    evader_poses,
+    *,
+    max_dt: float = 0.02,
+    rk_limit: float = 0.3,
+    min_dt: float = 1e-3,
+) -> TeamBatchResult:
+    """RK4 of a team's closed loop (N pursuers, one evader; :class:`_TeamLoop`) for E
+    starts at once: Monte Carlo over placements (experiments/studies/team_study.py).
+
+    ``pursuer_poses`` (E, N, 3) and ``evader_poses`` (E, 3) in m, m, rad; the scenario's
+    laws, strategies, threat rule and limits. Each episode carries its own time and step,
+    h = clip(rk_limit / lambda, min_dt, max_dt) with lambda the largest local stiffness of
+    the laws (|d omega / d angle| by a finite difference, plus (v_p + v_e)/(rho - r) per
+    pair, r = 0 in pursuit and rho_min in evasion), as :func:`simulate_batch` does for one
+    pair; steps end on the strategy's switching times. Capture by any pursuer (rho_i <=
+    capture_radius) and, in evasion, a breach (rho_i <= :func:`breach_level`) are located by
+    cubic Hermite interpolation of that pair's rho. The ``nearest`` rule's target switches at
+    step ends (a resolution of one step, <= ``max_dt``), not at located events as in
+    :func:`simulate`: capture times agree with it to about 1e-5 relative where
+    the evader's command does not depend on its target, and to about 1 % where a switch
+    changes what it does (a tanh-los evader; tests/test_team.py); ranges are the extremes
+    over step ends (within a few mm of the 0.01 s samples'). This is a second RK4 beside
+    :func:`simulate_batch`, which stays tuned for one pair (its row layout and its reuse of
+    evaluations do not carry over to N).
+    """
+    team = scenario.team
+    P0 = np.asarray(pursuer_poses, dtype=float)
+    E0 = np.asarray(evader_poses, dtype=float)
+    if P0.ndim != 3 or P0.shape[2] != 3 or E0.shape != (P0.shape[0], 3):
+        raise ValueError("pursuer_poses: (E, N, 3) and evader_poses: (E, 3) (m, m, rad)")
+    n_ep, n = P0.shape[0], P0.shape[1]
+    if n != scenario.n_pursuers:
+        raise ValueError(f"pursuer_poses has {n} pursuers, the scenario {scenario.n_pursuers}")
+    if scenario.kinematic.wheel_limit:
+        raise UserError(f"{scenario.name}: kinematic.wheel_limit=true: the batched kernels have "
+                        "no wheel limit (allowed: false)")  # fmt: skip
+    pairs = scenario.pairs()
+    pursuit = scenario.role == "pursuit"
+    laws = [pr.make_agent() if pursuit else pr.make_opponent() for pr in pairs]
+    evader = scenario.make_opponent() if pursuit else scenario.make_agent()
+    # one call for the whole team where every pursuer runs the same law
+    same = all(repr(laws[0]) == repr(a) for a in laws)
+    y0, od, og = _initial_state(P0, np.broadcast_to(E0[:, None, :], P0.shape))  # (E, N, 7)
+    X = np.concatenate([y0[:, :, 0], y0[:, :, 1], y0[:, :, 2], E0, y0[:, :, 6]], axis=1)
+    rc = scenario.capture_radius
+    level_b = breach_level(scenario)
+    r_off = 0.0 if pursuit else scenario.rho_min
+    breaks = np.array([*scenario.breakpoints(), scenario.t_final, np.inf])
+    fd = 1e-6
+
+    def split(Y):
+        return (Y[:, 0:n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n], Y[:, 3 * n + 1],
+                Y[:, 3 * n + 2], Y[:, 3 * n + 3 :])  # fmt: skip
+
+    def errors(Y, OD, OG):
+        px, py, pth, ex, ey, eth, lam = split(Y)
+        dx, dy = px - ex[:, None], py - ey[:, None]
+        rho = np.hypot(dx, dy)
+        return dx, dy, rho, lam + np.pi - eth[:, None] + OD, lam + np.pi - pth + OG
+
+    def pursuer_cmds(t, rho, delta, gamma, bump=0.0):
+        """(v, omega) (E, N) of the pursuers; ``bump`` added to the angle their law steers
+        on (gamma for a pursuit law; a strategy ignores it)."""
+        tt = t[:, None]
+        if same:
+            v, w = laws[0].command(tt, rho, delta, gamma + bump)
+            return np.broadcast_to(v, rho.shape), np.broadcast_to(w, rho.shape)
+        v, w = np.empty_like(rho), np.empty_like(rho)
+        for i, a in enumerate(laws):
+            v[:, i], w[:, i] = a.command(t, rho[:, i], delta[:, i], gamma[:, i] + bump)
+        return v, w
+
+    def evader_cmd(t, rho, delta, gamma, target, bump=0.0):
+        """(v, omega) (E,) of the evader; ``bump`` added to delta (an evasion law's angle)."""
+        if team.evader_rule == "weighted":
+            v, w = evader.command(t[:, None], rho, delta + bump, gamma)
+            v, w = np.broadcast_to(v, rho.shape), np.broadcast_to(w, rho.shape)
+            return weighted_command(v, w, rho)
+        ix = np.arange(rho.shape[0])
+        return evader.command(t, rho[ix, target], delta[ix, target] + bump, gamma[ix, target])
+
+    def deriv(t, Y, OD, OG, target, with_lam=False):
+        px, py, pth, ex, ey, eth, lam = split(Y)
+        dx, dy, rho, delta, gamma = errors(Y, OD, OG)
+        vp, wp = pursuer_cmds(t, rho, delta, gamma)
+        ve, we = evader_cmd(t, rho, delta, gamma, target)
+        ve, we = np.broadcast_to(ve, t.shape), np.broadcast_to(we, t.shape)
+        out = np.empty_like(Y)
+        dxp, dyp = vp * np.cos(pth), vp * np.sin(pth)
+        dxe, dye = ve * np.cos(eth), ve * np.sin(eth)
+        out[:, 0:n], out[:, n : 2 * n], out[:, 2 * n : 3 * n] = dxp, dyp, wp
+        out[:, 3 * n], out[:, 3 * n + 1], out[:, 3 * n + 2] = dxe, dye, we
+        rvx, rvy = dxp - dxe[:, None], dyp - dye[:, None]
+        out[:, 3 * n + 3 :] = (dx * rvy - dy * rvx) / (rho * rho)
+        if not with_lam:
+            return out
+        rdot = (dx * rvx + dy * rvy) / rho
+        stiff = (np.abs(vp) + np.abs(ve)[:, None]) / np.maximum(rho - r_off, 1e-12)
+        if pursuit:
+            lam_law = np.abs(pursuer_cmds(t, rho, delta, gamma, fd)[1] - wp) / fd
+            lam_e = np.zeros(t.shape)
+        else:
+            lam_law = np.zeros_like(rho)
+            lam_e = np.abs(np.broadcast_to(evader_cmd(t, rho, delta, gamma, target, fd)[1],
+                                           t.shape) - we) / fd  # fmt: skip
+        lam_all = np.maximum(np.max(stiff + lam_law, axis=1), lam_e)
+        return out, rho, rdot, lam_all
+
+    # the running episodes (compacted), their index in the caller's order
+    idx = np.arange(n_ep)
+    Y, OD, OG = X.copy(), od.copy(), og.copy()
+    t = np.zeros(n_ep)
+    rho0 = errors(Y, OD, OG)[2]
+    target = np.argmin(rho0, axis=1)
+    k1, rho, rdot, lam = deriv(t, Y, OD, OG, target, True)
+    res = TeamBatchResult(
+        np.zeros(n_ep, bool), np.full(n_ep, np.nan), np.full(n_ep, -1, int),
+        np.zeros(n_ep, bool), np.full(n_ep, -1, int), rho.copy(), rho.copy(),
+        np.zeros(n_ep),
+    )  # fmt: skip
+    nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
+    while idx.size:
+        h = np.minimum(np.maximum(rk_limit / lam, min_dt), max_dt)
+        h = np.minimum(h, _RK4_STABLE / lam)
+        on_break = t + h >= nb - 1e-9
+        h = np.maximum(np.where(on_break, nb - t, h), 1e-12)
+        tn = np.where(on_break, nb, t + h)
+        hc = h[:, None]
+        k2 = deriv(t + 0.5 * h, Y + 0.5 * hc * k1, OD, OG, target)
+        k3 = deriv(t + 0.5 * h, Y + 0.5 * hc * k2, OD, OG, target)
+        k4 = deriv(np.where(on_break, nb - 1e-9, tn), Y + hc * k3, OD, OG, target)
+        Yn = Y + hc / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        tk = np.where(on_break, nb + 1e-9, tn)
+        if team.evader_rule == "nearest":  # the target switches at the step's end
+            r_end = errors(Yn, OD, OG)[2]
+            best = np.argmin(r_end, axis=1)
+            ix = np.arange(r_end.shape[0])
+            target = np.where(r_end[ix, best] < (1.0 - team.hysteresis) * r_end[ix, target],
+                              best, target)  # fmt: skip
+        k1n, r1, rd1, lam = deriv(tk, Yn, OD, OG, target, True)
+        nb = np.where(on_break, breaks[np.searchsorted(breaks, tn + 1e-12, side="right")], nb)
+        gi = idx
+        res.min_range[gi] = np.minimum(res.min_range[gi], r1)
+        res.max_range[gi] = np.maximum(res.max_range[gi], r1)
+        hit = r1 <= rc
+        brk = (r1 <= level_b) & ~hit if level_b is not None else np.zeros_like(hit)
+        ev = hit | brk
+        bad = ~np.isfinite(r1).all(axis=1)
+        done = ev.any(axis=1) | bad | (tn >= scenario.t_final - 1e-12)
+        for e in np.flatnonzero(ev.any(axis=1) & ~bad):
+            lv = np.where(hit[e], rc, level_b if level_b is not None else rc)
+            js = np.flatnonzero(ev[e])
+            s = _hermite_roots(rho[e, js], rdot[e, js], r1[e, js], rd1[e, js],
+                               np.full(js.size, h[e]), lv[js])  # fmt: skip
+            j = int(js[np.argmin(s)])
+            te = t[e] + h[e] * float(np.min(s))
+            g = gi[e]
+            res.end_time[g] = te
+            if hit[e, j]:
+                res.captured[g], res.capture_time[g], res.captured_by[g] = True, te, j
+                res.min_range[g, j] = rc
+            else:
+                res.breached[g], res.breached_by[g] = True, j
+        for e in np.flatnonzero(done & ~ev.any(axis=1)):
+            res.end_time[gi[e]] = t[e] if bad[e] else tn[e]
+        keep = np.flatnonzero(~done)
+        idx, Y, k1, t = idx[keep], Yn[keep], k1n[keep], tn[keep]
+        rho, rdot, lam, nb = r1[keep], rd1[keep], lam[keep], nb[keep]
+        OD, OG, target = OD[keep], OG[keep], target[keep]
+    return res
