@@ -1010,83 +1010,85 @@ def simulate_team_batch(
     # one call for the whole team where every pursuer runs the same law
     same = all(repr(laws[0]) == repr(a) for a in laws)
     y0, od, og = _initial_state(P0, np.broadcast_to(E0[:, None, :], P0.shape))  # (E, N, 7)
-    X = np.concatenate([y0[:, :, 0], y0[:, :, 1], y0[:, :, 2], E0, y0[:, :, 6]], axis=1)
+    # State rows (contiguous per quantity, episodes along axis 1): x_p (N rows), y_p (N),
+    # theta_p (N), x_e, y_e, theta_e, lambda (N); offsets (N, E)
+    X = np.concatenate([y0[:, :, 0].T, y0[:, :, 1].T, y0[:, :, 2].T, E0.T, y0[:, :, 6].T])
+    X = np.ascontiguousarray(X)
+    od, og = np.ascontiguousarray(od.T), np.ascontiguousarray(og.T)
     rc = scenario.capture_radius
     level_b = breach_level(scenario)
     r_off = 0.0 if pursuit else scenario.rho_min
     breaks = np.array([*scenario.breakpoints(), scenario.t_final, np.inf])
     fd = 1e-6
-
-    def split(Y):
-        return (Y[:, 0:n], Y[:, n : 2 * n], Y[:, 2 * n : 3 * n], Y[:, 3 * n], Y[:, 3 * n + 1],
-                Y[:, 3 * n + 2], Y[:, 3 * n + 3 :])  # fmt: skip
+    n3 = 3 * n
 
     def errors(Y, OD, OG):
-        px, py, pth, ex, ey, eth, lam = split(Y)
-        dx, dy = px - ex[:, None], py - ey[:, None]
-        rho = np.hypot(dx, dy)
-        return dx, dy, rho, lam + np.pi - eth[:, None] + OD, lam + np.pi - pth + OG
+        """(dx, dy, rho) (N, E) m and (delta, gamma) (N, E) rad."""
+        dx, dy = Y[0:n] - Y[n3], Y[n : 2 * n] - Y[n3 + 1]
+        rho = np.sqrt(dx * dx + dy * dy)
+        lam = Y[n3 + 3 :] + np.pi
+        return dx, dy, rho, lam - Y[n3 + 2] + OD, lam - Y[2 * n : n3] + OG
 
     def pursuer_cmds(t, rho, delta, gamma, bump=0.0):
-        """(v, omega) (E, N) of the pursuers; ``bump`` added to the angle their law steers
+        """(v, omega) (N, E) of the pursuers; ``bump`` added to the angle their law steers
         on (gamma for a pursuit law; a strategy ignores it)."""
-        tt = t[:, None]
         if same:
-            v, w = laws[0].command(tt, rho, delta, gamma + bump)
+            v, w = laws[0].command(t, rho, delta, gamma + bump)
             return np.broadcast_to(v, rho.shape), np.broadcast_to(w, rho.shape)
         v, w = np.empty_like(rho), np.empty_like(rho)
         for i, a in enumerate(laws):
-            v[:, i], w[:, i] = a.command(t, rho[:, i], delta[:, i], gamma[:, i] + bump)
+            v[i], w[i] = a.command(t, rho[i], delta[i], gamma[i] + bump)
         return v, w
 
     def evader_cmd(t, rho, delta, gamma, target, bump=0.0):
         """(v, omega) (E,) of the evader; ``bump`` added to delta (an evasion law's angle)."""
         if team.evader_rule == "weighted":
-            v, w = evader.command(t[:, None], rho, delta + bump, gamma)
+            v, w = evader.command(t, rho, delta + bump, gamma)
             v, w = np.broadcast_to(v, rho.shape), np.broadcast_to(w, rho.shape)
-            return weighted_command(v, w, rho)
-        ix = np.arange(rho.shape[0])
-        return evader.command(t, rho[ix, target], delta[ix, target] + bump, gamma[ix, target])
+            return weighted_command(v.T, w.T, rho.T)
+        ix = np.arange(rho.shape[1])
+        return evader.command(t, rho[target, ix], delta[target, ix] + bump, gamma[target, ix])
 
     def deriv(t, Y, OD, OG, target, with_lam=False):
-        px, py, pth, ex, ey, eth, lam = split(Y)
         dx, dy, rho, delta, gamma = errors(Y, OD, OG)
         vp, wp = pursuer_cmds(t, rho, delta, gamma)
         ve, we = evader_cmd(t, rho, delta, gamma, target)
         ve, we = np.broadcast_to(ve, t.shape), np.broadcast_to(we, t.shape)
         out = np.empty_like(Y)
-        dxp, dyp = vp * np.cos(pth), vp * np.sin(pth)
-        dxe, dye = ve * np.cos(eth), ve * np.sin(eth)
-        out[:, 0:n], out[:, n : 2 * n], out[:, 2 * n : 3 * n] = dxp, dyp, wp
-        out[:, 3 * n], out[:, 3 * n + 1], out[:, 3 * n + 2] = dxe, dye, we
-        rvx, rvy = dxp - dxe[:, None], dyp - dye[:, None]
-        out[:, 3 * n + 3 :] = (dx * rvy - dy * rvx) / (rho * rho)
+        cp, sp = _cos_sin(Y[2 * n : n3])
+        ce, se = _cos_sin(Y[n3 + 2])
+        dxp, dyp = vp * cp, vp * sp
+        dxe, dye = ve * ce, ve * se
+        out[0:n], out[n : 2 * n], out[2 * n : n3] = dxp, dyp, wp
+        out[n3], out[n3 + 1], out[n3 + 2] = dxe, dye, we
+        rvx, rvy = dxp - dxe, dyp - dye
+        r2 = rho * rho
+        out[n3 + 3 :] = (dx * rvy - dy * rvx) / r2
         if not with_lam:
             return out
         rdot = (dx * rvx + dy * rvy) / rho
-        stiff = (np.abs(vp) + np.abs(ve)[:, None]) / np.maximum(rho - r_off, 1e-12)
+        stiff = (np.abs(vp) + np.abs(ve)) / np.maximum(rho - r_off, 1e-12)
         if pursuit:
             lam_law = np.abs(pursuer_cmds(t, rho, delta, gamma, fd)[1] - wp) / fd
-            lam_e = np.zeros(t.shape)
+            lam_all = np.max(stiff + lam_law, axis=0)
         else:
-            lam_law = np.zeros_like(rho)
             lam_e = np.abs(np.broadcast_to(evader_cmd(t, rho, delta, gamma, target, fd)[1],
                                            t.shape) - we) / fd  # fmt: skip
-        lam_all = np.maximum(np.max(stiff + lam_law, axis=1), lam_e)
+            lam_all = np.maximum(np.max(stiff, axis=0), lam_e)
         return out, rho, rdot, lam_all
 
-    # the running episodes (compacted), their index in the caller's order
+    # the running episodes (compacted, along axis 1), their index in the caller's order
     idx = np.arange(n_ep)
-    Y, OD, OG = X.copy(), od.copy(), og.copy()
+    Y, OD, OG = X, od, og
     t = np.zeros(n_ep)
-    rho0 = errors(Y, OD, OG)[2]
-    target = np.argmin(rho0, axis=1)
+    target = np.argmin(errors(Y, OD, OG)[2], axis=0)
     k1, rho, rdot, lam = deriv(t, Y, OD, OG, target, True)
     res = TeamBatchResult(
         np.zeros(n_ep, bool), np.full(n_ep, np.nan), np.full(n_ep, -1, int),
-        np.zeros(n_ep, bool), np.full(n_ep, -1, int), rho.copy(), rho.copy(),
+        np.zeros(n_ep, bool), np.full(n_ep, -1, int), rho.T.copy(), rho.T.copy(),
         np.zeros(n_ep),
     )  # fmt: skip
+    rmin_run, rmax_run = rho.copy(), rho.copy()
     nb = breaks[np.searchsorted(breaks, t + 1e-12, side="right")]
     while idx.size:
         h = np.minimum(np.maximum(rk_limit / lam, min_dt), max_dt)
@@ -1094,46 +1096,59 @@ def simulate_team_batch(
         on_break = t + h >= nb - 1e-9
         h = np.maximum(np.where(on_break, nb - t, h), 1e-12)
         tn = np.where(on_break, nb, t + h)
-        hc = h[:, None]
-        k2 = deriv(t + 0.5 * h, Y + 0.5 * hc * k1, OD, OG, target)
-        k3 = deriv(t + 0.5 * h, Y + 0.5 * hc * k2, OD, OG, target)
-        k4 = deriv(np.where(on_break, nb - 1e-9, tn), Y + hc * k3, OD, OG, target)
-        Yn = Y + hc / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        h2 = 0.5 * h
+        tm = t + h2
+        k2 = deriv(tm, k1 * h2 + Y, OD, OG, target)
+        k3 = deriv(tm, k2 * h2 + Y, OD, OG, target)
+        k4 = deriv(np.where(on_break, nb - 1e-9, tn), k3 * h + Y, OD, OG, target)
+        k2 *= 2.0
+        k3 *= 2.0
+        Yn = k1 + k2
+        Yn += k3
+        Yn += k4
+        Yn *= h / 6.0
+        Yn += Y
         tk = np.where(on_break, nb + 1e-9, tn)
         if team.evader_rule == "nearest":  # the target switches at the step's end
             r_end = errors(Yn, OD, OG)[2]
-            best = np.argmin(r_end, axis=1)
-            ix = np.arange(r_end.shape[0])
-            target = np.where(r_end[ix, best] < (1.0 - team.hysteresis) * r_end[ix, target],
+            best = np.argmin(r_end, axis=0)
+            ix = np.arange(r_end.shape[1])
+            target = np.where(r_end[best, ix] < (1.0 - team.hysteresis) * r_end[target, ix],
                               best, target)  # fmt: skip
         k1n, r1, rd1, lam = deriv(tk, Yn, OD, OG, target, True)
         nb = np.where(on_break, breaks[np.searchsorted(breaks, tn + 1e-12, side="right")], nb)
-        gi = idx
-        res.min_range[gi] = np.minimum(res.min_range[gi], r1)
-        res.max_range[gi] = np.maximum(res.max_range[gi], r1)
+        np.minimum(rmin_run, r1, out=rmin_run)
+        np.maximum(rmax_run, r1, out=rmax_run)
         hit = r1 <= rc
         brk = (r1 <= level_b) & ~hit if level_b is not None else np.zeros_like(hit)
-        ev = hit | brk
-        bad = ~np.isfinite(r1).all(axis=1)
-        done = ev.any(axis=1) | bad | (tn >= scenario.t_final - 1e-12)
-        for e in np.flatnonzero(ev.any(axis=1) & ~bad):
-            lv = np.where(hit[e], rc, level_b if level_b is not None else rc)
-            js = np.flatnonzero(ev[e])
-            s = _hermite_roots(rho[e, js], rdot[e, js], r1[e, js], rd1[e, js],
-                               np.full(js.size, h[e]), lv[js])  # fmt: skip
-            j = int(js[np.argmin(s)])
-            te = t[e] + h[e] * float(np.min(s))
-            g = gi[e]
-            res.end_time[g] = te
-            if hit[e, j]:
-                res.captured[g], res.capture_time[g], res.captured_by[g] = True, te, j
-                res.min_range[g, j] = rc
-            else:
-                res.breached[g], res.breached_by[g] = True, j
-        for e in np.flatnonzero(done & ~ev.any(axis=1)):
-            res.end_time[gi[e]] = t[e] if bad[e] else tn[e]
-        keep = np.flatnonzero(~done)
-        idx, Y, k1, t = idx[keep], Yn[keep], k1n[keep], tn[keep]
-        rho, rdot, lam, nb = r1[keep], rd1[keep], lam[keep], nb[keep]
-        OD, OG, target = OD[keep], OG[keep], target[keep]
+        ev = (hit | brk).any(axis=0)
+        bad = ~np.isfinite(r1).all(axis=0)
+        done = ev | bad | (tn >= scenario.t_final - 1e-12)
+        if done.any():
+            for e in np.flatnonzero(ev & ~bad):
+                js = np.flatnonzero(hit[:, e] | brk[:, e])
+                lv = np.where(hit[js, e], rc, level_b if level_b is not None else rc)
+                s = _hermite_roots(rho[js, e], rdot[js, e], r1[js, e], rd1[js, e],
+                                   np.full(js.size, h[e]), lv)  # fmt: skip
+                j = int(js[np.argmin(s)])
+                te = t[e] + h[e] * float(np.min(s))
+                g = idx[e]
+                res.end_time[g] = te
+                if hit[j, e]:
+                    res.captured[g], res.capture_time[g], res.captured_by[g] = True, te, j
+                    rmin_run[j, e] = rc
+                else:
+                    res.breached[g], res.breached_by[g] = True, j
+            for e in np.flatnonzero(done & ~ev):
+                res.end_time[idx[e]] = t[e] if bad[e] else tn[e]
+            o = np.flatnonzero(done)
+            res.min_range[idx[o]] = rmin_run[:, o].T
+            res.max_range[idx[o]] = rmax_run[:, o].T
+            keep = np.flatnonzero(~done)
+            idx, Y, k1, t = idx[keep], Yn.take(keep, axis=1), k1n.take(keep, axis=1), tn[keep]
+            rho, rdot, lam, nb = r1.take(keep, axis=1), rd1.take(keep, axis=1), lam[keep], nb[keep]
+            OD, OG, target = OD.take(keep, axis=1), OG.take(keep, axis=1), target[keep]
+            rmin_run, rmax_run = rmin_run.take(keep, axis=1), rmax_run.take(keep, axis=1)
+        else:
+            Y, k1, t, rho, rdot = Yn, k1n, tn, r1, rd1
     return res
