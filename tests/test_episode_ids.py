@@ -25,7 +25,9 @@ REPO = Path(__file__).resolve().parents[1]
 STUDIES = sorted(
     p for p in (REPO / "experiments" / "studies").glob("*.toml") if not p.stem.startswith("falsify")
 )
-EXAMPLES = sorted((REPO / "experiments" / "examples").glob("*.toml"))
+#: the one-on-one example files (a team's file is no sweep base: sweeps run one pair)
+EXAMPLES = sorted(p for p in (REPO / "experiments" / "examples").glob("*.toml")
+                  if get_scenario(p).n_pursuers == 1)  # fmt: skip
 CONFIGS = (Pose, LawConfig, OpponentConfig, MujocoConfig, FrictionPatch, Scenario)
 
 

@@ -28,8 +28,26 @@ def _blocks(lang: str) -> list[str]:
 
 
 def test_the_readme_has_the_blocks_this_test_reads():
-    assert len(_blocks("python")) >= 1 and len(_blocks("toml")) == 1
+    # the example scenario, then the team tables (section "Teams")
+    assert len(_blocks("python")) >= 1 and len(_blocks("toml")) == 2
     assert len(_blocks("text")) >= 1 and len(_blocks("bash")) >= 1
+
+
+def test_team_tables_of_the_readme_parse_into_the_example_scenario():
+    """The "Teams" block's two forms, each in the example scenario: [team] as written, and
+    the [[pursuers]] list in place of its [pursuer]."""
+    import tomllib
+
+    from pe_mujoco.spec.scenarios import scenario_from_dict
+
+    example, team = _blocks("toml")
+    generated, listed = team.split("# or, instead of [pursuer] and team.n:")
+    base = tomllib.loads(example)
+    a = scenario_from_dict({**base, **tomllib.loads(generated)})
+    assert a.n_pursuers == 3 and a.team.evader_rule == "nearest"
+    data = {k: v for k, v in base.items() if k != "pursuer"}
+    b = scenario_from_dict({**data, **tomllib.loads(listed)})
+    assert b.n_pursuers == 2 and [p.law.k for p in b.pairs()] == [base["law"]["k"], 20.0]
 
 
 @pytest.mark.parametrize("code", _blocks("python"), ids=lambda c: c.splitlines()[0][:40])
@@ -40,7 +58,7 @@ def test_python_examples_run(code, capsys):
 
 
 def test_example_scenario_runs_and_both_models_end_by_the_same_event(tmp_path, capsys):
-    (toml,) = _blocks("toml")
+    toml = _blocks("toml")[0]
     path = tmp_path / "mine.toml"
     path.write_text(toml)
     assert main(["show", str(path)]) == 0
