@@ -23,6 +23,41 @@ EVADER = "evader"
 ROLES = (PURSUER, EVADER)
 #: RGBA of each robot's body paint; blue and red of the paper's figures (myblue, myred).
 ROLE_RGBA = {PURSUER: (0.0, 0.32, 0.7, 1.0), EVADER: (0.7, 0.1, 0.16, 1.0)}
+#: RGBA of pursuers 1..8 of a team (issue 21): pursuer 1 the paper's blue, the others cool
+#: colours apart from it and from the evader's red (teal, violet, green, slate, cyan,
+#: indigo, olive).
+PURSUER_RGBA = (
+    ROLE_RGBA[PURSUER],
+    (0.0, 0.55, 0.55, 1.0),
+    (0.45, 0.2, 0.7, 1.0),
+    (0.1, 0.5, 0.15, 1.0),
+    (0.35, 0.4, 0.5, 1.0),
+    (0.0, 0.7, 0.9, 1.0),
+    (0.2, 0.1, 0.45, 1.0),
+    (0.45, 0.5, 0.1, 1.0),
+)
+
+
+def pursuer_name(i: int) -> str:
+    """Attachment name of pursuer i (0-based) of a team: ``"pursuer"`` for i = 0 (the
+    one-on-one scene's name), ``"pursuer2"`` ... ``"pursuer8"`` after it (the spelling of
+    pe_mujoco.spec.trajectory.pursuer_key)."""
+    return PURSUER if i == 0 else f"{PURSUER}{i + 1}"
+
+
+def scene_robots(n_pursuers: int = 1) -> tuple[str, ...]:
+    """Attachment names of a scene with ``n_pursuers`` pursuers, in attachment order (the
+    order of qpos, qvel, ctrl): pursuer, evader, then pursuer2 .. pursuerN, so a one-pursuer
+    scene is the one-on-one scene."""
+    return (PURSUER, EVADER, *(pursuer_name(i) for i in range(1, int(n_pursuers))))
+
+
+def robot_rgba(name: str) -> tuple[float, float, float, float]:
+    """Body paint of the robot attached as ``name`` (:func:`scene_robots`)."""
+    if name == EVADER:
+        return ROLE_RGBA[EVADER]
+    i = 0 if name == PURSUER else int(name[len(PURSUER) :]) - 1
+    return PURSUER_RGBA[i]
 
 # --- names inside every robot's models/NAME/robot.xml (unprefixed)
 CHASSIS_BODY = "chassis"

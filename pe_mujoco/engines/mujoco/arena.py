@@ -1,7 +1,9 @@
-"""The field: models/arena.xml with two robots attached and optional low-friction patches.
+"""The field: models/arena.xml with N + 1 robots attached and optional low-friction patches.
 
 :class:`PursuitEvasionArena` is a composer arena. :func:`build_scene` returns the arena with
-a pursuer and an evader attached as free bodies (one robot file, attached twice), the floor's
+a pursuer and an evader attached as free bodies (one robot file, attached twice; a team of
+N pursuers (issue 21) adds pursuer2 .. pursuerN after the evader, so a one-pursuer scene is
+the one-on-one scene byte for byte), the floor's
 friction set, low-friction patches added and, for pass-through runs, robot-robot contact
 switched off. Units: SI (m, rad); friction coefficients are dimensionless.
 
@@ -13,9 +15,9 @@ with patches collides with the floor through boxes that tile the plane around th
 A wheel crossing a patch edge touches both boxes, each with its share of the load, at the
 same height: no step, no jolt. Patches may not overlap.
 
-:func:`home_qpos` is the scene's ``home`` keyframe: both robots upright at their static
+:func:`home_qpos` is the scene's ``home`` keyframe: every robot upright at its static
 ride height (suspension at its preloaded equilibrium), pursuer at the origin, evader 1 m to
-its left, at rest.
+its left, pursuer i (i >= 2) (i - 1) m to its right, at rest.
 """
 
 from __future__ import annotations
@@ -33,8 +35,17 @@ from pe_mujoco.spec.robots import robot as robot_spec
 TILE_HALF_THICKNESS_M = 0.05
 #: Half extent (m) of the tiled floor (evasion runs end ~220 m apart; the plane is 300 m).
 TILE_EXTENT_M = 1000.0
-#: Home poses (x m, y m, yaw rad) of the scene's ``home`` keyframe.
+#: Home poses (x m, y m, yaw rad) of the scene's ``home`` keyframe (pursuers 2..N:
+#: :func:`home_pose`).
 HOME_POSES = {C.PURSUER: (0.0, 0.0, 0.0), C.EVADER: (0.0, 1.0, 0.0)}
+
+
+def home_pose(name: str) -> tuple[float, float, float]:
+    """Home pose (x m, y m, yaw rad) of the robot attached as ``name``: :data:`HOME_POSES`,
+    pursuer i (i >= 2) at (0, -(i - 1)) m, 1 m apart (more than a chassis diagonal)."""
+    if name in HOME_POSES:
+        return HOME_POSES[name]
+    return (0.0, -float(int(name[len(C.PURSUER) :]) - 1), 0.0)
 
 
 def floor_tiles(patches, extent: float = TILE_EXTENT_M) -> list[tuple[float, float, float, float]]:
@@ -138,10 +149,13 @@ def build_scene(
     wheel_speed_limit_rad_s: float | None = None,
     history_samples: int = 1,
     robot: str = DEFAULT_ROBOT,
+    n_pursuers: int = 1,
 ):
-    """Arena with both robots attached as free bodies; returns (arena, {role: robot}).
+    """Arena with the robots attached as free bodies; returns (arena, {name: robot}), names
+    in attachment order (pe_mujoco.spec.constants.scene_robots: pursuer, evader, then
+    pursuer2 .. pursuerN for ``n_pursuers`` > 1).
 
-    ``robot``: which robot both roles are (a folder of models/, pe_mujoco.spec.robots).
+    ``robot``: which robot every one is (a folder of models/, pe_mujoco.spec.robots).
 
     ``history_samples``: how many past physics steps the plausibility sensors keep in
     MuJoCo's sensor history (``nsample``); the episode loops set it to the physics steps per
@@ -151,16 +165,18 @@ def build_scene(
     ``pass_through`` removes chassis-chassis contact between the robots (they still touch
     the floor), so a law can be followed below the contact distance. ``motor_kv`` (N m s/rad),
     ``torque_limit_nm`` (N m) and ``wheel_speed_limit_rad_s`` (rad/s) override the actuator
-    gain, forcerange and ctrlrange of both robots (None keeps the robot's robot.xml's).
+    gain, forcerange and ctrlrange of every robot (None keeps the robot's robot.xml's).
+    Pass-through removes the teammates' chassis contacts too.
     """
     arena = PursuitEvasionArena(floor_friction=floor_friction, patches=tuple(patches))
     robots = {}
-    for role in C.ROLES:
-        entity = DiffDriveRobot(role=role, robot=robot)
+    for name in C.scene_robots(n_pursuers):
+        role = C.EVADER if name == C.EVADER else C.PURSUER
+        entity = DiffDriveRobot(role=role, robot=robot, name=name)
         if pass_through:
             entity.chassis_geom.conaffinity = C.CHASSIS_CONAFFINITY_PASS_THROUGH
-        for name in C.PLAUSIBILITY_SENSORS:
-            sensor = entity.mjcf_model.find("sensor", name)
+        for sensor_name in C.PLAUSIBILITY_SENSORS:
+            sensor = entity.mjcf_model.find("sensor", sensor_name)
             sensor.nsample = int(history_samples)
             sensor.interp = "zoh"
         for act in entity.actuators:
@@ -172,10 +188,11 @@ def build_scene(
                 w = float(wheel_speed_limit_rad_s)
                 act.ctrlrange = (-w, w)
         arena.add_free_entity(entity)
-        robots[role] = entity
+        robots[name] = entity
     add_wheel_ground_pairs(arena, robots)
     joints = len(robots[C.PURSUER].mjcf_model.find_all("joint"))  # besides the freejoint
-    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=home_qpos(robot, joints))
+    qpos = home_qpos(robot, joints, n_pursuers)
+    arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=qpos)
     return arena, robots
 
 
@@ -189,8 +206,8 @@ def add_wheel_ground_pairs(arena: PursuitEvasionArena, robots: dict) -> None:
     have their own time constant (``solreffriction``, models/arena.xml); its sliding
     friction (both tangent directions) is that of the floor geom it pairs with."""
     ground = (*arena.patches, *arena.floor_tiles) if arena.patches else (arena.floor,)
-    for role in C.ROLES:
-        for wheel in robots[role].wheel_geoms:
+    for entity in robots.values():  # attachment order
+        for wheel in entity.wheel_geoms:
             for g in ground:
                 mu = float(g.friction[0])
                 arena.mjcf_model.contact.add(
@@ -202,16 +219,17 @@ def add_wheel_ground_pairs(arena: PursuitEvasionArena, robots: dict) -> None:
                 )
 
 
-def home_qpos(robot: str, joints_per_robot: int) -> list[float]:
-    """qpos of the scene's ``home`` keyframe (attachment order: pursuer, then evader; per
-    robot the freejoint (x, y, z, qw, qx, qy, qz), then its other joints: suspension, wheels
-    and any caster mounts, one qpos each, all 0 at the static ride height), at the
-    ``robot``'s settled axle height; ``joints_per_robot``: joints besides the freejoint."""
+def home_qpos(robot: str, joints_per_robot: int, n_pursuers: int = 1) -> list[float]:
+    """qpos of the scene's ``home`` keyframe (attachment order: pursuer, evader, pursuer2 ..
+    pursuerN; per robot the freejoint (x, y, z, qw, qx, qy, qz), then its other joints:
+    suspension, wheels and any caster mounts, one qpos each, all 0 at the static ride
+    height), at the ``robot``'s settled axle height; ``joints_per_robot``: joints besides the
+    freejoint."""
     z = robot_spec(robot).settled_axle_height_m
     n = int(joints_per_robot)
     q = []
-    for role in C.ROLES:
-        x, y, yaw = HOME_POSES[role]
+    for name in C.scene_robots(n_pursuers):
+        x, y, yaw = home_pose(name)
         q += [x, y, z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         q += [0.0] * n
     return q

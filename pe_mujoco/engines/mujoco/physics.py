@@ -140,8 +140,21 @@ class _RobotIndex:
         assert self.actuators[1] == self.actuators[0] + 1
 
 
+def scene_robot_names(model: mujoco.MjModel) -> tuple[str, ...]:
+    """Attachment names of the robots of a compiled scene, in attachment order
+    (pe_mujoco.spec.constants.scene_robots): pursuer, evader, then pursuer2 .. pursuerN."""
+    n = 1
+    while n < 8 and mujoco.mj_name2id(
+        model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(C.pursuer_name(n), C.CHASSIS_BODY)
+    ) >= 0:
+        n += 1
+    return C.scene_robots(n)
+
+
 class ScenePhysics:
-    """MjModel/MjData of a scene with a pursuer and an evader, with cached accessors.
+    """MjModel/MjData of a scene with a pursuer (or a team of N) and an evader, with cached
+    accessors. ``robots`` maps every attachment name (:func:`scene_robot_names`) to its
+    cached addresses; ``pursuers`` lists the team's, pursuer 1 first.
 
     Args:
         model, data: the compiled scene (e.g. ``physics.model.ptr``, ``physics.data.ptr`` of
@@ -155,14 +168,17 @@ class ScenePhysics:
         self.data = data
         #: the scene's robot (both roles): its rolling radius, track and ride height
         self.robot_spec = robot or default_robot()
-        self.robots = {role: _RobotIndex(model, role) for role in C.ROLES}
+        names = scene_robot_names(model)
+        self.robots = {name: _RobotIndex(model, name) for name in names}
         self.pursuer = self.robots[C.PURSUER]
         self.evader = self.robots[C.EVADER]
+        #: the team's pursuers (pursuer 1 first); one for a one-on-one scene
+        self.pursuers = [self.robots[C.pursuer_name(i)] for i in range(len(names) - 1)]
+        self.n_pursuers = len(self.pursuers)
         self.timestep = float(model.opt.timestep)
         self._qpos = data.qpos
         self._qvel = data.qvel
         self._ctrl = data.ctrl
-        self._chassis_pair = {self.pursuer.chassis_geom, self.evader.chassis_geom}
 
     # --- time
     def time(self) -> float:
@@ -291,14 +307,15 @@ class ScenePhysics:
         self._ctrl[r.ctrl_slice] = (wl, wr)
 
     # --- contacts
-    def robots_in_contact(self) -> bool:
-        """True when the two chassis touch (only possible without pass-through)."""
+    def robots_in_contact(self, i: int = 0) -> bool:
+        """True when the chassis of pursuer i (0-based) touches the evader's (only possible
+        without pass-through)."""
         d = self.data
         if d.ncon == 0:
             return False
         g1 = d.contact.geom1[: d.ncon]
         g2 = d.contact.geom2[: d.ncon]
-        p, e = self.pursuer.chassis_geom, self.evader.chassis_geom
+        p, e = self.pursuers[i].chassis_geom, self.evader.chassis_geom
         return bool(np.any(((g1 == p) & (g2 == e)) | ((g1 == e) & (g2 == p))))
 
     def caster_contact(self, role: str) -> bool:

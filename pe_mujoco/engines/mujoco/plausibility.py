@@ -53,6 +53,7 @@ import mujoco
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.engines.mujoco.physics import scene_robot_names
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.robots import RobotSpec
 from pe_mujoco.spec.robots import robot as default_robot
@@ -77,17 +78,30 @@ FIGURES = (
 )
 #: Per control interval series of the serial loop (N, m/s): the smallest driven-wheel load,
 #: the largest caster load, the largest contact-point slip speed of a loaded wheel.
-SERIES = tuple(
-    f"{role}_{name}"
-    for role in C.ROLES
-    for name in ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
-)
-#: Keys of :meth:`PlausibilityMonitor.results`: the run's figures, per robot, the verdict.
-KEYS = (
-    FIGURES
-    + tuple(f"{role}_{f}" for role in C.ROLES for f in FIGURES)
-    + ("plausible", "implausible")
-)
+def series_names(robots=C.ROLES) -> tuple[str, ...]:
+    """The per-interval series of the robots named ``robots`` (attachment names)."""
+    return tuple(
+        f"{role}_{name}"
+        for role in robots
+        for name in ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
+    )
+
+
+def keys_of(robots=C.ROLES) -> tuple[str, ...]:
+    """Keys of :meth:`PlausibilityMonitor.results` of a scene with the robots ``robots``: the
+    run's figures (the worst robot's), per robot, the verdict."""
+    return (
+        FIGURES
+        + tuple(f"{role}_{f}" for role in robots for f in FIGURES)
+        + ("plausible", "implausible")
+    )
+
+
+#: The series of a one-on-one scene (a team's: :func:`series_names` of its robots).
+SERIES = series_names()
+#: Keys of :meth:`PlausibilityMonitor.results` of a one-on-one scene (a team adds each
+#: further pursuer's figures: :func:`keys_of`).
+KEYS = keys_of()
 
 
 @dataclass(frozen=True)
@@ -187,8 +201,9 @@ class PlausibilityHook(EpisodeHook):
         self.monitor = PlausibilityMonitor(sp.model, series=True, robot=sp.robot_spec)
         self._record = self.monitor.record
         self._history = sp.data.history
+        self.series = series_names(self.monitor.layout.names)
         if self.log is not None:
-            for name in SERIES:  # sample 0 holds no interval
+            for name in self.series:  # sample 0 holds no interval
                 self.log.append(name, np.full(1, np.nan))
             self.monitor.series_sink = self.log.append
 
@@ -198,7 +213,7 @@ class PlausibilityHook(EpisodeHook):
 
     def finish(self, n: int) -> dict:
         out: dict = {"plausibility": self.monitor.results()[0]}
-        for name in SERIES:
+        for name in self.series:
             if self.log is not None:
                 out[name] = self.log.series(name, n, fill=np.nan)
                 continue
@@ -314,6 +329,8 @@ class _Layout:
                 raise KeyError(f"no sensor {C.scoped(role, name)!r} (the robot's robot.xml)")
             return i
 
+        #: the robots' attachment names (scene order)
+        self.names = scene_robot_names(model)
         first = sensor(C.PURSUER, C.WHEEL_LOAD_SENSORS[0])
         self.n = int(model.sensor_history[first, 0])
         if self.n < 1:
@@ -336,7 +353,7 @@ class _Layout:
         wheel_load, caster_load, linvel, angvel = {}, {}, {}, {}
         self.static_load, self.weight, self.caster_static = {}, {}, {}
         g = float(np.linalg.norm(model.opt.gravity))
-        for role in C.ROLES:
+        for role in self.names:
             wheel_load[role] = np.stack(
                 [values(role, s, 1)[:, 0] for s in C.WHEEL_LOAD_SENSORS], axis=-1
             )  # (n, 2)
@@ -359,7 +376,7 @@ class _Layout:
             self.static_load[role] = 0.5 * (mass * g - 2.0 * self.caster_static[role])
         # the columns read: only these are copied out of the history each control step
         parts = [time_idx] + [
-            a[role].ravel() for a in (wheel_load, caster_load, linvel, angvel) for role in C.ROLES
+            a[role].ravel() for a in (wheel_load, caster_load, linvel, angvel) for role in self.names
         ]
         self.cols = np.unique(np.concatenate(parts))
 
@@ -405,7 +422,7 @@ class PlausibilityMonitor:
         self.layout = _Layout(model, robot)
         # per record (control interval) series of simulation 0, for recordings: {name: list
         # of float arrays, one per flush}, or handed to series_sink(name, values) when set
-        self.series = {name: [] for name in SERIES} if series else None
+        self.series = {name: [] for name in series_names(self.layout.names)} if series else None
         self.series_sink = None
         self.dt = float(model.opt.timestep)
         self.nsim = int(nsim)
@@ -436,7 +453,7 @@ class PlausibilityMonitor:
                 "work_min": z(self.nsim),
                 "peak_inject": z(self.nsim),
             }
-            for role in C.ROLES
+            for role in self.layout.names
         }
 
     def _put_series(self, name: str, values: np.ndarray) -> None:
@@ -472,7 +489,7 @@ class PlausibilityMonitor:
         order = np.argsort(H[..., L.time_idx], axis=-1)  # (k, S, n)
         Mf = M[..., None]  # (k, S, 1)
         self._steps += (M.sum(axis=0) * n).astype(float)
-        for role in C.ROLES:
+        for role in L.names:
             a = self._acc[role]
             Fw = H[..., L.wheel_load[role]]  # (k, S, n, 2)
             Fc = H[..., L.caster_load[role]]
@@ -519,7 +536,7 @@ class PlausibilityMonitor:
         for i in range(self.nsim):
             steps = max(1.0, self._steps[i])
             res = {}
-            for role in C.ROLES:
+            for role in L.names:
                 a = self._acc[role]
                 res[f"{role}_unloaded_fraction"] = float(a["unloaded"][i] / steps)
                 res[f"{role}_peak_wheel_load_ratio"] = float(
@@ -533,11 +550,11 @@ class PlausibilityMonitor:
                 res[f"{role}_peak_contact_slip_m_s"] = float(a["peak_slip"][i])
                 res[f"{role}_contact_energy_injected_j"] = float(a["peak_inject"][i])
             for f in FIGURES:
-                res[f] = max(res[f"{role}_{f}"] for role in C.ROLES)
+                res[f] = max(res[f"{role}_{f}"] for role in L.names)
             bad = verdict(res, self.envelopes[i]) if self._steps[i] > 0 else []
             res["plausible"] = not bad
             res["implausible"] = "; ".join(bad)
-            out.append({k: res[k] for k in KEYS})
+            out.append({k: res[k] for k in keys_of(L.names)})
         return out
 
 
@@ -551,6 +568,7 @@ def replay_contacts(episode, traj) -> dict:
     """
     sp = episode.sp
     m, d = sp.model, sp.data
+    names = tuple(sp.robots)
     episode.reset()
     nsub = episode.nsub
     g = float(np.linalg.norm(m.opt.gravity))
@@ -558,34 +576,34 @@ def replay_contacts(episode, traj) -> dict:
     vel = np.zeros(6)
     wheel_geoms = {}
     caster_geoms = {}
-    for role in C.ROLES:
+    for role in names:
         r = sp.robots[role]
         for j, gid in enumerate(r.wheel_geoms):
             wheel_geoms[int(gid)] = (role, j)
         for j, gid in enumerate(r.caster_geoms):
             caster_geoms[int(gid)] = (role, j)
     radius = sp.robot_spec.rolling_radius_m  # the contact point, as the monitor's
-    mass = {role: float(m.body_subtreemass[sp.robots[role].frame_body]) for role in C.ROLES}
-    caster_static = {role: caster_static_load(m, role) for role in C.ROLES}
-    static_load = {r: 0.5 * (mass[r] * g - 2.0 * caster_static[r]) for r in C.ROLES}
+    mass = {role: float(m.body_subtreemass[sp.robots[role].frame_body]) for role in names}
+    caster_static = {role: caster_static_load(m, role) for role in names}
+    static_load = {r: 0.5 * (mass[r] * g - 2.0 * caster_static[r]) for r in names}
     acc = {
         role: {"unl": 0, "cst": 0, "pw": 0.0, "pc": 0.0, "slip": 0.0, "W": 0.0, "Wmin": 0.0,
                "inj": 0.0}
-        for role in C.ROLES
+        for role in names
     }  # fmt: skip
     steps = 0
-    ctrl_log = {role: traj.extra[f"{role}_wheel_cmd_rad_s"] for role in C.ROLES}
+    ctrl_log = {role: traj.extra[f"{role}_wheel_cmd_rad_s"] for role in names}
     for k in range(len(traj.t) - 1):
-        for role in C.ROLES:
+        for role in names:
             d.ctrl[sp.robots[role].ctrl_slice] = ctrl_log[role][k]
         for _ in range(nsub):
             mujoco.mj_step(m, d)
             mujoco.mj_rnePostConstraint(m, d)
             steps += 1
-            fn = {role: np.zeros(2) for role in C.ROLES}
-            fc = {role: np.zeros(2) for role in C.ROLES}
-            power = {role: 0.0 for role in C.ROLES}
-            slip = {role: 0.0 for role in C.ROLES}
+            fn = {role: np.zeros(2) for role in names}
+            fc = {role: np.zeros(2) for role in names}
+            power = {role: 0.0 for role in names}
+            slip = {role: 0.0 for role in names}
             for i in range(d.ncon):
                 con = d.contact[i]
                 for gid in (int(con.geom1), int(con.geom2)):
@@ -604,7 +622,7 @@ def replay_contacts(episode, traj) -> dict:
                         else:
                             role, j = caster_geoms[gid]
                             fc[role][j] += normal
-            for role in C.ROLES:
+            for role in names:
                 a = acc[role]
                 static = static_load[role]
                 loaded = fn[role] >= UNLOADED_LOAD_FRACTION * static
@@ -619,7 +637,7 @@ def replay_contacts(episode, traj) -> dict:
                 a["Wmin"] = min(a["Wmin"], a["W"])
                 a["inj"] = max(a["inj"], a["W"] - a["Wmin"])
     out = {}
-    for role in C.ROLES:
+    for role in names:
         a = acc[role]
         static = static_load[role]
         out[f"{role}_unloaded_fraction"] = a["unl"] / max(1, steps)
@@ -630,7 +648,7 @@ def replay_contacts(episode, traj) -> dict:
         out[f"{role}_peak_contact_slip_m_s"] = a["slip"]
         out[f"{role}_contact_energy_injected_j"] = a["inj"]
     for f in FIGURES:
-        out[f] = max(out[f"{r}_{f}"] for r in C.ROLES)
+        out[f] = max(out[f"{r}_{f}"] for r in names)
     return out
 
 

@@ -1,8 +1,9 @@
 """The differential-drive robot as a dm_control composer entity.
 
 :class:`DiffDriveRobot` loads a robot's MJCF (models/NAME/robot.xml, pe_mujoco.spec.robots)
-once per role ("pursuer" or "evader") and paints it in the role's colour; the arena attaches
-two of them. Its accessors read a
+once per attached robot ("pursuer", "evader", and for a team "pursuer2" ... "pursuer8":
+pe_mujoco.spec.constants.scene_robots) and paints it in that robot's colour; the arena
+attaches N + 1 of them. Its accessors read a
 dm_control ``Physics`` (composer's) by the robot's own MJCF elements:
 
 - :meth:`pose_world`: planar pose (x m, y m, yaw rad) of the axle midpoint in the world
@@ -41,20 +42,27 @@ def roll_pitch_from_quat(quat) -> tuple[float, float]:
 
 
 class DiffDriveRobot(composer.Entity):
-    """One differential-drive robot (models/NAME/robot.xml) attached as ``role``."""
+    """One differential-drive robot (models/NAME/robot.xml) attached as ``role`` ("pursuer"
+    or "evader") under the name ``name`` (default the role; a team's further pursuers are
+    "pursuer2" ... "pursuer8"), painted ``rgba`` (default the name's colour,
+    pe_mujoco.spec.constants.robot_rgba)."""
 
-    def _build(self, role: str = C.PURSUER, rgba=None, robot: str = DEFAULT_ROBOT):
+    def _build(self, role: str = C.PURSUER, rgba=None, robot: str = DEFAULT_ROBOT, name=None):
         if role not in C.ROLES:
             raise ValueError(f"role must be one of {C.ROLES}, got {role!r}")
+        name = role if name is None else str(name)
+        if not name.startswith(role):
+            raise ValueError(f"robot name {name!r} does not belong to role {role!r}")
         self._role = role
+        self._name = name
         self._mjcf_root = mjcf.from_path(str(robot_spec(robot).mjcf))
-        self._mjcf_root.model = role  # attachment prefix: "pursuer/..."
+        self._mjcf_root.model = name  # attachment prefix: "pursuer/...", "pursuer2/..."
         # robot.xml's own ``home`` key is for the file alone (no freejoint); the scene has
         # one ``home`` key for both robots (pe_mujoco.engines.mujoco.arena.home_qpos).
         for key in self._mjcf_root.find_all("key"):
             key.remove()
         paint = self._mjcf_root.find("material", C.BODY_MATERIAL)
-        paint.rgba = C.ROLE_RGBA[role] if rgba is None else rgba
+        paint.rgba = C.robot_rgba(name) if rgba is None else rgba
         find = self._mjcf_root.find
         self._chassis = find("body", C.CHASSIS_BODY)
         self._reference = find("site", C.REFERENCE_SITE)
@@ -71,6 +79,11 @@ class DiffDriveRobot(composer.Entity):
     @property
     def role(self) -> str:
         return self._role
+
+    @property
+    def name(self) -> str:
+        """The attachment name (the prefix of its elements' names)."""
+        return self._name
 
     @property
     def chassis(self):

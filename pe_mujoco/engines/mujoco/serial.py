@@ -45,6 +45,7 @@ import numpy as np
 from pe_mujoco.engines.mujoco.episode import rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
+from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook, figures_of
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
@@ -80,12 +81,16 @@ class Episode:
         hooks=(), log_dir=None,
     ) -> None:  # fmt: skip
         cfg = mujoco_config(scenario) if config is None else config
-        self.dm_physics, self.sp = build_physics(cfg) if physics is None else physics
+        n = scenario.n_pursuers
+        self.dm_physics, self.sp = build_physics(cfg, n) if physics is None else physics
+        if self.sp.n_pursuers != n:
+            raise ValueError(f"the physics passed has {self.sp.n_pursuers} pursuers, the "
+                             f"scenario {n}")  # fmt: skip
         self.plan = build_plan(scenario, cfg, seed, self.sp.timestep)
         self.config, self.scenario, self.seed = cfg, self.plan.scenario, self.plan.seed
         self.nsub = self.plan.nsub
         wl_cfg = wheel_layer_config(cfg)
-        self.layers = {role: WheelLayer(wl_cfg) for role in C.ROLES}
+        self.layers = {name: WheelLayer(wl_cfg) for name in self.plan.robot_names}
         self.agent, self.opponent = self.plan.agent, self.plan.opponent
         self.log_dir = log_dir
         self.user_hooks = list(hooks)
@@ -111,27 +116,34 @@ class Episode:
         # follows the samples actually logged, not t_final; spilled, each full chunk is
         # reduced to the trajectory's series and appended to the files, then reused
         cap = LOG_CHUNK if spill is not None else min(n_max, LOG_CHUNK)
-        POL = np.empty((cap, 3))
+        n = plan.n_pursuers
+        names = plan.robot_names  # scene order: pursuer, evader, pursuer2 ..
+        POL = np.empty((cap, n, 3))  # every pair's (rho, delta, gamma)
         QPOS = np.empty((cap, m.nq))
         QVEL = np.empty((cap, m.nv))
-        CMD = np.empty((cap, 4))  # agent v, omega; opponent v, omega (law outputs)
+        CMD = np.empty((cap, n + 1, 2))  # every robot's law output (v, omega), scene order
         CTRL = np.empty((cap, m.nu))
-        SAT = np.zeros((cap, 2))  # agent, opponent
+        SAT = np.zeros((cap, n + 1))  # every robot's wheel layer saturated, scene order
+        TGT = np.zeros(cap)  # the evader's target (the threat rule)
+        logs = [POL, QPOS, QVEL, CMD, CTRL, SAT, TGT]
         series = _Series(self)
 
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-        A, O = sp.robots[plan.agent_role], sp.robots[plan.opponent_role]
-        pa, ea = sp.pursuer.qpos, sp.evader.qpos
-        a_ctrl, o_ctrl = A.ctrl_slice.start, O.ctrl_slice.start
+        robots = [sp.robots[r] for r in names]
+        adr = [r.qpos for r in robots]  # freejoint qpos address of each robot, scene order
+        p_adr = [sp.robots[r].qpos for r in plan.pursuer_names]
+        ea = sp.evader.qpos
+        ctrl_cols = [int(a) for r in robots for a in r.actuators]  # set points' columns
         # the controller step (measured errors, laws, wheel layers, latency ring), the
         # batched kernel's too; the latency ring starts filled with the rolling set points
-        start = (ctrl[a_ctrl], ctrl[a_ctrl + 1], ctrl[o_ctrl], ctrl[o_ctrl + 1])
-        controller = Controller(plan, self.layers, start, O.qvel)
-        polar, commands, set_points = controller.polar, controller.commands, controller.set_points
+        start = tuple(ctrl[c] for c in ctrl_cols)
+        controller = Controller(plan, self.layers, start, {r: sp.robots[r].qvel for r in names})
+        polars, commands, set_points = controller.polars, controller.commands, controller.set_points
         atan2, isfinite = math.atan2, math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
-        touching = _Touch(d, sp.pursuer.chassis_geom, sp.evader.chassis_geom)
+        touching = _Touch(d, [r.chassis_geom for r in sp.pursuers], sp.evader.chassis_geom)
+        mates = TeammateContacts(plan, sp) if n > 1 else None
         # rules.diverged in plain Python: the divergence warnings' counters (live views)
         w0, w1, w2, w3 = (d.warning[w] for w in rules.DIVERGENCE_WARNINGS)
 
@@ -140,8 +152,8 @@ class Episode:
         for h in hooks:
             h.start(plan, sp)
 
-        status = None
-        rho = rho_prev = 0.0
+        status = by = None
+        rhos = rhos_prev = [0.0] * n
         k = 0  # control sample
         j = 0  # its row in the logs (k - base)
         base = 0  # first sample of the logs (spilled: samples before it are on disk)
@@ -151,77 +163,85 @@ class Episode:
                     if spill is None:
                         with _no_sigint():
                             cap = min(n_max, 2 * cap)
-                            POL, QPOS, QVEL, CMD, CTRL, SAT = (
-                                _grown(a, cap) for a in (POL, QPOS, QVEL, CMD, CTRL, SAT)
-                            )
+                            logs = [_grown(a, cap) for a in logs]
+                            POL, QPOS, QVEL, CMD, CTRL, SAT, TGT = logs
                     else:
                         with _no_sigint():  # a chunk is written whole
-                            spill.write(series(base, cap, POL, QPOS, QVEL, CMD, CTRL, SAT))
+                            spill.write(series(base, cap, *logs))
                             base += cap
                             j = 0
                             SAT[:] = 0.0
                 t = k * dt_c
                 q = qpos.tolist()
-                w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
-                thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-                w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
-                the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-                xp, yp, xe, ye = q[pa], q[pa + 1], q[ea], q[ea + 1]
-                rho, delta, gamma = polar(xp, yp, thp, xe, ye, the)
+                poses = []
+                for a in adr:
+                    w, x, y, z = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
+                    poses += (q[a], q[a + 1], atan2(2.0 * (w * z + x * y),
+                                                    1.0 - 2.0 * (y * y + z * z)))  # fmt: skip
+                xe, ye, the = poses[3], poses[4], poses[5]
+                errors = [polars[0](poses[0], poses[1], poses[2], xe, ye, the)]
+                for i in range(1, n):
+                    o = 3 * (i + 1)
+                    errors.append(polars[i](poses[o], poses[o + 1], poses[o + 2], xe, ye, the))
+                rhos = [e[0] for e in errors]
                 QPOS[j] = qpos
                 QVEL[j] = qvel
-                POL[j] = (rho, delta, gamma)
+                POL[j] = errors
                 bad = w0.number or w1.number or w2.number or w3.number
-                status = end_status(plan, k, rho, bad or not isfinite(rho + gamma), touching)
+                finite = isfinite(sum(rhos) + sum(e[2] for e in errors))
+                status, by = end_status(plan, k, rhos, bad or not finite, touching)
                 if status == DIVERGED:  # no laws on MuJoCo's reset state
                     break
                 # --- laws (on the measured errors), wheel layers, latency: the controller
-                va, wa, vo, wo = commands(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma, qvel)
-                CMD[j] = (va, wa, vo, wo)
+                cmds = commands(k, t, poses, errors, qvel)
+                CMD[j] = cmds
+                TGT[j] = controller.target
                 if status is not None:
                     CTRL[j] = ctrl
                     for h in hooks:
                         h.control_step(k, sp)
                     break
-                wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = set_points(k, va, wa, vo, wo)
-                ctrl[a_ctrl] = wl_a
-                ctrl[a_ctrl + 1] = wr_a
-                ctrl[o_ctrl] = wl_o
-                ctrl[o_ctrl + 1] = wr_o
+                out, sat = set_points(k, cmds)
+                for c, value in zip(ctrl_cols, out, strict=True):
+                    ctrl[c] = value
                 CTRL[j] = ctrl
-                if sat_a:
-                    SAT[j, 0] = 1.0
-                if sat_o:
-                    SAT[j, 1] = 1.0
+                for r, s_ in enumerate(sat):
+                    if s_:
+                        SAT[j, r] = 1.0
                 if hooks:
                     for h in hooks:
                         h.control_step(k, sp)
-                if phys_hooks:
+                near = mates is not None and mates.near([(q[a], q[a + 1]) for a in p_adr])
+                if phys_hooks or near:
                     for _ in range(nsub):
                         step(m, d)
+                        if near:
+                            mates.read(m, d)
                         for h in phys_hooks:
                             h.physics_step(sp)
                 else:
                     step(m, d, nsub)
-                rho_prev = rho
+                rhos_prev = rhos
                 k += 1
                 j += 1
         except KeyboardInterrupt:
             if not interruptible or k == 0:
                 raise
-            status = rules.INTERRUPTED
+            status, by = rules.INTERRUPTED, None
             k -= 1  # samples 0 .. k - 1 are complete; sample k may not be
 
-        t_event = rules.event_time(plan, status, k, rho_prev, rho)
+        i_end = 0 if by is None else by
+        t_event = rules.event_time(plan, status, k, rhos_prev[i_end], rhos[i_end])
         # a diverged sample holds MuJoCo's reset state (both robots at the origin): not logged
         n = max(1, k) if status == rules.DIVERGED else k + 1
-        last = series(base, n - base, POL, QPOS, QVEL, CMD, CTRL, SAT)
+        last = series(base, n - base, *logs)
         if spill is None:
             arrays = last
         else:
             spill.write(last)
             arrays = spill.arrays()
-        traj = self._trajectory(arrays, series, status, t_event)
+        contacts = None if mates is None else mates.close()
+        traj = self._trajectory(arrays, series, status, t_event, by, contacts)
         for h in hooks:
             for key, value in h.finish(n).items():
                 if isinstance(value, np.ndarray) and value.ndim and len(value) == n:
@@ -233,13 +253,36 @@ class Episode:
             traj.meta["log_dir"] = str(spill.folder)
         return traj
 
-    def _trajectory(self, arrays: dict, series, status, t_event) -> Trajectory:
+    def _trajectory(self, arrays: dict, series, status, t_event, by, contacts) -> Trajectory:
         sc, sp, cfg = self.scenario, self.sp, self.config
         T = arrays["t"]
         captured, breached = rules.outcome(status, sc.role)
         breached = breached or series.breached
         extra = {k[len(_EXTRA) :]: v for k, v in arrays.items() if k.startswith(_EXTRA)}
         fields = {k: v for k, v in arrays.items() if not k.startswith(_EXTRA)}
+        meta = {
+            "model": "mujoco",
+            "scenario": sc.name,
+            "seed": self.seed,
+            "control_rate_hz": cfg.control_rate_hz,
+            "timestep_s": sp.timestep,
+            "substeps": self.nsub,
+            "end_time": float(T[-1]),
+            "event_time": None if t_event is None else float(t_event),
+            "mujoco_config": cfg.as_dict(),
+            "warnings": sp.warnings(),
+        }
+        if self.plan.n_pursuers > 1:  # the team's (pe_mujoco.spec.trajectory)
+            breached_by = series.breached_by
+            if breached and breached_by is None:  # a chassis contact in evasion
+                breached_by = by
+            meta.update({
+                "n_pursuers": self.plan.n_pursuers,
+                "captured_by": by if captured else None,
+                "breached_by": breached_by if breached else None,
+                "evader_rule": self.plan.evader_rule,
+                "teammate_contacts": contacts or [],
+            })  # fmt: skip
         return Trajectory(
             **fields,
             role=sc.role,
@@ -249,18 +292,7 @@ class Episode:
             breach_time=float(t_event) if status == rules.SAFETY_BREACH else None,
             status=status,
             extra=extra,
-            meta={
-                "model": "mujoco",
-                "scenario": sc.name,
-                "seed": self.seed,
-                "control_rate_hz": cfg.control_rate_hz,
-                "timestep_s": sp.timestep,
-                "substeps": self.nsub,
-                "end_time": float(T[-1]),
-                "event_time": None if t_event is None else float(t_event),
-                "mujoco_config": cfg.as_dict(),
-                "warnings": sp.warnings(),
-            },
+            meta=meta,
         )
 
 
@@ -327,32 +359,33 @@ class _Unwrap:
 class _Series:
     """The Trajectory's series of a block of the kernel's logs (rows 0 .. rows - 1 of the
     log arrays, samples base ..): elementwise, with the yaw unwrapped across blocks, so the
-    series of a run logged in chunks equal those of the run logged at once."""
+    series of a run logged in chunks equal those of the run logged at once. A team run
+    (N > 1) adds the team series (pe_mujoco.spec.trajectory: ``team_*`` stacked over the
+    pursuers, ``team_target``) and pursuer i's model series under ``pursuer{i+1}_*``."""
 
     def __init__(self, ep: Episode) -> None:
         self.ep = ep
-        self.yaw = {role: _Unwrap() for role in C.ROLES}
-        self.breached = False  # rho <= rho_min at some sample (evasion)
+        self.yaw = {name: _Unwrap() for name in ep.plan.robot_names}
+        self.breached = False  # rho <= rho_min at some sample (evasion), any pair
+        self.breached_by: int | None = None  # the pair that came within rho_min first
 
-    def __call__(self, base, rows, POL, QPOS, QVEL, CMD, CTRL, SAT) -> dict[str, np.ndarray]:
+    def __call__(self, base, rows, POL, QPOS, QVEL, CMD, CTRL, SAT, TGT) -> dict[str, np.ndarray]:
         ep = self.ep
         sc, sp, cfg, plan = ep.scenario, ep.sp, ep.config, ep.plan
-        POL, QPOS, QVEL, CMD, CTRL, SAT = (a[:rows] for a in (POL, QPOS, QVEL, CMD, CTRL, SAT))
+        POL, QPOS, QVEL, CMD, CTRL, SAT, TGT = (
+            a[:rows] for a in (POL, QPOS, QVEL, CMD, CTRL, SAT, TGT)
+        )
         T = np.arange(base, base + rows) * plan.control_dt
-        if plan.is_pursuit:
-            SAT = SAT[:, [0, 1]]
-        else:
-            CMD = CMD[:, [2, 3, 0, 1]]
-            SAT = SAT[:, [1, 0]]
+        n = plan.n_pursuers
         extra: dict[str, np.ndarray] = {}
         poses = {}
-        for i, role in enumerate(C.ROLES):
-            r = sp.robots[role]
+        for i, name in enumerate(plan.robot_names):
+            r = sp.robots[name]
             a, v = r.qpos, r.qvel
             quat = tuple(QPOS[:, a + j] for j in range(3, 7))
             qw, qx, qy, qz = quat
-            yaw = self.yaw[role](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
-            poses[role] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
+            yaw = self.yaw[name](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
+            poses[name] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
             block = RobotBlock(
                 quat=quat,
                 linvel=(QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]),
@@ -363,23 +396,42 @@ class _Series:
                 kv=cfg.motor_kv,
                 tau_max=cfg.torque_limit_nm,
             )
-            for name, series in SERIES.items():
-                extra[f"{role}_{name}"] = series(block)
-        rho, delta, gamma = POL[:, 0].copy(), POL[:, 1].copy(), POL[:, 2].copy()
-        reo = np.asarray(ep.agent.reorientation_error(rho, delta, gamma), dtype=float)
+            for key, series in SERIES.items():
+                extra[f"{name}_{key}"] = series(block)
+        rho, delta, gamma = (POL[:, :, c].copy() for c in range(3))  # (rows, n)
+        reo = np.stack([
+            np.broadcast_to(np.asarray(plan.agents[i].reorientation_error(
+                *(np.ascontiguousarray(x[:, i]) for x in (rho, delta, gamma))), dtype=float),
+                T.shape)
+            for i in range(n)], axis=1)  # fmt: skip
         if sc.role == "evasion" and sc.rho_min is not None and rows:
-            self.breached = self.breached or bool(np.any(rho <= sc.rho_min))
+            hit = rho <= sc.rho_min
+            if not self.breached and np.any(hit):
+                first = np.argmax(hit, axis=0)  # first sample of each pair within rho_min
+                cand = [i for i in range(n) if hit[first[i], i]]
+                self.breached_by = min(cand, key=lambda i: (first[i], rho[first[i], i], i))
+            self.breached = self.breached or bool(np.any(hit))
+        pursuers = [poses[name] for name in plan.pursuer_names]
+        cmd_p = CMD[:, [0, *range(2, n + 1)], :]  # (rows, n, 2): pursuer 1, 2, ..
         out = {
             "t": T,
             "pursuer_pose": poses[C.PURSUER],
             "evader_pose": poses[C.EVADER],
-            "rho": rho,
-            "delta": delta,
-            "gamma": gamma,
-            "cmd_pursuer": CMD[:, 0:2].copy(),
-            "cmd_evader": CMD[:, 2:4].copy(),
-            "reorientation_error": np.broadcast_to(reo, T.shape).copy(),
+            "rho": rho[:, 0].copy(),
+            "delta": delta[:, 0].copy(),
+            "gamma": gamma[:, 0].copy(),
+            "cmd_pursuer": CMD[:, 0].copy(),
+            "cmd_evader": CMD[:, 1].copy(),
+            "reorientation_error": reo[:, 0].copy(),
         }
+        if n > 1:
+            extra.update({
+                "team_pursuer_pose": np.stack(pursuers, axis=1),
+                "team_rho": rho, "team_delta": delta, "team_gamma": gamma,
+                "team_cmd_pursuer": cmd_p.copy(),
+                "team_reorientation_error": reo,
+                "team_target": TGT.copy(),
+            })  # fmt: skip
         out.update({_EXTRA + k: v for k, v in extra.items()})
         return out
 
@@ -468,13 +520,14 @@ class LogSpill:
 
 
 class _Touch:
-    """rules.chassis_touch(d, g_p, g_e) as a no-argument callable (built once per run)."""
+    """rules.chassis_touch(d, g_i, g_e) of pursuer i and the evader as a callable of i
+    (built once per run)."""
 
-    def __init__(self, d, g_p: int, g_e: int) -> None:
-        self.d, self.g_p, self.g_e = d, g_p, g_e
+    def __init__(self, d, g_pursuers, g_e: int) -> None:
+        self.d, self.g_p, self.g_e = d, list(g_pursuers), g_e
 
-    def __call__(self) -> bool:
-        return rules.chassis_touch(self.d, self.g_p, self.g_e)
+    def __call__(self, i: int) -> bool:
+        return rules.chassis_touch(self.d, self.g_p[i], self.g_e)
 
 
 def simulate_mujoco(
@@ -492,12 +545,14 @@ def simulate_mujoco(
 
 
 def physical_summary(traj: Trajectory) -> dict[str, float]:
-    """The physical metrics of a MuJoCo run (pe_mujoco.spec.metrics.PHYSICAL_METRICS): each of
-    both robots (the name) and of each robot (with a ``pursuer_`` / ``evader_`` prefix)."""
+    """The physical metrics of a MuJoCo run (pe_mujoco.spec.metrics.PHYSICAL_METRICS): over
+    every robot (the name) and of each robot (with a ``pursuer_`` / ``evader_`` prefix, and
+    ``pursuer2_`` .. for a team's further pursuers)."""
     ex, out = traj.extra, {}
+    names = C.scene_robots(traj.n_pursuers)
     for name, m in PHYSICAL_METRICS.items():
-        for role in C.ROLES:
+        for role in names:
             out[f"{role}_{name}"] = reduce_series(m, [ex[f"{role}_{m.series}"]])
-        out[name] = reduce_series(m, [ex[f"{role}_{m.series}"] for role in C.ROLES])
+        out[name] = reduce_series(m, [ex[f"{role}_{m.series}"] for role in names])
     out.update(figures_of(traj))  # contact plausibility (pe_mujoco.engines.mujoco.plausibility)
     return out

@@ -1,16 +1,23 @@
 """One episode's controller step, shared by the serial and the batched kernel.
 
-At every control sample k the kernels sample the true poses and errors themselves (and run
-the end checks of :mod:`pe_mujoco.engines.mujoco.episode.rules`); then :class:`Controller` does the
-rest,
-in this order, on Python floats:
+At every control sample k the kernels sample the true poses and every pair's errors
+themselves (and run the end checks of :mod:`pe_mujoco.engines.mujoco.episode.rules`); then
+:class:`Controller` does the rest, in this order, on Python floats:
 
-1. the measured errors: the plan's seeded pose noise added to the sampled poses, through
-   a second PolarTracker (or the true errors without noise);
-2. the laws: the agent's (``command_scalar`` where it exists, with the opponent's measured
-   speed if the plan says so) and the opponent's strategy, or its open-loop table;
-3. the wheel layers (inverse kinematics, saturation, rate limits) of both robots;
+1. the measured errors of every pair: the plan's seeded pose noise added to the sampled
+   poses, through a second PolarTracker per pair (or the true errors without noise);
+2. the laws: each pursuer's and the evader's. In pursuit pursuer i runs its law
+   (``command_scalar`` where it exists, with the evader's measured speed if the plan says
+   so) on pair i's errors and the evader its strategy (or open-loop table) through the
+   team's threat rule (:mod:`pe_mujoco.engines.mujoco.episode.threat`); in evasion the
+   evader runs its law through the threat rule and pursuer i its strategy on pair i's
+   errors. One pursuer: the threat rule is the identity, the one-on-one game;
+3. the wheel layers (inverse kinematics, saturation, rate limits) of every robot;
 4. the latency ring: the set points applied are those of ``latency_steps`` samples ago.
+
+Robots are in scene order throughout (pe_mujoco.spec.constants.scene_robots: pursuer,
+evader, pursuer2 ..): the poses, the commands, the set points (two per robot, the order of
+``ctrl``) and the saturation flags.
 
 Both kernels calling this one step is what makes a batched episode's set points equal the
 serial kernel's to the bit (numpy's vectorised atan2, tanh, hypot... differ from the math
@@ -23,35 +30,45 @@ import math
 
 from controllers.angles import PolarTracker
 from pe_mujoco.engines.mujoco.episode.plan import PLAN_BLOCK
+from pe_mujoco.engines.mujoco.episode.threat import evader_command
 
 
 class Controller:
     """The controller of one episode, built from its plan.
 
-    ``layers``: {role: WheelLayer}, already reset to the plan's start commands;
-    ``start_set_points``: (agent left, right, opponent left, right) wheel set points (rad/s)
-    at the start, which fill the latency ring; ``opponent_qvel``: index of the opponent's
-    planar velocity in qvel (for the measured opponent speed). :attr:`polar` tracks the true
-    errors (the kernels call it on the sampled poses). The noise and the opponent's table
-    are drawn from the plan :data:`PLAN_BLOCK` samples at a time, for consecutive k.
+    ``layers``: {name: WheelLayer} of every robot, already reset to the plan's start
+    commands; ``start_set_points``: the wheel set points (rad/s) at the start, (left, right)
+    per robot in scene order, which fill the latency ring; ``qvel``: {name: index of the
+    robot's planar velocity in qvel} (for the measured opponent speed). :attr:`polars`
+    track each pair's true errors (the kernels call them on the sampled poses; ``polar`` is
+    pair 0's). :attr:`target` is the pursuer the evader reacted to at the last sample (-1
+    under the weighted rule). The noise and the opponents' tables are drawn from the plan
+    :data:`PLAN_BLOCK` samples at a time, for consecutive k.
     """
 
     __slots__ = (
-        "plan", "polar", "polar_meas", "agent", "opponent", "measured", "layer_a", "layer_o",
-        "fifo", "lat", "depth", "o_v", "kb", "noise", "table",
+        "plan", "polars", "polar", "meas", "n", "pursuit", "agents", "opponents", "measured",
+        "layers", "fifo", "lat", "depth", "v_e", "v_p", "kb", "noise", "tables", "target",
+        "rule", "hyst",
     )  # fmt: skip
 
-    def __init__(self, plan, layers: dict, start_set_points: tuple, opponent_qvel: int) -> None:
+    def __init__(self, plan, layers: dict, start_set_points: tuple, qvel: dict) -> None:
         self.plan = plan
-        self.polar = PolarTracker().update
-        self.polar_meas = PolarTracker().update if plan.has_noise else None
-        self.agent, self.opponent = plan.agent_command, plan.opponent_command
+        self.n = n = plan.n_pursuers
+        self.polars = [PolarTracker().update for _ in range(n)]
+        self.polar = self.polars[0]
+        self.meas = [PolarTracker().update for _ in range(n)] if plan.has_noise else None
+        self.pursuit = plan.is_pursuit
+        self.agents, self.opponents = plan.agent_commands, plan.opponent_commands
         self.measured = plan.measured_opponent_speed
-        self.layer_a, self.layer_o = layers[plan.agent_role], layers[plan.opponent_role]
+        self.layers = [layers[name] for name in plan.robot_names]
         self.lat = plan.latency_steps
         self.depth = self.lat + 1
         self.fifo = [tuple(start_set_points)] * self.depth
-        self.o_v = int(opponent_qvel)
+        self.v_e = int(qvel[plan.robot_names[1]])
+        self.v_p = [int(qvel[name]) for name in plan.pursuer_names]
+        self.rule, self.hyst = plan.evader_rule, plan.hysteresis
+        self.target = None
         self.kb = 0
         self._draw(0)
 
@@ -60,43 +77,83 @@ class Controller:
         self.kb = k0
         k1 = k0 + PLAN_BLOCK
         self.noise = plan.noise_block(k0, k1).tolist() if plan.has_noise else None
-        self.table = plan.opponent_block(k0, k1).tolist() if plan.has_open_loop else None
+        self.tables = [
+            plan.opponent_block(k0, k1, i).tolist() if table else None
+            for i, table in enumerate(plan.open_loop_pairs)
+        ]
 
-    def commands(self, k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma, qvel):
-        """(v_a m/s, omega_a rad/s, v_o, omega_o): the agent's and the opponent's commands at
-        control sample k (time t, s) from the sampled poses (m, rad) and true errors; ``qvel``
-        is indexed for the opponent's measured speed (only where the plan measures it)."""
+    def commands(self, k, t, poses, errors, qvel):
+        """(v m/s, omega rad/s) of every robot, scene order, at control sample k (time t, s).
+
+        ``poses``: the sampled (x m, y m, yaw rad) of every robot, flat, scene order;
+        ``errors``: every pair's true (rho, delta, gamma); ``qvel`` is indexed for the
+        measured opponent speed (only where the plan measures it)."""
         i = k - self.kb
         if i == PLAN_BLOCK:
             self._draw(k)
             i = 0
+        n = self.n
         if self.noise is not None:
             z = self.noise[i]
-            rho_m, delta_m, gamma_m = self.polar_meas(
-                xp + z[0], yp + z[1], thp + z[2], xe + z[3], ye + z[4], the + z[5]
-            )
+            xe, ye, the = poses[3] + z[3], poses[4] + z[4], poses[5] + z[5]
+            meas = []
+            for j in range(n):
+                a = 0 if j == 0 else 3 * (j + 1)
+                meas.append(self.meas[j](poses[a] + z[a], poses[a + 1] + z[a + 1],
+                                         poses[a + 2] + z[a + 2], xe, ye, the))  # fmt: skip
         else:
-            rho_m, delta_m, gamma_m = rho, delta, gamma
-        if self.measured:
-            o_v = self.o_v
-            speed = math.hypot(qvel[o_v], qvel[o_v + 1])
-            va, wa = self.agent(t, rho_m, delta_m, gamma_m, opponent_speed=speed)
-        else:
-            va, wa = self.agent(t, rho_m, delta_m, gamma_m)
-        if self.table is None:
-            vo, wo = self.opponent(t, rho_m, delta_m, gamma_m)
-        else:
-            vo, wo = self.table[i]
-        return va, wa, vo, wo
+            meas = errors
+        tables = self.tables
+        if self.pursuit:
+            laws, strategy = self.agents, self.opponents
+            if self.measured:
+                o_v = self.v_e
+                speed = math.hypot(qvel[o_v], qvel[o_v + 1])
+                team = [laws[j](t, *meas[j], opponent_speed=speed) for j in range(n)]
+            else:
+                team = [laws[j](t, *meas[j]) for j in range(n)]
 
-    def set_points(self, k, va, wa, vo, wo):
-        """(agent left, right, opponent left, right) wheel set points (rad/s) to hold over
-        the next interval, after the wheel layers and the latency ring, and whether the
-        agent's and the opponent's layer saturated: (wl_a, wr_a, wl_o, wr_o, sat_a, sat_o)."""
-        ca = self.layer_a(va, wa)  # plain floats already (command_scalar, the table)
-        co = self.layer_o(vo, wo)
-        out = (ca.w_left, ca.w_right, co.w_left, co.w_right)
+            def evader(j):
+                table = tables[j]
+                return strategy[j](t, *meas[j]) if table is None else table[i]
+        else:
+            law, strategies = self.agents, self.opponents
+            team = [
+                strategies[j](t, *meas[j]) if tables[j] is None else tables[j][i]
+                for j in range(n)
+            ]
+            if self.measured:
+                v_p = self.v_p
+
+                def evader(j):
+                    speed = math.hypot(qvel[v_p[j]], qvel[v_p[j] + 1])
+                    return law[j](t, *meas[j], opponent_speed=speed)
+            else:
+
+                def evader(j):
+                    return law[j](t, *meas[j])
+
+        if n == 1:
+            ve, we = evader(0)
+            self.target = 0
+        else:
+            ve, we, self.target = evader_command(
+                self.rule, self.hyst, evader, [m[0] for m in meas], self.target
+            )
+        return [team[0], (ve, we), *team[1:]]
+
+    def set_points(self, k, cmds):
+        """(set points, saturated): every robot's (left, right) wheel set points (rad/s),
+        flat in scene order, to hold over the next interval, after the wheel layers and the
+        latency ring; and whether each robot's layer saturated its command (scene order)."""
+        out, sat = [], []
+        for layer, (v, w) in zip(self.layers, cmds, strict=True):
+            c = layer(v, w)  # plain floats already (command_scalar, the table)
+            out.append(c.w_left)
+            out.append(c.w_right)
+            sat.append(c.saturated)
+        out = tuple(out)
         if self.lat:
             self.fifo[k % self.depth] = out
             out = self.fifo[(k - self.lat) % self.depth]
-        return (*out, ca.saturated, co.saturated)
+        return out, sat

@@ -42,10 +42,12 @@ import mujoco
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.rules import CONTACT_MARGIN_M
+from pe_mujoco.engines.mujoco.episode.threat import evader_command
 from pe_mujoco.engines.mujoco.physics import planar_start
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig, capture_radius, effective_scenario, mujoco_config
+from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import OPPONENTS
 
 
@@ -91,24 +93,71 @@ class EpisodePlan:
         # Plain-float versions of the laws where they exist (numpy scalars cost ~5 us a call).
         self.agent_command = getattr(agent, "command_scalar", agent.command)
         self.opponent_command = getattr(opponent, "command_scalar", opponent.command)
-        rho0, d0, g0 = sc.initial_errors
-        cmds = {self.agent_role: agent.command(0.0, rho0, d0, g0),
-                self.opponent_role: opponent.command(0.0, rho0, d0, g0)}  # fmt: skip
+        # --- a team (issue 21): pair i is pursuer i against the evader (Scenario.pair)
+        self.n_pursuers = n = sc.n_pursuers
+        self.pairs = sc.pairs()
+        #: attachment names in scene order (qpos, ctrl): pursuer, evader, pursuer2 ..
+        self.robot_names = C.scene_robots(n)
+        self.pursuer_names = tuple(C.pursuer_name(i) for i in range(n))
+        self.evader_rule, self.hysteresis = sc.team.evader_rule, float(sc.team.hysteresis)
+        #: pair i's agent law and opponent strategy (pair 0's are ``agent``, ``opponent``):
+        #: in pursuit pursuer i's law and the evader's strategy against it; in evasion the
+        #: evader's law against pursuer i and pursuer i's strategy
+        self.agents = [agent] + [p.make_agent() for p in self.pairs[1:]]
+        self.opponents = [opponent] + [p.make_opponent() for p in self.pairs[1:]]
+        self.agent_commands = [getattr(a, "command_scalar", a.command) for a in self.agents]
+        self.opponent_commands = [getattr(o, "command_scalar", o.command) for o in self.opponents]
+        errors0 = [p.initial_errors for p in self.pairs]
         # At speed: the command the wheel layer realises (saturated by its policy at the
         # wheel speed limit), never a raw command beyond the robot's envelope.
         steady = WheelLayer(wheel_layer_config(cfg)).steady_command
+        laws = self.agents if not self.is_pursuit else self.opponents  # the evader's
+        team = self.opponents if not self.is_pursuit else self.agents  # the pursuers'
+        v, w, _ = evader_command(
+            self.evader_rule, self.hysteresis,
+            lambda i: laws[i].command(0.0, *errors0[i]), [e[0] for e in errors0], None,
+        )  # fmt: skip
+        cmds = {C.EVADER: (v, w)}
+        for i, name in enumerate(self.pursuer_names):
+            cmds[name] = team[i].command(0.0, *errors0[i])
+        if n == 1:  # the one-on-one order: agent, then opponent
+            cmds = {r: cmds[r] for r in (self.agent_role, self.opponent_role)}
         self.start_commands = {
             r: (steady(float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
             for r, (v, w) in cmds.items()
         }
-        self.has_open_loop = bool(
-            OPPONENTS[sc.opponent.kind].time_only and not cfg.measured_opponent_speed
-        )
+        #: per pair: the opponent's strategy depends on time only (its commands are a table)
+        self.open_loop_pairs = [
+            bool(OPPONENTS[p.opponent.kind].time_only and not cfg.measured_opponent_speed)
+            for p in self.pairs
+        ]
+        self.has_open_loop = self.open_loop_pairs[0]
         self.has_noise = bool(cfg.pose_noise_m > 0 or cfg.heading_noise_rad > 0)
-        self._std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], 2)
+        #: noise on (x, y, yaw) of every robot in scene order: (x_p, y_p, yaw_p, x_e, y_e,
+        #: yaw_e) one-on-one, then pursuer2 .. pursuerN's
+        self.noise_width = 3 * (n + 1)
+        self._std = np.tile([cfg.pose_noise_m, cfg.pose_noise_m, cfg.heading_noise_rad], n + 1)
+        self.teammate_range = None if cfg.pass_through or n == 1 else (
+            self.contact_range + 2.0 * cfg.wheel_speed_limit_rad_s
+            * cfg.robot_spec.wheel_radius_m * self.control_dt
+        )  # fmt: skip
+        if n > 1 and not cfg.pass_through:
+            check_start_overlap(self.start_poses(), cfg.robot_spec)
         self._rng = None  # the noise generator, at row self._rng_row
         self._rng_row = 0
         self._noise_cache = self._opp_cache = (0, None)  # (first row, block) of *_row
+
+    def start_pose(self, name: str) -> tuple[float, float, float]:
+        """Start pose (x m, y m, yaw rad) of the robot attached as ``name``."""
+        if name == C.EVADER:
+            return self.scenario.evader.as_tuple()
+        if self.n_pursuers == 1:
+            return self.scenario.pursuer.as_tuple()
+        return self.scenario.pursuer_poses()[self.pursuer_names.index(name)].as_tuple()
+
+    def start_poses(self) -> dict[str, tuple[float, float, float]]:
+        """{name: start pose} of every robot, scene order."""
+        return {name: self.start_pose(name) for name in self.robot_names}
 
     @property
     def open_loop(self) -> np.ndarray | None:
@@ -122,22 +171,23 @@ class EpisodePlan:
         (computed on each access: short episodes only)."""
         return self.noise_block(0, self.n_samples)
 
-    def opponent_block(self, k0: int, k1: int) -> np.ndarray | None:
-        """The time-only opponent's (v m/s, omega rad/s) at samples k0 .. k1 - 1 (clipped to
-        the grid), (rows, 2), evaluated by the strategy itself on t = k * control_dt (numpy
-        over the block, under a tenth of a millisecond per thousand rows); None when the
-        opponent reads the errors."""
-        if not self.has_open_loop:
+    def opponent_block(self, k0: int, k1: int, i: int = 0) -> np.ndarray | None:
+        """The time-only opponent's (v m/s, omega rad/s) of pair i at samples k0 .. k1 - 1
+        (clipped to the grid), (rows, 2), evaluated by the strategy itself on t = k *
+        control_dt (numpy over the block, under a tenth of a millisecond per thousand rows);
+        None when the opponent reads the errors."""
+        if not self.open_loop_pairs[i]:
             return None
         k1 = min(int(k1), self.n_samples)
         m = max(0, k1 - int(k0))
         t = np.arange(k0, k0 + m) * self.control_dt
-        v, w = self.opponent.command(t, np.ones(m), np.zeros(m), np.zeros(m))
+        v, w = self.opponents[i].command(t, np.ones(m), np.zeros(m), np.zeros(m))
         return np.stack(np.broadcast_arrays(v, w, t)[:2], axis=1).astype(float)
 
     def noise_block(self, k0: int, k1: int) -> np.ndarray | None:
         """The seeded noise on (x_p, y_p, yaw_p, x_e, y_e, yaw_e) (m, rad) at samples
-        k0 .. k1 - 1 (clipped to the grid), (rows, 6), or None without noise. Sequential
+        k0 .. k1 - 1 (clipped to the grid), (rows, 6), or None without noise; a team's rows
+        continue with pursuer2 .. pursuerN's (x, y, yaw) (rows, 3 (N + 1)). Sequential
         blocks continue one generator; a block before the last one restarts it from the
         seed and skips ahead, so any block equals those rows of one draw over the grid."""
         if not self.has_noise:
@@ -147,10 +197,10 @@ class EpisodePlan:
             self._rng, self._rng_row = np.random.default_rng(self.seed), 0
         while self._rng_row < k0:  # skip ahead in bounded blocks
             skip = min(k0 - self._rng_row, PLAN_BLOCK * 16)
-            self._rng.normal(size=(skip, 6))
+            self._rng.normal(size=(skip, self.noise_width))
             self._rng_row += skip
         m = max(0, k1 - k0)
-        z = self._rng.normal(size=(m, 6)) * self._std
+        z = self._rng.normal(size=(m, self.noise_width)) * self._std
         self._rng_row += m
         return z
 
@@ -219,11 +269,11 @@ def write_start(qpos, qvel, ctrl, robots: dict, plans: list[EpisodePlan]) -> Non
     the speed those wheels roll it, servos at those set points.
     """
     rows = [()] if qpos.ndim == 1 else [(i,) for i in range(len(plans))]
-    for role, rob in robots.items():
+    for name, rob in robots.items():
         for row, p in zip(rows, plans, strict=True):
-            v0, w0 = p.start_commands[role]
+            v0, w0 = p.start_commands[name]
             qp, qv, (wl, wr) = planar_start(
-                getattr(p.scenario, role).as_tuple(), v0, w0,
+                p.start_pose(name), v0, w0,
                 w_max=p.config.wheel_speed_limit_rad_s, policy=p.config.saturation_policy,
                 robot=p.config.robot_spec,
             )  # fmt: skip
@@ -235,3 +285,40 @@ def write_start(qpos, qvel, ctrl, robots: dict, plans: list[EpisodePlan]) -> Non
             q[rob.wheel_qpos] = 0.0
             v[rob.wheel_qvel] = (wl, wr)
             c[rob.actuators] = (wl, wr)
+
+
+def chassis_overlap(a, b, half_extents) -> bool:
+    """True when the chassis footprints (rectangles of half sizes ``half_extents`` (hx, hy)
+    m, centred on the axle midpoints) of two robots at poses ``a`` and ``b`` (x m, y m, yaw
+    rad) overlap: no separating axis among the four edge normals."""
+    hx, hy = half_extents[0], half_extents[1]
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    axes = [(math.cos(p[2]), math.sin(p[2])) for p in (a, b)]
+    axes += [(-s, c) for c, s in axes]
+    for ux, uy in axes:
+        ra = sum(abs(h * (ux * c + uy * s)) for h, (c, s) in
+                 ((hx, axes[0]), (hy, axes[2])))  # fmt: skip
+        rb = sum(abs(h * (ux * c + uy * s)) for h, (c, s) in ((hx, axes[1]), (hy, axes[3])))
+        if abs(dx * ux + dy * uy) > ra + rb:
+            return False
+    return True
+
+
+def check_start_overlap(poses: dict, robot) -> None:
+    """UserError (one line naming the two pursuers and their distance) when two pursuers of a
+    team start with overlapping chassis (MuJoCo would push them apart at t = 0). A pursuer
+    overlapping the evader is a chassis contact at sample 0, as one-on-one (rules.end_status).
+    ``poses``: {name: (x, y, yaw)}; ``robot``: the RobotSpec."""
+    names = [n for n in poses if n != C.EVADER]
+    for j, b in enumerate(names):
+        for a in names[:j]:
+            if chassis_overlap(poses[a], poses[b], robot.chassis_half_extents_m):
+                pa, pb = poses[a], poses[b]
+                dist = math.hypot(pb[0] - pa[0], pb[1] - pa[1])
+                ia, ib = names.index(a) + 1, j + 1
+                raise UserError(
+                    f"pursuers {ia} and {ib} start with overlapping chassis ({dist:.3g} m "
+                    f"apart): allowed starts whose chassis footprints "
+                    f"({2 * robot.chassis_half_extents_m[0]:.3g} x "
+                    f"{2 * robot.chassis_half_extents_m[1]:.3g} m) do not overlap"
+                )

@@ -1,10 +1,13 @@
 """How a MuJoCo episode ends, written once for every runner.
 
 Status vocabulary (:data:`STATUSES`):
-    captured        rho <= capture radius (pursuit; also an evader caught in evasion)
-    safety_breach   evasion: rho <= rho_min
-    contact         the two chassis touch (without pass-through): a physical capture in
-                    pursuit, a breach in evasion (:func:`outcome`)
+    captured        rho <= capture radius (pursuit; also an evader caught in evasion); in a
+                    team (issue 21), the range of any pursuer
+    safety_breach   evasion: rho <= rho_min (of any pursuer)
+    contact         the evader's chassis and a pursuer's touch (without pass-through): a
+                    physical capture in pursuit, a breach in evasion (:func:`outcome`).
+                    Teammates touching is no end: the kernels record it
+                    (pe_mujoco.engines.mujoco.episode.teammates)
     time_limit      the last control sample (t_final) was reached
     diverged        MuJoCo's instability warnings rose (it then resets the state to the
                     model default, both robots at the origin, which would read rho = 0 as a
@@ -14,7 +17,9 @@ Status vocabulary (:data:`STATUSES`):
                     are kept (:data:`INTERRUPTED`, not in :data:`STATUSES`: never a sweep row)
 
 The checks run on the true (not the measured) state at each control sample k, in one order
-(:func:`end_status`): diverged, captured, safety_breach, contact, time_limit. Capture and
+(:func:`end_status`): diverged, captured, safety_breach, contact, time_limit; each over the N
+pairs of a team, the pair that ends the run being the nearest of those that meet the check
+(the lowest index on a tie). Capture and
 breach times are interpolated linearly between the two samples that bracket the crossing
 (:func:`event_time`); a contact ends at its sample time.
 """
@@ -46,27 +51,36 @@ DIVERGENCE_WARNINGS = tuple(
 CONTACT_MARGIN_M = 0.05
 
 
-def end_status(plan, k: int, rho: float, diverged: bool, touching) -> str | None:
-    """The status the episode ends with at control sample k, or None to go on.
+def end_status(plan, k: int, rhos, diverged: bool, touching) -> tuple[str | None, int | None]:
+    """The status the episode ends with at control sample k and the pair (pursuer index)
+    that ends it, or (None, None) to go on (the pair is None for diverged and time_limit).
 
     Args:
         plan: the EpisodePlan.
-        k: control sample index; rho: the true range (m) at it.
+        k: control sample index; rhos: the true range (m) of every pair at it, pursuer order
+            (one for the one-on-one game).
         diverged: :func:`diverged` of the state at sample k.
-        touching: a callable returning True when the chassis touch (called only when
-            contact can end the run and rho is below the plan's contact_range).
+        touching: touching(i) returns True when pursuer i's chassis touches the evader's
+            (called only when contact can end the run and rho_i is below the plan's
+            contact_range).
     """
     if diverged:
-        return DIVERGED
+        return DIVERGED, None
+    rho, i = min(rhos), 0
+    if len(rhos) > 1:
+        i = rhos.index(rho)
     if rho <= plan.capture_radius:
-        return CAPTURED
+        return CAPTURED, i
     if rho <= plan.breach_level:
-        return SAFETY_BREACH
-    if plan.stop_on_contact and rho < plan.contact_range and touching():
-        return CONTACT
+        return SAFETY_BREACH, i
+    if plan.stop_on_contact:
+        order = (0,) if len(rhos) == 1 else sorted(range(len(rhos)), key=rhos.__getitem__)
+        for j in order:  # nearest first
+            if rhos[j] < plan.contact_range and touching(j):
+                return CONTACT, j
     if k >= plan.last_step:
-        return TIME_LIMIT
-    return None
+        return TIME_LIMIT, None
+    return None, None
 
 
 def event_time(plan, status: str | None, k: int, rho_prev: float, rho: float) -> float | None:
