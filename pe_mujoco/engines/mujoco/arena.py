@@ -190,6 +190,11 @@ def build_scene(
         arena.add_free_entity(entity)
         robots[name] = entity
     add_wheel_ground_pairs(arena, robots)
+    if n_pursuers > 1:
+        # the one-on-one scene's dense constraint Jacobian for every team: MuJoCo's "auto"
+        # turns sparse from 60 degrees of freedom on (4 pursuers), which is slower on these
+        # block-diagonal scenes of a dozen dofs a robot (experiments/bench_team.py)
+        arena.mjcf_model.option.jacobian = "dense"
     joints = len(robots[C.PURSUER].mjcf_model.find_all("joint"))  # besides the freejoint
     qpos = home_qpos(robot, joints, n_pursuers)
     arena.mjcf_model.keyframe.add("key", name=C.HOME_KEY, qpos=qpos)

@@ -118,10 +118,10 @@ class Episode:
         cap = LOG_CHUNK if spill is not None else min(n_max, LOG_CHUNK)
         n = plan.n_pursuers
         names = plan.robot_names  # scene order: pursuer, evader, pursuer2 ..
-        POL = np.empty((cap, n, 3))  # every pair's (rho, delta, gamma)
+        POL = np.empty((cap, 3 * n))  # every pair's (rho, delta, gamma), pursuer order
         QPOS = np.empty((cap, m.nq))
         QVEL = np.empty((cap, m.nv))
-        CMD = np.empty((cap, n + 1, 2))  # every robot's law output (v, omega), scene order
+        CMD = np.empty((cap, 2 * (n + 1)))  # every robot's law output (v, omega), scene order
         CTRL = np.empty((cap, m.nu))
         SAT = np.zeros((cap, n + 1))  # every robot's wheel layer saturated, scene order
         TGT = np.zeros(cap)  # the evader's target (the threat rule)
@@ -134,6 +134,8 @@ class Episode:
         p_adr = [sp.robots[r].qpos for r in plan.pursuer_names]
         ea = sp.evader.qpos
         ctrl_cols = [int(a) for r in robots for a in r.actuators]  # set points' columns
+        # the scene's actuators are the robots' wheels in scene order: ctrl is the set points
+        assert ctrl_cols == list(range(m.nu))
         # the controller step (measured errors, laws, wheel layers, latency ring), the
         # batched kernel's too; the latency ring starts filled with the rolling set points
         start = tuple(ctrl[c] for c in ctrl_cols)
@@ -179,17 +181,20 @@ class Episode:
                     poses += (q[a], q[a + 1], atan2(2.0 * (w * z + x * y),
                                                     1.0 - 2.0 * (y * y + z * z)))  # fmt: skip
                 xe, ye, the = poses[3], poses[4], poses[5]
-                errors = [polars[0](poses[0], poses[1], poses[2], xe, ye, the)]
+                err = polars[0](poses[0], poses[1], poses[2], xe, ye, the)
+                errors, flat, rhos, check = [err], err, [err[0]], err[0] + err[2]
                 for i in range(1, n):
                     o = 3 * (i + 1)
-                    errors.append(polars[i](poses[o], poses[o + 1], poses[o + 2], xe, ye, the))
-                rhos = [e[0] for e in errors]
+                    err = polars[i](poses[o], poses[o + 1], poses[o + 2], xe, ye, the)
+                    errors.append(err)
+                    flat += err
+                    rhos.append(err[0])
+                    check += err[0] + err[2]
                 QPOS[j] = qpos
                 QVEL[j] = qvel
-                POL[j] = errors
+                POL[j] = flat
                 bad = w0.number or w1.number or w2.number or w3.number
-                finite = isfinite(sum(rhos) + sum(e[2] for e in errors))
-                status, by = end_status(plan, k, rhos, bad or not finite, touching)
+                status, by = end_status(plan, k, rhos, bad or not isfinite(check), touching)
                 if status == DIVERGED:  # no laws on MuJoCo's reset state
                     break
                 # --- laws (on the measured errors), wheel layers, latency: the controller
@@ -202,8 +207,7 @@ class Episode:
                         h.control_step(k, sp)
                     break
                 out, sat = set_points(k, cmds)
-                for c, value in zip(ctrl_cols, out, strict=True):
-                    ctrl[c] = value
+                ctrl[:] = out
                 CTRL[j] = ctrl
                 for r, s_ in enumerate(sat):
                     if s_:
@@ -398,7 +402,7 @@ class _Series:
             )
             for key, series in SERIES.items():
                 extra[f"{name}_{key}"] = series(block)
-        rho, delta, gamma = (POL[:, :, c].copy() for c in range(3))  # (rows, n)
+        rho, delta, gamma = (POL[:, c::3].copy() for c in range(3))  # (rows, n)
         reo = np.stack([
             np.broadcast_to(np.asarray(plan.agents[i].reorientation_error(
                 *(np.ascontiguousarray(x[:, i]) for x in (rho, delta, gamma))), dtype=float),
@@ -412,6 +416,7 @@ class _Series:
                 self.breached_by = min(cand, key=lambda i: (first[i], rho[first[i], i], i))
             self.breached = self.breached or bool(np.any(hit))
         pursuers = [poses[name] for name in plan.pursuer_names]
+        CMD = CMD.reshape(rows, n + 1, 2)  # (v, omega) of every robot, scene order
         cmd_p = CMD[:, [0, *range(2, n + 1)], :]  # (rows, n, 2): pursuer 1, 2, ..
         out = {
             "t": T,

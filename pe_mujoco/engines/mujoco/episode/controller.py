@@ -82,8 +82,9 @@ class Controller:
             for i, table in enumerate(plan.open_loop_pairs)
         ]
 
-    def commands(self, k, t, poses, errors, qvel):
-        """(v m/s, omega rad/s) of every robot, scene order, at control sample k (time t, s).
+    def commands(self, k, t, poses, errors, qvel) -> tuple:
+        """(v m/s, omega rad/s) of every robot, flat in scene order (v_p1, omega_p1, v_e,
+        omega_e, v_p2, ...), at control sample k (time t, s).
 
         ``poses``: the sampled (x m, y m, yaw rad) of every robot, flat, scene order;
         ``errors``: every pair's true (rho, delta, gamma); ``qvel`` is indexed for the
@@ -96,59 +97,56 @@ class Controller:
         if self.noise is not None:
             z = self.noise[i]
             xe, ye, the = poses[3] + z[3], poses[4] + z[4], poses[5] + z[5]
-            meas = []
-            for j in range(n):
-                a = 0 if j == 0 else 3 * (j + 1)
+            meas = [self.meas[0](poses[0] + z[0], poses[1] + z[1], poses[2] + z[2], xe, ye, the)]
+            for j in range(1, n):
+                a = 3 * (j + 1)
                 meas.append(self.meas[j](poses[a] + z[a], poses[a + 1] + z[a + 1],
                                          poses[a + 2] + z[a + 2], xe, ye, the))  # fmt: skip
         else:
             meas = errors
         tables = self.tables
-        if self.pursuit:
-            laws, strategy = self.agents, self.opponents
+        if self.pursuit:  # the pursuers' laws; the evader's strategy through the threat rule
+            laws = self.agents
             if self.measured:
                 o_v = self.v_e
                 speed = math.hypot(qvel[o_v], qvel[o_v + 1])
                 team = [laws[j](t, *meas[j], opponent_speed=speed) for j in range(n)]
             else:
                 team = [laws[j](t, *meas[j]) for j in range(n)]
-
-            def evader(j):
-                table = tables[j]
-                return strategy[j](t, *meas[j]) if table is None else table[i]
-        else:
-            law, strategies = self.agents, self.opponents
+            if n == 1:  # the threat rule of one pursuer: pair 0's command
+                table = tables[0]
+                ve, we = self.opponents[0](t, *meas[0]) if table is None else table[i]
+                self.target = 0
+            else:
+                ve, we, self.target = evader_command(
+                    self.rule, self.hyst, _Strategy(self.opponents, tables, t, i, meas),
+                    [m[0] for m in meas], self.target)  # fmt: skip
+        else:  # the pursuers' strategies; the evader's law through the threat rule
+            strategies = self.opponents
             team = [
                 strategies[j](t, *meas[j]) if tables[j] is None else tables[j][i]
                 for j in range(n)
             ]
-            if self.measured:
-                v_p = self.v_p
-
-                def evader(j):
-                    speed = math.hypot(qvel[v_p[j]], qvel[v_p[j] + 1])
-                    return law[j](t, *meas[j], opponent_speed=speed)
+            law = _Law(self.agents, t, meas, qvel, self.v_p if self.measured else None)
+            if n == 1:
+                ve, we = law(0)
+                self.target = 0
             else:
+                ve, we, self.target = evader_command(
+                    self.rule, self.hyst, law, [m[0] for m in meas], self.target)  # fmt: skip
+        out = (*team[0], ve, we)
+        for j in range(1, n):
+            out += tuple(team[j])
+        return out
 
-                def evader(j):
-                    return law[j](t, *meas[j])
-
-        if n == 1:
-            ve, we = evader(0)
-            self.target = 0
-        else:
-            ve, we, self.target = evader_command(
-                self.rule, self.hyst, evader, [m[0] for m in meas], self.target
-            )
-        return [team[0], (ve, we), *team[1:]]
-
-    def set_points(self, k, cmds):
+    def set_points(self, k, cmds) -> tuple[tuple, list]:
         """(set points, saturated): every robot's (left, right) wheel set points (rad/s),
         flat in scene order, to hold over the next interval, after the wheel layers and the
-        latency ring; and whether each robot's layer saturated its command (scene order)."""
+        latency ring, from the flat commands of :meth:`commands`; and whether each robot's
+        layer saturated its command (scene order)."""
         out, sat = [], []
-        for layer, (v, w) in zip(self.layers, cmds, strict=True):
-            c = layer(v, w)  # plain floats already (command_scalar, the table)
+        for r, layer in enumerate(self.layers):
+            c = layer(cmds[2 * r], cmds[2 * r + 1])  # plain floats (command_scalar, table)
             out.append(c.w_left)
             out.append(c.w_right)
             sat.append(c.saturated)
@@ -157,3 +155,34 @@ class Controller:
             self.fifo[k % self.depth] = out
             out = self.fifo[(k - self.lat) % self.depth]
         return out, sat
+
+
+class _Strategy:
+    """The evader's strategy against pair j at one sample (role pursuit): its table row or
+    its command on pair j's measured errors."""
+
+    __slots__ = ("fns", "tables", "t", "i", "meas")
+
+    def __init__(self, fns, tables, t, i, meas) -> None:
+        self.fns, self.tables, self.t, self.i, self.meas = fns, tables, t, i, meas
+
+    def __call__(self, j: int):
+        table = self.tables[j]
+        return self.fns[j](self.t, *self.meas[j]) if table is None else table[self.i]
+
+
+class _Law:
+    """The evader's law against pair j at one sample (role evasion), with pursuer j's
+    measured planar speed when the plan measures it (``v_p``: the pursuers' qvel indices)."""
+
+    __slots__ = ("fns", "t", "meas", "qvel", "v_p")
+
+    def __init__(self, fns, t, meas, qvel, v_p) -> None:
+        self.fns, self.t, self.meas, self.qvel, self.v_p = fns, t, meas, qvel, v_p
+
+    def __call__(self, j: int):
+        if self.v_p is None:
+            return self.fns[j](self.t, *self.meas[j])
+        a = self.v_p[j]
+        speed = math.hypot(self.qvel[a], self.qvel[a + 1])
+        return self.fns[j](self.t, *self.meas[j], opponent_speed=speed)
