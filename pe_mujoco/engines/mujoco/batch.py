@@ -39,6 +39,7 @@ go on.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -50,6 +51,7 @@ from mujoco.batch import Batch, SimulationError
 from pe_mujoco.engines.mujoco.episode import rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
+from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.episode.scene import build_physics
 from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids, ground_pair_sources
 from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
@@ -98,24 +100,26 @@ class BatchEpisode:
             self.config = self.scenario.mujoco
 
 
-def model_key(config: MujocoConfig) -> tuple:
+def model_key(config: MujocoConfig, n_pursuers: int = 1) -> tuple:
     """Episodes with equal keys share one compiled model (and one Batch): the fields that
     change the compiled model (the robot, pass-through, the patches' geometry, the sensor
-    history length); every other option is given per simulation (:func:`_expand_model_fields`)."""
+    history length, and a team's size ``n_pursuers``, the scenario's); every other option is
+    given per simulation (:func:`_expand_model_fields`). :func:`run_batch` splits episodes of
+    different team sizes itself."""
     patches = tuple((p.center_xy, p.half_size_xy) for p in config.low_friction_patches)
-    return (config.robot, bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
+    key = (config.robot, bool(config.pass_through), patches, config.substeps(C.TIMESTEP_S))
+    return key if n_pursuers == 1 else (*key, int(n_pursuers))
 
 
 def _controller(plan, robots: dict, ctrl_row: np.ndarray) -> Controller:
     """The serial kernel's controller of one batched episode: its own wheel layers reset to
     the plan's start commands, the latency ring filled with the start set points."""
     wl_cfg = wheel_layer_config(plan.config)
-    layers = {role: WheelLayer(wl_cfg) for role in (plan.agent_role, plan.opponent_role)}
-    for role, layer in layers.items():
-        layer.reset(*plan.start_commands[role])
-    a, o = robots[plan.agent_role].actuators, robots[plan.opponent_role].actuators
-    start = (ctrl_row[a[0]], ctrl_row[a[1]], ctrl_row[o[0]], ctrl_row[o[1]])
-    return Controller(plan, layers, start, robots[plan.opponent_role].qvel)
+    layers = {name: WheelLayer(wl_cfg) for name in plan.robot_names}
+    for name, layer in layers.items():
+        layer.reset(*plan.start_commands[name])
+    start = tuple(ctrl_row[int(a)] for name in plan.robot_names for a in robots[name].actuators)
+    return Controller(plan, layers, start, {name: robots[name].qvel for name in plan.robot_names})
 
 
 #: Compiled scenes kept per process, by model_key (a worker's next task reuses its model):
@@ -125,14 +129,14 @@ _SCENES: dict[tuple, tuple] = {}
 _SCENES_KEPT = 4
 
 
-def _scene(config: MujocoConfig) -> ScenePhysics:
+def _scene(config: MujocoConfig, n_pursuers: int = 1) -> ScenePhysics:
     """The ScenePhysics of ``config``'s model_key, compiled once per process (building
     the dm_control scene costs ~0.1 s, a tenth of a worker's 8-episode task)."""
-    key = model_key(config)
+    key = model_key(config, n_pursuers)
     if key not in _SCENES:
         if len(_SCENES) >= _SCENES_KEPT:
             _SCENES.pop(next(iter(_SCENES)))
-        _SCENES[key] = build_physics(config)  # (dm_control Physics: owns the model, sp)
+        _SCENES[key] = build_physics(config, n_pursuers)  # (Physics: owns the model, sp)
     return _SCENES[key][1]
 
 
@@ -148,18 +152,19 @@ class _PhysicalMetrics:
     """
 
     def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64) -> None:
-        robots = (sp.pursuer, sp.evader)
+        robots = tuple(sp.robots.values())  # scene order
+        self.nr = nr = len(robots)
         n = len(kv)
         self.qcols = np.array([r.qpos + j for r in robots for j in range(3, 7)], np.intp)
         self.vcols = np.array([r.qvel + j for r in robots for j in range(6)], np.intp)
         self.wcols = np.concatenate([r.wheel_qvel for r in robots])
         self.acols = np.concatenate([r.actuators for r in robots])
         self.kv, self.tau_max = np.asarray(kv)[:, None], np.asarray(tau_max)[:, None]
-        self.Q = np.zeros((chunk, n, 8))
-        self.V = np.zeros((chunk, n, 12))
-        self.W = np.zeros((chunk, n, 4))
-        self.C = np.zeros((chunk, n, 4))
-        self.sat = np.zeros((chunk, n, 2), dtype=bool)  # (pursuer, evader)
+        self.Q = np.zeros((chunk, n, 4 * nr))
+        self.V = np.zeros((chunk, n, 6 * nr))
+        self.W = np.zeros((chunk, n, 2 * nr))
+        self.C = np.zeros((chunk, n, 2 * nr))
+        self.sat = np.zeros((chunk, n, nr), dtype=bool)  # (pursuer, evader, pursuer2 ..)
         self.needed = {m.series for m in PHYSICAL_METRICS.values()}
         self.sampled = np.zeros((chunk, n), dtype=bool)
         self.j = 0
@@ -167,8 +172,8 @@ class _PhysicalMetrics:
 
     def record(self, qpos, qvel, ctrl, sampled, running, saturated) -> None:
         """One control sample: the state, the set points just written, the indices of the
-        episodes sampled (the last sample included) and running, and running's (pursuer,
-        evader) saturation flags."""
+        episodes sampled (the last sample included) and running, and running's saturation
+        flags (one per robot, scene order)."""
         j = self.j
         np.take(qpos, self.qcols, axis=1, out=self.Q[j])
         np.take(qvel, self.vcols, axis=1, out=self.V[j])
@@ -185,10 +190,10 @@ class _PhysicalMetrics:
         k = self.j
         if k == 0:
             return
-        Q = self.Q[:k].reshape(k, -1, 2, 4)
-        V = self.V[:k].reshape(k, -1, 2, 6)
-        per_robot = []  # {series: (k, n) or (k, n, ...)} of the pursuer, then the evader
-        for i in range(2):
+        Q = self.Q[:k].reshape(k, -1, self.nr, 4)
+        V = self.V[:k].reshape(k, -1, self.nr, 6)
+        per_robot = []  # {series: (k, n) or (k, n, ...)} of each robot, scene order
+        for i in range(self.nr):
             block = RobotBlock(
                 quat=(Q[..., i, 0], Q[..., i, 1], Q[..., i, 2], Q[..., i, 3]),
                 linvel=(V[..., i, 0], V[..., i, 1], V[..., i, 2]),
@@ -203,12 +208,16 @@ class _PhysicalMetrics:
         m = self.sampled[:k]
         for name, mt in PHYSICAL_METRICS.items():
             xs = [r[mt.series] for r in per_robot]
-            if mt.reduce == "peak_abs":  # largest |value| over both robots, per sample
-                x = np.maximum(*(np.abs(v).reshape(k, m.shape[1], -1).max(-1) for v in xs))
+            if mt.reduce == "peak_abs":  # largest |value| over the robots, per sample
+                x = functools.reduce(
+                    np.maximum, [np.abs(v).reshape(k, m.shape[1], -1).max(-1) for v in xs]
+                )
                 peak = np.where(m, x, 0.0).max(axis=0)
                 self.acc[name] = np.maximum(self.acc[name], peak)
-            else:  # either robot above 0 at the sample
-                x = np.logical_or(*((v > 0).reshape(k, m.shape[1], -1).any(-1) for v in xs))
+            else:  # any robot above 0 at the sample
+                x = functools.reduce(
+                    np.logical_or, [(v > 0).reshape(k, m.shape[1], -1).any(-1) for v in xs]
+                )
                 self.acc[name] = self.acc[name] + (x & m).sum(axis=0)
         self.sampled[:k] = False
         self.sat[:k] = False
@@ -255,18 +264,46 @@ def _expand_model_fields(batch: Batch, sp: ScenePhysics, configs: list[MujocoCon
 def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
     """Run episodes sharing a :func:`model_key` together; one metrics dict each.
 
-    ``hooks`` are :class:`pe_mujoco.engines.mujoco.episode.hooks.BatchHook` observers (per control
-    or
-    physics step, all episodes at once); their ``finish`` keys join each metrics dict."""
+    Episodes of different team sizes (``scenario.n_pursuers``) run as one Batch per size,
+    their rows returned in the order given. ``hooks`` are
+    :class:`pe_mujoco.engines.mujoco.episode.hooks.BatchHook` observers (per control or
+    physics step, all episodes at once; one team size); their ``finish`` keys join each
+    metrics dict. A team's row (N > 1) adds :data:`TEAM_KEYS` and every pursuer's
+    plausibility figures; its range figures (``min_range`` .. ``final_gamma``) are pair 0's,
+    as the Trajectory's series."""
     if not episodes:
         return []
     keys = {model_key(e.config) for e in episodes}
     if len(keys) != 1:
         raise ValueError(f"run_batch: episodes need one model_key, got {len(keys)}")
+    sizes = sorted({e.scenario.n_pursuers for e in episodes})
+    if len(sizes) == 1:
+        return _run_batch(episodes, nthread, hooks)
+    if hooks:
+        raise ValueError(f"run_batch: hooks need episodes of one team size, got {sizes}")
+    out: list = [None] * len(episodes)
+    for size in sizes:
+        ids = [i for i, e in enumerate(episodes) if e.scenario.n_pursuers == size]
+        for i, row in zip(ids, _run_batch([episodes[i] for i in ids], nthread), strict=True):
+            out[i] = row
+    return out
+
+
+#: Keys a team's metrics row adds (N > 1): the team's size, the pursuer (0-based) that
+#: captured or breached (-1: none), the smallest range of any pair (m), and the teammate
+#: chassis contacts (pe_mujoco.engines.mujoco.episode.teammates): how many, their summed
+#: normal impulse (N s) and largest normal force (N).
+TEAM_KEYS = ("n_pursuers", "captured_by", "breached_by", "team_min_range",
+             "teammate_contacts", "teammate_impulse_n_s", "teammate_peak_force_n")  # fmt: skip
+
+
+def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
+    """:func:`run_batch` of episodes of one team size."""
     t_wall0 = time.perf_counter()
     n = len(episodes)
     cfgs = [e.config for e in episodes]
-    sp = _scene(cfgs[0])
+    team = episodes[0].scenario.n_pursuers
+    sp = _scene(cfgs[0], team)
     m = sp.model
     plans = [build_plan(e.scenario, e.config, e.seed, sp.timestep) for e in episodes]
     dt_c = plans[0].control_dt
@@ -275,8 +312,6 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     _expand_model_fields(batch, sp, cfgs)
     qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
     warning = batch.warning
-
-    P, E = sp.pursuer, sp.evader
 
     # --- the plans' start states; each episode's controller as the serial kernel's
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -295,24 +330,30 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
         h.start(plans, batch, sp)
     phys_hooks = [h for h in hooks if h.per_physics_step]
     controllers = [_controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
-    p_first = [p.is_pursuit for p in plans]  # the agent is the pursuer: set points in (P, E)
-    act_cols = np.concatenate([P.actuators, E.actuators])
+    names = plans[0].robot_names  # scene order: the set points' columns are ctrl's
+    act_cols = np.concatenate([sp.robots[r].actuators for r in names])
     measured = any(p.measured_opponent_speed for p in plans)
 
     # --- per episode: end, sampled figures (Python floats, as the serial kernel's logs)
     status: list[str | None] = [None] * n
+    ended_by: list[int | None] = [None] * n
     message = [""] * n
     t_event = [math.nan] * n
     end_time = [0.0] * n
     rho_min_seen = [math.inf] * n
     rho_max_seen = [-math.inf] * n
+    team_min = [math.inf] * n
     final = [(math.nan, math.nan, math.nan)] * n
     n_samples = [0] * n
-    rho_prev = [0.0] * n
+    rho_prev = [[0.0] * team] * n
     active = list(range(n))
-    touch = [_BatchTouch(batch, i, P.chassis_geom, E.chassis_geom) for i in range(n)]
+    pursuer_geoms = [r.chassis_geom for r in sp.pursuers]
+    touch = [_BatchTouch(batch, i, pursuer_geoms, sp.evader.chassis_geom) for i in range(n)]
+    mates = [TeammateContacts(p, sp) for p in plans] if team > 1 else None
+    scratch = mujoco.MjData(m) if team > 1 else None
     bad_warnings = np.array(rules.DIVERGENCE_WARNINGS, dtype=np.intp)
-    pa, ea = int(P.qpos), int(E.qpos)
+    adr = [int(sp.robots[r].qpos) for r in names]
+    p_adr = [int(r.qpos) for r in sp.pursuers]
     atan2, isfinite = math.atan2, math.isfinite
     end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
 
@@ -322,42 +363,56 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
         Q = qpos.tolist()
         V = qvel.tolist() if measured else None
         bad = warning[:, bad_warnings, 1].any(axis=1).tolist()  # counters, >= 0
-        running, out, sat, sampled = [], [], [], []
+        running, out, sat, sampled, near = [], [], [], [], []
         # --- per episode, the serial kernel's step (rules.end_status on the true sample,
         # then the controller on the measured one): Python floats, the math module
         for i in active:
             q = Q[i]
-            w, x, y, z = q[pa + 3], q[pa + 4], q[pa + 5], q[pa + 6]
-            thp = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            w, x, y, z = q[ea + 3], q[ea + 4], q[ea + 5], q[ea + 6]
-            the = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            poses = []
+            for a in adr:
+                w, x, y, z = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
+                poses += (q[a], q[a + 1], atan2(2.0 * (w * z + x * y),
+                                                1.0 - 2.0 * (y * y + z * z)))  # fmt: skip
+            xe, ye, the = poses[3], poses[4], poses[5]
             c = controllers[i]
-            xp, yp, xe, ye = q[pa], q[pa + 1], q[ea], q[ea + 1]
-            rho, delta, gamma = c.polar(xp, yp, thp, xe, ye, the)
-            finite = isfinite(rho + gamma)
-            st = end_status(c.plan, k, rho, bad[i] or not finite, touch[i])
+            polars = c.polars
+            err = polars[0](poses[0], poses[1], poses[2], xe, ye, the)
+            errors, rhos, check = [err], [err[0]], err[0] + err[2]
+            for j in range(1, team):
+                o = 3 * (j + 1)
+                e_j = polars[j](poses[o], poses[o + 1], poses[o + 2], xe, ye, the)
+                errors.append(e_j)
+                rhos.append(e_j[0])
+                check += e_j[0] + e_j[2]
+            finite = isfinite(check)
+            st, by = end_status(c.plan, k, rhos, bad[i] or not finite, touch[i])
             if st == DIVERGED:  # MuJoCo's reset state: not a sample of this run
                 status[i], end_time[i] = st, t
                 message[i] = rules.divergence_message(finite, warning[i, bad_warnings, 1])
                 continue
             sampled.append(i)
             n_samples[i] += 1
+            rho = err[0] if team == 1 else rhos[0]
             if rho < rho_min_seen[i]:
                 rho_min_seen[i] = rho
             if rho > rho_max_seen[i]:
                 rho_max_seen[i] = rho
-            final[i] = (rho, delta, gamma)
+            if team > 1:
+                team_min[i] = min(team_min[i], *rhos)
+            final[i] = errors[0]
             if st is None:
-                va, wa, vo, wo = c.commands(k, t, xp, yp, thp, xe, ye, the, rho, delta, gamma,
-                                            V[i] if measured else None)  # fmt: skip
-                wl_a, wr_a, wl_o, wr_o, sat_a, sat_o = c.set_points(k, va, wa, vo, wo)
+                cmds = c.commands(k, t, poses, errors, V[i] if measured else None)
+                set_points, saturated = c.set_points(k, cmds)
                 running.append(i)
-                out.append((wl_a, wr_a, wl_o, wr_o) if p_first[i] else (wl_o, wr_o, wl_a, wr_a))
-                sat.append((sat_a, sat_o) if p_first[i] else (sat_o, sat_a))
-                rho_prev[i] = rho
+                out.append(set_points)
+                sat.append(saturated)
+                rho_prev[i] = rhos
+                if mates is not None and mates[i].near([(q[a], q[a + 1]) for a in p_adr]):
+                    near.append(i)
                 continue
-            status[i], end_time[i] = st, t
-            te = event_time(c.plan, st, k, rho_prev[i], rho)
+            status[i], end_time[i], ended_by[i] = st, t, by
+            j_end = 0 if by is None else by
+            te = event_time(c.plan, st, k, rho_prev[i][j_end], rhos[j_end])
             t_event[i] = math.nan if te is None else te
         if running:
             ctrl[np.array(running)[:, None], act_cols] = out
@@ -374,9 +429,11 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
         stepped[ri] = True
         active = running
         try:
-            if phys_hooks:
+            if phys_hooks or near:
                 for _ in range(nsub):
                     batch.step(ids=ri, nstep=1)
+                    for i in near:
+                        mates[i].read(m, batch.get_data(i, scratch))
                     for h in phys_hooks:
                         h.physics_step(batch, ri)
             else:
@@ -404,25 +461,37 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
             for j in range(warning.shape[1])
             if warning[i, j, 1]
         }
-        captured, _ = rules.outcome(status[i], plans[i].role)
-        out.append(
-            {
-                "status": status[i],
-                "message": message[i],
-                "captured": bool(captured),
-                "event_time": float(t_event[i]),
-                "end_time": float(end_time[i]),
-                "min_range": float(rho_min_seen[i]) if n_samples[i] else math.nan,
-                "max_range": float(rho_max_seen[i]) if n_samples[i] else math.nan,
-                "final_rho": float(final[i][0]),
-                "final_delta": float(final[i][1]),
-                "final_gamma": float(final[i][2]),
-                **{name: float(v[i]) for name, v in figures.items()},
-                "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
-                "wall_time_s": float(wall * share[i]),
-                **plausibility[i],
-            }
-        )
+        captured, breached = rules.outcome(status[i], plans[i].role)
+        row = {
+            "status": status[i],
+            "message": message[i],
+            "captured": bool(captured),
+            "event_time": float(t_event[i]),
+            "end_time": float(end_time[i]),
+            "min_range": float(rho_min_seen[i]) if n_samples[i] else math.nan,
+            "max_range": float(rho_max_seen[i]) if n_samples[i] else math.nan,
+            "final_rho": float(final[i][0]),
+            "final_delta": float(final[i][1]),
+            "final_gamma": float(final[i][2]),
+            **{name: float(v[i]) for name, v in figures.items()},
+            "warnings": ";".join(f"{k_}={v_}" for k_, v_ in sorted(warn.items())),
+            "wall_time_s": float(wall * share[i]),
+            **plausibility[i],
+        }
+        if team > 1:
+            events = mates[i].close()
+            by = ended_by[i]
+            row.update({
+                "n_pursuers": team,
+                "captured_by": by if captured and by is not None else -1,
+                "breached_by": by if breached and by is not None else -1,
+                "team_min_range": float(team_min[i]) if n_samples[i] else math.nan,
+                "teammate_contacts": len(events),
+                "teammate_impulse_n_s": float(sum(e["impulse_n_s"] for e in events)),
+                "teammate_peak_force_n": float(max((e["peak_force_n"] for e in events),
+                                                   default=0.0)),
+            })  # fmt: skip
+        out.append(row)
     for h in hooks:
         for row, extra in zip(out, h.finish(n_samples), strict=True):
             row.update(extra)
@@ -430,10 +499,11 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
 
 
 class _BatchTouch:
-    """rules.chassis_touch of one simulation of a Batch, as a no-argument callable."""
+    """rules.chassis_touch of pursuer j and the evader in one simulation of a Batch, as a
+    callable of j."""
 
-    def __init__(self, batch: Batch, i: int, g_p: int, g_e: int) -> None:
-        self.batch, self.i, self.g_p, self.g_e = batch, int(i), g_p, g_e
+    def __init__(self, batch: Batch, i: int, g_pursuers, g_e: int) -> None:
+        self.batch, self.i, self.g_p, self.g_e = batch, int(i), list(g_pursuers), g_e
 
-    def __call__(self) -> bool:
-        return rules.chassis_touch(self.batch.get_data(self.i), self.g_p, self.g_e)
+    def __call__(self, j: int) -> bool:
+        return rules.chassis_touch(self.batch.get_data(self.i), self.g_p[j], self.g_e)

@@ -179,7 +179,7 @@ class _PursuitEvasionTask(composer.Task):
         bad = rules.diverged(
             math.isfinite(sum(self._true)), [d.warning[w].number for w in rules.DIVERGENCE_WARNINGS]
         )
-        self._status = rules.end_status(plan, k, self._true[0], bad, sp.robots_in_contact)
+        self._status, _ = rules.end_status(plan, k, [self._true[0]], bad, sp.robots_in_contact)
 
     def should_terminate_episode(self, physics):
         return self._status is not None
