@@ -104,6 +104,19 @@ class Controller:
                                          poses[a + 2] + z[a + 2], xe, ye, the))  # fmt: skip
         else:
             meas = errors
+        return self._laws(i, t, meas, qvel)
+
+    def laws(self, k, t, meas, qvel) -> tuple:
+        """:meth:`commands` from every pair's measured errors ``meas`` (the composer task
+        measures them itself, pe_mujoco.engines.mujoco.tasks)."""
+        i = k - self.kb
+        if i == PLAN_BLOCK:
+            self._draw(k)
+            i = 0
+        return self._laws(i, t, meas, qvel)
+
+    def _laws(self, i, t, meas, qvel) -> tuple:
+        n = self.n
         tables = self.tables
         if self.pursuit:  # the pursuers' laws; the evader's strategy through the threat rule
             laws = self.agents
