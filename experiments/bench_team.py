@@ -82,8 +82,10 @@ def main(argv=None) -> dict:
         print(f"{n:>2} {statistics.median(sims[n]):>6.2f} {statistics.median(costs[n]):>15.4f} "
               f"{ratios[n]:>14.3f} ({min(rs):.3f}-{max(rs):.3f})")  # fmt: skip
     top = max(sizes)
-    print(f"N={top} / N=1 per simulated second: {ratios[top]:.3f} (target for N=4: <= 2.5; "
-          f"{args.repeats} paired repeats)")
+    print(
+        f"N={top} / N=1 per simulated second: {ratios[top]:.3f} (target for N=4: <= 2.5; "
+        f"{args.repeats} paired repeats)"
+    )
     return {"ratios": ratios, "costs": costs}
 
 

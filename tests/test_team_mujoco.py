@@ -160,10 +160,13 @@ def test_saved_team_run_keeps_its_contacts(tmp_path):
 
 def test_batched_team_is_the_serial_run_to_the_bit():
     scs = [
-        get_scenario("pursuit-case2", {**TEAM3, "mujoco.pose_noise_m": 0.01,
-                                       "mujoco.latency_steps": 1}),  # fmt: skip
-        get_scenario("pursuit-case2", {**TEAM3, "team.evader_rule": "weighted",
-                                       "mujoco.measured_opponent_speed": True}),  # fmt: skip
+        get_scenario(
+            "pursuit-case2", {**TEAM3, "mujoco.pose_noise_m": 0.01, "mujoco.latency_steps": 1}
+        ),  # fmt: skip
+        get_scenario(
+            "pursuit-case2",
+            {**TEAM3, "team.evader_rule": "weighted", "mujoco.measured_opponent_speed": True},
+        ),  # fmt: skip
         get_scenario("evasion-case1", {"team.n": 3, "t_final": 2.0, "team.placement": "cluster"}),
     ]
     meet3 = dict(MEET, pursuers=[*MEET["pursuers"], {"x": -3.0, "y": 0.0, "theta": 0.0}])

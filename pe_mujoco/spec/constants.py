@@ -59,6 +59,7 @@ def robot_rgba(name: str) -> tuple[float, float, float, float]:
     i = 0 if name == PURSUER else int(name[len(PURSUER) :]) - 1
     return PURSUER_RGBA[i]
 
+
 # --- names inside every robot's models/NAME/robot.xml (unprefixed)
 CHASSIS_BODY = "chassis"
 REFERENCE_SITE = "reference"  # axle midpoint: the unicycle point

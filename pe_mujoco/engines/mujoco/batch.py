@@ -51,8 +51,8 @@ from mujoco.batch import Batch, SimulationError
 from pe_mujoco.engines.mujoco.episode import rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
-from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.episode.scene import build_physics
+from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids, ground_pair_sources
 from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor

@@ -144,9 +144,13 @@ def scene_robot_names(model: mujoco.MjModel) -> tuple[str, ...]:
     """Attachment names of the robots of a compiled scene, in attachment order
     (pe_mujoco.spec.constants.scene_robots): pursuer, evader, then pursuer2 .. pursuerN."""
     n = 1
-    while n < 8 and mujoco.mj_name2id(
-        model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(C.pursuer_name(n), C.CHASSIS_BODY)
-    ) >= 0:
+    while (
+        n < 8
+        and mujoco.mj_name2id(
+            model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(C.pursuer_name(n), C.CHASSIS_BODY)
+        )
+        >= 0
+    ):
         n += 1
     return C.scene_robots(n)
 

@@ -76,10 +76,12 @@ FIGURES = (
     "peak_contact_slip_m_s",
     "contact_energy_injected_j",
 )
-#: Per control interval series of the serial loop (N, m/s): the smallest driven-wheel load,
-#: the largest caster load, the largest contact-point slip speed of a loaded wheel.
+
+
 def series_names(robots=C.ROLES) -> tuple[str, ...]:
-    """The per-interval series of the robots named ``robots`` (attachment names)."""
+    """The per control interval series of the serial loop (N, m/s) of the robots named
+    ``robots`` (attachment names): the smallest driven-wheel load, the largest caster load,
+    the largest contact-point slip speed of a loaded wheel."""
     return tuple(
         f"{role}_{name}"
         for role in robots
@@ -376,7 +378,9 @@ class _Layout:
             self.static_load[role] = 0.5 * (mass * g - 2.0 * self.caster_static[role])
         # the columns read: only these are copied out of the history each control step
         parts = [time_idx] + [
-            a[role].ravel() for a in (wheel_load, caster_load, linvel, angvel) for role in self.names
+            a[role].ravel()
+            for a in (wheel_load, caster_load, linvel, angvel)
+            for role in self.names
         ]
         self.cols = np.unique(np.concatenate(parts))
 

@@ -45,8 +45,8 @@ import numpy as np
 from pe_mujoco.engines.mujoco.episode import rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
-from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
+from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook, figures_of
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
@@ -132,7 +132,6 @@ class Episode:
         robots = [sp.robots[r] for r in names]
         adr = [r.qpos for r in robots]  # freejoint qpos address of each robot, scene order
         p_adr = [sp.robots[r].qpos for r in plan.pursuer_names]
-        ea = sp.evader.qpos
         ctrl_cols = [int(a) for r in robots for a in r.actuators]  # set points' columns
         # the scene's actuators are the robots' wheels in scene order: ctrl is the set points
         assert ctrl_cols == list(range(m.nu))

@@ -37,8 +37,8 @@ from controllers.angles import PolarTracker
 from pe_mujoco.engines.mujoco.episode import rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
-from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.episode.scene import scene_for
+from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.physics import ScenePhysics
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
@@ -302,8 +302,10 @@ class TeamTask(composer.Task):
         self._by: int | None = None
         self._near = False
         self._needs_forward = False
-        obs = {"polar_errors": observable.Generic(lambda physics: self._meas.copy()),
-               "time": observable.Generic(lambda physics: np.array([self._plan.time(self._k)]))}
+        obs = {
+            "polar_errors": observable.Generic(lambda physics: self._meas.copy()),
+            "time": observable.Generic(lambda physics: np.array([self._plan.time(self._k)])),
+        }
         for name in plan.robot_names:
             obs[f"{name}_pose"] = observable.Generic(
                 lambda physics, name=name: self._poses[name].copy()
@@ -338,8 +340,11 @@ class TeamTask(composer.Task):
     def action_spec(self, physics):
         return [
             specs.BoundedArray(
-                shape=(2,), dtype=np.float64, minimum=np.array([0.0, -self._omega_max]),
-                maximum=np.array([self._v_max, self._omega_max]), name=f"{a}/v_m_s,omega_rad_s",
+                shape=(2,),
+                dtype=np.float64,
+                minimum=np.array([0.0, -self._omega_max]),
+                maximum=np.array([self._v_max, self._omega_max]),
+                name=f"{a}/v_m_s,omega_rad_s",
             )  # fmt: skip
             for a in self.agents
         ]

@@ -137,8 +137,7 @@ class Controller:
         else:  # the pursuers' strategies; the evader's law through the threat rule
             strategies = self.opponents
             team = [
-                strategies[j](t, *meas[j]) if tables[j] is None else tables[j][i]
-                for j in range(n)
+                strategies[j](t, *meas[j]) if tables[j] is None else tables[j][i] for j in range(n)
             ]
             law = _Law(self.agents, t, meas, qvel, self.v_p if self.measured else None)
             if n == 1:
