@@ -253,3 +253,17 @@ def test_pair_views_of_a_mujoco_team_run():
     assert p.extra["pursuer_wheel_speed_rad_s"] is tr.extra["pursuer2_wheel_speed_rad_s"]
     assert not any(k.startswith("pursuer2") for k in p.extra)
     assert dataclasses.replace(p).meta["pair"] == 1
+
+
+def test_against_a_time_only_evader_each_pursuer_runs_its_one_on_one_game():
+    """pursuit-case2's evader steers by a time function (sinusoids), whatever the pursuers
+    do, and pass-through keeps the robots apart: every pursuer of the team then runs exactly
+    its pair's one-on-one game, bit for bit, until the team's capture."""
+    sc = get_scenario("pursuit-case2", {"team.n": 3, "capture_radius": 0.1, "t_final": 3.0})
+    assert sc.mujoco.pass_through and sc.opponent.kind == "sinusoids"
+    tr = Episode(sc).run()
+    for i in range(3):
+        alone = Episode(sc.pair(i)).run()
+        np.testing.assert_array_equal(tr.extra["team_pursuer_pose"][:, i], alone.pursuer_pose)
+        np.testing.assert_array_equal(tr.extra["team_rho"][:, i], alone.rho)
+        np.testing.assert_array_equal(tr.evader_pose, alone.evader_pose)

@@ -15,6 +15,11 @@ exactly as in the serial kernel (pe_mujoco.engines.mujoco.serial). What is batch
   (``actuator_gainprm`` / ``actuator_biasprm``);
 * the metrics (slip, torque, saturation, plausibility), accumulated over arrays.
 
+A team (N pursuers, issue 21) batches with teams of its size (:func:`model_key` with the
+size; :func:`run_batch` splits a mixed list); its teammate contacts are read each physics
+step of the intervals in which two of its pursuers are near (the whole batch then steps one
+physics step at a time, the same physics), as in the serial kernel.
+
 What is not: each episode's controller is the serial kernel's own, built from the plan
 and stepped on the same Python floats
 (:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`:
@@ -148,7 +153,7 @@ class _PhysicalMetrics:
     :meth:`results`) the buffer is reduced at once: a few numpy calls per chunk instead of per
     sample. The series are the serial kernel's, from the one definition
     (:data:`pe_mujoco.engines.mujoco.series.SERIES`, only those a metric reduces); peaks and
-    fractions over the samples and both robots, as :func:`pe_mujoco.spec.metrics.reduce_series`.
+    fractions over the samples and every robot, as :func:`pe_mujoco.spec.metrics.reduce_series`.
     """
 
     def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64) -> None:

@@ -20,8 +20,8 @@ the robot's robot.xml, one sample per physics step, without stepping one physics
   copies that buffer once per control step (:meth:`PlausibilityMonitor.record`, about a
   microsecond) and the monitor reduces the copies in vectorised chunks.
 
-Figures (per robot with a ``pursuer_`` / ``evader_`` prefix, and the worse of the two
-without):
+Figures (per robot with a ``pursuer_`` / ``evader_`` prefix, ``pursuer2_`` .. for a team's
+further pursuers, and the worst robot's without):
 
 * ``unloaded_fraction``: share of physics steps in which a driven wheel carries less than
   :data:`UNLOADED_LOAD_FRACTION` of its static load (the wheel is off the floor);

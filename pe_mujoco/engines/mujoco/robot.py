@@ -58,7 +58,7 @@ class DiffDriveRobot(composer.Entity):
         self._mjcf_root = mjcf.from_path(str(robot_spec(robot).mjcf))
         self._mjcf_root.model = name  # attachment prefix: "pursuer/...", "pursuer2/..."
         # robot.xml's own ``home`` key is for the file alone (no freejoint); the scene has
-        # one ``home`` key for both robots (pe_mujoco.engines.mujoco.arena.home_qpos).
+        # one ``home`` key for every robot (pe_mujoco.engines.mujoco.arena.home_qpos).
         for key in self._mjcf_root.find_all("key"):
             key.remove()
         paint = self._mjcf_root.find("material", C.BODY_MATERIAL)

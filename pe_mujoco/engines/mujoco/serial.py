@@ -19,6 +19,18 @@ hold). It returns a :class:`pe_mujoco.spec.trajectory.Trajectory` sampled at the
     pursuer_yaw_rate_rad_s, evader_yaw_rate_rad_s         (N,)
     pursuer_roll_pitch_rad, evader_roll_pitch_rad         (N, 2)
 
+A team (issue 21: ``team.n`` or ``[[pursuers]]``, N = 2..8) runs in the same loop on a scene
+of N + 1 robots (pursuer, evader, pursuer2 .. pursuerN): every pursuer's law or strategy on
+its own pair's errors, the evader's through the threat rule
+(pe_mujoco.engines.mujoco.episode.threat), capture (or a breach) by any pursuer; the
+Trajectory is pe_mujoco.spec.trajectory's team format: pair 0's series in the usual fields,
+``extra`` adds ``team_pursuer_pose`` (N_t, N, 3), ``team_rho``, ``team_delta``,
+``team_gamma``, ``team_reorientation_error`` (N_t, N), ``team_cmd_pursuer`` (N_t, N, 2),
+``team_target`` (N_t,) and every series above for pursuer i >= 1 as ``pursuer{i+1}_*``;
+``meta`` adds ``n_pursuers``, ``captured_by``, ``breached_by``, ``evader_rule`` and
+``teammate_contacts`` (pe_mujoco.engines.mujoco.episode.teammates). One pursuer is the
+one-on-one run, bit for bit.
+
 Every decision (capture radius, control grid, start state, noise, latency, opponent table)
 comes from the episode's :class:`pe_mujoco.engines.mujoco.episode.EpisodePlan`, and every end check
 from
@@ -96,7 +108,7 @@ class Episode:
         self.user_hooks = list(hooks)
 
     def reset(self) -> None:
-        """The plan's start state (both robots at their poses, rolling unless at rest)."""
+        """The plan's start state (every robot at its pose, rolling unless at rest)."""
         self.plan.start(self.sp, self.layers)
 
     def run(self, interruptible: bool = False) -> Trajectory:
@@ -298,6 +310,9 @@ class Episode:
             meta=meta,
         )
 
+
+#: This kernel runs teams of pursuers (issue 21): pe_mujoco.studies.runs reads it.
+TEAMS = True
 
 #: Control samples the logs start with (64 s at 100 Hz, ~3 MB); they double when full, or,
 #: spilled, are written out and reused.

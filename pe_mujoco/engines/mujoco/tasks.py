@@ -17,6 +17,9 @@ Observables (float64, SI; poses and errors *measured*, i.e. with the [mujoco] po
 (x, y, yaw), ``pursuer_velocity_body``, ``evader_velocity_body`` (forward, lateral, yaw
 rate), ``opponent_speed`` (planar, for measured_opponent_speed), ``time`` (k * control period).
 
+A team (N > 1 pursuers, issue 21) is :class:`TeamTask`: N + 1 agents with one action spec
+each, as dm_control's soccer.
+
 Reward per control step: pursuit, the closing speed -d rho/dt (m/s) plus CAPTURE_BONUS on
 capture; evasion, rho - rho_min (m) plus BREACH_PENALTY when it ends before the time limit.
 Termination: the episode rules on the true state; the time limit after the plan's last

@@ -19,8 +19,10 @@ with
   (:meth:`EpisodePlan.noise_block`);
 * the actuation latency (control steps) and whether the agent's law gets the opponent's
   measured planar speed;
-* the start state: both robots at their scenario poses, upright, rolling at their t = 0
-  commands (or at rest), wheels at the rolling speeds, servos at those set points;
+* the start state: every robot at its scenario pose (a team's pursuers at
+  ``Scenario.pursuer_poses()``), upright, rolling at its t = 0 command (the evader's through
+  the team's threat rule) or at rest, wheels at the rolling speeds, servos at those set
+  points;
   :func:`write_start` writes it into one MjData's arrays or a batch's (rows), and
   :meth:`EpisodePlan.start` resets one MjData to it and runs ``mj_forward``.
 
@@ -65,7 +67,12 @@ class EpisodePlan:
     has_open_loop and has_noise (bools), open_loop ((n_samples, 2) opponent (v, omega) or
     None) and noise ((n_samples, 6) or None) on the whole grid, computed on each access (use
     :meth:`opponent_block` / :meth:`noise_block` for a block of steps); start_commands
-    ({role: (v0 m/s, omega0 rad/s)}).
+    ({name: (v0 m/s, omega0 rad/s)}). A team (issue 21) adds n_pursuers, pairs (each
+    pursuer's one-on-one Scenario), robot_names and pursuer_names (attachment names, scene
+    order), evader_rule and hysteresis, agents / opponents and agent_commands /
+    opponent_commands per pair (pair 0's are agent and opponent), open_loop_pairs,
+    noise_width (3 (N + 1)) and teammate_range (m, None without chassis contact); a team
+    whose pursuers start with overlapping chassis is refused (:func:`check_start_overlap`).
     """
 
     def __init__(
