@@ -4,8 +4,9 @@ Issue 21's target: a 4-pursuer episode costs at most 2.5 times a 1-pursuer one p
 second. Each repeat runs one episode of every team size N in turn (the order rotated from
 repeat to repeat, so drift on a shared machine falls on all of them alike), each on a model
 compiled beforehand, and divides its wall time by its simulated time (the episode's end: a
-capture ends a team's run sooner). The ratio of N to 1 is taken within each repeat (paired)
-and its median printed, with the spread.
+capture ends a team's run sooner), on the wall clock and on the process's CPU clock (which
+other processes on a shared machine disturb less). The ratio of N to 1 is taken within each
+repeat (paired) and its median printed, with the spread.
 
 The scene is the serial kernel's full episode (laws, threat rule, wheel layers, logs, the
 plausibility monitor, the teammate-contact check), pursuit-case2's evader and law, the team
@@ -33,13 +34,14 @@ def scenario(n: int, t_final: float):
                                           "t_final": t_final})  # fmt: skip
 
 
-def cost_per_sim_second(episode: Episode) -> tuple[float, float]:
-    """(wall seconds per simulated second, simulated seconds) of one run of ``episode``."""
-    t0 = time.perf_counter()
+def cost_per_sim_second(episode: Episode) -> tuple[float, float, float]:
+    """(wall seconds, CPU seconds per simulated second, simulated seconds) of one run of
+    ``episode``."""
+    t0, c0 = time.perf_counter(), time.process_time()
     traj = episode.run()
-    wall = time.perf_counter() - t0
-    sim = float(traj.t[-1])
-    return wall / max(sim, episode.plan.control_dt), sim
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim = max(float(traj.t[-1]), episode.plan.control_dt)
+    return wall / sim, cpu / sim, sim
 
 
 def main(argv=None) -> dict:
@@ -67,26 +69,31 @@ def main(argv=None) -> dict:
         cfg = mujoco_config(sc)
         episodes[n] = Episode(sc, cfg, physics=build_physics(cfg, n))
     costs: dict[int, list[float]] = {n: [] for n in sizes}
+    cpus: dict[int, list[float]] = {n: [] for n in sizes}
     sims: dict[int, list[float]] = {n: [] for n in sizes}
     for r in range(args.repeats):
         order = sizes[r % len(sizes) :] + sizes[: r % len(sizes)]
         for n in order:
-            c, s = cost_per_sim_second(episodes[n])
+            c, u, s = cost_per_sim_second(episodes[n])
             costs[n].append(c)
+            cpus[n].append(u)
             sims[n].append(s)
-    print(f"{'N':>2} {'sim s':>6} {'wall s / sim s':>15} {'ratio to N=1 (median, min-max)':>32}")
-    ratios = {}
+    print(f"{'N':>2} {'sim s':>6} {'wall s/sim s':>12} {'wall ratio (median, min-max)':>29} "
+          f"{'cpu s/sim s':>11} {'cpu ratio (median, min-max)':>28}")  # fmt: skip
+    ratios, cpu_ratios = {}, {}
     for n in sizes:
         rs = [a / b for a, b in zip(costs[n], costs[1], strict=True)]
-        ratios[n] = statistics.median(rs)
-        print(f"{n:>2} {statistics.median(sims[n]):>6.2f} {statistics.median(costs[n]):>15.4f} "
-              f"{ratios[n]:>14.3f} ({min(rs):.3f}-{max(rs):.3f})")  # fmt: skip
+        us = [a / b for a, b in zip(cpus[n], cpus[1], strict=True)]
+        ratios[n], cpu_ratios[n] = statistics.median(rs), statistics.median(us)
+        print(f"{n:>2} {statistics.median(sims[n]):>6.2f} {statistics.median(costs[n]):>12.4f} "
+              f"{ratios[n]:>13.3f} ({min(rs):.3f}-{max(rs):.3f}) "
+              f"{statistics.median(cpus[n]):>11.4f} "
+              f"{cpu_ratios[n]:>12.3f} ({min(us):.3f}-{max(us):.3f})")  # fmt: skip
     top = max(sizes)
-    print(
-        f"N={top} / N=1 per simulated second: {ratios[top]:.3f} (target for N=4: <= 2.5; "
-        f"{args.repeats} paired repeats)"
-    )
-    return {"ratios": ratios, "costs": costs}
+    print(f"N={top} / N=1 per simulated second: wall {ratios[top]:.3f}, cpu "
+          f"{cpu_ratios[top]:.3f} (target for N=4: <= 2.5; {args.repeats} paired "
+          "repeats)")  # fmt: skip
+    return {"ratios": ratios, "cpu_ratios": cpu_ratios, "costs": costs}
 
 
 if __name__ == "__main__":
