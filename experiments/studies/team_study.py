@@ -16,12 +16,20 @@ pursuers at random bearings, range uniform in [6, 8] m, each rule (nearest with 
 0.05, range-weighted): the share of episodes in which rho_i > rho_min held against every
 pursuer over 10 s.
 
-    python experiments/studies/team_study.py [--episodes 40] [--seed 0] [--smoke]
-        [--out experiments/studies/figures/team_study.png] [--csv FILE]
+Part C, MuJoCo (``--mujoco-episodes M``, default 8): the robots inside their envelope
+(gains of ``pursuit-theorem2-envelope``: epsilon 1, c0 1, c 1, k 1 1/s, omega_M 0.05 rad/s,
+v_e 0.5 m/s, random evader), N = 1..4 pursuers clustered within pi/4 at 3..5 m so that
+teammates converge and meet; chassis collide (``pass_through`` false) and a capture radius of
+0.6 m ends the run before a pursuer's chassis reaches the evader's (0.3-0.52 m). Each start
+runs in both models: capture time in each, the team guarantee's outcome in MuJoCo (held /
+assumption failed / counterexample), teammate contacts per episode (count, impulse) and the
+capture-time ratio MuJoCo / kinematic with and without them.
 
-Prints two tables (median and range over the episodes); writes the figure and, with --csv,
-one row per episode. Kinematic reference only: the MuJoCo part of the study is left for when
-the MuJoCo engine runs teams. Deterministic: the episodes come from ``--seed``.
+    python experiments/studies/team_study.py [--episodes 40] [--mujoco-episodes 8] [--seed 0]
+        [--smoke] [--out experiments/studies/figures/team_study.png] [--csv FILE]
+
+Prints three tables (median and range over the episodes); writes the figure and, with --csv,
+one row per episode. Deterministic: the episodes come from ``--seed``.
 """
 
 from __future__ import annotations
@@ -80,6 +88,47 @@ def _evasion(n: int, rule: str, rng: np.random.Generator, seed: int):
     return scenario_from_dict(base)
 
 
+ENVELOPE = {"kind": "global", "epsilon": 1.0, "c0": 1.0, "c": 1.0, "k": 1.0}
+
+
+def _physical(n: int, rng: np.random.Generator, seed: int):
+    """One Part-C scenario (module docstring)."""
+    r, b = rng.uniform(3.0, 5.0), rng.uniform(-math.pi, math.pi)
+    data = {
+        "name": f"team-mujoco-{n}", "role": "pursuit", "omega_max": 0.05, "t_final": 40.0,
+        "capture_radius": 0.6, "seed": seed,
+        "evader": {"x": 0.0, "y": 0.0, "theta": float(rng.uniform(-math.pi, math.pi))},
+        "pursuer": {"x": r * math.cos(b), "y": r * math.sin(b),
+                    "theta": float(b + math.pi + rng.uniform(-1.0, 1.0))},
+        "law": dict(ENVELOPE), "opponent": {"kind": "random", "speed": 0.5},
+        "team": {"n": n, "placement": "cluster", "spread": math.pi / 4},
+        "mujoco": {"pass_through": False},
+    }  # fmt: skip
+    return scenario_from_dict(data)
+
+
+def _physical_row(sc) -> dict:
+    from pe_mujoco.studies.runs import run_model
+
+    kin, _ = run_model(sc, "kinematic")
+    tr, s = run_model(sc, "mujoco")
+    if sc.n_pursuers == 1:
+        g = s["guarantees"]
+        outcome = g["outcomes"].get("capture_by_T2")
+        contacts = []
+    else:
+        v = s["team"]["team_guarantee"]["verdict"]
+        outcome = v.get("outcome")
+        contacts = s["team"]["teammate_contacts"]
+    tk = kin.capture_time if kin.captured else math.nan
+    tm = tr.capture_time if tr.captured else math.nan
+    return {"n": sc.n_pursuers, "T_kinematic": tk, "T_mujoco": tm, "status_mujoco": tr.status,
+            "outcome": outcome or "", "contacts": len(contacts),
+            "impulse_n_s": float(sum(c["impulse_n_s"] for c in contacts)),
+            "ratio": tm / tk if tk > 0 else math.nan,
+            "implausible": s.get("implausible", "") or ""}  # fmt: skip
+
+
 def _pursuit_row(sc) -> dict:
     tr = simulate(sc)
     s = summarize(sc, tr, "kinematic")
@@ -125,19 +174,26 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     ap.add_argument("--episodes", type=int, default=40,
                     help="episodes per (N, placement) and per (N, rule) (default 40)")  # fmt: skip
+    ap.add_argument("--mujoco-episodes", type=int, default=8,
+                    help="Part C: MuJoCo episodes per N (default 8; 0: none)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0, help="seed of the placements (default 0)")
     ap.add_argument("--smoke", action="store_true", help="2 episodes each, N <= 2 (a test)")
+    ap.add_argument("--parts", default="ABC",
+                    help="parts to run, e.g. 'C' (default ABC; the figure needs A and B)")  # fmt: skip
     ap.add_argument("--out", type=Path, default=Path("experiments/studies/figures/team_study.png"))
     ap.add_argument("--csv", type=Path, default=None, help="one row per episode")
     a = ap.parse_args(argv)
-    if a.episodes < 1 or a.seed < 0:
-        ap.error("--episodes: allowed >= 1; --seed: allowed >= 0")
+    if a.episodes < 1 or a.seed < 0 or a.mujoco_episodes < 0:
+        ap.error("--episodes: allowed >= 1; --mujoco-episodes, --seed: allowed >= 0")
+    parts = set(a.parts.upper())
+    if not parts or parts - set("ABC"):
+        ap.error(f"--parts={a.parts!r}: allowed letters A, B, C")
     m = 2 if a.smoke else a.episodes
     ns = (1, 2) if a.smoke else (1, 2, 3, 4)
     t0 = time.perf_counter()
     rows_a, rows_b = [], []
     try:
-        for placement in PLACEMENTS:
+        for placement in PLACEMENTS if "A" in parts else ():
             for n in ns:
                 if n == 1 and placement != "random":
                     continue
@@ -145,11 +201,16 @@ def main(argv: list[str] | None = None) -> int:
                 for k in range(m):
                     r = _pursuit_row(_pursuit(n, placement, rng, a.seed * 1000 + k))
                     rows_a.append({"part": "pursuit", "placement": placement, **r})
-        for rule in ("nearest", "weighted"):
+        for rule in ("nearest", "weighted") if "B" in parts else ():
             for n in (1, 2) if a.smoke else (1, 2, 3):
                 rng = np.random.default_rng([a.seed, n, 7 + (rule == "weighted")])
                 for k in range(m):
                     rows_b.append({"part": "evasion", **_evasion_row(_evasion(n, rule, rng, k))})
+        rows_c = []
+        for n in ((1, 2) if a.smoke else (1, 2, 3, 4)) if "C" in parts else ():
+            rng = np.random.default_rng([a.seed, n, 11])
+            for k in range(1 if a.smoke and a.mujoco_episodes else a.mujoco_episodes):
+                rows_c.append({"part": "mujoco", **_physical_row(_physical(n, rng, k))})
     except ScenarioError as e:
         print(f"team_study: error: {e}", file=sys.stderr)
         return 2
@@ -174,14 +235,38 @@ def main(argv: list[str] | None = None) -> int:
             rs = [r for r in rows_b if r["rule"] == rule and r["n"] == n]
             print(f"{rule:8} {n:>2} {sum(r['kept'] for r in rs):>4}/{len(rs):<2} "
                   f"{_q([r['closest_m'] for r in rs]):>26}")  # fmt: skip
-    _figure(rows_a, rows_b, a.out)
-    print(f"figure -> {a.out}  ({time.perf_counter() - t0:.1f} s)")
+    if rows_c:
+        print()
+        print("Part C, MuJoCo (envelope gains, clustered pursuers, chassis collide): capture "
+              "time (s) in both models, teammate contacts per episode")  # fmt: skip
+        print(f"{'N':>2} {'T kinematic':>24} {'T MuJoCo':>24} {'team outcome':>22} "
+              f"{'contacts':>9} {'MuJoCo/kin, contact':>20} {'no contact':>11}")  # fmt: skip
+        for n in sorted({r["n"] for r in rows_c}):
+            rs = [r for r in rows_c if r["n"] == n]
+            outs = {}
+            for r in rs:
+                outs[r["outcome"] or "-"] = outs.get(r["outcome"] or "-", 0) + 1
+            with_c = [r["ratio"] for r in rs if r["contacts"]]
+            without = [r["ratio"] for r in rs if not r["contacts"]]
+            print(f"{n:>2} {_q([r['T_kinematic'] for r in rs]):>24} "
+                  f"{_q([r['T_mujoco'] for r in rs]):>24} "
+                  f"{', '.join(f'{k} {v}' for k, v in sorted(outs.items())):>22} "
+                  f"{sum(r['contacts'] > 0 for r in rs):>4}/{len(rs):<4} "
+                  f"{_q(with_c):>20} {_q(without):>11}")  # fmt: skip
+        flagged = [r for r in rows_c if r["implausible"]]
+        print(f"implausible contact in {len(flagged)}/{len(rows_c)} MuJoCo episodes"
+              + (f" ({', '.join(sorted({r['implausible'] for r in flagged}))})" if flagged
+                 else ""))  # fmt: skip
+    if rows_a and rows_b:
+        _figure(rows_a, rows_b, a.out)
+        print(f"figure -> {a.out}")
+    print(f"({time.perf_counter() - t0:.1f} s)")
     if a.csv:
-        keys = sorted({k for r in rows_a + rows_b for k in r})
+        keys = sorted({k for r in rows_a + rows_b + rows_c for k in r})
         with open(a.csv, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=keys)
             w.writeheader()
-            w.writerows(rows_a + rows_b)
+            w.writerows(rows_a + rows_b + rows_c)
     return 0
 
 
