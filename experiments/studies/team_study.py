@@ -178,8 +178,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="Part C: MuJoCo episodes per N (default 8; 0: none)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0, help="seed of the placements (default 0)")
     ap.add_argument("--smoke", action="store_true", help="2 episodes each, N <= 2 (a test)")
-    ap.add_argument("--parts", default="ABC",
-                    help="parts to run, e.g. 'C' (default ABC; the figure needs A and B)")  # fmt: skip
+    ap.add_argument(
+        "--parts", default="ABC", help="parts to run, e.g. C (default ABC; the figure: A and B)"
+    )
     ap.add_argument("--out", type=Path, default=Path("experiments/studies/figures/team_study.png"))
     ap.add_argument("--csv", type=Path, default=None, help="one row per episode")
     a = ap.parse_args(argv)
