@@ -72,8 +72,9 @@ def font_for_height(height: int) -> BitmapFont:
     return BitmapFont(max(9, round(FONT_PX_AT_480 * height / 480)))
 
 
-def _blend(img: np.ndarray, r0: int, c0: int, alpha: np.ndarray, rgb: Sequence[int]) -> None:
-    """Paint colour ``rgb`` with coverage ``alpha`` (h, w) at (row r0, column c0), clipped."""
+def _blend(img: np.ndarray, r0: int, c0: int, alpha: np.ndarray, rgb) -> None:
+    """Paint colour ``rgb`` with coverage ``alpha`` (h, w) at (row r0, column c0), clipped.
+    ``rgb``: one colour (3,), or one per row (h, 1, 3)."""
     h, w = alpha.shape
     H, W = img.shape[:2]
     r1, c1 = min(r0 + h, H), min(c0 + w, W)
@@ -81,7 +82,10 @@ def _blend(img: np.ndarray, r0: int, c0: int, alpha: np.ndarray, rgb: Sequence[i
         return
     a = alpha[max(0, -r0) : r1 - r0, max(0, -c0) : c1 - c0, None]
     region = img[max(r0, 0) : r1, max(c0, 0) : c1]
-    region[:] = (region * (1.0 - a) + np.asarray(rgb, dtype=np.float32) * a + 0.5).astype(np.uint8)
+    col = np.asarray(rgb, dtype=np.float32)
+    if col.ndim == 3:  # a colour per row: the rows kept by the clip
+        col = col[max(0, -r0) : r1 - r0]
+    region[:] = (region * (1.0 - a) + col * a + 0.5).astype(np.uint8)
 
 
 def shade(img: np.ndarray, r0: int, c0: int, r1: int, c1: int, factor: float = BOX_SHADE):
@@ -109,8 +113,13 @@ def draw_text_box(
     r0 = margin if corner.startswith("top") else H - margin - height
     c0 = margin if corner.endswith("left") else W - margin - width
     shade(img, r0, c0, r0 + height, c0 + width)
-    for k, (alpha, rgb) in enumerate(rendered):
-        _blend(img, r0 + pad + k * font.height, c0 + pad, alpha, rgb)
+    if rendered:  # all lines as one coverage image with a colour per row: one blend
+        alpha = np.zeros((len(rendered) * font.height, width - 2 * pad), dtype=np.float32)
+        rgb = np.zeros((alpha.shape[0], 1, 3), dtype=np.float32)
+        for k, (a, col) in enumerate(rendered):
+            alpha[k * font.height : (k + 1) * font.height, : a.shape[1]] = a
+            rgb[k * font.height : (k + 1) * font.height] = col
+        _blend(img, r0 + pad, c0 + pad, alpha, rgb)
     return r0, c0, r0 + height, c0 + width
 
 

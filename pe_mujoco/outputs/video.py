@@ -66,6 +66,8 @@ CAMERAS = ("top", "chase")
 #: (~0.08 MB per second of video) and no visible difference on this scene.
 X264_PRESET = "superfast"
 X264_CRF = 23.0
+#: JPEG quality of a video's poster frame (:func:`poster_path`).
+POSTER_JPEG_QUALITY = 90
 #: Clearance (m) kept around the robots' centres in the tracking views (robot half length
 #: 0.21 m plus margin).
 VIEW_PAD_M = 1.2
@@ -466,6 +468,7 @@ class OffscreenRenderer:
         )  # fmt: skip
         mujoco.mjr_render(self.rect, self.scene, self.context)
         mujoco.mjr_readPixels(self._rgb, None, self.rect, self.context)
+        self._view = self._view_of_scene()
         img = self._rgb[::-1]
         if under is not None:
             under(img)
@@ -486,20 +489,27 @@ class OffscreenRenderer:
                 _draw_polyline(img, uv[0] + ring, rgb, 2)
         return img
 
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """Pixel coordinates (k, 2) (column, row from the top-left) of world points (k, 3)
-        (m) in the last rendered view; NaN behind the near plane."""
+    def _view_of_scene(self) -> tuple:
+        """The last rendered view's camera, read once per frame for :meth:`project`: eye
+        position (mean of the two eyes), forward, right and up axes, near plane, frustum."""
         c0, c1 = self.scene.camera[0], self.scene.camera[1]
         pos = 0.5 * (np.asarray(c0.pos) + np.asarray(c1.pos))  # mono: mean of the two eyes
         fwd, up = np.asarray(c0.forward, float), np.asarray(c0.up, float)
-        d = np.asarray(points, dtype=float) - pos
-        z = d @ fwd
         near, top, bottom = float(c0.frustum_near), float(c0.frustum_top), float(c0.frustum_bottom)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn = (d @ np.cross(fwd, up)) * near / z
-            yn = (d @ up) * near / z
         half_w = 0.5 * (top - bottom) * self.width / self.height
         left = float(c0.frustum_center) - half_w
+        return pos, fwd, np.cross(fwd, up), up, near, top, bottom, half_w, left
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Pixel coordinates (k, 2) (column, row from the top-left) of world points (k, 3)
+        (m) in the last rendered view; NaN behind the near plane."""
+        view = getattr(self, "_view", None)
+        pos, fwd, right, up, near, top, bottom, half_w, left = view or self._view_of_scene()
+        d = np.asarray(points, dtype=float) - pos
+        z = d @ fwd
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = (d @ right) * near / z
+            yn = (d @ up) * near / z
         uv = np.stack(
             [(xn - left) / (2.0 * half_w) * self.width, (top - yn) / (top - bottom) * self.height],
             axis=1,
@@ -760,13 +770,15 @@ def _draw_polyline(img: np.ndarray, uv: np.ndarray, rgb, width: int) -> None:
     frac = (np.arange(int(n.sum())) - start) / np.maximum(np.repeat(n, n) - 1, 1)
     pts = a[seg] + frac[:, None] * (b - a)[seg]
     h, w = img.shape[:2]
-    col = np.asarray(rgb, dtype=np.uint8)
-    for dx in range(width):
-        for dy in range(width):
-            u = np.floor(pts[:, 0] - 0.5 * (width - 1) + dx).astype(int)
-            v = np.floor(pts[:, 1] - 0.5 * (width - 1) + dy).astype(int)
-            inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-            img[v[inside], u[inside]] = col
+    # the square's pixels as integer offsets of its corner (floor(x + k) = floor(x) + k),
+    # all painted by one indexed assignment
+    u0 = np.floor(pts[:, 0] - 0.5 * (width - 1)).astype(int)
+    v0 = np.floor(pts[:, 1] - 0.5 * (width - 1)).astype(int)
+    k = np.arange(width)
+    u = (u0[:, None, None] + k[:, None]).repeat(width, axis=2).ravel()
+    v = (v0[:, None, None] + k[None, :]).repeat(width, axis=1).ravel()
+    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    img[v[inside], u[inside]] = np.asarray(rgb, dtype=np.uint8)
 
 
 def render_video(
@@ -782,8 +794,12 @@ def render_video(
     crf: float = X264_CRF,
     speed: float | None = None,
     model_name: str = "",
+    poster: bool = False,
 ) -> Path:
     """Render ``traj`` of ``scenario`` to an H.264 MP4 at ``path``; returns the path.
+
+    The MP4's index (moov atom) is written before its frames (``-movflags +faststart``), so
+    a browser shows the first frame and the length as soon as the file's head has loaded.
 
     Args:
         scenario: the scenario (its MuJoCo options build the scene: patches, colours).
@@ -799,6 +815,9 @@ def render_video(
         settings: :class:`RenderSettings` (default: the fast one).
         progress: show a tqdm progress bar.
         crf: H.264 constant rate factor (lower is better quality and larger, 18-28 typical).
+        poster: also write the last frame (the end state) as a JPEG at
+            :func:`poster_path` (a web page's ``<video poster=...>``: no black box before
+            the video loads).
     """
     import mediapy
 
@@ -818,8 +837,9 @@ def render_video(
 
         frames = tqdm(frames, total=len(times), desc=f"video {path.name}", unit="frame")
     writer = mediapy.VideoWriter(
-        path, shape=(height, width), fps=fps, crf=crf, ffmpeg_args=["-preset", X264_PRESET]
-    )
+        path, shape=(height, width), fps=fps, crf=crf,
+        ffmpeg_args=["-preset", X264_PRESET, "-movflags", "+faststart"],
+    )  # fmt: skip
     try:
         with writer:
             frame = None
@@ -827,7 +847,18 @@ def render_video(
                 writer.add_image(frame)
             for _ in range(hold if frame is not None else 0):  # hold the end state
                 writer.add_image(frame)
+        if poster and frame is not None:
+            from PIL import Image
+
+            Image.fromarray(frame).save(poster_path(path), quality=POSTER_JPEG_QUALITY)
     except BaseException:
         path.unlink(missing_ok=True)  # no partial video
+        poster_path(path).unlink(missing_ok=True)
         raise
     return path
+
+
+def poster_path(video: str | Path) -> Path:
+    """Where :func:`render_video` writes a video's poster frame: ``NAME.jpg`` beside
+    ``NAME.mp4``."""
+    return Path(video).with_suffix(".jpg")

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import re
 import shutil
 import sys
@@ -147,29 +148,65 @@ def _run_case(
         res.ideal = out["kinematic"]
     progress.update(1)
     trajs = _load(case_dir, ran) if (videos or recordings) else {}
-    if recordings:
-        progress.set_postfix_str(f"{scenario.name}: recording")
-        try:
-            from pe_mujoco.outputs.recording import record_run
+    # the recording is written on a thread while the video renders (the video's process
+    # waits on OpenGL and on ffmpeg's pipe): its fixed cost (stream, blueprint, footer) is
+    # off the case's critical path; its note, if any, still comes before the video's
+    from concurrent.futures import ThreadPoolExecutor
 
-            res.recording = record_run(eff, trajs, case_dir / "recording.rrd")
-        except Exception as e:
-            res.notes.append(f"recording skipped ({type(e).__name__}: {e})")
-            print(f"note: {scenario.name}: {res.notes[-1]}", file=sys.stderr)
-        progress.update(1)
-    if videos:
-        progress.set_postfix_str(f"{scenario.name}: video")
-        key = "mujoco" if "mujoco" in trajs else "kinematic"
-        try:
-            from pe_mujoco.outputs.video import render_video
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        recording = pool.submit(_record, eff, trajs, case_dir) if recordings else None
+        video_note = None
+        if videos:
+            progress.set_postfix_str(f"{scenario.name}: video")
+            key = "mujoco" if "mujoco" in trajs else "kinematic"
+            try:
+                from pe_mujoco.outputs.video import render_video
 
-            name = "MuJoCo" if key == Engine.MUJOCO else "kinematic"
-            res.video = render_video(eff, trajs[key], case_dir / f"{key}.mp4", model_name=name)
-        except Exception as e:
-            res.notes.append(f"video skipped ({type(e).__name__}: {e})")
-            print(f"note: {scenario.name}: {res.notes[-1]}", file=sys.stderr)
-        progress.update(1)
+                name = "MuJoCo" if key == Engine.MUJOCO else "kinematic"
+                res.video = render_video(eff, trajs[key], case_dir / f"{key}.mp4",
+                                         model_name=name, poster=True)  # fmt: skip
+            except Exception as e:
+                video_note = f"video skipped ({type(e).__name__}: {e})"
+        if recording is not None:
+            res.recording, note = recording.result()
+            if note:
+                res.notes.append(note)
+                print(f"note: {scenario.name}: {note}", file=sys.stderr)
+            progress.update(1)
+        if videos:
+            if video_note:
+                res.notes.append(video_note)
+                print(f"note: {scenario.name}: {video_note}", file=sys.stderr)
+            progress.update(1)
     return res
+
+
+def _record(eff: Scenario, trajs: dict[str, Trajectory], case_dir: Path):
+    """(recording path or None, note or None): the case's rerun recording."""
+    try:
+        from pe_mujoco.outputs.recording import record_run
+
+        return record_run(eff, trajs, case_dir / "recording.rrd"), None
+    except Exception as e:
+        return None, f"recording skipped ({type(e).__name__}: {e})"
+
+
+class _NoBar:
+    """The progress calls of :func:`_run_case` in a worker process (the parent's bar
+    advances as each case comes back)."""
+
+    def set_postfix_str(self, text: str) -> None:
+        pass
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+
+def _case_job(case: str, seed: int, wanted: tuple[str, ...], out: Path, videos: bool,
+              recordings: bool) -> CaseResult:  # fmt: skip
+    """One case in a worker process of :func:`reproduce`."""
+    scenario = get_scenario(case, {"seed": seed})
+    return _run_case(scenario, wanted, out / scenario.name, videos, recordings, _NoBar())
 
 
 # --- the table --------------------------------------------------------------------------
@@ -681,6 +718,7 @@ def reproduce(
     recordings: bool = True,
     seed: int = 0,
     progress: bool = True,
+    workers: int | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``cases`` (scenario names or .toml files) into the report folder ``out``.
 
@@ -694,6 +732,11 @@ def reproduce(
         recordings: write each case's rerun recording.
         seed: the scenarios' seed (seeded opponents) and the MuJoCo runs'.
         progress: a tqdm bar on stderr.
+        workers: processes running cases side by side (default: one per CPU core, at most
+            one per case; 1 runs every case in this process). Each case writes only its
+            own folder and the table is built in the cases' order, so the report's files
+            are the same bytes whatever the count (the rerun recordings aside: each holds
+            its own recording id and creation time).
 
     Returns the table's rows (dicts keyed by :data:`CSV_COLUMNS`). Falls back to the
     kinematic reference alone when the MuJoCo model is unavailable.
@@ -712,16 +755,59 @@ def reproduce(
         wanted = ("kinematic",)
         videos = False
     cases = list(cases)
-    steps = len(cases) * (1 + bool(recordings) + bool(videos))
-    results = []
-    with tqdm(total=steps, desc="reproduce", unit="step", disable=not progress) as bar:
-        for case in cases:
-            scenario = get_scenario(case, {"seed": seed})
-            res = _run_case(scenario, wanted, out / scenario.name, videos, recordings, bar)
-            if not ok:
-                res.notes.append(f"MuJoCo unavailable ({why})")
-            results.append(res)
+    scenarios = [get_scenario(case, {"seed": seed}) for case in cases]  # bad input: now
+    workers = min(len(cases), workers or os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"workers={workers}: allowed an integer >= 1")
+    per_case = 1 + bool(recordings) + bool(videos)
+    results: list[CaseResult] = []
+    with tqdm(total=len(cases) * per_case, desc="reproduce", unit="step",
+              disable=not progress) as bar:  # fmt: skip
+        if workers == 1:
+            for scenario in scenarios:
+                results.append(
+                    _run_case(scenario, wanted, out / scenario.name, videos, recordings, bar)
+                )
+        else:
+            results = _run_parallel(cases, scenarios, seed, wanted, out, videos, recordings,
+                                    workers, bar, per_case)  # fmt: skip
+    for res in results:
+        if not ok:
+            res.notes.append(f"MuJoCo unavailable ({why})")
     rows = [case_row(r, out) for r in results]
     md, csv_path = write_summary(out, rows, wanted, seed, results)
     print(f"summary -> {md}, {csv_path}, {out / 'index.html'}")
     return rows
+
+
+def _run_parallel(
+    cases: list[str], scenarios: list[Scenario], seed: int, wanted: tuple[str, ...], out: Path,
+    videos: bool, recordings: bool, workers: int, bar: Any, per_case: int,
+) -> list[CaseResult]:  # fmt: skip
+    """:func:`_case_job` of each case in ``workers`` forked processes, the longest runs
+    (t_final) first; the results in the cases' order."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # imported once here, shared by the forked workers (copy on write)
+    import pe_mujoco.outputs.plots  # noqa: F401
+
+    if recordings:
+        import pe_mujoco.outputs.recording  # noqa: F401
+    if videos:
+        import pe_mujoco.outputs.video  # noqa: F401
+    order = sorted(range(len(cases)), key=lambda i: -float(scenarios[i].t_final))
+    results: list[CaseResult | None] = [None] * len(cases)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+        futures = {pool.submit(_case_job, cases[i], seed, wanted, out, videos, recordings): i
+                   for i in order}  # fmt: skip
+        try:
+            for f in as_completed(futures):
+                i = futures[f]
+                results[i] = f.result()
+                bar.set_postfix_str(f"{scenarios[i].name}: done")
+                bar.update(per_case)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return [r for r in results if r is not None]

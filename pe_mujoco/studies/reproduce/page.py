@@ -28,7 +28,7 @@ td { font-variant-numeric: tabular-nums; }
 p.note { font-size: 0.88em; color: #444; max-width: 70em; }
 section.case { border-top: 2px solid #ddd; margin-top: 1.5em; }
 figure { margin: 0.5em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
-video { max-width: 100%; background: #000; }
+video { max-width: 100%; height: auto; background: #e9ecef; }
 code { background: #f4f4f4; padding: 0 0.2em; }
 """
 
@@ -76,9 +76,13 @@ def _case_section(out: Path, r: dict[str, Any]) -> list[str]:
             f"<figcaption>{_e(case)}: figure.png</figcaption></figure>"
         )
     if r.get("video"):
+        from pe_mujoco.outputs.video import poster_path
+
+        poster = poster_path(r["video"])
+        attr = f' poster="{_e(poster.as_posix())}"' if (out / poster).is_file() else ""
         lines.append(
-            f'<video controls muted preload="metadata" width="640" src="{_e(r["video"])}">'
-            f'<a href="{_e(r["video"])}">video</a></video>'
+            f'<video controls muted preload="metadata" width="640" height="480"{attr} '
+            f'src="{_e(r["video"])}"><a href="{_e(r["video"])}">video</a></video>'
         )
     links = []
     for label, rel in (("rerun recording", r.get("recording")), ("video", r.get("video")),

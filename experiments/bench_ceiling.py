@@ -1,0 +1,188 @@
+"""The ceiling: our MuJoCo kernels against MuJoCo's own loops on the same scene and episodes.
+
+One compiled two-robot scene (pursuit-case2's, capture at 0.1 m, pass-through), N episodes
+from seeded random starts (the evader 3-10 m away at a random bearing and heading), each
+run to capture or ``--t-final``. Variants, each over the same episodes:
+
+    bare mj_step             a Python loop of ``mj_step`` from each episode's start state,
+                             as many physics steps as its serial run took (nothing else)
+    rollout open loop, 1/2T  ``mujoco.rollout`` from the same start states, the start
+                             set points held (no controller): MuJoCo's C loop, the ceiling
+    serial Episode.run       :class:`pe_mujoco.engines.mujoco.serial.Episode`, the compiled
+                             model reused (laws, wheel layers, logs, plausibility)
+    run_batch, 1/2T          :func:`pe_mujoco.engines.mujoco.batch.run_batch`, 1 and 2 threads
+
+Prints each variant's physics steps per second of wall time and its ratio to the bare loop,
+the median [min, max] of the per-round ratios of paired, interleaved rounds
+(``experiments/paired.py``), the microseconds per episode per control step, and the two
+ratios the targets are about: run_batch / rollout on 2 threads (target >= 0.9) and serial
+/ bare (target >= 0.9).
+
+    python experiments/bench_ceiling.py [--episodes 32] [--t-final 4] [--repeats 5]
+                                        [--seed 0] [--smoke]
+
+``--smoke``: 4 episodes of 0.3 s, 2 rounds (a test runs it in seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # paired.py, also under runpy
+from paired import paired_ratios, print_table, ratio_between  # noqa: E402
+
+from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch  # noqa: E402
+from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config  # noqa: E402
+from pe_mujoco.spec.scenarios import get_scenario  # noqa: E402
+
+CASE = "pursuit-case2"
+STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def scenarios(n: int, t_final: float, seed: int) -> list:
+    """``n`` episodes of CASE from seeded random starts (evader 3-10 m away)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        r = rng.uniform(3.0, 10.0)
+        bearing, heading = rng.uniform(-math.pi, math.pi, size=2)
+        out.append(get_scenario(CASE, {
+            "capture_radius": 0.1, "mujoco.pass_through": True, "t_final": t_final,
+            "evader.x": r * math.cos(bearing), "evader.y": r * math.sin(bearing),
+            "evader.theta": heading,
+        }))  # fmt: skip
+    return out
+
+
+class Ceiling:
+    """The episodes, their compiled scene and each variant as a ``() -> (steps, s)``."""
+
+    def __init__(self, scs: list) -> None:
+        self.scs = scs
+        self.cfg = mujoco_config(scs[0])
+        self.physics = build_physics(self.cfg)
+        self.m = self.physics[1].model
+        self.episodes = [Episode(sc, self.cfg, physics=self.physics) for sc in scs]
+        self.nsub = self.episodes[0].nsub
+        trajs = [e.run() for e in self.episodes]
+        self.steps = [(len(tr.t) - 1) * self.nsub for tr in trajs]
+        self.status = [tr.status for tr in trajs]
+        # start states and set points of each episode, for the bare loop and rollout
+        nstate = mujoco.mj_stateSize(self.m, STATE)
+        self.x0 = np.zeros((len(scs), nstate))
+        self.u0 = np.zeros((len(scs), self.m.nu))
+        d = self.physics[1].data
+        for i, e in enumerate(self.episodes):
+            e.reset()
+            mujoco.mj_getState(self.m, d, self.x0[i], STATE)
+            self.u0[i] = d.ctrl
+        self.nstep = max(self.steps)
+        self.controls = np.repeat(self.u0[:, None, :], self.nstep, axis=1)
+        self.datas = [mujoco.MjData(self.m) for _ in range(2)]
+        self.pool = rollout.Rollout(nthread=2)
+
+    @property
+    def total_steps(self) -> int:
+        return sum(self.steps)
+
+    def bare(self) -> tuple[int, float]:
+        d, step, wall = self.physics[1].data, mujoco.mj_step, 0.0
+        m = self.m
+        for i, n in enumerate(self.steps):
+            mujoco.mj_setState(m, d, self.x0[i], STATE)
+            d.ctrl[:] = self.u0[i]
+            mujoco.mj_forward(m, d)
+            t0 = time.perf_counter()
+            for _ in range(n):
+                step(m, d)
+            wall += time.perf_counter() - t0
+        return self.total_steps, wall
+
+    def rollout(self, nthread: int) -> tuple[int, float]:
+        t0 = time.perf_counter()
+        if nthread == 1:
+            rollout.rollout(self.m, self.datas[0], self.x0, self.controls, nstep=self.nstep)
+        else:
+            self.pool.rollout(self.m, self.datas[:nthread], self.x0, self.controls,
+                              nstep=self.nstep)  # fmt: skip
+        return len(self.scs) * self.nstep, time.perf_counter() - t0
+
+    def serial(self) -> tuple[int, float]:
+        t0 = time.perf_counter()
+        n = 0
+        for sc in self.scs:
+            e = Episode(sc, self.cfg, physics=self.physics)
+            n += (len(e.run().t) - 1) * e.nsub
+        return n, time.perf_counter() - t0
+
+    def batch(self, nthread: int) -> tuple[int, float]:
+        t0 = time.perf_counter()
+        rows = run_batch([BatchEpisode(sc, self.cfg) for sc in self.scs], nthread=nthread)
+        wall = time.perf_counter() - t0
+        got = [r["status"] for r in rows]
+        if got != self.status:  # the batch is the serial kernel's twin: same outcomes
+            raise RuntimeError(f"run_batch statuses {got} differ from serial {self.status}")
+        return self.total_steps, wall
+
+    def close(self) -> None:
+        self.pool.close()
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=32)
+    ap.add_argument("--t-final", type=float, default=4.0, help="s, each episode at most")
+    ap.add_argument("--repeats", type=int, default=5, help="paired rounds")
+    ap.add_argument("--seed", type=int, default=0, help="of the random starts")
+    ap.add_argument("--smoke", action="store_true", help="4 episodes of 0.3 s, 2 rounds")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.episodes, args.t_final, args.repeats = 4, 0.3, 2
+    for name, v, ok in (("--episodes", args.episodes, args.episodes >= 1),
+                        ("--repeats", args.repeats, args.repeats >= 1),
+                        ("--t-final", args.t_final, 0 < args.t_final <= 1000)):  # fmt: skip
+        if not ok:
+            ap.error(f"{name} {v}: allowed {'0 < s <= 1000' if name == '--t-final' else '>= 1'}")
+    c = Ceiling(scenarios(args.episodes, args.t_final, args.seed))
+    try:
+        variants = {
+            "bare mj_step": c.bare,
+            "rollout open loop 1T": lambda: c.rollout(1),
+            "rollout open loop 2T": lambda: c.rollout(2),
+            "serial Episode.run": c.serial,
+            "run_batch 1T": lambda: c.batch(1),
+            "run_batch 2T": lambda: c.batch(2),
+        }
+        stats = paired_ratios(variants, baseline="bare mj_step", repeats=args.repeats)
+    finally:
+        c.close()
+    print(f"{CASE}, {args.episodes} episodes from random starts (seed {args.seed}), t_final "
+          f"{args.t_final:g} s, {c.total_steps:,} physics steps, {c.nsub} per control step; "
+          f"{sum(s == 'captured' for s in c.status)} captured")  # fmt: skip
+    notes = {
+        n: f"{1e6 * c.nsub / s.median_throughput:6.1f} us per episode per control step"
+        for n, s in stats.items()
+    }
+    print_table(stats, notes=notes)
+    b_over_r, lo, hi = ratio_between(stats["run_batch 2T"], stats["rollout open loop 2T"])
+    s_over_b = stats["serial Episode.run"].median_ratio
+    print(f"run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] (target >= 0.9)")
+    print(f"serial / bare mj_step         : {s_over_b:.3f} (target >= 0.9)")
+    return {
+        "stats": stats,
+        "batch_over_rollout_2t": b_over_r,
+        "serial_over_bare": s_over_b,
+        "physics_steps": c.total_steps,
+    }
+
+
+if __name__ == "__main__":
+    main()
