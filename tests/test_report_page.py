@@ -113,3 +113,40 @@ def test_page_renders_in_headless_chromium(report, tmp_path):
     dom = subprocess.run([*cmd[:-2], "--dump-dom", cmd[-1]], capture_output=True, text=True,
                          timeout=120, check=True).stdout  # fmt: skip
     assert dom.count("<table") >= 4 and "short/figure.png" in dom
+
+
+@pytest.mark.rendering
+@pytest.mark.skipif(
+    _chromium() is None and os.environ.get("CI", "").lower() not in ("1", "true"),
+    reason="no chromium (apt-get install chromium); CI=true makes this a failure",
+)
+def test_page_video_shows_its_poster_not_a_black_box(tmp_path):
+    """A report with a video: the <video> names its poster frame (the end state, a JPEG
+    beside the MP4) and chromium draws it: the video's floor colour fills most of a 640x480
+    box before anything is played (the page is otherwise white, grey and black)."""
+    assert _chromium() is not None, "CI=true but no chromium: .ci/run installs it"
+    from PIL import Image
+
+    out = tmp_path / "r"
+    reproduce(out, [str(_short_case(tmp_path, 2.0))], models="kinematic", recordings=False,
+              progress=False)  # fmt: skip
+    text = (out / "index.html").read_text()
+    assert 'poster="short/kinematic.jpg"' in text and (out / "short" / "kinematic.jpg").is_file()
+    shot = tmp_path / "page.png"
+    cmd = [
+        _chromium(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--hide-scrollbars",
+        "--window-size=1300,3000",
+        "--virtual-time-budget=5000",
+        f"--screenshot={shot}",
+        (out / "index.html").as_uri(),
+    ]
+    subprocess.run(cmd, capture_output=True, timeout=120, check=True)  # fmt: skip
+    img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    poster = np.asarray(Image.open(out / "short" / "kinematic.jpg").convert("RGB")).astype(int)
+    floor = np.median(poster.reshape(-1, 3), axis=0)  # the lit floor, most of the frame
+    assert (np.abs(img - floor).max(axis=2) < 30).sum() > 0.5 * 640 * 480

@@ -102,3 +102,41 @@ def test_failed_mujoco_run_falls_back_to_kinematic(tmp_path, monkeypatch):
 def test_bad_models_value(tmp_path):
     with pytest.raises(ValueError, match="models"):
         reproduce(tmp_path, ["pursuit-case1"], models="ideal", progress=False)
+
+
+def _short_cases(tmp_path, t_final: float = 1.5) -> list[str]:
+    """pursuit-case1 and evasion-case1 cut to t_final seconds, as scenario files."""
+    from pathlib import Path
+
+    builtin = Path(R.__file__).resolve().parents[2] / "spec" / "builtin"
+    paths = []
+    for name in ("pursuit-case1", "evasion-case1"):
+        text = (builtin / f"{name}.toml").read_text()
+        text = text.replace(f'name = "{name}"', f'name = "short-{name}"')
+        text = "\n".join(f"t_final = {t_final}" if ln.startswith("t_final") else ln
+                         for ln in text.splitlines())  # fmt: skip
+        path = tmp_path / f"short-{name}.toml"
+        path.write_text(text)
+        paths.append(str(path))
+    return paths
+
+
+def test_cases_in_worker_processes_write_the_same_bytes(tmp_path):
+    """Two cases in two forked workers give the same report, file for file and byte for
+    byte, as in this process (the rerun recordings aside: each holds its own id and time)."""
+    cases = _short_cases(tmp_path)
+    rows = {}
+    for w in (1, 2):
+        rows[w] = reproduce(tmp_path / f"w{w}", cases, videos=False, progress=False, workers=w)
+    files = {
+        w: {p.relative_to(tmp_path / f"w{w}"): p for p in (tmp_path / f"w{w}").rglob("*")
+            if p.is_file()}
+        for w in (1, 2)
+    }  # fmt: skip
+    assert files[1].keys() == files[2].keys() and len(files[1]) >= 16
+    assert sum(p.suffix == ".rrd" for p in files[1]) == 2  # the recordings were written
+    for rel, p in files[1].items():
+        if rel.suffix != ".rrd":
+            assert p.read_bytes() == files[2][rel].read_bytes(), rel
+    assert rows[1] == rows[2] and [r["case"] for r in rows[2]] == [
+        "short-pursuit-case1", "short-evasion-case1"]  # fmt: skip

@@ -150,9 +150,13 @@ def test_bad_size_is_rejected(run, tmp_path):
 @pytest.mark.rendering
 def test_video_decodes_with_expected_frames_and_moving_robots(run, tmp_path):
     import mediapy
+    from PIL import Image
+
+    from pe_mujoco.outputs.video import poster_path
 
     scenario, tr = run
-    path = render_video(scenario, tr, tmp_path / "v.mp4", fps=10, width=320, height=240)
+    path = render_video(scenario, tr, tmp_path / "v.mp4", fps=10, width=320, height=240,
+                        poster=True)  # fmt: skip
     configure_mediapy()
     video = mediapy.read_video(path)
     n = len(frame_times(tr, 10)) + round(END_HOLD_S * 10)  # the end state is held 1 s
@@ -160,6 +164,14 @@ def test_video_decodes_with_expected_frames_and_moving_robots(run, tmp_path):
     assert video.metadata.fps == pytest.approx(10.0)
     diff = np.abs(video[-1].astype(int) - video[0].astype(int)).mean()
     assert diff > 0.5  # the scene changes between the first and the last frame
+    # +faststart: the index (moov) precedes the frames (mdat), so a page shows it at once
+    data = path.read_bytes()
+    assert 0 <= data.find(b"moov") < data.find(b"mdat")
+    # the poster is the end state: the last frame, up to JPEG and H.264 losses
+    poster = np.asarray(Image.open(poster_path(path)).convert("RGB")).astype(int)
+    assert poster_path(path) == tmp_path / "v.jpg" and poster.shape == (240, 320, 3)
+    err = np.abs(poster - video[-1].astype(int)).mean()
+    assert err < 4.0 and err < np.abs(poster - video[0].astype(int)).mean()
 
 
 @pytest.mark.rendering

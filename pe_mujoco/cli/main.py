@@ -200,6 +200,8 @@ def _parse_size(text: str) -> tuple[int, int]:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from pe_mujoco.studies.reproduce import reproduce
 
+    if args.workers is not None and args.workers < 0:
+        raise CliError(f"--workers {args.workers}: allowed an integer >= 0 (0: one per core)")
     _writable_folder("--out", Path(args.out))
 
     reproduce(
@@ -209,6 +211,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         videos=not args.no_video,
         recordings=not args.no_rrd,
         seed=args.seed or 0,
+        workers=args.workers or None,
     )
     return 0
 
@@ -363,6 +366,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-video", action="store_true", help="skip the videos")
     sp.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")
     sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sp.add_argument(
+        "--workers", type=int, default=None, help="processes side by side (default or 0: per core)"
+    )
     sp.set_defaults(func=cmd_reproduce)
 
     sp = sub.add_parser("view", help="open a .rrd recording in the rerun viewer")

@@ -445,6 +445,37 @@ def _plot_differences(
         ax.legend(loc="best")
 
 
+#: The run figure's fixed layout (inches): width; margins left, right, above the top row
+#: (the suptitle), below the bottom row (its x label, and with one row the legends under
+#: the panels); the gap between columns (tick and axis labels) and between rows (the top
+#: row's x labels and legends, the bottom row's titles). Fixed rather than matplotlib's
+#: constrained layout, which measured every text's extent twice per figure (about 40 % of
+#: a figure's cost); sized for the widest labels of the reproduce cases.
+FIGURE_WIDTH_IN = 15.0
+LAYOUT_IN = {"left": 0.62, "right": 0.12, "top": 0.5, "bottom": 0.45, "bottom_legend": 1.2,
+             "col_gap": 0.85, "row_gap": 1.36}  # fmt: skip
+WIDTH_RATIOS = (1.15, 1.0, 1.0, 1.0)
+
+
+def _fixed_layout(rows: int) -> dict[str, Any]:
+    """``gridspec_kw`` of the run figure with ``rows`` rows (1 or 2): LAYOUT_IN in figure
+    fractions, the panels' widths in WIDTH_RATIOS."""
+    L = LAYOUT_IN
+    width, height = FIGURE_WIDTH_IN, 3.6 * rows + 0.3
+    bottom = L["bottom"] if rows == 2 else L["bottom_legend"]
+    axes_w = (width - L["left"] - L["right"] - 3 * L["col_gap"]) / 4  # mean panel width
+    axes_h = (height - L["top"] - bottom - (rows - 1) * L["row_gap"]) / rows
+    return {
+        "width_ratios": list(WIDTH_RATIOS),
+        "left": L["left"] / width,
+        "right": 1.0 - L["right"] / width,
+        "top": 1.0 - L["top"] / height,
+        "bottom": bottom / height,
+        "wspace": L["col_gap"] / axes_w,
+        "hspace": L["row_gap"] / axes_h,
+    }
+
+
 def make_run_figure(
     trajectories: Mapping[str, Trajectory],
     bounds: Mapping | None = None,
@@ -466,10 +497,9 @@ def make_run_figure(
     pairs = difference_pairs(trajectories)
     with rc_context(_STYLE):
         rows = 2 if pairs else 1
-        fig = Figure(figsize=(15.0, 3.6 * rows + 0.3), layout="constrained")
+        fig = Figure(figsize=(FIGURE_WIDTH_IN, 3.6 * rows + 0.3))
         FigureCanvasAgg(fig)
-        grid = fig.subplots(rows, 4, gridspec_kw={"width_ratios": [1.15, 1.0, 1.0, 1.0]},
-                            squeeze=False)  # fmt: skip
+        grid = fig.subplots(rows, 4, gridspec_kw=_fixed_layout(rows), squeeze=False)
         ax_xy, ax_rho, ax_delta, ax_gamma = grid[0]
         _plot_paths(ax_xy, trajectories)
         _plot_rho(ax_rho, trajectories, bounds)
