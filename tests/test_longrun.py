@@ -236,26 +236,33 @@ def test_decimated_keeps_the_ends_and_at_most_the_samples():
 
 @pytest.mark.slow
 def test_streamed_run_memory_is_flat_in_t_final():
-    """2000 s and 3000 s (200k / 300k samples, ~2 min on 2 shared cores): peak resident
-    memory within the bench's bound of the memory before the run, and not growing."""
+    """experiments/bench_longrun.py --bounded (~20 s; its full scale, 2000 s and 6000 s, is
+    the bench's default): 150 s and 300 s with the kernel's chunk sizes scaled down, so
+    both runs stream through many chunks. The C heap's bytes in use (to the byte) grow by
+    the same amount at both lengths and within the bound; peak resident memory within the
+    bench's bound of the memory before the run, and not growing either."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
     import bench_longrun
 
-    rows = [bench_longrun.measure(tf) for tf in (2000.0, 3000.0)]
+    rows = [bench_longrun.measure(tf, bounded=True) for tf in bench_longrun.BOUNDED_T_FINAL]
     for r in rows:
         assert r["streamed"] and r["status"] == "time_limit"
+        assert r["samples"] > 2 * bench_longrun.BOUNDED_SIZES["spill_samples"], r
         assert r["peak_save_mb"] - r["base_mb"] <= bench_longrun.BOUND_MB, r
+        assert r["heap_growth_mb"] <= bench_longrun.BOUNDED_HEAP_MB, r
+    heap = [r["heap_growth_mb"] for r in rows]
+    assert math.isclose(heap[0], heap[1], abs_tol=bench_longrun.BOUNDED_FLAT_MB), heap
     growth = [r["peak_save_mb"] - r["base_mb"] for r in rows]
     assert math.isclose(growth[0], growth[1], abs_tol=10.0), growth
 
 
-@pytest.mark.slow
 def _default_sigint() -> None:
     """In the child: Ctrl-C as a terminal delivers it. A test runner started in the
     background (``cmd &``) runs with SIGINT ignored, which its children would inherit."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow
 def test_sigint_to_pe_mujoco_run_keeps_what_was_computed(tmp_path):
     """A real Ctrl-C (SIGINT) to ``pe-mujoco run`` once its logs stream (~15 s): exit 130,
     trajectory.npz and summary.json with status interrupted, the log folder removed."""
