@@ -46,7 +46,7 @@ reproduce: $(STAMP)
 	$(BIN)/pe-mujoco reproduce --out report
 
 test: $(DEV_STAMP)
-	$(BIN)/python -m pytest -q
+	PE_MUJOCO_SUITE_RECORD=README.md $(BIN)/python -m pytest -q
 
 lint: $(DEV_STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -41,3 +41,30 @@ def test_script_smoke_mode_runs(script, tmp_path):
     assert p.returncode == 0, f"{script} --smoke: exit {p.returncode}\n{p.stderr[-2000:]}"
     assert (p.stdout + p.stderr).strip(), f"{script} --smoke printed nothing"
     assert _status() == before, f"{script} --smoke wrote inside the repository"
+
+
+def test_paired_ratios_are_medians_of_per_round_ratios():
+    """experiments/paired.py: each round runs every variant (order rotated), a variant's
+    ratio is its throughput over the baseline's in the same round, and a slow round (load
+    on the whole machine) cancels out of the ratios where best-of-N of each would not."""
+    sys.path.insert(0, str(REPO / "experiments"))
+    from paired import paired_ratios, ratio_between
+
+    calls = []
+    load = iter([1.0, 1.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0])  # round 2 is 3x slower for both
+
+    def variant(name, work, s):
+        def run():
+            calls.append(name)
+            return work, s * next(load)
+
+        return run
+
+    stats = paired_ratios({"base": variant("base", 100, 1.0), "fast": variant("fast", 100, 0.5)},
+                          baseline="base", repeats=4, warmup=False)  # fmt: skip
+    assert calls == ["base", "fast", "fast", "base", "base", "fast", "fast", "base"]
+    assert stats["fast"].ratios == (2.0, 2.0, 2.0, 2.0) and stats["base"].median_ratio == 1.0
+    assert stats["fast"].min_ratio == stats["fast"].max_ratio == 2.0
+    assert ratio_between(stats["base"], stats["fast"]) == (0.5, 0.5, 0.5)
+    with pytest.raises(ValueError, match="baseline"):
+        paired_ratios({"a": variant("a", 1, 1)}, baseline="b", repeats=1)

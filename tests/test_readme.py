@@ -123,3 +123,52 @@ def test_help_of_load_points_to_the_task_docs():
         assert words in doc, words
     tasks_doc = __import__("pe_mujoco.engines.mujoco.tasks", fromlist=["x"]).__doc__
     assert "Observables" in tasks_doc and "Reward" in tasks_doc and "Termination" in tasks_doc
+
+
+def test_the_suite_line_is_the_one_the_suite_writes():
+    """The README's test count and time: one marked line in the form the conftest hook
+    writes after a whole ``make test`` run, and make test sets the variable that asks it."""
+    from conftest import SUITE_LINE_RE, SUITE_MARKERS, SUITE_RECORD_ENV
+
+    a, b = SUITE_MARKERS
+    found = re.findall(re.escape(a) + "(.*?)" + re.escape(b), README, flags=re.S)
+    assert len(found) == 1, found
+    m = re.fullmatch(SUITE_LINE_RE, found[0])
+    assert m, found[0]
+    assert int(m.group(1)) >= 500 and int(m.group(6)) >= 1
+    assert (
+        f"{SUITE_RECORD_ENV}=README.md $(BIN)/python -m pytest" in (ROOT / "Makefile").read_text()
+    )
+
+
+def test_a_whole_suite_run_rewrites_the_marked_line_and_a_selection_does_not(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from conftest import SUITE_LINE_RE, SUITE_MARKERS, SUITE_RECORD_ENV
+
+    a, b = SUITE_MARKERS
+    (tmp_path / "tests").mkdir()
+    (tmp_path / "tests" / "conftest.py").write_text((ROOT / "tests" / "conftest.py").read_text())
+    (tmp_path / "tests" / "test_x.py").write_text("def test_a():\n    pass\n\n"
+                                                  "def test_b():\n    pass\n")  # fmt: skip
+    (tmp_path / "pytest.ini").write_text("[pytest]\ntestpaths = tests\n")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\nrun: {a}old{b}.\nend\n")
+    env = {
+        **os.environ,
+        SUITE_RECORD_ENV: str(readme),
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    run = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
+    subprocess.run([*run, "-k", "test_a"], cwd=tmp_path, env=env, check=True,
+                   capture_output=True)  # fmt: skip
+    assert readme.read_text() == f"intro\nrun: {a}old{b}.\nend\n"  # a selection: untouched
+    p = subprocess.run(run, cwd=tmp_path, env=env, check=True, capture_output=True, text=True)
+    text = readme.read_text()
+    line = re.search(re.escape(a) + "(.*?)" + re.escape(b), text).group(1)
+    m = re.fullmatch(SUITE_LINE_RE, line)
+    assert m and m.group(1) == "2" and m.group(2) == "none skipped", line
+    assert text.startswith("intro\nrun: ") and text.endswith(f"{b}.\nend\n")
+    assert "suite record ->" in p.stdout
