@@ -245,9 +245,14 @@ def draw_floor_grid(
         rows = np.floor(project(ys)[:, 1])
         cols = cols[np.isfinite(cols) & (cols >= 0) & (cols < W)].astype(int)
         rows = rows[np.isfinite(rows) & (rows >= 0) & (rows < H)].astype(int)
-        r = np.concatenate([np.tile(np.arange(H), len(cols)), np.repeat(rows, W)])
-        c = np.concatenate([np.repeat(cols, H), np.tile(np.arange(W), len(rows))])
-        _paint_floor(img, r, c, floor_rgb)
+        # whole columns and rows, gathered and written back along one axis; both masks
+        # read the frame before either is painted (a crossing is floor in both or neither)
+        sub_c, sub_r = img[:, cols], img[rows, :]
+        keep_c, keep_r = floor_mask(sub_c, floor_rgb), floor_mask(sub_r, floor_rgb)
+        sub_c[keep_c] = GRID_RGB
+        sub_r[keep_r] = GRID_RGB
+        img[:, cols] = sub_c
+        img[rows, :] = sub_r
         return len(cols) + len(rows)
     # every line in one polyline, NaN rows between lines (segments touching NaN are dropped)
     s = np.linspace(-half_extent_m, half_extent_m, segments + 1)

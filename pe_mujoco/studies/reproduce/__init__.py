@@ -798,6 +798,7 @@ def _run_parallel(
         import pe_mujoco.outputs.video  # noqa: F401
     order = sorted(range(len(cases)), key=lambda i: -float(scenarios[i].t_final))
     results: list[CaseResult | None] = [None] * len(cases)
+    bar.set_postfix_str(f"{len(cases)} cases in {workers} processes")
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
         futures = {pool.submit(_case_job, cases[i], seed, wanted, out, videos, recordings): i
                    for i in order}  # fmt: skip

@@ -25,9 +25,30 @@ def scene_for(config: MujocoConfig, n_pursuers: int = 1):
     )
 
 
+#: The MJCF text and assets of the scenes built in this process, by the fields of the
+#: config that :func:`scene_for` reads and the pursuer count: building the dm_control
+#: entities and writing their XML is ~80 % of a build (~0.6 s), compiling the text the
+#: rest. Each call still compiles its own model (callers change model fields), from the
+#: same text: the same model.
+_XML: dict[tuple, tuple[str, dict]] = {}
+_XML_KEPT = 8
+
+
+def _scene_key(config: MujocoConfig, n_pursuers: int) -> tuple:
+    return (config.floor_friction, tuple(config.low_friction_patches), config.pass_through,
+            config.motor_kv, config.torque_limit_nm, config.wheel_speed_limit_rad_s,
+            config.substeps(), config.robot, int(n_pursuers))  # fmt: skip
+
+
 def build_physics(config: MujocoConfig, n_pursuers: int = 1) -> tuple[mjcf.Physics, ScenePhysics]:
     """Compile the scene of ``config`` with ``n_pursuers`` pursuers; returns (dm_control
     Physics, ScenePhysics)."""
-    arena, _ = scene_for(config, n_pursuers)
-    physics = mjcf.Physics.from_mjcf_model(arena.mjcf_model)
+    key = _scene_key(config, n_pursuers)
+    if key not in _XML:
+        arena, _ = scene_for(config, n_pursuers)
+        if len(_XML) >= _XML_KEPT:
+            _XML.pop(next(iter(_XML)))
+        _XML[key] = (arena.mjcf_model.to_xml_string(), arena.mjcf_model.get_assets())
+    xml, assets = _XML[key]
+    physics = mjcf.Physics.from_xml_string(xml, assets=assets)
     return physics, ScenePhysics(physics.model.ptr, physics.data.ptr, config.robot_spec)
