@@ -22,6 +22,7 @@ def _err_lines(capsys) -> list[str]:
         (["run", "pursuit-case1", "--out", "/proc/pe-mujoco-x"], ["--out", "/proc/pe-mujoco-x"]),
         (["run", "pursuit-case1", "--video", "/proc/pe-x/v.mp4"], ["--video", "/proc/pe-x"]),
         (["reproduce", "--out", "/proc/pe-mujoco-x"], ["--out"]),
+        (["reproduce", "--workers", "-1"], ["--workers -1", ">= 0"]),
         (["run", "pursuit-case1", "--speed", "0"], ["--speed", "> 0"]),
     ],
 )

@@ -756,9 +756,9 @@ def reproduce(
         videos = False
     cases = list(cases)
     scenarios = [get_scenario(case, {"seed": seed}) for case in cases]  # bad input: now
-    workers = min(len(cases), workers or os.cpu_count() or 1)
-    if workers < 1:
-        raise ValueError(f"workers={workers}: allowed an integer >= 1")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers={workers}: allowed an integer >= 1 (None: one per core)")
+    workers = max(1, min(len(cases), workers or os.cpu_count() or 1))
     per_case = 1 + bool(recordings) + bool(videos)
     results: list[CaseResult] = []
     with tqdm(total=len(cases) * per_case, desc="reproduce", unit="step",
