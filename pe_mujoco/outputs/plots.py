@@ -449,8 +449,8 @@ def _plot_differences(
 #: (the suptitle), below the bottom row (its x label, and with one row the legends under
 #: the panels); the gap between columns (tick and axis labels) and between rows (the top
 #: row's x labels and legends, the bottom row's titles). Fixed rather than matplotlib's
-#: constrained layout, which measured every text's extent twice per figure (about 40 % of
-#: a figure's cost); sized for the widest labels of the reproduce cases.
+#: constrained layout, which measures every text on an extra pass before the drawing;
+#: sized for the widest labels of the reproduce cases.
 FIGURE_WIDTH_IN = 15.0
 LAYOUT_IN = {"left": 0.62, "right": 0.12, "top": 0.5, "bottom": 0.45, "bottom_legend": 1.2,
              "col_gap": 0.85, "row_gap": 1.36}  # fmt: skip
