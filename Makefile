@@ -45,8 +45,10 @@ setup: $(DEV_STAMP)
 reproduce: $(STAMP)
 	$(BIN)/pe-mujoco reproduce --out report
 
+# A whole-suite run whose every test passed rewrites the README's marked suite line with
+# its counts and time (tests/conftest.py); the 15 slowest tests are listed at the end.
 test: $(DEV_STAMP)
-	PE_MUJOCO_SUITE_RECORD=README.md $(BIN)/python -m pytest -q
+	PE_MUJOCO_SUITE_RECORD=README.md $(BIN)/python -m pytest -q --durations=15
 
 lint: $(DEV_STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
