@@ -10,6 +10,7 @@ and MuJoCo robots, or one of them) and writes, under ``out``::
     <case>/comparison.json           fidelity of the MuJoCo run against the ideal one (both)
     <case>/recording.rrd             rerun recording of the runs (``pe-mujoco view``)
     <case>/mujoco.mp4                video of the MuJoCo run (kinematic.mp4 without one)
+    <case>/mujoco.jpg                its poster frame, the end state (the page's <video poster>)
 
 Table (SI units; empty / "n/a" where not applicable), per case: the role and whether the
 theorem's sufficient conditions hold; status and capture time of each model and the bound
@@ -23,6 +24,11 @@ is shown in parentheses (markdown) or in the ``*_evaluated`` columns (csv).
 
 When the MuJoCo model cannot be imported or a MuJoCo run fails, the case is reported from the
 kinematic reference alone (with a note); a failed video or recording is noted and skipped.
+
+Cases run side by side in forked worker processes (``workers``, default one per core), each
+writing only its own folder; the table is built in the cases' order, so the files are the
+same bytes as in one process (the .rrd recordings aside: each has its own id and time).
+Within a case the recording is written on a thread while the video renders.
 """
 
 from __future__ import annotations
