@@ -4,6 +4,7 @@ per-pair and team verdicts (pe_mujoco.theory.team)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -288,3 +289,25 @@ def test_team_batch_of_one_pursuer_matches_the_one_pair_batch():
     np.testing.assert_array_equal(a.captured, b.captured)
     np.testing.assert_allclose(b.capture_time, a.capture_time, rtol=1e-5)
     np.testing.assert_allclose(b.max_range[:, 0], a.max_range, rtol=1e-6)
+
+
+@pytest.mark.rendering
+def test_team_video_frames_show_every_robot():
+    """A MuJoCo team run's replayed frames: every pursuer's body paint is on screen (the top
+    camera frames the whole team) and the legend lists P1..P3."""
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
+    from pe_mujoco.outputs.video import Replay, _labels, _legend, render_frames
+    from pe_mujoco.spec import constants as C
+
+    sc = get_scenario(str(Path(__file__).resolve().parents[1] / "experiments" / "examples"
+                          / "team-three-pursuers.toml"), {"t_final": 0.5})  # fmt: skip
+    tr = simulate_mujoco(sc)
+    assert Replay(tr).names == ("pursuer", "evader", "pursuer2", "pursuer3")
+    (img,) = [f.copy() for f in render_frames(sc, tr, np.array([0.4]), 640, 480)]
+    for name in ("pursuer2", "pursuer3"):
+        rgb = np.array([round(255 * c) for c in C.robot_rgba(name)[:3]], dtype=int)
+        # the lit body: within 150 (sum of |RGB| differences) of its paint (the floor: > 200)
+        close = np.abs(img.astype(int) - rgb).sum(axis=2) < 150
+        assert close.sum() >= 30, (name, int(close.sum()))
+    legend = [t for t, _ in _legend(_labels({n: None for n in Replay(tr).names}))]
+    assert legend[:3] == ["\u25a0 P1 pursuer", "\u25a0 P2 pursuer", "\u25a0 P3 pursuer"]

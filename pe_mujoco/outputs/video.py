@@ -298,15 +298,22 @@ class Replay:
         rs = robot or default_robot()
         t = np.asarray(traj.t, dtype=float)
         self.t = t
+        #: every robot's attachment name (pe_mujoco.spec.constants.scene_robots): a team's
+        #: further pursuers after the pursuer and the evader
+        self.names = C.scene_robots(traj.n_pursuers)
         self.poses = {
             C.PURSUER: np.asarray(traj.pursuer_pose, dtype=float),
             C.EVADER: np.asarray(traj.evader_pose, dtype=float),
         }
+        cmds = {C.PURSUER: traj.cmd_pursuer, C.EVADER: traj.cmd_evader}
+        for i in range(1, traj.n_pursuers):  # a team (pe_mujoco.spec.trajectory)
+            name = C.pursuer_name(i)
+            self.poses[name] = np.asarray(traj.extra["team_pursuer_pose"][:, i], dtype=float)
+            cmds[name] = traj.extra["team_cmd_pursuer"][:, i]
         self.tilt: dict[str, np.ndarray | None] = {}
         self.wheel_angle: dict[str, np.ndarray] = {}
-        cmds = {C.PURSUER: traj.cmd_pursuer, C.EVADER: traj.cmd_evader}
         n = len(t)
-        for role in C.ROLES:
+        for role in self.names:
             rp = traj.extra.get(f"{role}_roll_pitch_rad")
             self.tilt[role] = (
                 np.asarray(rp, float) if rp is not None and np.shape(rp) == (n, 2) else None
@@ -322,10 +329,10 @@ class Replay:
             self.wheel_angle[role] = ang
 
     def at(self, times: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-        """Per role: ``pose`` (N, 3) (m, m, rad), ``quat`` (N, 4) wxyz, ``wheels`` (N, 2) rad."""
+        """Per robot: ``pose`` (N, 3) (m, m, rad), ``quat`` (N, 4) wxyz, ``wheels`` (N, 2) rad."""
         times = np.asarray(times, dtype=float)
         out = {}
-        for role in C.ROLES:
+        for role in self.names:
             pose = np.stack(
                 [np.interp(times, self.t, self.poses[role][:, j]) for j in range(3)], axis=1
             )
@@ -357,6 +364,12 @@ def _tracking_cameras(
     e = states[C.EVADER]["pose"][:, :2]
     mid = 0.5 * (p + e)
     half_sep = 0.5 * np.hypot(*(e - p).T)
+    if len(states) > 2 and camera == "top":
+        # a team: the centre and half-diagonal of the box around every robot
+        xy = np.stack([st["pose"][:, :2] for st in states.values()], axis=1)  # (T, R, 2)
+        lo, hi = xy.min(axis=1), xy.max(axis=1)
+        mid = 0.5 * (lo + hi)
+        half_sep = 0.5 * np.hypot(*(hi - lo).T)
     tan_half = math.tan(math.radians(0.5 * fovy_deg))
     n = len(times)
     cams = np.zeros((n, 6))
@@ -536,7 +549,7 @@ def _scene_physics(scenario):
     """A compiled scene of the scenario's MuJoCo options (patches, pass-through)."""
     from pe_mujoco.engines.mujoco.serial import build_physics, mujoco_config
 
-    return build_physics(mujoco_config(scenario))
+    return build_physics(mujoco_config(scenario), scenario.n_pursuers)
 
 
 @dataclass(frozen=True)
@@ -619,22 +632,23 @@ def _decorate(
     if not settings.overlay:
         return
     font = ov.font_for_height(img.shape[0])
-    for role, letter in ((C.PURSUER, "P"), (C.EVADER, "E")):
+    labels = _labels(centers)
+    for role, letter in labels.items():
         uv = r.project(np.array([[centers[role][0], centers[role][1], 0.1]]))[0]
         if np.isfinite(uv).all():
             glyph = font.render(letter)
             ov._blend(img, int(uv[1]) + 9, int(uv[0]) + 9, glyph, (0, 0, 0))  # shadow
             ov._blend(img, int(uv[1]) + 8, int(uv[0]) + 8, glyph, _label_rgb(role))
     speed = "real time" if info.speed == 1 else f"{info.speed:g}\u00d7 speed"
+    rho_name = "min \u03c1_i" if len(centers) > 2 else "\u03c1"  # a team: the nearest pursuer
     white = (255, 255, 255)
     lines = [
         (info.title, white),
         (f"t = {t:7.2f} s  ({speed})", white),
-        (f"\u03c1 = {rho:8.3f} m", white),
+        (f"{rho_name} = {rho:8.3f} m", white),
         (_status_line(info, t, t_end), (255, 120, 110) if info.status == "safety_breach"
          and t >= t_end - 1e-9 else white),
-        ("\u25a0 P pursuer (blue)", _label_rgb(C.PURSUER)),
-        ("\u25a0 E evader (red)", _label_rgb(C.EVADER)),
+        *_legend(labels),
     ]  # fmt: skip
     ov.draw_text_box(img, [ln for ln in lines if ln[0]], "top-left")
     length = ov.draw_scale_bar(img, ppm)
@@ -659,6 +673,24 @@ def _grid_painter(r: OffscreenRenderer, centers: dict[str, np.ndarray], camera_d
                            top_down=top_down)  # fmt: skip
 
     return paint
+
+
+def _labels(centers: dict[str, np.ndarray]) -> dict[str, str]:
+    """The letters drawn at each robot: P and E one-on-one; P1..PN and E for a team."""
+    team = len(centers) > 2
+    return {name: ("E" if name == C.EVADER else
+                   "P" + (name[len(C.PURSUER):] or "1") if team else "P")
+            for name in centers}  # fmt: skip
+
+
+def _legend(labels: dict[str, str]) -> list[tuple[str, tuple[int, ...]]]:
+    """The legend lines of the text box: one per robot, in its colour."""
+    if len(labels) == 2:
+        return [("\u25a0 P pursuer (blue)", _label_rgb(C.PURSUER)),
+                ("\u25a0 E evader (red)", _label_rgb(C.EVADER))]  # fmt: skip
+    pursuers = [n for n in labels if n != C.EVADER]
+    return [(f"\u25a0 {labels[n]} pursuer", _label_rgb(n)) for n in pursuers] + [
+        ("\u25a0 E evader", _label_rgb(C.EVADER))]  # fmt: skip
 
 
 def _label_rgb(role: str) -> tuple[int, ...]:
@@ -690,7 +722,9 @@ def render_frames(
     rs = sp.robot_spec
     replay = Replay(traj, rs)
     states = replay.at(times)
-    rho = np.interp(times, replay.t, np.asarray(traj.rho, dtype=float))
+    # a team: the range of the nearest pursuer
+    ranges = traj.extra["team_rho"].min(axis=1) if traj.n_pursuers > 1 else traj.rho
+    rho = np.interp(times, replay.t, np.asarray(ranges, dtype=float))
     t_end = float(traj.t[-1])
     tracking = camera in CAMERAS
     cams = None
@@ -702,9 +736,9 @@ def render_frames(
     with OffscreenRenderer(model, data, width, height, settings, camera) as r:
         if not tracking:
             r.set_model_camera(camera)
-        path_xy = {role: np.asarray(replay.poses[role][:, :2]) for role in C.ROLES}
+        path_xy = {role: np.asarray(replay.poses[role][:, :2]) for role in replay.names}
         for i, t in enumerate(times):
-            for role in C.ROLES:
+            for role in replay.names:
                 idx = robots[role]
                 st = states[role]
                 a = idx.qpos
@@ -722,7 +756,7 @@ def render_frames(
             trails, markers = [], []
             k = int(np.searchsorted(replay.t, t, side="right"))
             centers = {}
-            for role in C.ROLES:
+            for role in replay.names:
                 now = states[role]["pose"][i]
                 centers[role] = now
                 if settings.trails:
@@ -752,7 +786,8 @@ def _trail(xy: np.ndarray, now: np.ndarray, role: str) -> tuple[np.ndarray, tupl
 
 
 def _role_rgb(role: str) -> tuple[int, ...]:
-    return tuple(int(round(255 * c)) for c in C.ROLE_RGBA[role][:3])
+    """The robot's body paint (a team's pursuers each their own, pe_mujoco.spec.constants)."""
+    return tuple(int(round(255 * c)) for c in C.robot_rgba(role)[:3])
 
 
 def _draw_polyline(img: np.ndarray, uv: np.ndarray, rgb, width: int) -> None:
