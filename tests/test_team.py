@@ -4,7 +4,6 @@ per-pair and team verdicts (pe_mujoco.theory.team)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -299,8 +298,7 @@ def test_team_video_frames_show_every_robot():
     from pe_mujoco.outputs.video import Replay, _labels, _legend, render_frames
     from pe_mujoco.spec import constants as C
 
-    sc = get_scenario(str(Path(__file__).resolve().parents[1] / "experiments" / "examples"
-                          / "team-three-pursuers.toml"), {"t_final": 0.5})  # fmt: skip
+    sc = get_scenario("team-three-pursuers", {"t_final": 0.5})
     tr = simulate_mujoco(sc)
     assert Replay(tr).names == ("pursuer", "evader", "pursuer2", "pursuer3")
     (img,) = [f.copy() for f in render_frames(sc, tr, np.array([0.4]), 640, 480)]

@@ -773,5 +773,7 @@ PAPER_CASES = ("pursuit-case1", "pursuit-case2", "evasion-case1", "evasion-case2
 #: Cases where the theorem applies (issue 17): one the robot can carry out (every guarantee
 #: should hold in both models), one where wheel saturation breaks a bound, one evasion.
 THEOREM_CASES = ("pursuit-theorem2-envelope", "pursuit-theorem2-saturated", "evasion-theorem3-10s")
-#: What ``pe-mujoco reproduce`` runs: the paper's four cases, then THEOREM_CASES.
-REPRODUCE_CASES = PAPER_CASES + THEOREM_CASES
+#: A team (issue 21): three Theorem-2 pursuers inside the robot's envelope.
+TEAM_CASES = ("team-three-pursuers",)
+#: What ``pe-mujoco reproduce`` runs: the paper's four cases, THEOREM_CASES, then TEAM_CASES.
+REPRODUCE_CASES = PAPER_CASES + THEOREM_CASES + TEAM_CASES

@@ -535,6 +535,9 @@ def report_tables(
     g = guarantee_table(results or [], models)
     if g is not None:
         tables.append(g)
+    team = team_table(results or [], models)
+    if team is not None:
+        tables.append(team)
     ideal = [r for r in rows if r["ideal_status"] is not None]
     if ideal:
         tables.append(
@@ -636,6 +639,70 @@ def guarantee_table(results: Sequence[CaseResult], models: Sequence[str]) -> Tab
                "'dense' = located on the integrator's dense output between the samples; "
                "MuJoCo at its control steps. Details in `CASE/<model>/summary.json` under "
                "`guarantees` (`model_hypotheses`, `outcomes`, `counterexamples`)."],
+    )  # fmt: skip
+
+
+def _pair_cell(p: dict[str, Any] | None) -> str:
+    """One pursuer's pair in a team run: its Theorem-2 verdicts' outcome and its range."""
+    if not p:
+        return NA
+    g = p["guarantees"]
+    if g["applies"] is None:
+        state = "no theorem"
+    elif not g["applies"]:
+        state = "theorem does not apply"
+    else:
+        broken = g["broken"]
+        outs = g.get("outcomes", {})
+        state = ("every guarantee HOLDS" if not broken else
+                 "; ".join(f"{k} VIOLATED ({outs.get(k, 'broken')})" for k in broken))  # fmt: skip
+    t2 = f", T2 {p['T2_s']:.2f} s" if p.get("T2_s") is not None else ""
+    cap = ", captured" if p.get("captured") else ""
+    return f"{state}{t2}; min range {p['min_range_m']:.3f} m{cap}"
+
+
+def _team_cell(block: dict[str, Any] | None) -> str:
+    """The team's line: capture by min_i T2_i (pursuit), rho > rho_min (evasion)."""
+    if not block:
+        return NA
+    contacts = block.get("teammate_contacts") or []
+    touch = f"; {len(contacts)} teammate contact(s)" if contacts else ""
+    if "team_guarantee" in block:
+        tg = block["team_guarantee"]
+        if tg["bound_s"] is None:
+            return "no pursuer's theorem applies: no team bound" + touch
+        by = block.get("captured_by")
+        who = f", captured by P{by}" if by else ""
+        return (f"capture by min_i T2_i = {tg['bound_s']:.2f} s (P{tg['set_by']}): "
+                f"{_verdict_text(tg['verdict'])}{who}{touch}")  # fmt: skip
+    sf = block["safety"]
+    return (f"rho > rho_min against every pursuer {'kept' if sf['kept'] else 'NOT kept'} "
+            f"(rule {block['evader_rule']}; no theorem){touch}")  # fmt: skip
+
+
+def team_table(results: Sequence[CaseResult], models: Sequence[str]) -> Table | None:
+    """Each team case (issue 21): every pursuer's pair, then the team (summary.json 'team')."""
+    rows = []
+    for res in results:
+        blocks = {m: _get(res.summaries.get(m), "team") for m in models}
+        if not any(blocks.values()):
+            continue
+        n = next(b["n_pursuers"] for b in blocks.values() if b)
+        for i in range(n):
+            cells = [_pair_cell((blocks[m] or {}).get("pairs", [None] * n)[i]) for m in models]
+            rows.append([res.case, f"P{i + 1}", *cells])
+        rows.append([res.case, "team", *[_team_cell(blocks[m]) for m in models]])
+    if not rows:
+        return None
+    return Table(
+        "Teams: every pursuer's own guarantees, and the team's",
+        ["case", "pursuer"] + [("MuJoCo" if m == Engine.MUJOCO else m) for m in models],
+        rows,
+        notes=["Theorem 2 asks nothing of the evader but |omega_e| <= omega_M at a constant "
+               "speed, so each pursuer keeps its own guarantees on its own pair and the team "
+               "captures by min_i T2_i over the pursuers whose theorem applies. An evader "
+               "against several pursuers is covered by no theorem. Details in "
+               "`CASE/<model>/summary.json` under `team`."],
     )  # fmt: skip
 
 
