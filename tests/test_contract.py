@@ -20,7 +20,9 @@ import pytest
 
 from pe_mujoco.engines.kinematic import simulate
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
+from pe_mujoco.engines.mujoco.batch_series import EpisodeSeries
 from pe_mujoco.engines.mujoco.serial import Episode, physical_summary
+from pe_mujoco.engines.mujoco.series import SERIES
 from pe_mujoco.engines.mujoco.tasks import law_policy, load
 from pe_mujoco.spec.metrics import PHYSICAL_METRICS
 from pe_mujoco.spec.registry import LAWS, OPPONENTS
@@ -29,6 +31,7 @@ from pe_mujoco.spec.scenarios import get_scenario
 from pe_mujoco.studies.runs import run_model
 from pe_mujoco.studies.sweep import read_results, resolve, run_sweep
 from pe_mujoco.studies.sweep.spec import load_spec
+from pe_mujoco.theory.guarantees import GUARANTEE_COLUMNS, row_columns
 
 #: Wall-clock budget of one short episode in one engine (s). Generous on a loaded 2-core
 #: machine: it catches a hang (an integrator chattering on a state-dependent switch), not a
@@ -90,8 +93,10 @@ def test_mujoco_engines_agree_for_every_law_and_opponent(role, robot):
     cases = [c for c in CASES if c[0] == role]
     scs = [_scenario(*c, **{"mujoco.robot": robot}) for c in cases]
     t0 = time.perf_counter()
+    kept: dict[int, object] = {}  # the batch's rebuilt series of each episode (EpisodeSeries)
+    hook = EpisodeSeries(list(SERIES), lambda sc, tr: kept.setdefault(len(kept), tr) and {})
     with budget(f"batch of {len(scs)} {role} episodes", BUDGET_S * len(scs)):
-        rows = run_batch([BatchEpisode(s, seed=5) for s in scs])
+        rows = run_batch([BatchEpisode(s, seed=5) for s in scs], hooks=[hook])
     per_episode = (time.perf_counter() - t0) / len(scs)
     assert per_episode < BUDGET_S
     for case, sc, row in zip(cases, scs, rows, strict=True):
@@ -101,6 +106,15 @@ def test_mujoco_engines_agree_for_every_law_and_opponent(role, robot):
         for key in PHYSICAL_METRICS:  # every registered metric, in both kernels
             assert math.isfinite(ps[key]) and row[key] == ps[key], (case, key)
         assert row["status"] == tr.status, case
+        # the series a batch hands its hooks are the serial kernel's, to the bit
+        (bt,) = [b for b in kept.values() if b.meta["scenario"] == sc.name
+                 and len(b.t) == len(tr.t) and np.array_equal(b.rho, tr.rho)]  # fmt: skip
+        for key in ("t", "delta", "gamma", "cmd_pursuer", "cmd_evader", "reorientation_error"):
+            assert np.array_equal(getattr(bt, key), getattr(tr, key), equal_nan=True), (case, key)
+        for key, x in bt.extra.items():
+            assert np.array_equal(x, tr.extra[key], equal_nan=True), (case, key)
+        assert (bt.status, bt.captured, bt.capture_time) == (tr.status, tr.captured,
+                                                             tr.capture_time), case  # fmt: skip
         assert (row["min_range"], row["max_range"]) == (tr.rho.min(), tr.rho.max()), case
         assert (row["final_delta"], row["final_gamma"]) == (tr.delta[-1], tr.gamma[-1]), case
         with budget(f"composer task {case}"):
@@ -166,6 +180,71 @@ def test_every_law_opponent_and_robot_gives_a_sweep_row_equal_to_its_run(role, t
         if t.model == "mujoco":
             for key in PHYSICAL_METRICS:
                 assert cols[key][j] == s[key], key
+            # the verdict columns are the run's summary.json judgement, not a static check
+            want = row_columns(t.scenario, _raw_of_summary(s), t.model)
+            for col in GUARANTEE_COLUMNS:
+                assert _same(cols[col][j], want[col]), (t.scenario.law.kind, col)
+
+
+def _same(a, b) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+def _raw_of_summary(s: dict) -> dict:
+    """A worker's raw result as the run's summary.json states it: its outcome, extremes and
+    guarantees block (applies, assumptions_met, counterexamples, each signal verdict)."""
+    g = s.get("guarantees") or {}
+    ver = {
+        k: {"margin": v["margin"], "within": v["within"]}
+        for k, v in (g.get("verdicts") or {}).items()
+        if k != "capture_by_T2" and v["margin"] is not None and math.isfinite(v["margin"])
+    }
+    raw = {"captured": s["captured"], "event_time": s["capture_time"] or math.nan,
+           "end_time": s["duration"], "min_range": s["min_range"], "max_range": s["max_range"],
+           "verdicts": ver}  # fmt: skip
+    if g.get("theorem") is not None:
+        raw |= {k: g[k] for k in ("applies", "assumptions_met", "counterexamples")}
+    return raw
+
+
+#: Global-law MuJoCo cases whose verdicts differ: the example's saturation break (assumption
+#: failed), the example inside the robot's envelope (every guarantee held), an evasion case
+#: where Theorem 3 applies, and one where the paper's gains fail the conditions.
+VERDICT_CASES = [
+    ("experiments/examples/pursuit-theorem2-random.toml", {"t_final": 1.5}),
+    ("experiments/examples/pursuit-theorem2-random.toml",
+     {"t_final": 1.5, "omega_max": 0.05, "law.k": 1.0, "opponent.speed": 0.5}),
+    ("experiments/examples/evasion-theorem3.toml", {"t_final": 1.5}),
+    ("pursuit-case2", SHORT),
+]  # fmt: skip
+
+
+def test_batched_rows_carry_the_serial_runs_verdicts():
+    """Issue 17: a batched MuJoCo row's verdict columns (theorem_applies, assumptions_met,
+    counterexamples, every guarantee's holds and margin) equal those of the serial run's
+    summary.json, to the bit, and its raw signal verdicts equal the serial runner's."""
+    from pe_mujoco.studies.execute import _run_mujoco, _run_mujoco_serial
+
+    class Ep:
+        def __init__(self, sc):
+            self.scenario, self.config, self.seed = sc, sc.mujoco, 5
+
+    eps = [Ep(get_scenario(name, ov)) for name, ov in VERDICT_CASES]
+    with budget("batch of the verdict cases", BUDGET_S * len(eps)):
+        batched = _run_mujoco(eps, 1)
+    serial = _run_mujoco_serial(eps, keep_trajectory=False)
+    outcomes = set()
+    for e, b, r in zip(eps, batched, serial, strict=True):
+        _, s = run_model(e.scenario, "mujoco", seed=e.seed)
+        got = row_columns(e.scenario, b, "mujoco")
+        want = row_columns(e.scenario, _raw_of_summary(s), "mujoco")
+        for col in GUARANTEE_COLUMNS:
+            assert _same(got[col], want[col]), (e.scenario.name, col, got[col], want[col])
+        assert b["verdicts"] == r["verdicts"] and b["applies"] == r["applies"]
+        assert b["counterexamples"] == r["counterexamples"] == s["guarantees"]["counterexamples"]
+        outcomes |= set(s["guarantees"]["outcomes"].values())
+    assert {"held", "assumption_failed"} <= outcomes  # both outcomes are compared
+    assert batched[1]["assumptions_met"] is True and batched[0]["assumptions_met"] is False
 
 
 def test_a_new_metric_of_any_series_is_one_entry(monkeypatch):

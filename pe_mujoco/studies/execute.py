@@ -224,10 +224,20 @@ def _run_kinematic_serial(tasks) -> list[dict[str, Any]]:
 
 
 def _trajectory_result(task, tr, t0: float, finite: bool, *, status: str, message: str,
-                       extent: tuple[float, float], extra: dict | None = None) -> dict:  # fmt: skip
+                       extent: tuple[float, float], extra: dict | None = None,
+                       judged: bool = False) -> dict:  # fmt: skip
     """The raw result of a serially run episode from its trajectory (both serial runners):
     outcome, event and end times (s), range extremes ``extent`` (m), final errors, then
-    ``extra`` (a runner's own figures), the wall time, the signal verdicts and STL."""
+    ``extra`` (a runner's own figures), the wall time, the signal verdicts (with ``judged``,
+    the run's whole judgement, as its summary.json: :func:`_judge`) and STL."""
+    from pe_mujoco.theory.guarantees import run_verdicts
+
+    if not finite:
+        judgement = {"verdicts": {}}
+    elif judged:
+        judgement = _judge(task.scenario, tr)
+    else:
+        judgement = run_verdicts(task.scenario, tr, judged=False) or {"verdicts": {}}
     return {
         "status": status,
         "message": message,
@@ -241,32 +251,20 @@ def _trajectory_result(task, tr, t0: float, finite: bool, *, status: str, messag
         "final_gamma": float(tr.gamma[-1]),
         **(extra or {}),
         "wall_time_s": time.perf_counter() - t0,
-        "verdicts": _serial_verdicts(task.scenario, tr) if finite else {},
+        **judgement,
         "stl": _trajectory_stl(task.scenario, tr),
     }
 
 
-def _serial_verdicts(sc, tr) -> dict[str, dict[str, Any]]:
-    """The guarantees' signal verdicts of a serial run, in the form StreamingVerdicts gives
-    for batched rows (capture by T2 comes from the row's scalars, as there)."""
-    from pe_mujoco.theory.guarantees import theorem_bounds, verdicts
+def _judge(scenario, traj) -> dict[str, Any]:
+    """A MuJoCo run's judgement for its sweep row, as its summary.json has it
+    (:func:`pe_mujoco.theory.guarantees.run_verdicts` on the scenario with the capture radius
+    in effect, which ``pe-mujoco run`` judges): the signal verdicts, ``applies``,
+    ``assumptions_met``, ``counterexamples``; both MuJoCo runners call it."""
+    from pe_mujoco.spec.config import effective_scenario
+    from pe_mujoco.theory.guarantees import run_verdicts
 
-    if sc.law.kind != "global":
-        return {}
-    b = theorem_bounds(sc)
-    if b is None:
-        return {}
-    out = {}
-    for name, v in verdicts(sc, tr, b, True).items():
-        if name == "capture_by_T2" or v.margin is None or not math.isfinite(v.margin):
-            continue
-        out[name] = {
-            "margin": float(v.margin),
-            "worst_time": v.worst_time,
-            "first_violation_time": v.first_violation_time,
-            "within": v.first_violation_time is None,
-        }
-    return out
+    return run_verdicts(effective_scenario(scenario), traj) or {"verdicts": {}}
 
 
 #: Set by a worker process around each task (pe_mujoco.studies.sweep.backends): called with how many
@@ -294,22 +292,33 @@ class _BatchProgress(BatchHook):
             self.report(done)
 
 
-def _run_mujoco(tasks, nthread: int) -> list[dict[str, Any]]:
+def _run_mujoco(tasks, nthread: int, verdicts: bool = True) -> list[dict[str, Any]]:
     """The episodes ``tasks`` (one compiled model: pe_mujoco.engines.mujoco.batch.model_key)
-    in one batched MuJoCo run."""
+    in one batched MuJoCo run. ``verdicts``: each global-law episode's series is rebuilt as
+    it runs (pe_mujoco.engines.mujoco.batch_series, only the series the verdicts read) and
+    judged when it ends (:func:`_judge`, as the serial runner's rows and the run's
+    summary.json), so its row carries the run's verdicts, not only the static check."""
     from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
 
     eps = [BatchEpisode(t.scenario, t.config, t.seed) for t in tasks]
-    hooks = [_BatchProgress(progress_sink)] if progress_sink is not None else []
+    hooks: list[BatchHook] = []
+    if progress_sink is not None:
+        hooks.append(_BatchProgress(progress_sink))
+    keep = [t.scenario.law.kind == "global" for t in tasks]
+    if verdicts and any(keep):
+        from pe_mujoco.engines.mujoco.batch_series import EpisodeSeries
+        from pe_mujoco.theory.guarantees import VERDICT_SERIES
+
+        hooks.append(EpisodeSeries(VERDICT_SERIES, _judge, keep))
     return run_batch(eps, nthread=nthread, hooks=hooks)
 
 
 def _run_mujoco_serial(tasks, keep_trajectory: bool = True) -> list[dict[str, Any]]:
     """Each episode through the run service (:func:`pe_mujoco.studies.runs.run_model`, the
     serial episode loop of ``pe-mujoco run``): the metrics of its summary.json (physical
-    figures, plausibility), its signal verdicts (the ``guarantees.verdicts`` margins, by
-    :func:`_serial_verdicts`), its STL robustness and, with ``keep_trajectory``, its whole
-    trajectory (raw key ``trajectory``; a replay gives the same samples, bit for bit). An
+    figures, plausibility), its judgement (signal verdicts, applies, assumptions_met,
+    counterexamples: :func:`_judge`), its STL robustness and, with ``keep_trajectory``, its
+    whole trajectory (raw key ``trajectory``; a replay gives the same samples, bit for bit). An
     episode that raises is an error result; the others go on."""
     from pe_mujoco.engines.mujoco.plausibility import figures_of
     from pe_mujoco.spec.metrics import PHYSICAL_METRICS
@@ -337,6 +346,7 @@ def _run_mujoco_serial(tasks, keep_trajectory: bool = True) -> list[dict[str, An
         r = _trajectory_result(
             t, traj, t0, finite, status=traj.status, message="",
             extent=(float(summary["min_range"]), float(summary["max_range"])), extra=extra,
+            judged=True,
         )  # fmt: skip
         if keep_trajectory:
             r["trajectory"] = traj

@@ -544,13 +544,19 @@ def causes(
 
 
 # --- the block -----------------------------------------------------------------------------
-def guarantees_block(scenario: Scenario, traj: Trajectory, bounds) -> dict[str, Any]:
-    """The ``guarantees`` block of summary.json (module docstring); ``bounds`` as in
-    :func:`verdicts`."""
+def _judged(scenario: Scenario, traj: Trajectory, bounds):
+    """(Applicability, {guarantee: classified Verdict}, model hypotheses) of a run: the one
+    judgement behind the summary's block and a sweep row's columns."""
     app = theorem_applies(scenario, traj)
     vs = verdicts(scenario, traj, bounds, bool(app.applies))
     model = model_hypotheses(scenario, traj)
-    vs = {k: classify(v, model) for k, v in vs.items()}
+    return app, {k: classify(v, model) for k, v in vs.items()}, model
+
+
+def guarantees_block(scenario: Scenario, traj: Trajectory, bounds) -> dict[str, Any]:
+    """The ``guarantees`` block of summary.json (module docstring); ``bounds`` as in
+    :func:`verdicts`."""
+    app, vs, model = _judged(scenario, traj, bounds)
     block: dict[str, Any] = {
         "theorem": app.theorem,
         "applies": app.applies,
@@ -815,6 +821,48 @@ GUARANTEE_COLUMNS = ("theorem_applies", "assumptions_met", "counterexamples") + 
 )
 
 
+#: The per-robot series (``Trajectory.extra[f"{role}_{name}"]``,
+#: pe_mujoco.engines.mujoco.series) a run's verdict columns read (:func:`run_verdicts`:
+#: model_hypotheses, theorem_applies, verdicts); the causes read more (wheel speeds, tilt).
+VERDICT_SERIES = (
+    "saturated", "wheel_torque_nm", "lateral_slip_m_s", "forward_speed_m_s", "yaw_rate_rad_s",
+)  # fmt: skip
+
+
+def run_verdicts(scenario: Scenario, traj: Trajectory, judged: bool = True) -> dict[str, Any]:
+    """A run's raw-result keys for its sweep row (:func:`row_columns`): ``verdicts``, each
+    signal guarantee's {margin (SI), worst_time, first_violation_time (s or None), within}
+    (capture by T2 comes from the row's scalars; undefined margins left out) and, with
+    ``judged``, what the run's summary.json block says (the same judgement,
+    :func:`guarantees_block` without its causes): ``applies`` (the gains, the opponent's
+    command and, in MuJoCo, its realised motion), ``assumptions_met`` (every model hypothesis
+    held) and ``counterexamples`` (names). Without ``judged`` (the ideal kinematic unicycle,
+    whose rows take them from the model): ``verdicts`` only. {} for laws without a
+    theorem."""
+    b = theorem_bounds(scenario) if scenario.law.kind == "global" else None
+    if b is None:
+        return {}
+    if judged:
+        app, vs, model = _judged(scenario, traj, b)
+    else:
+        vs = verdicts(scenario, traj, b, True)
+    out: dict[str, Any] = {"verdicts": {}}
+    for name, v in vs.items():
+        if name == "capture_by_T2" or v.margin is None or not math.isfinite(v.margin):
+            continue
+        out["verdicts"][name] = {
+            "margin": float(v.margin),
+            "worst_time": v.worst_time,
+            "first_violation_time": v.first_violation_time,
+            "within": v.first_violation_time is None,
+        }
+    if judged:
+        out["applies"] = app.applies
+        out["assumptions_met"] = all(h.holds for h in model)
+        out["counterexamples"] = [k for k, v in vs.items() if v.outcome == "counterexample"]
+    return out
+
+
 def static_applies(scenario: Scenario) -> bool | None:
     """The hypotheses a sweep row can check without the run's series: the sufficient
     conditions, and the opponent strategy's turn-rate bound <= omega_M (strategies move at
@@ -996,17 +1044,22 @@ def row_columns(
     scenario: Scenario, raw: dict[str, Any], model: str | None = None
 ) -> dict[str, Any]:
     """The guarantee columns (GUARANTEE_COLUMNS) of a sweep row from a worker's raw result:
-    its streamed ``verdicts`` where present (kinematic), else what the row's scalars decide
-    (capture by T2, the max-range bound, the safety margin); the rest empty (not measured).
+    its ``verdicts`` where present (kinematic: streamed; MuJoCo: :func:`run_verdicts` on the
+    run's series), else what the row's scalars decide (capture by T2, the max-range bound,
+    the safety margin); the rest empty (not measured). ``theorem_applies``: the run's
+    ``applies`` where the worker judged it (:func:`run_verdicts`), else
+    :func:`static_applies`.
 
     ``assumptions_met`` / ``counterexamples``: the raw result's own (``assumptions_met``,
-    ``counterexamples``: a worker that judged the run with :func:`guarantees_block`); else,
+    ``counterexamples``: a worker that judged the run with :func:`run_verdicts`); else,
     for the ideal kinematic unicycle (``model`` "kinematic", no wheel limit), 1 and the
     number of broken guarantees (no model hypothesis can fail there, so every break is a
     counterexample); else empty.
     """
     out: dict[str, Any] = {c: math.nan for c in GUARANTEE_COLUMNS}
     applies = static_applies(scenario)
+    if applies is not None and raw.get("applies") is not None:
+        applies = bool(raw["applies"])
     out["theorem_applies"] = math.nan if applies is None else float(applies)
     if applies is None:
         return out

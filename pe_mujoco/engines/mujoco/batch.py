@@ -334,6 +334,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     for h in hooks:
         h.start(plans, batch, sp)
     phys_hooks = [h for h in hooks if h.per_physics_step]
+    sample_hooks = [h for h in hooks if h.wants_samples]
     controllers = [_controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
     names = plans[0].robot_names  # scene order: the set points' columns are ctrl's
     act_cols = np.concatenate([sp.robots[r].actuators for r in names])
@@ -369,6 +370,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
         V = qvel.tolist() if measured else None
         bad = warning[:, bad_warnings, 1].any(axis=1).tolist()  # counters, >= 0
         running, out, sat, sampled, near = [], [], [], [], []
+        logged, ends = [], {}  # for sample hooks: what the serial kernel logs, and the ends
         # --- per episode, the serial kernel's step (rules.end_status on the true sample,
         # then the controller on the measured one): Python floats, the math module
         for i in active:
@@ -405,8 +407,9 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
             if team > 1:
                 team_min[i] = min(team_min[i], *rhos)
             final[i] = errors[0]
+            # the laws at every sample, the last one included (the serial kernel logs them)
+            cmds = c.commands(k, t, poses, errors, V[i] if measured else None)
             if st is None:
-                cmds = c.commands(k, t, poses, errors, V[i] if measured else None)
                 set_points, saturated = c.set_points(k, cmds)
                 running.append(i)
                 out.append(set_points)
@@ -414,11 +417,16 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                 rho_prev[i] = rhos
                 if mates is not None and mates[i].near([(q[a], q[a + 1]) for a in p_adr]):
                     near.append(i)
+                if sample_hooks:
+                    logged.append((*errors[0], *cmds[:4], *saturated[:2]))
                 continue
             status[i], end_time[i], ended_by[i] = st, t, by
             j_end = 0 if by is None else by
             te = event_time(c.plan, st, k, rho_prev[i][j_end], rhos[j_end])
             t_event[i] = math.nan if te is None else te
+            if sample_hooks:
+                logged.append((*errors[0], *cmds[:4], False, False))
+                ends[i] = (st, t_event[i])
         if running:
             ctrl[np.array(running)[:, None], act_cols] = out
         if sampled:
@@ -427,6 +435,8 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                 ai = np.array(sampled, dtype=np.intp)
                 for h in hooks:
                     h.control_step(k, batch, ai)
+                for h in sample_hooks:
+                    h.samples(k, ai, logged, ends)
         if not running:
             break
         ri = np.array(running, dtype=np.intp)

@@ -149,7 +149,7 @@ def _mujoco_batch(prop, items) -> list[dict]:
     for group in groups.values():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = _run_mujoco(group, 1)
+            res = _run_mujoco(group, 1, verdicts=False)  # the property needs only the end
         for it, m in zip(group, res, strict=True):
             if m["status"] in ("error", "diverged"):
                 rows.append(_row(it, "mujoco", {}, m["status"], None, None, None,

@@ -85,9 +85,9 @@ def make_tasks(
         if t.model == Engine.KINEMATIC:
             key = ("kinematic", t.group or batch_key(non_default(t.scenario)))
         elif t.scenario.stl:
-            # STL properties need the run's series, which the batched kernel does not keep:
-            # these episodes run through the run service, one a task (their rows then carry
-            # the serial run's full signal verdicts too)
+            # STL properties need the run's whole series, which the batched kernel does not
+            # keep (it rebuilds only the verdicts' series): these episodes run through the
+            # run service, one a task
             key = ("mujoco-serial",)
         else:
             key = ("mujoco", model_key(t.config))

@@ -22,7 +22,12 @@ Adding a metric or a log is one class derived from :class:`EpisodeHook` plus pas
 The batched kernel (pe_mujoco.engines.mujoco.batch.run_batch(..., hooks=[...])) calls a
 :class:`BatchHook` the same way for all its episodes at once: ``start(plans, batch, sp)``,
 ``control_step(k, batch, ids)`` (ids: the episodes sampled at k), ``physics_step(batch,
-ids)`` and ``finish(n_samples) -> [dict per episode]``, merged into each metrics row.
+ids)`` and ``finish(n_samples) -> [dict per episode]``, merged into each metrics row. A
+batch hook with ``wants_samples = True`` is also handed, at every control sample, what the
+kernel computed in Python for each sampled episode (``samples(k, ids, logged, ends)``: the
+true polar errors, the laws' commands, the saturation flags, and the end of the episodes
+whose last sample it is): the samples the serial kernel logs, so that a hook can rebuild an
+episode's series (pe_mujoco.engines.mujoco.batch_series) without the kernel keeping any.
 """
 
 from __future__ import annotations
@@ -52,6 +57,8 @@ class BatchHook:
     """No-op base of a batched-kernel hook (see the module docstring)."""
 
     per_physics_step: bool = False
+    #: True: :meth:`samples` is called at every control sample
+    wants_samples: bool = False
 
     def start(self, plans, batch, sp) -> None:
         pass
@@ -61,6 +68,15 @@ class BatchHook:
 
     def physics_step(self, batch, ids) -> None:
         pass
+
+    def samples(self, k: int, ids, logged, ends) -> None:
+        """Control sample k of the episodes ``ids`` (after control_step): ``logged[j]`` is
+        episode ``ids[j]``'s (rho m, delta rad, gamma rad; the true errors, unwrapped),
+        (v m/s, omega rad/s) of its agent then its opponent (the laws' outputs, before the
+        wheel layers; at the last sample too, as the serial kernel's log), and the agent's
+        and opponent's wheel-layer saturation flags (False at the last sample); ``ends``:
+        {episode: (status, event time s or NaN)} of the episodes whose last sample this is
+        (an episode that diverges or raises ends without one: see finish)."""
 
     def finish(self, n_samples) -> list[dict[str, Any]]:
         return [{} for _ in n_samples]
