@@ -3,10 +3,11 @@
 :class:`EpisodeSeries` is a :class:`pe_mujoco.engines.mujoco.episode.hooks.BatchHook` with
 ``wants_samples``: at every control sample of :func:`pe_mujoco.engines.mujoco.batch.run_batch`
 it keeps, for the episodes it is asked to keep, what the serial kernel logs for them and the
-named series of both robots (:data:`pe_mujoco.engines.mujoco.series.SERIES`, the serial
-kernel's one definition; the named ones only). When an episode ends it builds that
+state columns that the robots' series read. When an episode ends it forms the named series
+of both robots from them (:data:`pe_mujoco.engines.mujoco.series.SERIES`, the serial
+kernel's one definition, on the same floats: elementwise, so bit for bit), builds that
 episode's :class:`pe_mujoco.spec.trajectory.Trajectory`, as
-:class:`pe_mujoco.engines.mujoco.serial.Episode` would return it but holding only those
+:class:`pe_mujoco.engines.mujoco.serial.Episode` would return it but holding only the named
 series, hands it to ``judge(scenario, traj) -> dict`` and drops the buffer; the dicts join
 the episodes' metrics rows (``finish``). The caller (the studies layer) brings the judge: the
 engines never import the theory.
@@ -19,10 +20,10 @@ breach), meta (model, scenario, seed, control rate, mujoco_config). The poses ar
 (NaN, (N, 3)): no verdict reads them. The samples are the serial kernel's bit for bit
 (the series are elementwise arithmetic on the same floats: tests/test_contract.py).
 
-Memory: (7 + 2 * the named series' width) float64 per sample of each running kept episode
-(5 series, 19 floats: 152 B a sample, 152 kB for a 10 s episode at 100 Hz), none once it
-ended. An episode that diverges or whose step raises ends without a last sample: it is not
-judged (its row keeps the verdicts its scalars give).
+Memory: 37 float64 per sample of each running kept episode (296 B a sample, 296 kB for a
+10 s episode at 100 Hz; the serial kernel logs 63 a sample), none once it ended. An episode
+that diverges or whose step raises ends without a last sample: it is not judged (its row
+keeps the verdicts its scalars give).
 """
 
 from __future__ import annotations
@@ -72,59 +73,37 @@ class EpisodeSeries(BatchHook):
         if len(self.keep) != n:
             raise ValueError(f"EpisodeSeries: keep has {len(self.keep)} entries for {n} episodes")
         self.qpos, self.qvel, self.ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
-        self.robots = (sp.pursuer, sp.evader)  # C.ROLES order
-        cfgs = [p.config for p in plans]
-        self.kv = np.array([c.motor_kv for c in cfgs])
-        self.tau = np.array([c.torque_limit_nm for c in cfgs])
-        self.pursuit = np.array([p.is_pursuit for p in plans])
+        # the state columns a robot's series read, per robot (C.ROLES order): quaternion,
+        # linear velocity, yaw rate, wheel speeds, wheel set points
+        self.robots = (sp.pursuer, sp.evader)
+        self.qcols = np.array([r.qpos + j for r in self.robots for j in range(3, 7)], np.intp)
+        self.vcols = np.array(
+            [c for r in self.robots for c in (r.qvel, r.qvel + 1, r.qvel + 2, r.qvel + 5,
+                                                *r.wheel_qvel)], np.intp)  # fmt: skip
+        self.ucols = np.concatenate([r.actuators for r in self.robots]).astype(np.intp)
         self.buf: list[list[np.ndarray]] = [[] for _ in range(n)]
         self.rows: list[dict[str, Any]] = [{} for _ in range(n)]
-        self.cols: dict[str, slice] | None = None
 
     def samples(self, k, ids, logged, ends) -> None:
         keep = self.keep[ids]
         if not keep.any():
             return
         sel = ids[keep]
-        L = np.array(logged, dtype=float)[keep]  # rho, delta, gamma, agent v w, opp v w, sats
-        q, v, u = self.qpos[sel], self.qvel[sel], self.ctrl[sel]
-        pur = self.pursuit[sel]
-        # (pursuer, evader) order, as the serial kernel's _Series reorders its logs
-        cmd_p = np.where(pur[:, None], L[:, 3:5], L[:, 5:7])
-        cmd_e = np.where(pur[:, None], L[:, 5:7], L[:, 3:5])
-        sat = (np.where(pur, L[:, 7], L[:, 8]), np.where(pur, L[:, 8], L[:, 7]))
-        parts = [L[:, 0:3], cmd_p, cmd_e]
-        kv, tau = self.kv[sel][:, None], self.tau[sel][:, None]
-        cols, at = {}, 7
-        for i, r in enumerate(self.robots):
-            a, w = r.qpos, r.qvel
-            block = RobotBlock(
-                quat=tuple(q[:, a + j] for j in range(3, 7)),
-                linvel=(v[:, w], v[:, w + 1], v[:, w + 2]),
-                yaw_rate=v[:, w + 5],
-                wheel=v[:, r.wheel_qvel],
-                wheel_cmd=u[:, r.actuators],
-                saturated=sat[i],
-                kv=kv,
-                tau_max=tau,
-            )
-            for name in self.names:
-                x = np.asarray(SERIES[name](block), dtype=float)
-                width = x.shape[1] if x.ndim > 1 else 0  # 0: a (N,) series
-                x = x.reshape(len(sel), -1)
-                cols[(C.ROLES[i], name, width)] = slice(at, at + x.shape[1])
-                at += x.shape[1]
-                parts.append(x)
-        if self.cols is None:
-            self.cols = cols
-        R = np.concatenate(parts, axis=1)
+        # a row per episode: rho, delta, gamma, agent v w, opponent v w, agent and opponent
+        # saturation, then the state columns (start); the series are formed when it ends
+        L = np.array(logged, dtype=float)
+        R = np.concatenate(
+            (L[keep] if len(sel) < len(ids) else L, self.qpos[sel][:, self.qcols],
+             self.qvel[sel][:, self.vcols], self.ctrl[sel][:, self.ucols]), axis=1)  # fmt: skip
+        buf = self.buf
         for j, i in enumerate(sel.tolist()):
-            self.buf[i].append(R[j])
+            buf[i].append(R[j])
         for i, (status, t_event) in ends.items():
             if self.keep[i]:
                 self._judge(i, status, t_event)
 
-    def _judge(self, i: int, status: str, t_event: float) -> None:
+    def _trajectory(self, i: int, status: str, t_event: float) -> Trajectory:
+        """Episode i's Trajectory from its rows (module docstring), the rows dropped."""
         plan = self.plans[i]
         A = np.stack(self.buf[i])
         self.buf[i] = []
@@ -132,22 +111,40 @@ class EpisodeSeries(BatchHook):
         t = np.arange(n) * plan.control_dt
         rho, delta, gamma = A[:, 0].copy(), A[:, 1].copy(), A[:, 2].copy()
         reo = np.asarray(plan.agent.reorientation_error(rho, delta, gamma), dtype=float)
+        # (agent, opponent) columns to (pursuer, evader), as the serial kernel's _Series
+        cmd = (A[:, 3:5], A[:, 5:7]) if plan.is_pursuit else (A[:, 5:7], A[:, 3:5])
+        sat = (A[:, 7], A[:, 8]) if plan.is_pursuit else (A[:, 8], A[:, 7])
+        q0, v0 = 9, 9 + len(self.qcols)
+        u0 = v0 + len(self.vcols)
+        cfg = plan.config
         extra = {}
-        for (role, name, width), s in self.cols.items():
-            extra[f"{role}_{name}"] = A[:, s].copy() if width else A[:, s.start].copy()
+        for r, role in enumerate(C.ROLES):
+            q, v, u = q0 + 4 * r, v0 + 6 * r, u0 + 2 * r
+            block = RobotBlock(
+                quat=(A[:, q], A[:, q + 1], A[:, q + 2], A[:, q + 3]),
+                linvel=(A[:, v], A[:, v + 1], A[:, v + 2]),
+                yaw_rate=A[:, v + 3].copy(),
+                wheel=A[:, v + 4 : v + 6],
+                wheel_cmd=A[:, u : u + 2],
+                saturated=sat[r].copy(),
+                kv=cfg.motor_kv,
+                tau_max=cfg.torque_limit_nm,
+            )
+            for name in self.names:
+                extra[f"{role}_{name}"] = np.array(SERIES[name](block), dtype=float)
         sc = plan.scenario
         captured, breached = rules.outcome(status, sc.role)
         if sc.role == "evasion" and sc.rho_min is not None:
             breached = breached or bool(np.any(rho <= sc.rho_min))
-        traj = Trajectory(
+        return Trajectory(
             t=t,
             pursuer_pose=np.full((n, 3), np.nan),
             evader_pose=np.full((n, 3), np.nan),
             rho=rho,
             delta=delta,
             gamma=gamma,
-            cmd_pursuer=A[:, 3:5].copy(),
-            cmd_evader=A[:, 5:7].copy(),
+            cmd_pursuer=cmd[0].copy(),
+            cmd_evader=cmd[1].copy(),
             reorientation_error=np.broadcast_to(reo, t.shape).copy(),
             role=sc.role,
             captured=bool(captured),
@@ -160,13 +157,16 @@ class EpisodeSeries(BatchHook):
                 "model": "mujoco",
                 "scenario": sc.name,
                 "seed": plan.seed,
-                "control_rate_hz": plan.config.control_rate_hz,
+                "control_rate_hz": cfg.control_rate_hz,
                 "end_time": float(t[-1]),
-                "mujoco_config": plan.config.as_dict(),
+                "mujoco_config": cfg.as_dict(),
                 "series": list(self.names),
             },
         )
-        self.rows[i] = dict(self.judge(sc, traj))
+
+    def _judge(self, i: int, status: str, t_event: float) -> None:
+        traj = self._trajectory(i, status, t_event)
+        self.rows[i] = dict(self.judge(self.plans[i].scenario, traj))
 
     def finish(self, n_samples) -> list[dict[str, Any]]:
         self.buf = [[] for _ in self.buf]  # episodes that diverged or raised: not judged
