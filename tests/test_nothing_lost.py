@@ -175,10 +175,64 @@ def test_a_deleted_lock_file_does_not_let_a_second_sweep_in(tmp_path, capsys):
 
 def test_rows_and_spec_json_carry_the_spec_hash_and_provenance(swept):
     rec = json.loads((swept / "spec.json").read_text())
-    assert set(rec["provenance"]) == {"pe_mujoco", "commit", "mujoco", "numpy", "robot_model"}
+    assert set(rec["provenance"]) == {*guard.COMPARED, "commit", "code_files"}
+    assert "pe_mujoco/studies/guard.py" in rec["provenance"]["code_files"]
+    assert "controllers/verdicts.py" in rec["provenance"]["code_files"]
     cols = read_results(swept)
     assert set(cols["spec_hash"]) == {rec["spec_hash"]}
-    assert set(cols["provenance"]) == {guard.short_hash(rec["provenance"])}
+    assert set(cols["provenance"]) == {guard.provenance_stamp(rec["provenance"])}
+
+
+@pytest.fixture
+def checkout(tmp_path, monkeypatch):
+    """A git checkout of its own (sources, a README) whose commit and sources the guard
+    records instead of this one's; the cached provenance is cleared before and after."""
+    src = tmp_path / "checkout"
+    for rel, text in {"pe_mujoco/law.py": "K = 1\n", "controllers/gain.py": "G = 2\n",
+                      "README.md": "# notes\n"}.items():  # fmt: skip
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        (src / rel).write_text(text)
+
+    def git(*args):
+        ident = ["-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false"]
+        subprocess.run(["git", "-C", str(src), *ident, *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-qm", "first")
+    monkeypatch.setattr(guard, "REPO_ROOT", src)
+    guard.provenance.cache_clear()
+    yield src, git
+    guard.provenance.cache_clear()
+
+
+def test_a_readme_commit_does_not_block_a_resume_but_a_source_change_does(
+    checkout, tmp_path, capsys
+):
+    """Issue 19: the commit is recorded, not compared: a README-only commit resumes; an edit
+    of a source file (committed or not) is refused, naming the file."""
+    src, git = checkout
+    out = tmp_path / "o"
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 0
+    first = json.loads((out / "spec.json").read_text())["provenance"]
+    (src / "README.md").write_text("# notes, edited\n")
+    git("commit", "-qam", "README only")
+    guard.provenance.cache_clear()
+    capsys.readouterr()
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 0  # no --accept-provenance needed
+    assert "error" not in capsys.readouterr().err
+    now = json.loads((out / "spec.json").read_text())["provenance"]
+    assert now["commit"] != first["commit"] and now["code"] == first["code"]  # recorded
+    (src / "pe_mujoco" / "law.py").write_text("K = 2\n")
+    guard.provenance.cache_clear()
+    assert _run(tmp_path, SPEC, "--out", str(out)) == 2
+    _one_line_error(capsys, "sources pe_mujoco/law.py changed", "--accept-provenance")
+    (src / "controllers" / "new.py").write_text("")
+    guard.provenance.cache_clear()
+    assert _run(tmp_path, SPEC, "--out", str(out), "--accept-provenance") == 0
+    rec = json.loads((out / "spec.json").read_text())
+    assert rec["provenance_history"][-1]["code"] == first["code"]
+    assert "code_files" not in rec["provenance_history"][-1]
 
 
 def test_a_changed_provenance_is_refused_unless_accepted(swept, tmp_path, capsys, monkeypatch):

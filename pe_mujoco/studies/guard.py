@@ -11,11 +11,15 @@ locked, not full, bound to one spec and one provenance.
   (the caller's ``merge`` decides, e.g. a sweep's ``--extend``). A missing or damaged
   ``spec.json`` beside rows is refused unless every row's ``spec_hash`` is this spec's (then
   it is written again).
-* **Provenance.** pe-mujoco's version and git commit (where known), MuJoCo's and numpy's
-  versions and the hash of the model files (every ``models/<robot>/`` MJCF and calibration,
-  ``models/arena.xml``). A change is refused with what differs
-  unless ``accept_provenance`` (``--accept-provenance``), which records the earlier ones under
-  ``"provenance_history"``; the rows keep telling which produced them.
+* **Provenance.** What can change the numbers: pe-mujoco's version, the hash of its sources
+  (``code``: every file of ``pe_mujoco/`` and ``controllers/``, ``code_files`` giving each
+  file's), MuJoCo's and numpy's versions and the hash of the robot models' files (every file
+  of ``models/`` but its READMEs); and, for information only, the git commit (where known): a
+  commit that touches none of these (a README edit) changes no number and blocks no resume.
+  A change of a compared entry (:data:`COMPARED`) is refused with what differs (for the
+  sources, the files) unless ``accept_provenance`` (``--accept-provenance``), which records
+  the earlier ones under ``"provenance_history"``; the rows keep telling which produced them
+  (their ``provenance`` column: :func:`provenance_stamp`, of the compared entries).
 * **Disk.** A folder with less than :data:`~pe_mujoco.spec.files.MIN_FREE_BYTES` free is refused
   before anything runs.
 
@@ -56,8 +60,38 @@ def short_hash(value: Any) -> str:
     return hashlib.sha256(_js(value).encode()).hexdigest()[:16]
 
 
+#: The provenance entries a resume compares (module docstring); ``commit`` and
+#: ``code_files`` are recorded for information (the files name what differs in ``code``).
+COMPARED = ("pe_mujoco", "code", "mujoco", "numpy", "robot_model")
+#: The checkout whose commit is recorded and whose sources are hashed (the package's parent).
+REPO_ROOT = Path(__file__).resolve().parents[2]
+#: Source folders hashed into ``code``, relative to :data:`REPO_ROOT`.
+SOURCE_DIRS = ("pe_mujoco", "controllers")
+
+
+def _file_hashes(root: Path, folders, skip=lambda p: False) -> dict[str, str]:
+    """{path relative to root: first 16 hex digits of its SHA-256} of every file under the
+    folders (caches and compiled files left out; an unreadable file hashes as such)."""
+    out = {}
+    for folder in folders:
+        for p in sorted((root / folder).rglob("*")):
+            if not p.is_file() or "__pycache__" in p.parts or p.suffix == ".pyc" or skip(p):
+                continue
+            try:
+                digest = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
+            except OSError:
+                digest = "(unreadable)"
+            out[p.relative_to(root).as_posix()] = digest
+    return out
+
+
+def provenance_stamp(prov: dict[str, Any]) -> str:
+    """The ``provenance`` column of a row: :func:`short_hash` of the compared entries."""
+    return short_hash({k: prov.get(k) for k in COMPARED})
+
+
 @functools.cache
-def provenance() -> dict[str, str | None]:
+def provenance() -> dict[str, Any]:
     """What produced the results, besides the spec (see module docstring)."""
     from importlib import metadata
 
@@ -67,7 +101,7 @@ def provenance() -> dict[str, str | None]:
         except metadata.PackageNotFoundError:
             return None
 
-    root = Path(__file__).resolve().parents[2]
+    root = REPO_ROOT
     commit = None
     if (root / ".git").exists():
         try:
@@ -77,29 +111,38 @@ def provenance() -> dict[str, str | None]:
             ).stdout.strip() or None  # fmt: skip
         except (OSError, subprocess.SubprocessError):
             commit = None
-    models = hashlib.sha256()  # every robot folder's MJCF and calibration, and the arena
-    for p in sorted([*MODELS_DIR.glob("**/*.xml"), *MODELS_DIR.glob("**/*.toml")]):
-        try:
-            models.update(str(p.relative_to(MODELS_DIR)).encode() + b"\0" + p.read_bytes())
-        except OSError:
-            models.update(b"(unreadable)")
+    code_files = _file_hashes(root, SOURCE_DIRS)
+    # every robot folder's MJCF, calibration and any mesh, and the arena; not the READMEs
+    models = _file_hashes(MODELS_DIR, ["."], skip=lambda p: p.suffix.lower() == ".md")
     return {
         "pe_mujoco": version("pe-mujoco"),
-        "commit": commit,
+        "code": short_hash(code_files),
         "mujoco": version("mujoco"),
         "numpy": version("numpy"),
-        "robot_model": models.hexdigest()[:16],
+        "robot_model": short_hash(models),
+        "commit": commit,
+        "code_files": code_files,
     }
 
 
 def provenance_difference(old: dict | None, new: dict) -> list[str]:
-    """``key: old -> new`` for each provenance entry that differs ([] for the same)."""
+    """What differs between two provenances, in the compared entries (:data:`COMPARED`):
+    ``key old -> new``, and for the sources the files that changed, appeared or went (where
+    both record ``code_files``); [] for the same."""
     old = old or {}
-    return [
-        f"{k} {old.get(k) or '(unknown)'} -> {new.get(k) or '(unknown)'}"
-        for k in new
-        if old.get(k) != new.get(k)
-    ]
+    out = []
+    for k in COMPARED:
+        if old.get(k) == new.get(k):
+            continue
+        a, b = old.get("code_files"), new.get("code_files")
+        if k == "code" and isinstance(a, dict) and isinstance(b, dict):
+            files = [f"{f} changed" for f in sorted(set(a) & set(b)) if a[f] != b[f]]
+            files += [f"{f} added" for f in sorted(set(b) - set(a))]
+            files += [f"{f} removed" for f in sorted(set(a) - set(b))]
+            out.append(f"sources {', '.join(files[:4])}{', ...' if len(files) > 4 else ''}")
+        else:
+            out.append(f"{k} {old.get(k) or '(unknown)'} -> {new.get(k) or '(unknown)'}")
+    return out
 
 
 def _short_list(items: list[str], n: int = 3) -> str:
@@ -134,7 +177,7 @@ class ResultsFolder:
             self.provenance = dict(provenance())
             self.stamp = {
                 "spec_hash": record["spec_hash"],
-                "provenance": short_hash(self.provenance),
+                "provenance": provenance_stamp(self.provenance),
             }
             self.record = self._bind(
                 {**record, "provenance": self.provenance}, tables, merge, accept_provenance
@@ -199,8 +242,8 @@ class ResultsFolder:
             if stamps["provenance"] != {self.stamp["provenance"]}:
                 raise UserError(
                     f"{spec_path} is {reason} and the rows in {str(self.path)!r} were made "
-                    "with another provenance (pe-mujoco, MuJoCo, numpy or the robot model "
-                    "differ): restore spec.json, or use a new --out folder"
+                    "with another provenance (pe-mujoco's sources or version, MuJoCo, numpy "
+                    "or the robot model differ): restore spec.json, or use a new --out folder"
                 )
             old = rec  # every row is this spec's and this provenance's: spec.json rewritten
         diff = provenance_difference(old.get("provenance"), rec["provenance"])
@@ -211,11 +254,9 @@ class ResultsFolder:
                 "rows of this one to the same table (each row records its provenance)"
             )
         new = merge(old, rec) if merge is not None else _same_spec(self.path, old, rec)
-        if diff:
-            new["provenance_history"] = [
-                *old.get("provenance_history", []),
-                old.get("provenance"),
-            ]
+        if diff:  # the earlier provenance, without its per-file hashes (its code hash stays)
+            earlier = {k: v for k, v in (old.get("provenance") or {}).items() if k != "code_files"}
+            new["provenance_history"] = [*old.get("provenance_history", []), earlier]
         elif "provenance_history" in old:
             new["provenance_history"] = old["provenance_history"]
         return new
