@@ -189,6 +189,74 @@ def test_a_full_disk_is_one_line_naming_the_folder(tmp_path, small_chunks):
         mujoco_sim.simulate_mujoco(get_scenario("evasion-case1", {"t_final": 5.0}), log_dir=log)
 
 
+@pytest.fixture
+def disk_fills(monkeypatch):
+    """The streamed logs' writes fail with ENOSPC once ``fills.after`` bytes are written (a
+    disk that fills during the run); ``fills.written`` counts what got through."""
+    import errno
+
+    real = mujoco_sim._write_all
+
+    class Fills:
+        after = 10**12
+        written = 0
+
+    def write_all(f, values):
+        if Fills.written + values.nbytes > Fills.after:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        Fills.written += values.nbytes
+        real(f, values)
+
+    monkeypatch.setattr(mujoco_sim, "_write_all", write_all)
+    return Fills
+
+
+def test_a_disk_filling_mid_run_keeps_the_samples_written(tmp_path, small_chunks, disk_fills):
+    """ENOSPC after some chunks: the run ends with status disk_full and the samples already
+    on disk, equal to the same run's in memory; the plausibility figures are kept."""
+    sc = get_scenario("evasion-case1", {"t_final": 20.0, **NOISE})
+    ref = mujoco_sim.simulate_mujoco(sc, seed=1)
+    disk_fills.after = 4 * 60 * 333 * 8  # about four chunks of the kernel's ~60 series
+    tr = mujoco_sim.simulate_mujoco(sc, seed=1, log_dir=tmp_path / "log")
+    n = len(tr.t)
+    assert tr.status == rules.DISK_FULL and n % 333 == 0 and 0 < n < len(ref.t)
+    assert tr.meta["disk_full"]["samples"] == n and not tr.captured
+    for k in _SERIES:
+        np.testing.assert_array_equal(np.asarray(getattr(tr, k)), getattr(ref, k)[:n], err_msg=k)
+    for k, x in tr.extra.items():
+        np.testing.assert_array_equal(np.asarray(x), ref.extra[k][:n], err_msg=k)
+    assert tr.meta["hooks"]["plausibility"]  # the figures, from memory
+
+
+def test_pe_mujoco_run_on_a_filling_disk_is_one_line_and_cleans_up(
+    tmp_path, capsys, small_chunks, disk_fills
+):
+    """Issue 19: one line naming the folder and what was kept; the partial logs removed (the
+    disk not left full); a valid summary.json of the samples written; no torn file."""
+    out = tmp_path / "o"
+    disk_fills.after = 3 * 60 * 333 * 8
+    rc = main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=20",
+               "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("pe-mujoco: error:"), err
+    s = json.loads((out / "summary.json").read_text())
+    n = s["disk_full"]["samples"]
+    for words in (str(out / ".trajectory-log"), f"after {n:,} control samples",
+                  f"kept {str(out / 'summary.json')!r}", "partial logs are removed",
+                  "No space left on device"):  # fmt: skip
+        assert words in err[0], (words, err[0])
+    assert s["status"] == "disk_full" and 0 < n < 2001
+    assert s["duration"] == s["disk_full"]["end_time"] == pytest.approx((n - 1) * 0.01)
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # logs and temporaries gone
+    # a disk full before the first chunk: nothing to keep, still one line and no logs left
+    disk_fills.after = 0
+    assert main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=20",
+                 "--out", str(tmp_path / "p")]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing was kept" in err[0], err
+    assert not (tmp_path / "p" / ".trajectory-log").exists()
+
+
 def test_run_refuses_1e7_seconds_in_one_line_without_long(tmp_path, capsys):
     t0 = time.perf_counter()
     rc = main(["run", "evasion-case1", "--model", "mujoco", "--set", "t_final=1e7",

@@ -20,3 +20,14 @@ class ConfigError(UserError):
 
 class ActionError(UserError):
     """An action given to a composer environment has the wrong shape or is out of range."""
+
+
+class DiskFull(UserError):
+    """The disk (or the quota) filled while a run wrote its files: one line naming the folder
+    and how far it got; ``folder``, ``samples`` (the control samples already written) and
+    ``strerror`` tell the caller, which keeps those samples
+    (pe_mujoco.engines.mujoco.serial.LogSpill, pe_mujoco.studies.runs)."""
+
+    def __init__(self, message: str, folder, samples: int, strerror: str) -> None:
+        super().__init__(message)
+        self.folder, self.samples, self.strerror = folder, samples, strerror

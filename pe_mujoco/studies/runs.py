@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pe_mujoco.engines.mujoco.episode.rules import INTERRUPTED
+from pe_mujoco.engines.mujoco.episode.rules import DISK_FULL, INTERRUPTED
 from pe_mujoco.spec.config import effective_scenario
 from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.registry import ENGINES, Engine
@@ -180,9 +180,19 @@ def run_to_dir(
     for m in models:
         d = out / m if model == "both" else out
         logs.append(d / LOG_FOLDER)
-        traj, summary = run_model(scenario, m, seed=scenario.seed, progress=not quiet,
-                                  log_dir=logs[-1], interruptible=True)  # fmt: skip
+        try:
+            traj, summary = run_model(scenario, m, seed=scenario.seed, progress=not quiet,
+                                      log_dir=logs[-1], interruptible=True)  # fmt: skip
+        except UserError as e:  # a full disk before a sample was written: nothing to keep
+            if getattr(e, "samples", None) is not None:
+                _remove_logs(logs)
+                raise UserError(f"{e}; nothing was kept (the partial logs are removed)") from None
+            raise
         d.mkdir(parents=True, exist_ok=True)
+        if traj.status == DISK_FULL:
+            info, end = traj.meta["disk_full"], float(traj.t[-1])
+            del traj  # its series are memory maps of the logs: unmapped before they go
+            _disk_full(scenario, m, d, logs, info, end, summary)
         traj.save(d / "trajectory.npz")
         write_json(d / "summary.json", summary)
         results[m], trajs[m] = summary, traj
@@ -253,6 +263,36 @@ LOG_FOLDER = ".trajectory-log"
 #: Samples a figure, recording or video shows at most (a longer run is decimated for them;
 #: trajectory.npz and summary.json keep every sample).
 FIGURE_SAMPLES = 200_000
+
+
+def _disk_full(scenario, model, d: Path, logs, info, end: float, summary) -> None:
+    """A run that filled the disk while streaming its logs (status disk_full, the samples
+    already written kept): the partial logs removed, so the disk is not left full, then its
+    summary.json (of those samples) written if it fits; one line saying so (a UserError)."""
+    import gc
+
+    gc.collect()  # no map of the logs left: removing them frees the space
+    _remove_logs(logs)
+    summary["disk_full"] = {
+        "samples": int(info["samples"]),
+        "end_time": end,
+        "error": info["error"],
+        "note": "the run stopped when the disk filled: its figures are those of the samples "
+        "written, up to end_time (the contact plausibility figures: of the samples simulated, "
+        "up to one log chunk more); trajectory.npz was not written",
+    }
+    path = d / "summary.json"
+    try:
+        write_json(path, summary)
+        kept = f"kept {str(path)!r} of those samples (status disk_full)"
+    except OSError as e:
+        kept = f"could not write {str(path)!r} either ({e.strerror or e})"
+    raise UserError(
+        f"{scenario.name} [{model}]: the disk filled ({info['error']}) while the run streamed "
+        f"its logs to {info['folder']!r}, after {int(info['samples']):,} control samples "
+        f"(t = {end:.2f} of {scenario.t_final:g} s): {kept}; the partial logs are removed and "
+        "no trajectory.npz was written: free disk space and run again, or shorten t_final"
+    )
 
 
 def _remove_logs(folders) -> None:

@@ -55,6 +55,7 @@ import numpy as np
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
 from pe_mujoco.engines.mujoco.physics import scene_robot_names
 from pe_mujoco.spec import constants as C
+from pe_mujoco.spec.errors import DiskFull
 from pe_mujoco.spec.robots import RobotSpec
 from pe_mujoco.spec.robots import robot as default_robot
 
@@ -204,10 +205,20 @@ class PlausibilityHook(EpisodeHook):
         self._record = self.monitor.record
         self._history = sp.data.history
         self.series = series_names(self.monitor.layout.names)
+        self._lost = False  # the streamed series could not be written (a full disk)
         if self.log is not None:
             for name in self.series:  # sample 0 holds no interval
                 self.log.append(name, np.full(1, np.nan))
-            self.monitor.series_sink = self.log.append
+            self.monitor.series_sink = self._sink
+
+    def _sink(self, name: str, values) -> None:
+        """The monitor's series to the spill; a full disk stops them (not the figures,
+        which the monitor keeps accumulating; the kernel's own next write ends the run)."""
+        if not self._lost:
+            try:
+                self.log.append(name, values)
+            except DiskFull:
+                self._lost = True
 
     def control_step(self, k: int, sp) -> None:
         if k:
@@ -215,10 +226,18 @@ class PlausibilityHook(EpisodeHook):
 
     def finish(self, n: int) -> dict:
         out: dict = {"plausibility": self.monitor.results()[0]}
+        if self.log is not None:
+            try:
+                if not self._lost:
+                    out.update(
+                        {name: self.log.series(name, n, fill=np.nan) for name in self.series}
+                    )
+            except DiskFull:
+                self._lost = True
+            if self._lost:  # the figures are kept; the streamed series are not
+                out["plausibility_series"] = "not kept: the disk filled"
+            return out
         for name in self.series:
-            if self.log is not None:
-                out[name] = self.log.series(name, n, fill=np.nan)
-                continue
             values = self.monitor.series_values(name)
             x = np.full(n, np.nan)
             m = min(len(values), n - 1)

@@ -48,7 +48,9 @@ figures.
 
 from __future__ import annotations
 
+import errno
 import math
+import os
 import signal
 
 import mujoco
@@ -69,7 +71,8 @@ from pe_mujoco.spec.config import (  # noqa: F401 - re-exported
     effective_scenario,
     mujoco_config,
 )
-from pe_mujoco.spec.errors import UserError
+from pe_mujoco.spec.errors import DiskFull, UserError
+from pe_mujoco.spec.files import is_disk_full
 from pe_mujoco.spec.metrics import PHYSICAL_METRICS, reduce_series
 from pe_mujoco.spec.trajectory import Trajectory
 
@@ -166,6 +169,7 @@ class Episode:
             h.start(plan, sp)
 
         status = by = None
+        full: DiskFull | None = None  # set when the streamed logs filled the disk
         rhos = rhos_prev = [0.0] * n
         k = 0  # control sample
         j = 0  # its row in the logs (k - base)
@@ -244,21 +248,43 @@ class Episode:
                 raise
             status, by = rules.INTERRUPTED, None
             k -= 1  # samples 0 .. k - 1 are complete; sample k may not be
+        except DiskFull as e:
+            full = e
 
-        i_end = 0 if by is None else by
-        t_event = rules.event_time(plan, status, k, rhos_prev[i_end], rhos[i_end])
-        # a diverged sample holds MuJoCo's reset state (both robots at the origin): not logged
-        n = max(1, k) if status == rules.DIVERGED else k + 1
-        last = series(base, n - base, *logs)
-        if spill is None:
-            arrays = last
-        else:
-            spill.write(last)
+        if full is None:
+            i_end = 0 if by is None else by
+            t_event = rules.event_time(plan, status, k, rhos_prev[i_end], rhos[i_end])
+            # a diverged sample holds MuJoCo's reset state (both robots at the origin): not
+            # logged
+            n = max(1, k) if status == rules.DIVERGED else k + 1
+            last = series(base, n - base, *logs)
+            if spill is None:
+                arrays = last
+            else:
+                try:
+                    spill.write(last)
+                except DiskFull as e:
+                    full = e
+        if full is not None:
+            # the disk filled: the run ends with the samples already written (none: it
+            # cannot be summarised, the error propagates)
+            status, t_event, by = rules.DISK_FULL, None, None
+            arrays = spill.arrays()
+            n = len(arrays["t"])
+            if n == 0:
+                spill.close()
+                raise full
+        elif spill is not None:
             arrays = spill.arrays()
         contacts = None if mates is None else mates.close()
         traj = self._trajectory(arrays, series, status, t_event, by, contacts)
         for h in hooks:
-            for key, value in h.finish(n).items():
+            try:
+                done = h.finish(n)
+            except DiskFull:  # a hook whose streamed series could not be completed
+                traj.meta.setdefault("hooks_lost", []).append(type(h).__name__)
+                continue
+            for key, value in done.items():
                 if isinstance(value, np.ndarray) and value.ndim and len(value) == n:
                     traj.extra[key] = value
                 else:
@@ -266,6 +292,9 @@ class Episode:
         if spill is not None:
             spill.close()  # the series stay memory-mapped
             traj.meta["log_dir"] = str(spill.folder)
+        if full is not None:
+            traj.meta["disk_full"] = {"folder": str(spill.folder), "samples": n,
+                                      "error": full.strerror}  # fmt: skip
         return traj
 
     def _trajectory(self, arrays: dict, series, status, t_event, by, contacts) -> Trajectory:
@@ -459,7 +488,8 @@ class LogSpill:
     """A run's logs streamed to files in ``folder``: one raw float64 file per series
     (``<name>.f64``, rows appended in order), written a block at a time and read back as
     read-only memory maps. What a block appends is committed only once every series has it,
-    so a run interrupted mid-write keeps its complete samples."""
+    so a run interrupted mid-write keeps its complete samples. The files are unbuffered:
+    a failed write (a full disk) fails at once, with every committed row on file."""
 
     def __init__(self, folder) -> None:
         from pathlib import Path
@@ -474,7 +504,7 @@ class LogSpill:
     def _file(self, name: str, tail: tuple):
         f = self._files.get(name)
         if f is None:
-            f = self._files[name] = open(self.folder / f"{name}.f64", "wb")  # noqa: SIM115
+            f = self._files[name] = open(self.folder / f"{name}.f64", "wb", buffering=0)  # noqa: SIM115
             self._tail[name], self._rows[name] = tail, 0
         return f
 
@@ -482,7 +512,7 @@ class LogSpill:
         """Append rows to one series (a hook's series: committed at once)."""
         values = np.ascontiguousarray(values, dtype=float)
         try:
-            self._file(name, values.shape[1:]).write(values.tobytes())
+            _write_all(self._file(name, values.shape[1:]), values)
         except OSError as e:
             raise self._error(e) from None
         self._rows[name] += len(values)
@@ -497,18 +527,22 @@ class LogSpill:
                 f = self._file(name, values.shape[1:])
                 f.seek(self._rows[name] * 8 * math.prod(self._tail[name]))
                 f.truncate()
-                f.write(values.tobytes())
+                _write_all(f, values)
         except OSError as e:
             raise self._error(e) from None
         for name, values in block.items():
             self._rows[name] += len(values)
 
     def _error(self, e: OSError) -> UserError:
-        """A failed write (a full disk): one line naming the folder and how far it got."""
+        """A failed write: one line naming the folder and how far it got (a :class:`DiskFull`
+        for a full disk or quota)."""
         done = min((self._rows[n] for n in self._blocks if n in self._rows), default=0)
-        return UserError(f"cannot write the run's streamed logs to {str(self.folder)!r} "
-                         f"after {done:,} control samples: {e.strerror or e}; free disk "
-                         "space or shorten t_final")  # fmt: skip
+        msg = (f"cannot write the run's streamed logs to {str(self.folder)!r} after "
+               f"{done:,} control samples: {e.strerror or e}; free disk space or shorten "
+               "t_final")  # fmt: skip
+        if is_disk_full(e):  # the other write errors stay errors of the run
+            return DiskFull(msg, self.folder, done, e.strerror or str(e))
+        return UserError(msg)
 
     def series(self, name: str, n: int, fill: float = math.nan) -> np.ndarray:
         """Series ``name`` as n rows (memory-mapped; padded with ``fill`` when shorter)."""
@@ -536,6 +570,17 @@ class LogSpill:
     def close(self) -> None:
         for f in self._files.values():
             f.close()
+
+
+def _write_all(f, values: np.ndarray) -> None:
+    """All of ``values``' bytes to the unbuffered file ``f`` (a raw write may write fewer;
+    the next one then raises the error, ENOSPC on a full disk)."""
+    view = memoryview(values.tobytes())
+    while view:
+        wrote = f.write(view)
+        if not wrote:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        view = view[wrote:]
 
 
 class _Touch:

@@ -15,6 +15,8 @@ Status vocabulary (:data:`STATUSES`):
     error           the physics step raised (batched runs; the message is recorded)
     interrupted     Ctrl-C ended a serial run (``pe-mujoco run``): the samples before it
                     are kept (:data:`INTERRUPTED`, not in :data:`STATUSES`: never a sweep row)
+    disk_full       the disk filled while a long serial run streamed its logs: the samples
+                    already on disk are kept (:data:`DISK_FULL`, never a sweep row either)
 
 The checks run on the true (not the measured) state at each control sample k, in one order
 (:func:`end_status`): diverged, captured, safety_breach, contact, time_limit; each over the N
@@ -39,6 +41,9 @@ STATUSES = (CAPTURED, SAFETY_BREACH, CONTACT, TIME_LIMIT, DIVERGED, ERROR)
 #: A serial run stopped by Ctrl-C (``Episode.run(interruptible=True)``, ``pe-mujoco run``):
 #: the samples computed so far are kept. Never a sweep row's status.
 INTERRUPTED = "interrupted"
+#: A streamed serial run whose logs could not be written (ENOSPC, EDQUOT): it ends with the
+#: samples already written (pe_mujoco.engines.mujoco.serial.LogSpill). Never a sweep row's.
+DISK_FULL = "disk_full"
 
 _W = mujoco.mjtWarning
 #: MuJoCo warnings after which it has reset the simulation (or rejected a control).
