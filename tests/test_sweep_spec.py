@@ -68,6 +68,59 @@ def test_bad_ray_address_is_refused_in_seconds(tmp_path, capsys):
     _one_line(capsys, "no Ray cluster answers")
 
 
+def test_an_address_where_something_else_answers_is_refused_in_seconds(tmp_path, capsys):
+    """Issue 19: a port that accepts connections but is no Ray cluster (here a gRPC server
+    without Ray's services, as a proxy or another service answers "unimplemented") is one
+    line and exit 2 within seconds, before ray.init (which retries 20 s, 20 log lines) and
+    before any work; so is a port that accepts and never speaks."""
+    pytest.importorskip("ray")
+    import socket
+    from concurrent.futures import ThreadPoolExecutor
+
+    import grpc
+
+    server = grpc.server(ThreadPoolExecutor(max_workers=1))
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        t0 = time.perf_counter()
+        rc = _sweep(tmp_path, BASE, "--backend", "ray", "--address", f"127.0.0.1:{port}")
+        assert rc == 2 and time.perf_counter() - t0 < 10
+        _one_line(capsys, "not a Ray cluster's GCS", "unimplemented", f"127.0.0.1:{port}")
+    finally:
+        server.stop(0)
+    assert not (tmp_path / "o").exists()
+    with socket.socket() as silent:  # the kernel accepts; nobody ever answers
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(4)
+        address = f"127.0.0.1:{silent.getsockname()[1]}"
+        t0 = time.perf_counter()
+        assert _sweep(tmp_path, BASE, "--backend", "ray", "--address", address) == 2
+        assert time.perf_counter() - t0 < 15
+        _one_line(capsys, "not a Ray cluster's GCS", address)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["127.0.0.1:99999", ":6379", "host"])
+def test_a_malformed_address_is_one_line(tmp_path, capsys, address):
+    pytest.importorskip("ray")
+    assert _sweep(tmp_path, BASE, "--backend", "ray", "--address", address) == 2
+    _one_line(capsys, "allowed HOST:PORT (port 1-65535)")
+
+
+@pytest.mark.slow
+def test_a_running_ray_clusters_address_passes_the_check():
+    """The check accepts a real Ray GCS (a local one, with its token authentication)."""
+    ray = pytest.importorskip("ray")
+    from pe_mujoco.studies.sweep import backends
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        backends._check_address(ray.get_runtime_context().gcs_address)  # no error
+    finally:
+        ray.shutdown()
+
+
 def test_limit_reports_what_is_left_for_later(tmp_path, capsys):
     text = BASE + '[set]\nt_final = 1.0\ncapture_radius = 0.1\n[grid]\n"law.k" = [0.1, 0.2, 0.3]'
     assert _sweep(tmp_path, text, "--workers", "1", "--limit", "1") == 0

@@ -65,12 +65,24 @@ def _start_reaper() -> None:
 
 
 def _check_address(address: str) -> None:
+    """One line (a ScenarioError) unless a Ray cluster answers at ``address`` within
+    :data:`RAY_CONNECT_TIMEOUT_S`: the host resolves and the port accepts a connection, then
+    (``HOST:PORT``, a cluster's GCS) a gRPC call of the GCS's first service
+    (:data:`GCS_PROBE`, the call ``ray.init`` starts with) gets a Ray answer: a reply, or a
+    refusal for want of the cluster's auth token (a GCS with token authentication). Anything
+    else that listens there (an HTTP server, a proxy: "unimplemented", 404) is refused in
+    well under a second, where ``ray.init`` retries for 20 s and prints 20 lines. A Ray
+    Client address (``ray://``) gets the connection check only."""
     import socket
+    import time
 
     hostport = address.split("://", 1)[-1].rstrip("/")
     host, sep, port = hostport.rpartition(":")
-    if not sep or not port.isdigit():
-        raise ScenarioError(f"--address {address!r}: allowed HOST:PORT, ray://HOST:PORT or auto")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536 or not host:
+        raise ScenarioError(
+            f"--address {address!r}: allowed HOST:PORT (port 1-65535), ray://HOST:PORT or auto"
+        )
+    t0 = time.monotonic()
     try:
         socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT_S).close()
     except OSError as e:
@@ -80,6 +92,46 @@ def _check_address(address: str) -> None:
             f"{RAY_CONNECT_TIMEOUT_S:g} s): allowed the address of a running cluster "
             "('ray start --head' prints it), or no --address for a local one"
         ) from None
+    if "://" in address:
+        return
+    left = max(0.5, RAY_CONNECT_TIMEOUT_S - (time.monotonic() - t0))
+    answer = _probe_gcs(hostport, left)
+    if answer is not None:
+        raise ScenarioError(
+            f"--address {address!r}: something listens there but it is not a Ray cluster's "
+            f"GCS ({answer}): allowed the address of a running cluster ('ray start --head' "
+            "prints it), or no --address for a local one"
+        )
+
+
+#: The gRPC method :func:`_check_address` calls: the GCS's cluster id, ``ray.init``'s first
+#: call (an empty request).
+GCS_PROBE = "/ray.rpc.NodeInfoGcsService/GetClusterId"
+
+
+def _probe_gcs(hostport: str, timeout: float) -> str | None:
+    """None if a Ray GCS answers :data:`GCS_PROBE` at ``hostport`` within ``timeout`` s (a
+    reply, or UNAUTHENTICATED: a GCS that wants the cluster's token), else what came back
+    (gRPC's status and details, shortened). Without grpc (a dependency of Ray): None."""
+    try:
+        import grpc
+    except ImportError:
+        return None
+    channel = grpc.insecure_channel(hostport)
+    try:
+        call = channel.unary_unary(
+            GCS_PROBE, request_serializer=lambda b: b, response_deserializer=lambda b: b
+        )
+        call(b"", timeout=timeout)
+        return None
+    except grpc.RpcError as e:
+        code = e.code()
+        if code == grpc.StatusCode.UNAUTHENTICATED:
+            return None
+        details = " ".join((e.details() or "").split())[:80]
+        return f"{code.name.lower()}: {details}" if details else code.name.lower()
+    finally:
+        channel.close()
 
 
 def _ray_results(tasks: Iterable, address: str | None, workers: int, fn: Callable = run_task):
