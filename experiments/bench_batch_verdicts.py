@@ -14,12 +14,13 @@ import argparse
 import statistics
 import time
 import tracemalloc
+from pathlib import Path
 from types import SimpleNamespace
 
 from pe_mujoco.spec.scenarios import get_scenario
 from pe_mujoco.studies.execute import _run_mujoco
 
-EXAMPLE = "experiments/examples/pursuit-theorem2-random.toml"
+EXAMPLE = str(Path(__file__).resolve().parent / "examples" / "pursuit-theorem2-random.toml")
 
 
 def _episodes(n: int, t_final: float) -> list:
