@@ -272,10 +272,11 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     Episodes of different team sizes (``scenario.n_pursuers``) run as one Batch per size,
     their rows returned in the order given. ``hooks`` are
     :class:`pe_mujoco.engines.mujoco.episode.hooks.BatchHook` observers (per control or
-    physics step, all episodes at once; one team size); their ``finish`` keys join each
-    metrics dict. A team's row (N > 1) adds :data:`TEAM_KEYS` and every pursuer's
-    plausibility figures; its range figures (``min_range`` .. ``final_gamma``) are pair 0's,
-    as the Trajectory's series."""
+    physics step, all episodes at once; one team size; those with ``wants_samples`` also get
+    each sampled episode's first pair's polar errors, the commands and saturation flags);
+    their ``finish`` keys join each metrics dict. A team's row (N > 1) adds
+    :data:`TEAM_KEYS` and every pursuer's plausibility figures; its range figures
+    (``min_range`` .. ``final_gamma``) are pair 0's, as the Trajectory's series."""
     if not episodes:
         return []
     keys = {model_key(e.config) for e in episodes}
