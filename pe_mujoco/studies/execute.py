@@ -305,7 +305,8 @@ def _run_mujoco(tasks, nthread: int, verdicts: bool = True) -> list[dict[str, An
     if progress_sink is not None:
         hooks.append(_BatchProgress(progress_sink))
     keep = [t.scenario.law.kind == "global" for t in tasks]
-    if verdicts and any(keep):
+    one_on_one = all(t.scenario.n_pursuers == 1 for t in tasks)  # teams: theory.team, serial
+    if verdicts and any(keep) and one_on_one:
         from pe_mujoco.engines.mujoco.batch_series import EpisodeSeries
         from pe_mujoco.theory.guarantees import VERDICT_SERIES
 

@@ -68,6 +68,9 @@ class EpisodeSeries(BatchHook):
 
     def start(self, plans, batch, sp) -> None:
         n = len(plans)
+        if plans and plans[0].n_pursuers > 1:
+            raise ValueError("EpisodeSeries: one-on-one episodes only (a team's verdicts are "
+                             "pe_mujoco.theory.team's, from the serial run)")  # fmt: skip
         self.plans = plans
         self.keep = np.ones(n, bool) if self.keep_arg is None else self.keep_arg
         if len(self.keep) != n:
@@ -89,7 +92,7 @@ class EpisodeSeries(BatchHook):
         if not keep.any():
             return
         sel = ids[keep]
-        # a row per episode: rho, delta, gamma, agent v w, opponent v w, agent and opponent
+        # a row per episode: rho, delta, gamma, the pursuer's v w, the evader's v w, their
         # saturation, then the state columns (start); the series are formed when it ends
         L = np.array(logged, dtype=float)
         R = np.concatenate(
@@ -111,9 +114,8 @@ class EpisodeSeries(BatchHook):
         t = np.arange(n) * plan.control_dt
         rho, delta, gamma = A[:, 0].copy(), A[:, 1].copy(), A[:, 2].copy()
         reo = np.asarray(plan.agent.reorientation_error(rho, delta, gamma), dtype=float)
-        # (agent, opponent) columns to (pursuer, evader), as the serial kernel's _Series
-        cmd = (A[:, 3:5], A[:, 5:7]) if plan.is_pursuit else (A[:, 5:7], A[:, 3:5])
-        sat = (A[:, 7], A[:, 8]) if plan.is_pursuit else (A[:, 8], A[:, 7])
+        cmd = (A[:, 3:5], A[:, 5:7])  # (pursuer, evader): scene order, as the kernels'
+        sat = (A[:, 7], A[:, 8])
         q0, v0 = 9, 9 + len(self.qcols)
         u0 = v0 + len(self.vcols)
         cfg = plan.config

@@ -71,10 +71,11 @@ class BatchHook:
 
     def samples(self, k: int, ids, logged, ends) -> None:
         """Control sample k of the episodes ``ids`` (after control_step): ``logged[j]`` is
-        episode ``ids[j]``'s (rho m, delta rad, gamma rad; the true errors, unwrapped),
-        (v m/s, omega rad/s) of its agent then its opponent (the laws' outputs, before the
-        wheel layers; at the last sample too, as the serial kernel's log), and the agent's
-        and opponent's wheel-layer saturation flags (False at the last sample); ``ends``:
+        episode ``ids[j]``'s (rho m, delta rad, gamma rad; the first pair's true errors,
+        unwrapped), (v m/s, omega rad/s) of the pursuer then the evader (scene order; the
+        laws' outputs, before the wheel layers; at the last sample too, as the serial
+        kernel's log), and their wheel-layer saturation flags (False at the last sample);
+        ``ends``:
         {episode: (status, event time s or NaN)} of the episodes whose last sample this is
         (an episode that diverges or raises ends without one: see finish)."""
 
