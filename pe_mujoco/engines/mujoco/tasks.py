@@ -57,7 +57,32 @@ BREACH_PENALTY = -100.0
 ACTION_MARGIN = 10.0
 
 
-class _PursuitEvasionTask(composer.Task):
+class _ScenarioTask(composer.Task):
+    """What every task of a scenario exposes (the one-on-one tasks and :class:`TeamTask`): its
+    arena, observables, scenario, MuJoCo options and episode plan."""
+
+    @property
+    def root_entity(self):
+        return self._arena
+
+    @property
+    def task_observables(self):
+        return self._task_observables
+
+    @property
+    def scenario(self):
+        return self._scenario
+
+    @property
+    def config(self) -> MujocoConfig:
+        return self._config
+
+    @property
+    def plan(self):
+        return self._plan
+
+
+class _PursuitEvasionTask(_ScenarioTask):
     """Common part of both tasks; ``agent_role`` is the robot the action drives."""
 
     agent_role: str = C.PURSUER
@@ -103,26 +128,6 @@ class _PursuitEvasionTask(composer.Task):
             obs.enabled = True
 
     # --- composer.Task interface
-    @property
-    def root_entity(self):
-        return self._arena
-
-    @property
-    def task_observables(self):
-        return self._task_observables
-
-    @property
-    def scenario(self):
-        return self._scenario
-
-    @property
-    def config(self) -> MujocoConfig:
-        return self._config
-
-    @property
-    def plan(self):
-        return self._plan
-
     def action_spec(self, physics):
         return specs.BoundedArray(
             shape=(2,),
@@ -259,7 +264,7 @@ class EvasionTask(_PursuitEvasionTask):
         return float(sep + (BREACH_PENALTY if ended else 0.0))
 
 
-class TeamTask(composer.Task):
+class TeamTask(_ScenarioTask):
     """A team of N pursuers against one evader (issue 21): N + 1 agents, one action spec each,
     as dm_control's soccer (``action_spec`` is a list), in the order :attr:`agents`:
     pursuer 1 .. pursuer N, then the evader; ``step`` takes a list of N + 1 (v m/s, omega
@@ -319,26 +324,6 @@ class TeamTask(composer.Task):
         self._task_observables = obs
         for o in obs.values():
             o.enabled = True
-
-    @property
-    def root_entity(self):
-        return self._arena
-
-    @property
-    def task_observables(self):
-        return self._task_observables
-
-    @property
-    def scenario(self):
-        return self._scenario
-
-    @property
-    def config(self) -> MujocoConfig:
-        return self._config
-
-    @property
-    def plan(self):
-        return self._plan
 
     def action_spec(self, physics):
         return [
