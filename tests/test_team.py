@@ -309,3 +309,72 @@ def test_team_video_frames_show_every_robot():
         assert close.sum() >= 30, (name, int(close.sum()))
     legend = [t for t, _ in _legend(_labels({n: None for n in Replay(tr).names}))]
     assert legend[:3] == ["\u25a0 P1 pursuer", "\u25a0 P2 pursuer", "\u25a0 P3 pursuer"]
+
+
+# --- sweeps over teams ---------------------------------------------------------------------------
+def test_a_team_sweep_has_the_team_columns_and_one_on_one_tables_keep_theirs(tmp_path):
+    """A sweep over team.n and placement (kinematic; 10 random starts per N and placement,
+    each group through the batched kernels): the team columns hold, a three-pursuer row agrees
+    with the exact reference's run; a one-on-one sweep's table has no team column."""
+    from pe_mujoco.studies.sweep import load_spec
+    from pe_mujoco.studies.sweep.rows import TEAM_COLUMNS
+    from pe_mujoco.studies.sweep.runner import run_sweep
+    from pe_mujoco.studies.sweep.table import read_results
+
+    spec = tmp_path / "team.toml"
+    spec.write_text(
+        'name = "teams"\nbase = "pursuit-theorem2-envelope"\nmodels = ["kinematic"]\n'
+        '[set]\nt_final = 20.0\ncapture_radius = 0.1\n'
+        '[grid]\n"team.n" = [1, 3]\n"team.placement" = ["even", "cluster"]\n'
+        '[random]\nn = 10\n"ic.gamma0" = { uniform = ["-pi", "pi"] }\n'
+    )  # fmt: skip
+    run_sweep(load_spec(spec), tmp_path / "out", workers=1, progress=False)
+    cols = read_results(tmp_path / "out")
+    assert set(TEAM_COLUMNS) <= set(cols)
+    assert sorted(set(cols["n_pursuers"].tolist())) == [1, 3] and len(cols["n_pursuers"]) == 40
+    assert set(cols["team_guarantee"].tolist()) == {"held"}
+    assert (cols["team_capture_ratio"] <= 1.0).all()
+    # a row of a three-pursuer team against the exact reference
+    from pe_mujoco.studies.sweep.resolution import resolve
+
+    tasks = {t.episode_id: t for _, t in resolve(load_spec(spec))}
+    i = int(np.flatnonzero(cols["n_pursuers"] == 3)[0])
+    tr = simulate(tasks[cols["episode_id"][i]].scenario)
+    assert int(cols["captured_by"][i]) == tr.meta["captured_by"] + 1
+    assert float(cols["capture_time"][i]) == pytest.approx(tr.capture_time, rel=1e-4)
+
+    one = tmp_path / "one.toml"
+    one.write_text('name = "one"\nbase = "pursuit-case2"\nmodels = ["kinematic"]\n'
+                   '[grid]\n"law.k" = [0.1, 0.2]\n')  # fmt: skip
+    run_sweep(load_spec(one), tmp_path / "one", workers=1, progress=False)
+    assert not set(TEAM_COLUMNS) & set(read_results(tmp_path / "one"))
+
+
+def test_falsify_refuses_a_team_in_one_line(tmp_path):
+    from pe_mujoco.studies.falsify.spec import Problem, load_spec
+
+    p = tmp_path / "f.toml"
+    p.write_text('name = "f"\nbase = "team-three-pursuers"\nproperty = "capture-time"\n'
+                 '[search]\n"evader.theta" = [-1.0, 1.0]\n')  # fmt: skip
+    with pytest.raises(ScenarioError, match="the falsifier attacks one pair's guarantee"):
+        Problem(load_spec(p))
+
+
+def test_a_mujoco_team_sweep_row_carries_the_team_columns(tmp_path):
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
+    from pe_mujoco.studies.sweep import load_spec
+    from pe_mujoco.studies.sweep.resolution import resolve
+    from pe_mujoco.studies.sweep.runner import run_sweep
+    from pe_mujoco.studies.sweep.table import read_results
+
+    spec = tmp_path / "team.toml"
+    spec.write_text('name = "teams"\nbase = "team-three-pursuers"\nmodels = ["mujoco"]\n'
+                    '[set]\nt_final = 4.0\n')  # fmt: skip
+    run_sweep(load_spec(spec), tmp_path / "out", workers=1, progress=False)
+    cols = read_results(tmp_path / "out")
+    ((_, task),) = resolve(load_spec(spec))
+    tr = simulate_mujoco(task.scenario, seed=task.seed)
+    assert int(cols["n_pursuers"][0]) == 3 and cols["team_guarantee"][0] == "held"
+    assert int(cols["captured_by"][0]) == tr.meta["captured_by"] + 1
+    assert float(cols["capture_time"][0]) == tr.capture_time  # the batch is the serial kernel
+    assert int(cols["teammate_contacts"][0]) == len(tr.meta["teammate_contacts"])

@@ -107,6 +107,8 @@ def _run_kinematic(tasks, options: KinematicOptions = SWEEP_KINEMATIC) -> list[d
 
     t0 = time.perf_counter()
     sc = tasks[0].scenario
+    if sc.n_pursuers > 1:
+        return _run_team_kinematic(tasks)
     P = np.array([t.scenario.pursuer.as_tuple() for t in tasks])
     E = np.array([t.scenario.evader.as_tuple() for t in tasks])
     opp = None
@@ -164,6 +166,60 @@ def _run_kinematic(tasks, options: KinematicOptions = SWEEP_KINEMATIC) -> list[d
             r["series"] = series[i]
         out.append(r)
     return out
+
+
+def _run_team_kinematic(tasks) -> list[dict[str, Any]]:
+    """Teams (issue 21) of one batch in the team RK4 (pe_mujoco.engines.kinematic.
+    simulate_team_batch): the team's outcome, pursuer 1's range extremes, every pair's least
+    range and the capturing pursuer; no per-sample verdicts (the batch keeps no series: the
+    team columns are the row's judgement, pe_mujoco.studies.sweep.rows.team_columns)."""
+    from pe_mujoco.engines.kinematic import simulate_team_batch
+
+    t0 = time.perf_counter()
+    sc = tasks[0].scenario
+    P = np.array([[p.as_tuple() for p in t.scenario.pursuer_poses()] for t in tasks])
+    E = np.array([t.scenario.evader.as_tuple() for t in tasks])
+    with np.errstate(all="ignore"):
+        b = simulate_team_batch(sc, P, E)
+    wall = (time.perf_counter() - t0) / len(tasks)
+    out = []
+    for i in range(len(tasks)):
+        finite = bool(np.isfinite(b.min_range[i]).all())
+        status = ("captured" if b.captured[i] else "safety_breach" if b.breached[i]
+                  else "time_limit" if finite else "diverged")  # fmt: skip
+        out.append({
+            "status": status,
+            "message": "" if finite else "non-finite state (team batch)",
+            "captured": bool(b.captured[i]),
+            "event_time": float(b.capture_time[i]),
+            "end_time": float(b.end_time[i]),
+            "min_range": float(b.min_range[i, 0]),
+            "max_range": float(b.max_range[i, 0]),
+            "final_rho": math.nan, "final_delta": math.nan, "final_gamma": math.nan,
+            "wall_time_s": wall,
+            "verdicts": {},
+            "n_pursuers": sc.n_pursuers,
+            "captured_by": int(b.captured_by[i]),
+            "breached_by": int(b.breached_by[i]),
+            "team_min_range": float(np.min(b.min_range[i])),
+        })  # fmt: skip
+    return out
+
+
+def _team_result(tr) -> dict[str, Any]:
+    """A team run's keys of a raw result (as the batched kernels give them); {} for N = 1."""
+    if tr.n_pursuers == 1:
+        return {}
+    by, br = tr.meta.get("captured_by"), tr.meta.get("breached_by")
+    contacts = tr.meta.get("teammate_contacts") or []
+    return {
+        "n_pursuers": tr.n_pursuers,
+        "captured_by": -1 if by is None else int(by),
+        "breached_by": -1 if br is None else int(br),
+        "team_min_range": float(np.min(tr.extra["team_rho"])),
+        "teammate_contacts": len(contacts),
+        "teammate_impulse_n_s": float(sum(c["impulse_n_s"] for c in contacts)),
+    }
 
 
 def _stl(sc, t, sig) -> list[float]:
@@ -232,12 +288,13 @@ def _trajectory_result(task, tr, t0: float, finite: bool, *, status: str, messag
     the run's whole judgement, as its summary.json: :func:`_judge`) and STL."""
     from pe_mujoco.theory.guarantees import run_verdicts
 
+    one = tr.pair(0)  # a team: pursuer 1's pair, as the row's one-pair columns
     if not finite:
         judgement = {"verdicts": {}}
     elif judged:
-        judgement = _judge(task.scenario, tr)
+        judgement = _judge(task.scenario, one)
     else:
-        judgement = run_verdicts(task.scenario, tr, judged=False) or {"verdicts": {}}
+        judgement = run_verdicts(task.scenario, one, judged=False) or {"verdicts": {}}
     return {
         "status": status,
         "message": message,
@@ -253,6 +310,7 @@ def _trajectory_result(task, tr, t0: float, finite: bool, *, status: str, messag
         "wall_time_s": time.perf_counter() - t0,
         **judgement,
         "stl": _trajectory_stl(task.scenario, tr),
+        **_team_result(tr),
     }
 
 

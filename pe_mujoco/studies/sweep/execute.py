@@ -89,8 +89,8 @@ def make_tasks(
             # keep (it rebuilds only the verdicts' series): these episodes run through the
             # run service, one a task
             key = ("mujoco-serial",)
-        else:
-            key = ("mujoco", model_key(t.config))
+        else:  # one compiled scene per batch: the model's options and the team's size
+            key = ("mujoco", model_key(t.config, t.scenario.n_pursuers))
         groups.setdefault(key, []).append(t)
     tasks = []
     serial: list[EpisodeTask] = []

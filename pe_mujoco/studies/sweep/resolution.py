@@ -197,12 +197,6 @@ class Resolver:
                     **_conservative(sc, to_float("gains.margin", margin)),
                 }
                 sc = scenario_from_dict(data, spec.name)
-        if sc.n_pursuers > 1:
-            raise ScenarioError(
-                f"{spec.name}: a team of {sc.n_pursuers} pursuers (team.n, [[pursuers]]): the "
-                "sweep table's columns are one pair's, so sweeps run one-on-one scenarios only "
-                "(allowed team.n = 1); teams: experiments/team_study.py"
-            )
         # start-free facts every row asks for, kept by Scenario.with_start for the episodes
         # that share this base (pe_mujoco.theory.guarantees: the theorem's static hypotheses)
         static_applies(sc)

@@ -37,15 +37,24 @@ METRIC_COLUMNS = (
     "unloaded_fraction", "peak_wheel_load_ratio", "peak_caster_load_fraction",
     "peak_contact_slip_m_s", "contact_energy_injected_j", "implausible",
 )  # fmt: skip
+#: A team sweep's columns (issue 21; only in a table whose spec has a team, so one-on-one
+#: tables keep their columns): the pursuers N, the capturing pursuer (1-based; 0: none), the
+#: team bound min_i T2_i (s) over the pursuers whose pair's theorem applies on the gains (the
+#: static check), T / bound, the team guarantee "held" | "broken" | "undecided" ("" without a
+#: bound), the least range over every pair (m), and MuJoCo's teammate contacts (count, N s).
+#: The other columns are the team's status and capture, and pursuer 1's pair otherwise.
+TEAM_COLUMNS = ("n_pursuers", "captured_by", "team_bound", "team_capture_ratio",
+                "team_guarantee", "team_min_range", "teammate_contacts",
+                "teammate_impulse_n_s")  # fmt: skip
 #: The scenario's own STL properties (``stl = [...]``, pe_mujoco.spec.stl), see stl_columns.
 STL_COLUMNS = ("stl_robustness_min", "stl_robustness")
 METRIC_COLUMNS = METRIC_COLUMNS + STL_COLUMNS
 _STR_COLUMNS = {
     "episode_id", "sweep", "model", "role", "law", "opponent", "saturation_policy",
-    "status", "message", "warnings", "implausible", "stl_robustness",
+    "status", "message", "warnings", "implausible", "stl_robustness", "team_guarantee",
 }  # fmt: skip
 _BOOL_COLUMNS = {"captured", "safety_breached", "conditions_hold"}
-_INT_COLUMNS = {"seed", "latency_steps"}
+_INT_COLUMNS = {"seed", "latency_steps", "n_pursuers", "captured_by", "teammate_contacts"}
 
 
 def _fmt(v) -> str:
@@ -107,8 +116,9 @@ def _bounds(sc) -> tuple[float, float]:
     return T2, mr
 
 
-def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
-    """The metrics part of a row, from a worker's raw result ``m``."""
+def metric_row(t: EpisodeTask, m: dict[str, Any], team: bool = False) -> dict[str, Any]:
+    """The metrics part of a row, from a worker's raw result ``m``; ``team``: with the
+    :data:`TEAM_COLUMNS` (a team sweep's table)."""
     sc = t.scenario
     T2, mr_bound = _bounds(sc)
     captured = bool(m.get("captured", False))
@@ -147,6 +157,45 @@ def metric_row(t: EpisodeTask, m: dict[str, Any]) -> dict[str, Any]:
         "contact_energy_injected_j": float(m.get("contact_energy_injected_j", math.nan)),
         "implausible": m.get("implausible", "") or "",
         **stl_columns(sc, m),
+        **(team_columns(sc, m, ct) if team else {}),
+    }
+
+
+def team_bound(sc) -> float:
+    """min_i T2_i (s) over the pursuers whose pair's theorem applies on the gains (the static
+    check, pe_mujoco.theory.guarantees.static_applies); NaN where none does."""
+    from pe_mujoco.theory.guarantees import static_applies, theorem_bounds
+
+    t2 = [getattr(theorem_bounds(pr), "T2", None) for pr in sc.pairs()
+          if sc.role == "pursuit" and static_applies(pr)]  # fmt: skip
+    t2 = [float(t) for t in t2 if t is not None and math.isfinite(t)]
+    return min(t2) if t2 else math.nan
+
+
+def team_columns(sc, m: dict[str, Any], capture_time: float) -> dict[str, Any]:
+    """:data:`TEAM_COLUMNS` of a row (a one-on-one row: N = 1, its own T2)."""
+    by = m.get("captured_by")  # 0-based, -1: none (the kernels'); absent one-on-one
+    if by is None:
+        by = 1 if m.get("captured") else 0
+    else:
+        by = int(by) + 1 if int(by) >= 0 else 0
+    bound = team_bound(sc)
+    if not math.isfinite(bound):
+        verdict = ""
+    elif math.isfinite(capture_time):
+        verdict = "held" if capture_time <= bound * (1 + 1e-9) else "broken"
+    else:
+        end = float(m.get("end_time", math.nan))
+        verdict = "broken" if end >= bound else "undecided"
+    return {
+        "n_pursuers": sc.n_pursuers,
+        "captured_by": by,
+        "team_bound": bound,
+        "team_capture_ratio": capture_time / bound if bound > 0 else math.nan,
+        "team_guarantee": verdict,
+        "team_min_range": float(m.get("team_min_range", m.get("min_range", math.nan))),
+        "teammate_contacts": int(m.get("teammate_contacts", 0) or 0),
+        "teammate_impulse_n_s": float(m.get("teammate_impulse_n_s", 0.0) or 0.0),
     }
 
 

@@ -14,8 +14,14 @@ from pe_mujoco.studies.sweep.backends import _local_results, _ray_results, start
 from pe_mujoco.studies.sweep.execute import kinematic_task_size, make_tasks
 from pe_mujoco.studies.sweep.folder import SweepFolder
 from pe_mujoco.studies.sweep.resolution import Resolver, check_values, iter_resolved
-from pe_mujoco.studies.sweep.rows import METRIC_COLUMNS, PARAM_COLUMNS, metric_row, param_row
-from pe_mujoco.studies.sweep.spec import SweepSpec, count_episodes
+from pe_mujoco.studies.sweep.rows import (
+    METRIC_COLUMNS,
+    PARAM_COLUMNS,
+    TEAM_COLUMNS,
+    metric_row,
+    param_row,
+)
+from pe_mujoco.studies.sweep.spec import SweepSpec, count_episodes, iter_params
 from pe_mujoco.studies.sweep.table import ResultsTable, read_results, write_parquet
 from pe_mujoco.theory.guarantees import theorem_bounds
 
@@ -81,6 +87,16 @@ class _Eta:
         return f"ETA {m // 60}:{m % 60:02d}:{sec:02d}" if m >= 60 else f"ETA {m}:{sec:02d}"
 
 
+def is_team_spec(spec: SweepSpec, resolver: Resolver) -> bool:
+    """Whether a sweep runs teams (issue 21): its base has several pursuers, or it sweeps a
+    ``team.*`` key; its table then has the team columns."""
+    keys = [*spec.grid, *spec.random, *spec.fixed]
+    if any(k.startswith("team.") for k in keys):
+        return True
+    first = next(iter_params(spec), None)
+    return first is not None and resolver(first).scenario.n_pursuers > 1
+
+
 def check_workers(workers: int | None) -> int:
     """``workers`` processes: None or 0 for all cores, else an integer >= 1."""
     if workers is None or workers == 0:
@@ -138,6 +154,9 @@ def run_sweep(
     resolver = Resolver(spec)
     check_values(spec, resolver)
     columns = list(PARAM_COLUMNS) + [f"p:{k}" for k in spec.axes] + list(METRIC_COLUMNS)
+    team = is_team_spec(spec, resolver)
+    if team:  # a team: the team's columns too (rows.TEAM_COLUMNS)
+        columns += list(TEAM_COLUMNS)
     with SweepFolder(out, spec, extend=extend, accept_provenance=accept_provenance) as folder:
         out = folder.path
         table = ResultsTable(out / "results.csv", columns, stamp=folder.stamp)
@@ -231,7 +250,7 @@ def run_sweep(
                 rows = []
                 for eid, m in res:
                     prow, t = pending.pop(eid)
-                    rows.append({**prow, **metric_row(t, m)})
+                    rows.append({**prow, **metric_row(t, m, team)})
                 table.append(rows)
                 n_run += len(rows)
                 for r in rows:
