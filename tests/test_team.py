@@ -350,14 +350,35 @@ def test_a_team_sweep_has_the_team_columns_and_one_on_one_tables_keep_theirs(tmp
     assert not set(TEAM_COLUMNS) & set(read_results(tmp_path / "one"))
 
 
-def test_falsify_refuses_a_team_in_one_line(tmp_path):
+def test_falsify_attacks_the_team_guarantee(tmp_path):
+    """property 'team-capture' (T against min_i T2_i) over a team's spread and gamma0: the
+    search runs, finds no counterexample and beats its start point; a one-pair property on a
+    team, the team property on one pursuer and a discrete team.n search are one line each."""
+    import json
+
+    from pe_mujoco.studies.falsify.run import falsify
     from pe_mujoco.studies.falsify.spec import Problem, load_spec
 
+    body = (
+        'base = "pursuit-theorem2-envelope"\n{prop}budget = 32\npopulation = 8\n'
+        '[set]\n"team.n" = {n}\n"team.placement" = "cluster"\nt_final = 60.0\n'
+        '[search]\n"team.spread" = [0.2, 6.2]\n"ic.gamma0" = ["-pi", "pi"]\n{extra}'
+    )
     p = tmp_path / "f.toml"
-    p.write_text('name = "f"\nbase = "team-three-pursuers"\nproperty = "capture-time"\n'
-                 '[search]\n"evader.theta" = [-1.0, 1.0]\n')  # fmt: skip
-    with pytest.raises(ScenarioError, match="the falsifier attacks one pair's guarantee"):
-        Problem(load_spec(p))
+    p.write_text('name = "f"\n' + body.format(prop='property = "team-capture"\n', n=3, extra=""))
+    falsify(load_spec(p), tmp_path / "out", video=False, quiet=True)
+    m = json.loads((tmp_path / "out" / "summary.json").read_text())["models"]["kinematic"]
+    assert m["evaluations"] == 32
+    # held everywhere it looked (robustness 1 - T / min_i T2_i > 0), and the search moved
+    assert 0.0 < m["search_best"] < m["start_robustness"] and m["gain_over_start"] > 0
+    for prop, n, extra, needle in (
+        ('property = "capture-time"\n', 3, "", "takes property='team-capture'"),
+        ('property = "team-capture"\n', 1, "", "takes property='team-capture' and only it"),
+        ('property = "team-capture"\n', 3, '"team.n" = [2, 4]\n', "is discrete"),
+    ):
+        p.write_text('name = "f"\n' + body.format(prop=prop, n=n, extra=extra))
+        with pytest.raises(ScenarioError, match=needle):
+            Problem(load_spec(p))
 
 
 def test_a_mujoco_team_sweep_row_carries_the_team_columns(tmp_path):

@@ -126,9 +126,13 @@ def _kinematic(prop, items) -> list[dict]:
                 rows.append(_row(it, "kinematic", {}, "diverged", ct, math.nan, math.nan,
                                  m["wall_time_s"], m["message"]))  # fmt: skip
                 continue
-            t, rho, delta, gamma, v, w, vo, wo = m["series"]
-            cmds = {"v": v, "omega": w, "v_opp": vo, "omega_opp": wo}
-            sig = Signals(t, rho, delta, gamma, ct, float(t[-1]), cmds)
+            if "series" in m:
+                t, rho, delta, gamma, v, w, vo, wo = m["series"]
+                cmds = {"v": v, "omega": w, "v_opp": vo, "omega_opp": wo}
+                sig = Signals(t, rho, delta, gamma, ct, float(t[-1]), cmds)
+            else:  # a team's batch keeps no series: its property needs only T and the end
+                nan = np.array([math.nan])
+                sig = Signals(nan, np.array([m["max_range"]]), nan, nan, ct, float(m["end_time"]))
             res = prop.evaluate(it.scenario, sig)
             rows.append(_row(it, "kinematic", res, m["status"], ct, m["min_range"],
                              m["max_range"], m["wall_time_s"]))  # fmt: skip
@@ -136,7 +140,7 @@ def _kinematic(prop, items) -> list[dict]:
 
 
 #: Properties a batched MuJoCo run can evaluate from its end metrics alone.
-BATCHABLE = ("capture-time", "max-range")
+BATCHABLE = ("capture-time", "max-range", "team-capture")
 
 
 def _mujoco_batch(prop, items) -> list[dict]:
@@ -144,7 +148,7 @@ def _mujoco_batch(prop, items) -> list[dict]:
 
     groups: dict[Any, list] = {}
     for it in items:
-        groups.setdefault(model_key(it.config), []).append(it)
+        groups.setdefault(model_key(it.config, it.scenario.n_pursuers), []).append(it)
     rows = []
     for group in groups.values():
         with warnings.catch_warnings():

@@ -138,6 +138,20 @@ def _stl(formula: str, s: Signals) -> dict[str, Any]:
             "undecided": False}  # fmt: skip
 
 
+def _team_capture(sc: Scenario, s: Signals) -> dict[str, Any]:
+    """The team guarantee (issue 21): the team's capture time T against min_i T2_i over the
+    pursuers whose pair's theorem applies (pe_mujoco.studies.sweep.rows.team_bound)."""
+    from pe_mujoco.studies.sweep.rows import team_bound
+
+    bound = team_bound(sc)
+    v = capture_verdict(bound, s.capture_time, s.t_end, True)
+    if v.margin is None:
+        return {"robustness": 1.0 - s.t_end / bound, "margin": bound - s.t_end,
+                "value": s.t_end, "bound": bound, "worst_time": s.t_end,
+                "undecided": True}  # fmt: skip
+    return _from_verdict(v, v.margin / bound)
+
+
 def property_from_key(key: str) -> Property:
     """The Property a job's key names (:attr:`Property.key`)."""
     if key.startswith("stl:"):
@@ -152,6 +166,7 @@ _EVALUATORS = {
     "range-majorant": _range_majorant,
     "safety-lower": _safety_lower,
     "rho-min": _rho_min,
+    "team-capture": _team_capture,
 }
 
 #: The registry of attackable properties.
@@ -168,6 +183,8 @@ PROPERTIES: dict[str, Property] = {
                  "rho(t) against the safety lower bound rho_lower(t), eq. (safety)"),
         Property("rho-min", "evasion", "safety_margin", "m", "m",
                  "rho(t) against rho_min (Theorem 3)"),
+        Property("team-capture", "pursuit", "team_capture", "s", "1 - T/min_i T2_i",
+                 "a team's capture time T against min_i T2_i (issue 21)"),
     )
 }  # fmt: skip
 
@@ -179,6 +196,10 @@ def bound_missing(name: str, scenario: Scenario) -> bool:
     need no bound."""
     if name not in PROPERTIES:
         return False
+    if name == "team-capture":
+        from pe_mujoco.studies.sweep.rows import team_bound
+
+        return not math.isfinite(team_bound(scenario))
     b = _bounds(scenario)
     if b is None:
         return True
@@ -202,6 +223,11 @@ def get_property(name: str, scenario: Scenario, formula: str | None = None) -> P
     if name not in PROPERTIES:
         raise ScenarioError(f"property={name!r}: allowed {', '.join([*PROPERTIES, 'stl'])}")
     p = PROPERTIES[name]
+    if (name == "team-capture") != (scenario.n_pursuers > 1):
+        raise ScenarioError(
+            f"property={name!r} with {scenario.n_pursuers} pursuer(s): a team (team.n > 1, "
+            "[[pursuers]]) takes property='team-capture' and only it; one pursuer the others"
+        )
     if scenario.role != p.role:
         allowed = ", ".join(k for k, v in PROPERTIES.items() if v.role == scenario.role)
         raise ScenarioError(

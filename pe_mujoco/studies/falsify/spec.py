@@ -206,13 +206,11 @@ class Problem:
             self.base = self.resolver({"model": "kinematic", "seed": spec.seed}).scenario
         except ValueError as e:
             raise ScenarioError(f"falsify spec {spec.name!r}: base scenario: {e}") from None
-        team_keys = [k for k in (*spec.search, *spec.fixed) if k.startswith("team.")]
-        if self.base.n_pursuers > 1 or team_keys:
+        team_n = [k for k in spec.search if k in ("team.n", "team.placement")]
+        if team_n:
             raise ScenarioError(
-                f"falsify spec {spec.name!r}: a team ({', '.join(team_keys) or 'base scenario'}"
-                f", {self.base.n_pursuers} pursuers): the falsifier attacks one pair's guarantee "
-                "(allowed team.n = 1); "
-                "sweep a team instead (pe-mujoco sweep, its team_* columns)"
+                f"falsify spec {spec.name!r}: search key {team_n[0]!r} is discrete: allowed "
+                "continuous keys; fix it in [set] and run one search per value"
             )
         self.property: Property = get_property(spec.property, self.base, spec.stl)
         self.omega_max = float(self.base.omega_max)
