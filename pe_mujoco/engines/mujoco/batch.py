@@ -54,7 +54,7 @@ import numpy as np
 from mujoco.batch import Batch, SimulationError
 
 from pe_mujoco.engines.mujoco.episode import rules
-from pe_mujoco.engines.mujoco.episode.controller import Controller
+from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.engines.mujoco.episode.scene import build_physics
 from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
@@ -361,7 +361,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     bad_warnings = np.array(rules.DIVERGENCE_WARNINGS, dtype=np.intp)
     adr = [int(sp.robots[r].qpos) for r in names]
     p_adr = [int(r.qpos) for r in sp.pursuers]
-    atan2, isfinite = math.atan2, math.isfinite
+    isfinite = math.isfinite
     end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
 
     k = 0
@@ -375,23 +375,10 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
         # --- per episode, the serial kernel's step (rules.end_status on the true sample,
         # then the controller on the measured one): Python floats, the math module
         for i in active:
-            q = Q[i]
-            poses = []
-            for a in adr:
-                w, x, y, z = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
-                poses += (q[a], q[a + 1], atan2(2.0 * (w * z + x * y),
-                                                1.0 - 2.0 * (y * y + z * z)))  # fmt: skip
-            xe, ye, the = poses[3], poses[4], poses[5]
             c = controllers[i]
-            polars = c.polars
-            err = polars[0](poses[0], poses[1], poses[2], xe, ye, the)
-            errors, rhos, check = [err], [err[0]], err[0] + err[2]
-            for j in range(1, team):
-                o = 3 * (j + 1)
-                e_j = polars[j](poses[o], poses[o + 1], poses[o + 2], xe, ye, the)
-                errors.append(e_j)
-                rhos.append(e_j[0])
-                check += e_j[0] + e_j[2]
+            q = Q[i]
+            poses, errors, rhos, check = true_sample(q, adr, c.polars)
+            err = errors[0]
             finite = isfinite(check)
             st, by = end_status(c.plan, k, rhos, bad[i] or not finite, touch[i])
             if st == DIVERGED:  # MuJoCo's reset state: not a sample of this run

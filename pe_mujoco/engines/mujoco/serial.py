@@ -57,7 +57,7 @@ import mujoco
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode import rules
-from pe_mujoco.engines.mujoco.episode.controller import Controller
+from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
@@ -155,7 +155,7 @@ class Episode:
         start = tuple(ctrl[c] for c in ctrl_cols)
         controller = Controller(plan, self.layers, start, {r: sp.robots[r].qvel for r in names})
         polars, commands, set_points = controller.polars, controller.commands, controller.set_points
-        atan2, isfinite = math.atan2, math.isfinite
+        isfinite = math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
         touching = _Touch(d, [r.chassis_geom for r in sp.pursuers], sp.evader.chassis_geom)
@@ -190,21 +190,8 @@ class Episode:
                             SAT[:] = 0.0
                 t = k * dt_c
                 q = qpos.tolist()
-                poses = []
-                for a in adr:
-                    w, x, y, z = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
-                    poses += (q[a], q[a + 1], atan2(2.0 * (w * z + x * y),
-                                                    1.0 - 2.0 * (y * y + z * z)))  # fmt: skip
-                xe, ye, the = poses[3], poses[4], poses[5]
-                err = polars[0](poses[0], poses[1], poses[2], xe, ye, the)
-                errors, flat, rhos, check = [err], err, [err[0]], err[0] + err[2]
-                for i in range(1, n):
-                    o = 3 * (i + 1)
-                    err = polars[i](poses[o], poses[o + 1], poses[o + 2], xe, ye, the)
-                    errors.append(err)
-                    flat += err
-                    rhos.append(err[0])
-                    check += err[0] + err[2]
+                poses, errors, rhos, check = true_sample(q, adr, polars)
+                flat = [v for e in errors for v in e]
                 QPOS[j] = qpos
                 QVEL[j] = qvel
                 POL[j] = flat

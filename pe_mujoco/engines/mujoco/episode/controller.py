@@ -33,6 +33,36 @@ from pe_mujoco.engines.mujoco.episode.plan import PLAN_BLOCK
 from pe_mujoco.engines.mujoco.episode.threat import evader_command
 
 
+def true_sample(q, adr, polars) -> tuple[list, list, list, float]:
+    """One control sample's true state, the same in the serial and the batched kernel.
+
+    Args:
+        q: the simulation's qpos as a list of floats.
+        adr: each robot's free-joint qpos address, in scene order (pursuer, evader, pursuer2..).
+        polars: each pair's PolarTracker update (controllers.angles), pursuer 1 first.
+    Returns:
+        (poses, errors, rhos, check): every robot's planar pose flattened (x m, y m, yaw rad;
+        yaw from the chassis quaternion), each pair's unwrapped (rho m, delta, gamma rad),
+        the ranges, and the sum of every rho and gamma (non-finite when the state is: the
+        divergence check). Python floats and the math module only (the hot loop).
+    """
+    atan2 = math.atan2
+    poses = []
+    for a in adr:
+        w, x, y, z = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
+        poses += (q[a], q[a + 1], atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    xe, ye, the = poses[3], poses[4], poses[5]
+    err = polars[0](poses[0], poses[1], poses[2], xe, ye, the)
+    errors, rhos, check = [err], [err[0]], err[0] + err[2]
+    for j in range(1, len(polars)):
+        o = 3 * (j + 1)
+        e_j = polars[j](poses[o], poses[o + 1], poses[o + 2], xe, ye, the)
+        errors.append(e_j)
+        rhos.append(e_j[0])
+        check += e_j[0] + e_j[2]
+    return poses, errors, rhos, check
+
+
 class Controller:
     """The controller of one episode, built from its plan.
 
