@@ -96,11 +96,20 @@ def team_block(scenario: Scenario, traj: Trajectory) -> dict[str, Any] | None:
     return out
 
 
+def min_t2(t2s, applies) -> tuple[float | None, int | None]:
+    """The team bound: (min_i T2_i s, its 0-based i) over the pursuers whose theorem applies
+    (``applies[i]``) and whose T2_i is defined; (None, None) where there is none. The one rule
+    of the team's bound, for a run's team block and a sweep row's columns."""
+    ok = [(float(t), i) for i, (t, a) in enumerate(zip(t2s, applies, strict=True))
+          if a and t is not None and math.isfinite(t)]  # fmt: skip
+    return min(ok) if ok else (None, None)
+
+
 def _team_guarantee(pairs, views, traj: Trajectory) -> dict[str, Any]:
     """Capture by min_i T2_i over the pursuers whose pair's theorem applies."""
     ok = [p for p in pairs if p["guarantees"]["applies"] and p["T2_s"] is not None]
-    bound = min((p["T2_s"] for p in ok), default=None)
-    best = min(ok, key=lambda p: p["T2_s"]) if ok else None
+    bound, i = min_t2([p["T2_s"] for p in pairs], [p["guarantees"]["applies"] for p in pairs])
+    best = None if i is None else pairs[i]
     cap = traj.capture_time if traj.captured else None
     v = capture_verdict(bound, cap, float(traj.t[-1]), bool(ok))
     if best is not None:

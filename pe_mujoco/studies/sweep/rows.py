@@ -165,11 +165,14 @@ def team_bound(sc) -> float:
     """min_i T2_i (s) over the pursuers whose pair's theorem applies on the gains (the static
     check, pe_mujoco.theory.guarantees.static_applies); NaN where none does."""
     from pe_mujoco.theory.guarantees import static_applies, theorem_bounds
+    from pe_mujoco.theory.team import min_t2
 
-    t2 = [getattr(theorem_bounds(pr), "T2", None) for pr in sc.pairs()
-          if sc.role == "pursuit" and static_applies(pr)]  # fmt: skip
-    t2 = [float(t) for t in t2 if t is not None and math.isfinite(t)]
-    return min(t2) if t2 else math.nan
+    if sc.role != "pursuit":
+        return math.nan
+    pairs = sc.pairs()
+    bound, _ = min_t2([getattr(theorem_bounds(pr), "T2", None) for pr in pairs],
+                      [static_applies(pr) for pr in pairs])  # fmt: skip
+    return math.nan if bound is None else bound
 
 
 def team_columns(sc, m: dict[str, Any], capture_time: float) -> dict[str, Any]:
