@@ -11,6 +11,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
+import pe_mujoco.outputs.recording as recording_module
 from pe_mujoco.engines.kinematic import simulate
 from pe_mujoco.outputs.recording import (
     APP_ID,
@@ -256,3 +257,91 @@ def test_event_text_gives_the_event_located_time(runs, tmp_path):
     text = str(data["/events/mujoco"]["TextLog:text"][-1])
     assert f"capture at t = {located:.4f} s" in text
     assert f"sample at {tr.t[-1]:.3f} s" in text
+
+
+def _static_values(path: Path, entity: str) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        if chunk.entity_path == entity and chunk.is_static:
+            batch = chunk.to_record_batch()
+            for f in batch.schema:
+                if (f.metadata or {}).get(b"rerun:kind") == b"data":
+                    out[f.name] = batch.column(f.name).to_pylist()
+    return out
+
+
+def test_robot_entities_match_rerun_archetype_api(runs, tmp_path):
+    """The robots' columns and statics built as Arrow directly (and cached per robot,
+    colour and model) are what rerun's archetypes write: same schemas, same values."""
+    from pe_mujoco.spec import constants as C
+
+    scenario, trajs = runs
+    tr = trajs["kinematic"]  # a wireframe body
+    fast = record_run(scenario, {"kinematic": tr}, tmp_path / "fast.rrd")
+    robot = scenario.mujoco.robot_spec
+    hx, hy, hz = robot.chassis_half_extents_m
+    r, half_track = robot.wheel_radius_m, 0.5 * robot.track_m
+    rgb = list(recording_module.ROLE_RGB[C.PURSUER])
+    pose = np.asarray(tr.pursuer_pose, dtype=float)
+    n = len(tr.t)
+    trail = np.column_stack([pose[:, 0], pose[:, 1], np.full(n, recording_module.TRAIL_HEIGHT_M)])
+    slow = tmp_path / "slow.rrd"
+    rec = rr.RecordingStream("t", recording_id="slow")
+    rec.save(slow)
+    idx = [rr.TimeColumn(TIMELINE, duration=tr.t)]
+    base = "world/kinematic/pursuer"
+    translation = np.column_stack([pose[:, :2], np.full(n, robot.settled_axle_height_m)])
+    rec.send_columns(base, indexes=idx, columns=rr.Transform3D.columns(
+        translation=translation, quaternion=yaw_to_quaternion_xyzw(pose[:, 2])))  # fmt: skip
+    rec.log(base, rr.Boxes3D(
+        centers=[(0.0, 0.0, 0.05), (0.0, half_track, 0.0), (0.0, -half_track, 0.0)],
+        half_sizes=[(hx, hy, hz), (r, 0.025, r), (r, 0.025, r)],
+        colors=[[*rgb, 255], [30, 30, 30, 255], [30, 30, 30, 255]],
+        fill_mode="majorwireframe"), static=True)  # fmt: skip
+    rec.log(base, rr.Arrows3D(origins=[(0.0, 0.0, 2 * hz + 0.06)],
+                              vectors=[(recording_module.HEADING_ARROW_M, 0.0, 0.0)],
+                              colors=[[*rgb, 255]], radii=0.02), static=True)  # fmt: skip
+    rec.log(f"{base}_trail", rr.Points3D.from_fields(
+        colors=[[*rgb, 255]], radii=recording_module.TRAIL_RADIUS_M), static=True)  # fmt: skip
+    rec.send_columns(f"{base}_trail", indexes=idx, columns=rr.Points3D.columns(positions=trail))
+    rec.log(f"{base}_trail", rr.LineStrips3D([trail], colors=[[*rgb, 70]], radii=0.01),
+            static=True)  # fmt: skip
+    rec.disconnect()
+    for entity in (f"/{base}", f"/{base}_trail"):
+        assert _component_schemas(fast, entity) == _component_schemas(slow, entity), entity
+        want = _static_values(slow, entity)
+        assert want and _static_values(fast, entity) == want, entity
+        f, s = read_recording(fast)[entity], read_recording(slow)[entity]
+        assert f.keys() == s.keys()
+        # rerun's TimeColumn truncates to the ns, the batch rounds: 1 ns apart at most
+        np.testing.assert_allclose(f[TIMELINE], s[TIMELINE], rtol=0, atol=1.01e-9)
+        for col in set(s) - {TIMELINE}:
+            np.testing.assert_array_equal(f[col], s[col])
+
+
+def test_verdict_markers_come_from_the_given_guarantees_block(runs, tmp_path):
+    """record_run(guarantees=...) marks what the summary's block says (the console's
+    verdicts), without judging the run again; without it the run is judged here."""
+    import copy
+
+    from pe_mujoco.theory.guarantees import guarantees_block
+    from pe_mujoco.theory.summary import theorem_bounds
+
+    scenario, trajs = runs
+    tr = trajs["kinematic"]
+    block = guarantees_block(scenario, tr, theorem_bounds(scenario))
+    assert not block["broken"]  # the run holds its guarantees: no marker of its own
+    name = next(iter(block["verdicts"]))
+    given = copy.deepcopy(block)
+    given["broken"] = [name]
+    given["verdicts"][name].update(holds=False, first_violation_time=1.25)
+    path = record_run(scenario, {"kinematic": tr}, tmp_path / "v.rrd",
+                      guarantees={"kinematic": given})  # fmt: skip
+    data = read_recording(path)
+    marks = data["/events/kinematic/verdicts"]
+    np.testing.assert_allclose(marks[TIMELINE], [1.25])
+    assert "WARN" in str(marks["TextLog:level"][0])
+    assert given["verdicts"][name]["label"] in str(marks["TextLog:text"][0])
+    assert "/world/kinematic/violations" in data
+    own = read_recording(record_run(scenario, {"kinematic": tr}, tmp_path / "own.rrd"))
+    assert "/events/kinematic/verdicts" not in own

@@ -189,13 +189,22 @@ def _entity(path: str) -> str:
 
 def _field(entity: str, desc: rr.ComponentDescriptor, dtype: pa.DataType) -> pa.Field:
     """An Arrow field of component ``desc`` of ``entity`` with rerun's column metadata."""
+    return _field_of(entity, desc.component, desc.archetype, desc.component_type, dtype)
+
+
+@functools.lru_cache(maxsize=4096)
+def _field_of(
+    entity: str, component: str, archetype: str | None, component_type: str | None,
+    dtype: pa.DataType,
+) -> pa.Field:  # fmt: skip
+    """:func:`_field`, cached: a run's ~70 fields are those of the run before."""
     meta = {b"rerun:kind": b"data", b"rerun:entity_path": entity.encode()}
-    meta[b"rerun:component"] = desc.component.encode()
-    if desc.archetype:
-        meta[b"rerun:archetype"] = desc.archetype.encode()
-    if desc.component_type:
-        meta[b"rerun:component_type"] = desc.component_type.encode()
-    return pa.field(f"{entity}:{desc.component}", dtype, metadata=meta)
+    meta[b"rerun:component"] = component.encode()
+    if archetype:
+        meta[b"rerun:archetype"] = archetype.encode()
+    if component_type:
+        meta[b"rerun:component_type"] = component_type.encode()
+    return pa.field(f"{entity}:{component}", dtype, metadata=meta)
 
 
 def _one_row(array: pa.Array) -> pa.Array:
@@ -203,18 +212,48 @@ def _one_row(array: pa.Array) -> pa.Array:
     return pa.ListArray.from_arrays(pa.array([0, len(array)], pa.int32()), array)
 
 
+#: Templates of the archetypes whose Arrow columns :class:`_Batch` builds itself: rerun's
+#: own classes give the descriptors and types (so the chunks follow the installed rerun).
+_TEMPLATES = {
+    "Scalars": lambda: rr.Scalars.columns(scalars=[0.0]),
+    "Transform3D": lambda: rr.Transform3D.columns(translation=[[0.0] * 3],
+                                                  quaternion=[[0.0, 0.0, 0.0, 1.0]]),
+    "Points3D": lambda: rr.Points3D.columns(positions=[[0.0] * 3]),
+    "SeriesLines": lambda: rr.SeriesLines(colors=[0], names=["x"], widths=[1.0]),
+    "LineStrips3D": lambda: rr.LineStrips3D([[[0.0] * 3]]),
+}  # fmt: skip
+
+
 @functools.cache
-def _descriptors(archetype: str) -> dict[str, tuple[rr.ComponentDescriptor, pa.DataType | None]]:
-    """Rerun's descriptor and Arrow type of each component of Scalars / SeriesLines, taken
-    from a template instance (so they follow the installed rerun)."""
-    if archetype == "Scalars":
-        cols = rr.Scalars.columns(scalars=[0.0])
-        return {c.component_descriptor().component: (c.component_descriptor(), None) for c in cols}
-    template = rr.SeriesLines(colors=[0], names=["x"], widths=[1.0])
+def _descriptors(archetype: str) -> dict[str, tuple[rr.ComponentDescriptor, pa.DataType]]:
+    """Rerun's descriptor and Arrow type of each component of ``archetype`` (a key of
+    ``_TEMPLATES``), taken from a template instance: for columns (``.columns``) the type of
+    the whole column (a list per row), for an archetype that of one component batch."""
+    template = _TEMPLATES[archetype]()
+    batches = template if isinstance(template, Iterable) else template.as_component_batches()
     return {
         b.component_descriptor().component: (b.component_descriptor(), b.as_arrow_array().type)
-        for b in template.as_component_batches()
+        for b in batches
     }
+
+
+def _rows_of_vectors(values: np.ndarray, list_type: pa.DataType, one_row: bool = False) -> pa.Array:
+    """(N, d) values as a column of rerun's ``list_type`` (``list<fixed_size_list<float32,
+    d>>``): N rows of one d-vector each (e.g. a Transform3D translation column), or with
+    ``one_row`` a single row of all N (e.g. one line strip)."""
+    values = np.ascontiguousarray(values, dtype=np.float32)
+    n = len(values)
+    inner = pa.FixedSizeListArray.from_arrays(pa.array(values.ravel()), type=list_type.value_type)
+    offsets = np.array([0, n], np.int32) if one_row else np.arange(n + 1, dtype=np.int32)
+    return pa.ListArray.from_arrays(pa.array(offsets), inner, type=list_type)
+
+
+def _static_components(archetype: Any) -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """A static archetype's components as (descriptor, one-row Arrow array)."""
+    return tuple(
+        (b.component_descriptor(), _one_row(b.as_arrow_array()))
+        for b in archetype.as_component_batches()
+    )
 
 
 def _packed_rgba(colors: np.ndarray) -> np.ndarray:
@@ -256,11 +295,32 @@ class _Batch:
 
     def static(self, path: str, archetype: Any) -> None:
         """A static archetype (``rr.Boxes3D(...)``, ``rr.SeriesLines(...)``, ...)."""
+        self.static_components(path, _static_components(archetype))
+
+    def static_components(
+        self, path: str, components: Iterable[tuple[rr.ComponentDescriptor, pa.Array]]
+    ) -> None:
+        """Static components given as (descriptor, one-row Arrow array), e.g. from
+        :func:`_static_components` (which a caller may cache)."""
         entity = _entity(path)
-        for batch in archetype.as_component_batches():
-            arr = _one_row(batch.as_arrow_array())
-            self.static_fields.append(_field(entity, batch.component_descriptor(), arr.type))
+        for desc, arr in components:
+            self.static_fields.append(_field(entity, desc, arr.type))
             self.static_arrays.append(arr)
+
+    def vectors(
+        self, path: str, t: np.ndarray, archetype: str, columns: Mapping[str, np.ndarray]
+    ) -> None:
+        """Temporal components of one d-vector per sample of t, built as Arrow directly
+        (``{"translation": (N, 3), ...}`` of a key of ``_TEMPLATES``): what
+        ``rr.<archetype>.columns(...)`` gives, at a tenth of its cost."""
+        entity = _entity(path)
+        fields, arrays = self._group(t)
+        desc = _descriptors(archetype)
+        for name, values in columns.items():
+            d, list_type = desc[f"{archetype}:{name}"]
+            arr = _rows_of_vectors(values, list_type)
+            fields.append(_field(entity, d, arr.type))
+            arrays.append(arr)
 
     def scalars(
         self,
@@ -284,20 +344,9 @@ class _Batch:
             return
         if not ok.all():
             t, values = np.asarray(t, dtype=float)[ok], values[ok]
-        names = list(names)
         entity = _entity(path)
-        desc = _descriptors("SeriesLines")
-        style = {
-            "SeriesLines:colors": pa.array(_packed_rgba(_rgba(colors))),
-            "SeriesLines:names": pa.array(names, type=pa.utf8()),
-        }
-        if width is not None:
-            style["SeriesLines:widths"] = pa.array(np.full(len(names), width, np.float32))
-        for component, arr in style.items():
-            d, dtype = desc[component]
-            arr = _one_row(arr.cast(dtype))
-            self.static_fields.append(_field(entity, d, arr.type))
-            self.static_arrays.append(arr)
+        colors = tuple(tuple(int(v) for v in c) for c in colors)
+        self.static_components(entity, _series_style(tuple(names), colors, width))
         n, k = values.shape
         offsets = pa.array(np.arange(0, n * k + 1, k, dtype=np.int32))
         arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()))
@@ -325,60 +374,50 @@ class _Batch:
             rec.send_record_batch(batch, index=None)
 
 
+@functools.lru_cache(maxsize=1024)
+def _series_style(
+    names: tuple[str, ...], colors: tuple[tuple[int, ...], ...], width: float | None
+) -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """Static SeriesLines names, colours and (if given) line widths (points) of a Scalars
+    entity, as (descriptor, one-row Arrow array): the same for every run of a scenario's
+    panels, so built once per process."""
+    desc = _descriptors("SeriesLines")
+    style = {
+        "SeriesLines:colors": pa.array(_packed_rgba(_rgba(colors))),
+        "SeriesLines:names": pa.array(list(names), type=pa.utf8()),
+    }
+    if width is not None:
+        style["SeriesLines:widths"] = pa.array(np.full(len(names), width, np.float32))
+    out = []
+    for component, arr in style.items():
+        d, dtype = desc[component]
+        out.append((d, _one_row(arr.cast(dtype))))
+    return tuple(out)
+
+
 # --- content --------------------------------------------------------------------------
 def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotSpec) -> None:
     """Poses, bodies, heading arrows, trails and full paths of both robots of one run, drawn
     at the ``robot``'s size."""
     wireframe = key != Engine.MUJOCO
-    hx, hy, hz = robot.chassis_half_extents_m
     t = traj.t
     for name, pose, rgb in _robots(traj):
         pose = np.asarray(pose, dtype=float)
-        rgb = _shade(rgb, shade)
+        rgb = tuple(_shade(rgb, shade))
         base = f"world/{key}/{name}"
         rp = traj.extra.get(f"{name}_roll_pitch_rad")
         rp = np.asarray(rp, dtype=float) if rp is not None and np.shape(rp) == (len(t), 2) else None
         z = np.full(len(t), robot.settled_axle_height_m)
         translation = np.column_stack([pose[:, 0], pose[:, 1], z])
-        w.columns(
-            base,
-            t,
-            rr.Transform3D.columns(
-                translation=translation, quaternion=yaw_to_quaternion_xyzw(pose[:, 2], rp)
-            ),
-        )
-        r = robot.wheel_radius_m
-        half_track = 0.5 * robot.track_m
-        w.static(
-            base,
-            rr.Boxes3D(
-                centers=[(0.0, 0.0, 0.05), (0.0, half_track, 0.0), (0.0, -half_track, 0.0)],
-                half_sizes=[(hx, hy, hz), (r, 0.025, r), (r, 0.025, r)],
-                colors=_rgba([rgb, (30, 30, 30), (30, 30, 30)]),
-                fill_mode="majorwireframe" if wireframe else "solid",
-                # a team's robots are labelled (P1..PN, the evader); a pair's are not
-                labels=[_label(name), "", ""] if traj.n_pursuers > 1 else None,
-            ),
-        )
-        w.static(
-            base,
-            rr.Arrows3D(
-                origins=[(0.0, 0.0, 2 * hz + 0.06)],
-                vectors=[(HEADING_ARROW_M, 0.0, 0.0)],
-                colors=_rgba([rgb]),
-                radii=0.02,
-            ),
-        )
+        quaternion = yaw_to_quaternion_xyzw(pose[:, 2], rp)
+        w.vectors(base, t, "Transform3D", {"translation": translation, "quaternion": quaternion})
+        # a team's robots are labelled (P1..PN, the evader); a pair's are not
+        label = _label(name) if traj.n_pursuers > 1 else None
+        w.static_components(base, _robot_body(robot, rgb, wireframe, label))
         trail = np.column_stack([pose[:, 0], pose[:, 1], np.full(len(pose), TRAIL_HEIGHT_M)])
-        w.static(
-            f"world/{key}/{name}_trail",
-            rr.Points3D.from_fields(colors=_rgba([rgb]), radii=TRAIL_RADIUS_M),
-        )
-        w.columns(f"world/{key}/{name}_trail", t, rr.Points3D.columns(positions=trail))
-        w.static(
-            f"world/{key}/{name}_trail",
-            rr.LineStrips3D([trail], colors=_rgba([[*rgb, 70]]), radii=0.01),
-        )
+        w.static_components(f"world/{key}/{name}_trail", _trail_style(rgb))
+        w.vectors(f"world/{key}/{name}_trail", t, "Points3D", {"positions": trail})
+        w.static_components(f"world/{key}/{name}_trail", _path_strip(trail, rgb))
     # event marker and text
     i = _end_index(traj)
     label = {"captured": "capture", "safety_breach": "safety breach"}.get(traj.status, traj.status)
@@ -408,6 +447,58 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
     )
 
 
+@functools.lru_cache(maxsize=64)
+def _robot_body(
+    robot: RobotSpec, rgb: tuple[int, ...], wireframe: bool, label: str | None
+) -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """Static Boxes3D (chassis, two wheels; m, at the ``robot``'s size) and the Arrows3D
+    heading arrow of one robot in its frame: the same for every run of a robot, colour and
+    model, so built once per process."""
+    hx, hy, hz = robot.chassis_half_extents_m
+    r = robot.wheel_radius_m
+    half_track = 0.5 * robot.track_m
+    fill = rr.components.FillMode.MajorWireframe if wireframe else rr.components.FillMode.Solid
+    boxes = rr.Boxes3D(
+        centers=[(0.0, 0.0, 0.05), (0.0, half_track, 0.0), (0.0, -half_track, 0.0)],
+        half_sizes=[(hx, hy, hz), (r, 0.025, r), (r, 0.025, r)],
+        colors=_rgba([rgb, (30, 30, 30), (30, 30, 30)]),
+        fill_mode=fill,
+        labels=[label, "", ""] if label is not None else None,
+    )
+    arrow = rr.Arrows3D(
+        origins=[(0.0, 0.0, 2 * hz + 0.06)],
+        vectors=[(HEADING_ARROW_M, 0.0, 0.0)],
+        colors=_rgba([rgb]),
+        radii=0.02,
+    )
+    return _static_components(boxes) + _static_components(arrow)
+
+
+@functools.lru_cache(maxsize=64)
+def _trail_style(rgb: tuple[int, ...]) -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """Static Points3D colour and radius (m) of a robot's trail points."""
+    return _static_components(rr.Points3D.from_fields(colors=_rgba([rgb]), radii=TRAIL_RADIUS_M))
+
+
+def _path_strip(
+    trail: np.ndarray, rgb: tuple[int, ...]
+) -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """Static LineStrips3D of a robot's whole path (N, 3) (m), faint, 0.01 m wide; the
+    strip built as Arrow directly (what ``rr.LineStrips3D([trail])`` gives)."""
+    desc = _descriptors("LineStrips3D")
+    d, strips_type = desc["LineStrips3D:strips"]
+    strip = _rows_of_vectors(trail, strips_type, one_row=True)
+    return ((d, _one_row(strip)), *_strip_style(rgb))
+
+
+@functools.lru_cache(maxsize=64)
+def _strip_style(rgb: tuple[int, ...]) -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """Static LineStrips3D colour (the role's, alpha 70) and radius (m) of a path."""
+    comps = _static_components(rr.LineStrips3D([[[0.0] * 3]], colors=_rgba([[*rgb, 70]]),
+                                               radii=0.01))  # fmt: skip
+    return tuple(c for c in comps if c[0].component != "LineStrips3D:strips")
+
+
 #: A team's further pursuers (P2..P8, issue 21): the pursuer's colour turned towards these
 TEAM_TINTS = ((0, 114, 178), (0, 158, 115), (204, 121, 167), (230, 159, 0), (86, 180, 233),
               (240, 228, 66), (153, 153, 153))  # fmt: skip
@@ -432,13 +523,20 @@ def _label(name: str) -> str:
     return "P" + (name[len(C.PURSUER) :] or "1")
 
 
-def _log_verdicts(w: _Batch, key: str, scenario: Scenario, traj: Trajectory) -> None:
-    """WARN events (and 3D markers at the pursuer) at each guarantee's first violation."""
+def _log_verdicts(
+    w: _Batch, key: str, scenario: Scenario, traj: Trajectory, block: Mapping[str, Any] | None
+) -> None:
+    """WARN events (and 3D markers at the pursuer) at each guarantee's first violation.
+
+    ``block`` is the run's ``guarantees`` block of summary.json (what the console printed);
+    None computes it here (pe_mujoco.theory.guarantees.guarantees_block).
+    """
     from pe_mujoco.theory.guarantees import guarantees_block, verdict_line
     from pe_mujoco.theory.summary import theorem_bounds
 
-    block = guarantees_block(scenario, traj, theorem_bounds(scenario))
-    names = block["broken"] + block["exceeded"]
+    if block is None:
+        block = guarantees_block(scenario, traj, theorem_bounds(scenario))
+    names = list(block.get("broken", ())) + list(block.get("exceeded", ()))
     times = [block["verdicts"][n]["first_violation_time"] for n in names]
     names = [n for n, tv in zip(names, times, strict=True) if tv is not None]
     if not names:
@@ -690,6 +788,7 @@ def record_run(
     *,
     recording_id: str | None = None,
     blueprint: bool = True,
+    guarantees: Mapping[str, Mapping[str, Any] | None] | None = None,
 ) -> Path:
     """Write a rerun recording of one scenario's run(s) to ``path`` (.rrd); returns the path.
 
@@ -701,6 +800,10 @@ def record_run(
         path: output file; its folder is created.
         recording_id: rerun recording id (default: a fresh UUID).
         blueprint: send the default layout with the recording.
+        guarantees: ``{model: the guarantees block of its summary.json}`` where the caller
+            has it (``pe-mujoco run``, reproduce): the verdict markers then say what the
+            console said, and are not computed a second time (~6 ms on pursuit-case1, ~15 %
+            of the recording). A model missing from it, or None, is judged here.
 
     Open it with ``pe-mujoco view FILE.rrd`` (or ``rerun FILE.rrd``).
     """
@@ -724,11 +827,11 @@ def record_run(
         for key, traj in trajectories.items():
             _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
             panels |= _log_series(w, key, order[key], traj, scenario)
-            _log_verdicts(w, key, scenario, traj)
+            _log_verdicts(w, key, scenario, traj, (guarantees or {}).get(key))
         top = _log_bounds(w, scenario, trajectories)
-        w.send(rec)
-        if blueprint:
+        if blueprint:  # first: built while the file sink has nothing to encode yet
             rec.send_blueprint(build_blueprint(scenario, panels, top))
+        w.send(rec)
     finally:
         rec.disconnect()
     return path

@@ -226,10 +226,10 @@ def run_to_dir(
         results["comparison"] = comp
     # figures, recordings and videos of a long run show at most FIGURE_SAMPLES samples
     trajs = {k: t.decimated(FIGURE_SAMPLES) for k, t in trajs.items()}
+    verdicts = {m: results[m].get("guarantees") for m in trajs}  # the figure's and recording's
     if plot:
         from pe_mujoco.outputs.plots import figure_bounds, plot_run
 
-        verdicts = {m: results[m].get("guarantees") for m in trajs}
         if scenario.n_pursuers > 1:  # every robot's path and each pair's range and bounds
             from pe_mujoco.outputs.team_plots import plot_team
 
@@ -242,7 +242,7 @@ def run_to_dir(
     if rrd is not None:
         from pe_mujoco.outputs.recording import record_run
 
-        record_run(scenario, trajs, rrd)
+        record_run(scenario, trajs, rrd, guarantees=verdicts)
         if not quiet:
             print(f"recording -> {rrd}")
     if video is not None:

@@ -160,7 +160,8 @@ def _run_case(
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=1) as pool:
-        recording = pool.submit(_record, eff, trajs, case_dir) if recordings else None
+        blocks = {m: res.summaries.get(m, {}).get("guarantees") for m in trajs}
+        recording = pool.submit(_record, eff, trajs, case_dir, blocks) if recordings else None
         video_note = None
         if videos:
             progress.set_postfix_str(f"{scenario.name}: video")
@@ -187,12 +188,14 @@ def _run_case(
     return res
 
 
-def _record(eff: Scenario, trajs: dict[str, Trajectory], case_dir: Path):
-    """(recording path or None, note or None): the case's rerun recording."""
+def _record(eff: Scenario, trajs: dict[str, Trajectory], case_dir: Path,
+            blocks: dict[str, Any]):  # fmt: skip
+    """(recording path or None, note or None): the case's rerun recording (its verdict
+    markers from the summaries' guarantees blocks)."""
     try:
         from pe_mujoco.outputs.recording import record_run
 
-        return record_run(eff, trajs, case_dir / "recording.rrd"), None
+        return record_run(eff, trajs, case_dir / "recording.rrd", guarantees=blocks), None
     except Exception as e:
         return None, f"recording skipped ({type(e).__name__}: {e})"
 
