@@ -1,9 +1,12 @@
 """Cost of the instrumentation: rerun logging against the simulation, and video frames/s.
 
-(a) Rerun: wall time of ``simulate_mujoco(scenario)`` alone against ``simulate_mujoco`` +
-    ``record_run`` (the median of ``--repeats`` runs each, after one warm-up run that pays
-    the imports and rerun's start-up); prints both and the overhead ratio
-    record / simulate. Target: <= 10 %.
+(a) Rerun: wall time of ``simulate_mujoco(scenario)`` alone against ``record_run`` of its
+    trajectory, paired and interleaved (each repeat simulates, then records what it
+    simulated; ``--repeats`` of them after one warm-up pair that pays the imports and
+    rerun's start-up); prints the medians, the median and spread (min-max) of the per-pair
+    ratio record / simulate, and whether it meets issue 22's target, <= 5 % on every paper
+    case. The recording is given the run's guarantees block, computed outside the timer, as
+    ``pe-mujoco run --rrd`` and reproduce give it the block their summary.json already holds.
 (b) Video: frames/s of :func:`pe_mujoco.outputs.video.render_frames` at the chosen resolution
     (steady state, after the first frame), of a whole :func:`render_video` (scene build,
     rendering and H.264 encoding), and, with ``--quality``, of rendering with the model's
@@ -12,7 +15,7 @@
 Usage::
 
     python experiments/overhead.py                 # pursuit-case1, 5 repeats, 640x480
-    python experiments/overhead.py --all-cases --quality   # rerun on the 4 paper cases
+    python experiments/overhead.py --all-cases --no-video  # rerun on the 4 paper cases
     python experiments/overhead.py --smoke         # a few seconds (the test runs this)
 
 Prints one ``key: value`` line per figure; ``--json FILE`` also writes them.
@@ -35,41 +38,55 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
 
 from pe_mujoco.spec.scenarios import PAPER_CASES  # noqa: E402
 
+#: Issue 22's target: recording costs at most this fraction of the run it records.
+RERUN_TARGET = 0.05
+
 
 def measure_rerun(case: str, repeats: int, t_final: float | None = None) -> dict[str, float]:
-    """Median wall times (s) of simulate_mujoco and of record_run, and their ratio."""
+    """Median wall times (s) of simulate_mujoco and of record_run, and their ratio (the
+    median, min and max over the paired repeats)."""
     from pe_mujoco.engines.mujoco.serial import simulate_mujoco
     from pe_mujoco.outputs.recording import record_run
     from pe_mujoco.spec.scenarios import get_scenario
+    from pe_mujoco.theory.guarantees import guarantees_block
+    from pe_mujoco.theory.summary import theorem_bounds
 
     overrides: dict[str, Any] = {} if t_final is None else {"t_final": t_final}
     scenario = get_scenario(case, overrides)
+    bounds = theorem_bounds(scenario)
     with tempfile.TemporaryDirectory() as tmp:
         rrd = Path(tmp) / "overhead.rrd"
         t0 = time.perf_counter()
         traj = simulate_mujoco(scenario)
         t1 = time.perf_counter()
-        record_run(scenario, {"mujoco": traj}, rrd)  # warm-up: imports, rerun start-up
+        blocks = {"mujoco": guarantees_block(scenario, traj, bounds)}  # the run's summary has it
         t2 = time.perf_counter()
+        record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)  # warm-up
+        t3 = time.perf_counter()
         sims, recs = [], []
         for _ in range(repeats):
             a = time.perf_counter()
             traj = simulate_mujoco(scenario)
             b = time.perf_counter()
-            record_run(scenario, {"mujoco": traj}, rrd)
+            blocks = {"mujoco": guarantees_block(scenario, traj, bounds)}
             c = time.perf_counter()
+            record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)
+            d = time.perf_counter()
             sims.append(b - a)
-            recs.append(c - b)
+            recs.append(d - c)
         size = rrd.stat().st_size
     sim, rec = statistics.median(sims), statistics.median(recs)
+    ratios = [r / s for r, s in zip(recs, sims, strict=True)]
     return {
         "rerun_samples": float(len(traj.t)),
         "rerun_sim_s": sim,
         "rerun_record_s": rec,
-        "rerun_overhead_ratio": rec / sim,
+        "rerun_overhead_ratio": statistics.median(ratios),
+        "rerun_overhead_ratio_min": min(ratios),
+        "rerun_overhead_ratio_max": max(ratios),
         "rerun_sim_plus_record_over_sim": (sim + rec) / sim,
         "rerun_first_sim_s": t1 - t0,
-        "rerun_first_record_s": t2 - t1,
+        "rerun_first_record_s": t3 - t2,
         "rerun_file_bytes": float(size),
     }
 
@@ -147,11 +164,19 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
         else:
             results.update({f"{k}[{case}]": v for k, v in r.items()})
         worst = max(worst, r["rerun_overhead_ratio"])
+        meets = "meets" if r["rerun_overhead_ratio"] <= RERUN_TARGET else "MISSES"
         print(f"rerun, {case}" + (" (smoke)" if args.smoke else "") + ": simulate "
               f"{r['rerun_sim_s'] * 1e3:.1f} ms, record {r['rerun_record_s'] * 1e3:.1f} ms "
               f"for {r['rerun_samples']:.0f} samples -> overhead "
-              f"{100 * r['rerun_overhead_ratio']:.1f} % (target <= 10 %)")  # fmt: skip
+              f"{100 * r['rerun_overhead_ratio']:.1f} % (median of {args.repeats} pairs; "
+              f"{100 * r['rerun_overhead_ratio_min']:.1f}-"
+              f"{100 * r['rerun_overhead_ratio_max']:.1f} %): {meets} the target "
+              f"<= {100 * RERUN_TARGET:.0f} %")  # fmt: skip
     results["rerun_overhead_ratio_worst"] = worst
+    results["rerun_target_met"] = float(worst <= RERUN_TARGET)
+    met = "met" if worst <= RERUN_TARGET else "NOT met"
+    print(f"rerun overhead, worst of {len(cases)} case(s): {100 * worst:.1f} % -> target "
+          f"<= {100 * RERUN_TARGET:.0f} % {met}")  # fmt: skip
     if not args.no_video:
         results.update(
             measure_video(

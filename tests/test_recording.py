@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib.util
+import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -345,3 +347,48 @@ def test_verdict_markers_come_from_the_given_guarantees_block(runs, tmp_path):
     assert "/world/kinematic/violations" in data
     own = read_recording(record_run(scenario, {"kinematic": tr}, tmp_path / "own.rrd"))
     assert "/events/kinematic/verdicts" not in own
+
+
+_UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+
+
+def _blueprint_rows(path: Path) -> list[tuple[str, str, str]]:
+    """The blueprint's (entity, component, values) rows, the views' ids blanked out."""
+    reader = RrdReader(path)
+    rows = []
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        batch = chunk.to_record_batch()
+        for f in batch.schema:
+            if (f.metadata or {}).get(b"rerun:kind") == b"data":
+                values = str(batch.column(f.name).to_pylist())
+                if f.name.endswith(":root_container"):  # a container's id, as 16 bytes
+                    values = "ID"
+                rows.append((_UUID.sub("ID", chunk.entity_path), f.name.split(":", 1)[-1],
+                             _UUID.sub("ID", values)))  # fmt: skip
+    return sorted(rows)
+
+
+@pytest.mark.parametrize("top", [7.5, None])
+def test_replayed_blueprint_is_the_built_one(runs, tmp_path, top):
+    """record_run's layout, replayed from rows cached per scenario and panels with the
+    run's range axis put in, writes what rerun writes for build_blueprint."""
+    scenario, _ = runs
+    panels = {"range", "angles", "speed", "wheel_speed"}
+    layouts = {
+        "built": recording_module.build_blueprint(scenario, panels, top),
+        "replayed": recording_module._replayed_blueprint(scenario, panels, top),
+    }
+    written = {}
+    for name, bp in layouts.items():
+        written[name] = tmp_path / f"{name}.rrd"
+        rec = rr.RecordingStream(APP_ID, recording_id=name)
+        rec.save(written[name])
+        rec.send_blueprint(bp)
+        rec.disconnect()
+    built, replayed = _blueprint_rows(written["built"]), _blueprint_rows(written["replayed"])
+    assert built and replayed == built
+    axes = [json.loads(v) for e, c, v in built if e.endswith("/ScalarAxis") and c == "range"]
+    if top is None:
+        assert axes == []
+    else:
+        np.testing.assert_allclose(np.ravel(axes), [0.0, recording_module.RANGE_AXIS_MARGIN * top])

@@ -355,8 +355,12 @@ class _Batch:
         arrays.append(arr)
 
     def send(self, rec: rr.RecordingStream) -> None:
-        """Send everything gathered: one record batch per time axis, one static."""
+        """Send everything gathered: one record batch per time axis, one static, made
+        into rerun chunks (one per entity) and sent in one call."""
+        from rerun.chunk import Chunk
+
         time_meta = {b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()}
+        chunks = []
         for t, fields, arrays in self.groups.values():
             if not fields:
                 continue
@@ -366,12 +370,13 @@ class _Batch:
                 [pa.array(ns, type=pa.duration("ns")), *arrays],
                 schema=pa.schema([time_field, *fields]),
             )
-            rec.send_record_batch(batch, index=TIMELINE)
+            chunks += Chunk.from_record_batch(batch, index=TIMELINE)
         if self.static_fields:
             batch = pa.RecordBatch.from_arrays(
                 self.static_arrays, schema=pa.schema(self.static_fields)
             )
-            rec.send_record_batch(batch, index=None)
+            chunks += Chunk.from_record_batch(batch, index=None)
+        rec.send_chunks(chunks)
 
 
 @functools.lru_cache(maxsize=1024)
@@ -724,6 +729,10 @@ def _log_scene(w: _Batch, scenario: Scenario) -> None:
         )
 
 
+#: The range plot's y axis spans [0, this x the range top] (:func:`build_blueprint`).
+RANGE_AXIS_MARGIN = 1.08
+
+
 def build_blueprint(
     scenario: Scenario,
     panels: Iterable[str] = ("range", "angles", "speed", "turn_rate"),
@@ -735,28 +744,41 @@ def build_blueprint(
     y axis spans [0, 1.08 ``range_top``] (m) so that far-off bounds do not flatten the data.
 
     View properties are kept to those the defaults do not give (each costs ~0.2 ms to send).
+    :func:`record_run` sends the same layout through :func:`_replayed_blueprint`.
     """
+    return _layout(scenario.name, panels, range_top)[0]
+
+
+def _range_axis(range_top: float | None) -> rrb.ScalarAxis | None:
+    """The range plot's y axis, [0, RANGE_AXIS_MARGIN ``range_top``] (m), or None."""
+    if range_top is None or not range_top > 0:
+        return None
+    return rrb.ScalarAxis(range=(0.0, RANGE_AXIS_MARGIN * range_top))
+
+
+def _layout(
+    name: str, panels: Iterable[str], range_top: float | None
+) -> tuple[rrb.Blueprint, rrb.TimeSeriesView]:
+    """:func:`build_blueprint` of scenario ``name``, and its range view."""
     trail_range = rrb.VisibleTimeRange(
         TIMELINE,
         start=rrb.TimeRangeBoundary.infinite(),
         end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0),
     )
-    view3d = rrb.Spatial3DView(
-        origin="world",
-        name=f"{scenario.name}: arena",
-        time_ranges=[trail_range],
-    )
+    view3d = rrb.Spatial3DView(origin="world", name=f"{name}: arena", time_ranges=[trail_range])
     panels = set(panels)
     titles = dict(PANELS)
 
-    def series(name: str) -> rrb.TimeSeriesView:
+    def series(panel: str) -> rrb.TimeSeriesView:
         kw: dict[str, Any] = {}
-        if name == "range" and range_top is not None and range_top > 0:
-            kw["axis_y"] = rrb.ScalarAxis(range=(0.0, 1.08 * range_top))
-        return rrb.TimeSeriesView(origin=f"plots/{name}", name=titles[name], **kw)
+        axis = _range_axis(range_top) if panel == "range" else None
+        if axis is not None:
+            kw["axis_y"] = axis
+        return rrb.TimeSeriesView(origin=f"plots/{panel}", name=titles[panel], **kw)
 
     lower = [series(n) for n, _ in PANELS if n in panels and n not in ("range", "angles")]
-    right: list[Any] = [series("range"), series("angles")]
+    range_view = series("range")
+    right: list[Any] = [range_view, series("angles")]
     if lower:
         right.append(rrb.Tabs(*lower, name="commands and wheels"))
     left = rrb.Vertical(
@@ -764,9 +786,66 @@ def build_blueprint(
         rrb.TextLogView(origin="events", name="events"),
         row_shares=[5.0, 1.0],
     )
-    return rrb.Blueprint(
+    blueprint = rrb.Blueprint(
         rrb.Horizontal(left, rrb.Vertical(*right), column_shares=[3.0, 2.0]),
         rrb.TimePanel(timeline=TIMELINE),
+    )
+    return blueprint, range_view
+
+
+class _Capture:
+    """Stands in for the blueprint stream rerun logs a blueprint's parts to: keeps the
+    (entity path, archetype) rows (rerun.blueprint.api, ``_log_to_stream``)."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[str, Any]] = []
+
+    def set_time(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def log(self, path: str, entity: Any, **kwargs: Any) -> None:
+        self.rows.append((path, entity))
+
+
+class _Replayed:
+    """A blueprint as captured rows, for ``RecordingStream.send_blueprint`` (rerun's
+    BlueprintLike protocol: ``to_blueprint`` and ``_log_to_stream``)."""
+
+    def __init__(self, rows: Iterable[tuple[str, Any]]) -> None:
+        self.rows = list(rows)
+
+    def to_blueprint(self) -> _Replayed:
+        return self
+
+    def _log_to_stream(self, stream: Any) -> None:
+        for path, entity in self.rows:
+            stream.log(path, entity)
+
+
+@functools.lru_cache(maxsize=32)
+def _blueprint_rows(name: str, panels: frozenset[str]) -> tuple[tuple[tuple[str, Any], ...], str]:
+    """The rows of scenario ``name``'s layout with ``panels`` (built and converted by rerun
+    once per process: ~2 ms a run saved), with a placeholder range axis, and that axis's
+    entity path."""
+    blueprint, range_view = _layout(name, panels, 1.0)
+    capture = _Capture()
+    blueprint._log_to_stream(capture)
+    prefix = range_view.blueprint_path() + "/"
+    axis_path = next(
+        p for p, a in capture.rows if p.startswith(prefix) and isinstance(a, rrb.ScalarAxis)
+    )
+    return tuple(capture.rows), axis_path
+
+
+def _replayed_blueprint(
+    scenario: Scenario, panels: Iterable[str], range_top: float | None
+) -> _Replayed:
+    """:func:`build_blueprint`'s layout from the cached rows, the run's range axis put in
+    (the one part that depends on the data)."""
+    rows, axis_path = _blueprint_rows(scenario.name, frozenset(panels))
+    axis = _range_axis(range_top)
+    return _Replayed(
+        (p, axis if p == axis_path else a) for p, a in rows if p != axis_path or axis is not None
     )
 
 
@@ -830,7 +909,7 @@ def record_run(
             _log_verdicts(w, key, scenario, traj, (guarantees or {}).get(key))
         top = _log_bounds(w, scenario, trajectories)
         if blueprint:  # first: built while the file sink has nothing to encode yet
-            rec.send_blueprint(build_blueprint(scenario, panels, top))
+            rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
         w.send(rec)
     finally:
         rec.disconnect()
