@@ -68,9 +68,13 @@ def test_one_case_both_models(tmp_path):
     assert (tmp_path / "index.html").is_file()
 
 
-def test_kinematic_report_when_mujoco_is_unavailable(tmp_path, monkeypatch):
+def test_kinematic_report_when_mujoco_is_unavailable(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(R, "_mujoco_available", lambda: (False, "ImportError: test"))
     rows = reproduce(tmp_path, ["pursuit-case2"], models="both", progress=False)
+    # the recording's cost, measured in this run, on the console (not in the report's files)
+    out = capsys.readouterr().out
+    assert "recordings: " in out and "(worst pursuit-case2, " in out
+    assert "recordings" not in (tmp_path / "summary.md").read_text()
     case = tmp_path / "pursuit-case2"
     assert (case / "kinematic" / "summary.json").is_file()
     assert (case / "figure.png").is_file() and (case / "recording.rrd").is_file()
@@ -140,3 +144,14 @@ def test_cases_in_worker_processes_write_the_same_bytes(tmp_path):
             assert p.read_bytes() == files[2][rel].read_bytes(), rel
     assert rows[1] == rows[2] and [r["case"] for r in rows[2]] == [
         "short-pursuit-case1", "short-evasion-case1"]  # fmt: skip
+
+
+def test_recording_overhead_line_sums_the_measured_times():
+    sc = R.get_scenario("pursuit-case1")
+    a = R.CaseResult(case="a", scenario=sc, simulate_s=2.0, record_s=0.05)
+    b = R.CaseResult(case="b", scenario=sc, simulate_s=1.0, record_s=0.05)
+    skipped = R.CaseResult(case="c", scenario=sc, simulate_s=1.0, record_s=None)
+    line = R.recording_overhead_line([a, b, skipped])
+    assert line == ("recordings: 0.10 s for 2 case(s), 3.3 % of the 3.0 s their runs and "
+                    "figures took (worst b, 5.0 %)")  # fmt: skip
+    assert R.recording_overhead_line([skipped]) is None

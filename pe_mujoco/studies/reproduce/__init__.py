@@ -39,6 +39,7 @@ import os
 import re
 import shutil
 import sys
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,6 +91,10 @@ class CaseResult:
     #: The kinematic reference at the scenario's own capture radius (the paper's 0.01 m),
     #: when the runs above used MuJoCo's larger floor.
     ideal: dict[str, Any] | None = None
+    #: Wall times (s) of the case's runs with their figure and of writing its recording
+    #: (printed by :func:`reproduce`, never written: the report's files stay the same bytes).
+    simulate_s: float = 0.0
+    record_s: float | None = None
 
 
 def _mujoco_available() -> tuple[bool, str]:
@@ -147,7 +152,9 @@ def _run_case(
     res = CaseResult(case=scenario.name, scenario=scenario)
     case_dir.mkdir(parents=True, exist_ok=True)
     progress.set_postfix_str(f"{scenario.name}: simulate")
+    t0 = time.perf_counter()
     ran = _simulate(scenario, models, case_dir, res)
+    res.simulate_s = time.perf_counter() - t0
     eff = _effective(scenario, ran)
     if eff.capture_radius != scenario.capture_radius:
         out = run_to_dir(scenario, "kinematic", case_dir / "ideal", quiet=True)
@@ -175,7 +182,7 @@ def _run_case(
             except Exception as e:
                 video_note = f"video skipped ({type(e).__name__}: {e})"
         if recording is not None:
-            res.recording, note = recording.result()
+            res.recording, note, res.record_s = recording.result()
             if note:
                 res.notes.append(note)
                 print(f"note: {scenario.name}: {note}", file=sys.stderr)
@@ -190,14 +197,16 @@ def _run_case(
 
 def _record(eff: Scenario, trajs: dict[str, Trajectory], case_dir: Path,
             blocks: dict[str, Any]):  # fmt: skip
-    """(recording path or None, note or None): the case's rerun recording (its verdict
-    markers from the summaries' guarantees blocks)."""
+    """(recording path or None, note or None, wall time s or None): the case's rerun
+    recording (its verdict markers from the summaries' guarantees blocks)."""
     try:
         from pe_mujoco.outputs.recording import record_run
 
-        return record_run(eff, trajs, case_dir / "recording.rrd", guarantees=blocks), None
+        t0 = time.perf_counter()
+        path = record_run(eff, trajs, case_dir / "recording.rrd", guarantees=blocks)
+        return path, None, time.perf_counter() - t0
     except Exception as e:
-        return None, f"recording skipped ({type(e).__name__}: {e})"
+        return None, f"recording skipped ({type(e).__name__}: {e})", None
 
 
 class _NoBar:
@@ -853,7 +862,27 @@ def reproduce(
     rows = [case_row(r, out) for r in results]
     md, csv_path = write_summary(out, rows, wanted, seed, results)
     print(f"summary -> {md}, {csv_path}, {out / 'index.html'}")
+    line = recording_overhead_line(results)
+    if line:
+        print(line)
     return rows
+
+
+def recording_overhead_line(results: Sequence[CaseResult]) -> str | None:
+    """What the rerun recordings cost, measured in this reproduce (wall times, so shared
+    with whatever else runs): e.g. "recordings: 0.12 s for 7 case(s), 0.8 % of the 15.3 s
+    their runs and figures took (worst pursuit-case1, 4.9 %)". None without recordings.
+    With videos each recording is written on a thread beside the video, off the case's
+    critical path."""
+    timed = [r for r in results if r.record_s is not None and r.simulate_s > 0]
+    if not timed:
+        return None
+    rec = sum(r.record_s for r in timed)
+    sim = sum(r.simulate_s for r in timed)
+    worst = max(timed, key=lambda r: r.record_s / r.simulate_s)
+    return (f"recordings: {rec:.2f} s for {len(timed)} case(s), {100 * rec / sim:.1f} % of the "
+            f"{sim:.1f} s their runs and figures took (worst {worst.case}, "
+            f"{100 * worst.record_s / worst.simulate_s:.1f} %)")  # fmt: skip
 
 
 def _run_parallel(
