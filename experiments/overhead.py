@@ -42,9 +42,36 @@ from pe_mujoco.spec.scenarios import PAPER_CASES  # noqa: E402
 RERUN_TARGET = 0.05
 
 
-def measure_rerun(case: str, repeats: int, t_final: float | None = None) -> dict[str, float]:
+def load_baseline(checkout: Path) -> Any:
+    """Another checkout's ``pe_mujoco/outputs/recording.py`` as a module (it imports the
+    rest of pe_mujoco from this one), to time its ``record_run`` beside this one's."""
+    import importlib.util
+
+    path = Path(checkout) / "pe_mujoco" / "outputs" / "recording.py"
+    spec = importlib.util.spec_from_file_location("baseline_recording", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _record_baseline(baseline: Any, scenario: Any, trajs: dict, path: Path, blocks: dict) -> None:
+    """The baseline's record_run, given the guarantees blocks where it takes them (an older
+    one judges the run itself, as it did)."""
+    import inspect
+
+    if "guarantees" in inspect.signature(baseline.record_run).parameters:
+        baseline.record_run(scenario, trajs, path, guarantees=blocks)
+    else:
+        baseline.record_run(scenario, trajs, path)
+
+
+def measure_rerun(
+    case: str, repeats: int, t_final: float | None = None, baseline: Any = None
+) -> dict[str, float]:
     """Median wall times (s) of simulate_mujoco and of record_run, and their ratio (the
-    median, min and max over the paired repeats)."""
+    median, min and max over the paired repeats). With ``baseline`` (:func:`load_baseline`)
+    each repeat also records with it, the two in alternating order: its overhead and the
+    median per-repeat ratio record / baseline record."""
     from pe_mujoco.engines.mujoco.serial import simulate_mujoco
     from pe_mujoco.outputs.recording import record_run
     from pe_mujoco.spec.scenarios import get_scenario
@@ -63,21 +90,28 @@ def measure_rerun(case: str, repeats: int, t_final: float | None = None) -> dict
         t2 = time.perf_counter()
         record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)  # warm-up
         t3 = time.perf_counter()
-        sims, recs = [], []
-        for _ in range(repeats):
+        if baseline is not None:
+            _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
+        sims, recs, bases = [], [], []
+        for i in range(repeats):
             a = time.perf_counter()
             traj = simulate_mujoco(scenario)
             b = time.perf_counter()
             blocks = {"mujoco": guarantees_block(scenario, traj, bounds)}
-            c = time.perf_counter()
-            record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)
-            d = time.perf_counter()
+            order = ["new", "baseline"] if baseline is not None else ["new"]
+            for name in order if i % 2 == 0 else order[::-1]:
+                c = time.perf_counter()
+                if name == "new":
+                    record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)
+                else:
+                    _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
+                d = time.perf_counter()
+                (recs if name == "new" else bases).append(d - c)
             sims.append(b - a)
-            recs.append(d - c)
         size = rrd.stat().st_size
     sim, rec = statistics.median(sims), statistics.median(recs)
     ratios = [r / s for r, s in zip(recs, sims, strict=True)]
-    return {
+    out = {
         "rerun_samples": float(len(traj.t)),
         "rerun_sim_s": sim,
         "rerun_record_s": rec,
@@ -89,6 +123,14 @@ def measure_rerun(case: str, repeats: int, t_final: float | None = None) -> dict
         "rerun_first_record_s": t3 - t2,
         "rerun_file_bytes": float(size),
     }
+    if bases:
+        base_ratios = [r / s for r, s in zip(bases, sims, strict=True)]
+        out["rerun_baseline_record_s"] = statistics.median(bases)
+        out["rerun_baseline_overhead_ratio"] = statistics.median(base_ratios)
+        out["rerun_record_over_baseline"] = statistics.median(
+            [r / b for r, b in zip(recs, bases, strict=True)]
+        )
+    return out
 
 
 def measure_video(
@@ -149,7 +191,16 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
     p.add_argument("--no-video", action="store_true", help="skip the video figures")
     p.add_argument("--smoke", action="store_true", help="tiny run (a few seconds)")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
+    p.add_argument("--baseline", type=Path, metavar="CHECKOUT",
+                   help="also time another checkout's record_run in the same pairs "
+                        "(e.g. a worktree of main)")  # fmt: skip
     args = p.parse_args(argv)
+    baseline = None
+    if args.baseline is not None:
+        if not (args.baseline / "pe_mujoco" / "outputs" / "recording.py").is_file():
+            p.error(f"--baseline {str(args.baseline)!r}: allowed a checkout of pe-mujoco "
+                    "(holding pe_mujoco/outputs/recording.py)")  # fmt: skip
+        baseline = load_baseline(args.baseline)
 
     t_final = None
     if args.smoke:
@@ -158,7 +209,7 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
     cases = [args.case] if not args.all_cases else list(PAPER_CASES)
     worst = 0.0
     for case in cases:
-        r = measure_rerun(case, args.repeats, t_final)
+        r = measure_rerun(case, args.repeats, t_final, baseline)
         if case == cases[0]:
             results.update(r)
         else:
@@ -172,6 +223,11 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
               f"{100 * r['rerun_overhead_ratio_min']:.1f}-"
               f"{100 * r['rerun_overhead_ratio_max']:.1f} %): {meets} the target "
               f"<= {100 * RERUN_TARGET:.0f} %")  # fmt: skip
+        if "rerun_baseline_record_s" in r:
+            print(f"  baseline {args.baseline}: record {r['rerun_baseline_record_s'] * 1e3:.1f} "
+                  f"ms -> overhead {100 * r['rerun_baseline_overhead_ratio']:.1f} %; this "
+                  f"checkout / baseline {r['rerun_record_over_baseline']:.2f} (median of the "
+                  "pairs)")  # fmt: skip
     results["rerun_overhead_ratio_worst"] = worst
     results["rerun_target_met"] = float(worst <= RERUN_TARGET)
     met = "met" if worst <= RERUN_TARGET else "NOT met"
