@@ -39,12 +39,18 @@ Each ``plots/<panel>/M`` entity is one Scalars column per series, named in its S
 default
 blueprint opens the 3D view beside the time-series panels.
 
-Cost: nothing is logged per sample. All columns that share a time axis are sent as one Arrow
-record batch (rerun splits it per entity), static components as one more, and few entities
-are used (one chunk each): ~15-20 ms for a run, almost all of it fixed (stream start,
-blueprint, file footer), the rest ~1 us per sample. ``experiments/overhead.py`` measures it
-against the simulation. The recording goes to its own :class:`rerun.RecordingStream`, never
-the global one.
+Cost: nothing is logged per sample. All columns that share a time axis are one Arrow record
+batch, the static components one more, made into rerun chunks (one per entity) and sent in
+one call; the blueprint is sent first. What does not depend on the run's data is built once
+per process: the robots' bodies and heading arrows (per robot, colour and model), the
+series' names and colours, the Arrow fields, the blueprint's rows (per scenario and panel
+set, the run's range axis put in). The verdict markers take the run's guarantees block
+(summary.json's) when the caller has it. What is left is rerun's own: ~5 ms to open the
+stream, write the file's footer and close it, ~0.14 ms per chunk (a MuJoCo run's ~35 data
+chunks and the blueprint's ~32) and ~1.5 us per sample (~760 B a sample to encode): ~16 ms
+for pursuit-case1's 1,767 samples (2-core machine, shared). ``experiments/overhead.py``
+measures it against the simulation. The recording goes to its own
+:class:`rerun.RecordingStream`, never the global one.
 
 :func:`read_recording` reads an .rrd back with rerun's own reader (``rerun.chunk.RrdReader``)
 into numpy arrays, for tests and post-processing.
@@ -881,8 +887,8 @@ def record_run(
         blueprint: send the default layout with the recording.
         guarantees: ``{model: the guarantees block of its summary.json}`` where the caller
             has it (``pe-mujoco run``, reproduce): the verdict markers then say what the
-            console said, and are not computed a second time (~6 ms on pursuit-case1, ~15 %
-            of the recording). A model missing from it, or None, is judged here.
+            console said, and are not computed a second time (3-7 ms on pursuit-case1).
+            A model missing from it, or None, is judged here.
 
     Open it with ``pe-mujoco view FILE.rrd`` (or ``rerun FILE.rrd``).
     """
