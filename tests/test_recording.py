@@ -393,6 +393,9 @@ def test_replayed_blueprint_is_the_built_one(runs, tmp_path, top):
         rec.disconnect()
     built, replayed = _blueprint_rows(written["built"]), _blueprint_rows(written["replayed"])
     assert built and replayed == built
+    reader = RrdReader(written["replayed"])
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():  # at blueprint = 0
+        assert chunk.to_record_batch().column("blueprint").to_pylist() == [0]
     axes = [json.loads(v) for e, c, v in built if e.endswith("/ScalarAxis") and c == "range"]
     if top is None:
         assert axes == []

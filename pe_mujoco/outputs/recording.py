@@ -814,25 +814,43 @@ class _Capture:
 
 
 class _Replayed:
-    """A blueprint as captured rows, for ``RecordingStream.send_blueprint`` (rerun's
-    BlueprintLike protocol: ``to_blueprint`` and ``_log_to_stream``)."""
+    """A blueprint as rows of (entity path, components as (descriptor, one-row Arrow
+    array)), for ``RecordingStream.send_blueprint`` (rerun's BlueprintLike protocol:
+    ``to_blueprint`` and ``_log_to_stream``). The rows go to the blueprint stream as one
+    record batch at ``blueprint`` = 0, the time rerun's own blueprints are logged at."""
 
-    def __init__(self, rows: Iterable[tuple[str, Any]]) -> None:
+    def __init__(self, rows: Iterable[tuple[str, Iterable[tuple[Any, pa.Array]]]]) -> None:
         self.rows = list(rows)
 
     def to_blueprint(self) -> _Replayed:
         return self
 
     def _log_to_stream(self, stream: Any) -> None:
-        for path, entity in self.rows:
-            stream.log(path, entity)
+        fields, arrays = [], []
+        for path, components in self.rows:
+            entity = _entity(path)
+            for desc, arr in components:
+                fields.append(_field(entity, desc, arr.type))
+                arrays.append(arr)
+        meta = {b"rerun:kind": b"index", b"rerun:index_name": BLUEPRINT_TIMELINE.encode()}
+        index = pa.field(BLUEPRINT_TIMELINE, pa.int64(), metadata=meta)
+        batch = pa.RecordBatch.from_arrays(
+            [pa.array([0], pa.int64()), *arrays], schema=pa.schema([index, *fields])
+        )
+        stream.send_record_batch(batch, index=BLUEPRINT_TIMELINE)
+
+
+#: The timeline of a blueprint's rows (rerun.blueprint.api.create_in_memory_blueprint).
+BLUEPRINT_TIMELINE = "blueprint"
 
 
 @functools.lru_cache(maxsize=32)
-def _blueprint_rows(name: str, panels: frozenset[str]) -> tuple[tuple[tuple[str, Any], ...], str]:
-    """The rows of scenario ``name``'s layout with ``panels`` (built and converted by rerun
-    once per process: ~2 ms a run saved), with a placeholder range axis, and that axis's
-    entity path."""
+def _blueprint_rows(
+    name: str, panels: frozenset[str]
+) -> tuple[tuple[tuple[str, tuple[tuple[Any, pa.Array], ...]], ...], str]:
+    """The rows of scenario ``name``'s layout with ``panels``, built and converted to Arrow
+    by rerun's blueprint classes once per process, with a placeholder range axis, and that
+    axis's entity path."""
     blueprint, range_view = _layout(name, panels, 1.0)
     capture = _Capture()
     blueprint._log_to_stream(capture)
@@ -840,7 +858,7 @@ def _blueprint_rows(name: str, panels: frozenset[str]) -> tuple[tuple[tuple[str,
     axis_path = next(
         p for p, a in capture.rows if p.startswith(prefix) and isinstance(a, rrb.ScalarAxis)
     )
-    return tuple(capture.rows), axis_path
+    return tuple((p, _static_components(a)) for p, a in capture.rows), axis_path
 
 
 def _replayed_blueprint(
@@ -850,8 +868,11 @@ def _replayed_blueprint(
     (the one part that depends on the data)."""
     rows, axis_path = _blueprint_rows(scenario.name, frozenset(panels))
     axis = _range_axis(range_top)
+    axis_row = _static_components(axis) if axis is not None else None
     return _Replayed(
-        (p, axis if p == axis_path else a) for p, a in rows if p != axis_path or axis is not None
+        (p, axis_row if p == axis_path else c)
+        for p, c in rows
+        if p != axis_path or axis_row is not None
     )
 
 
