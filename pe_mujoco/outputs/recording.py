@@ -45,10 +45,11 @@ one call; the blueprint is sent first. What does not depend on the run's data is
 per process: the robots' bodies and heading arrows (per robot, colour and model), the
 series' names and colours, the Arrow fields, the blueprint's rows (per scenario and panel
 set, the run's range axis put in). The verdict markers take the run's guarantees block
-(summary.json's) when the caller has it. What is left is rerun's own: ~5 ms to open the
-stream, write the file's footer and close it, ~0.14 ms per chunk (a MuJoCo run's ~35 data
-chunks and the blueprint's ~32) and ~1.5 us per sample (~760 B a sample to encode): ~16 ms
-for pursuit-case1's 1,767 samples (2-core machine, shared). ``experiments/overhead.py``
+(summary.json's) when the caller has it. What is left is mostly rerun's own work per chunk
+(one per entity and kind: a MuJoCo run's ~35 data chunks and the blueprint's ~32; ~0.14 ms
+for a small static one, ~0.55 ms for 1,767 rows of 4 series) and per sample (~1.5 us, ~760 B
+to encode); an empty file costs ~1.3 ms to open and close: ~16 ms for pursuit-case1's 1,767
+samples (2-core machine, shared). ``experiments/overhead.py``
 measures it against the simulation. The recording goes to its own
 :class:`rerun.RecordingStream`, never the global one.
 
