@@ -17,6 +17,7 @@ Usage::
     python experiments/overhead.py                 # pursuit-case1, 5 repeats, 640x480
     python experiments/overhead.py --all-cases --no-video  # rerun on the 4 paper cases
     python experiments/overhead.py --smoke         # a few seconds (the test runs this)
+    python experiments/overhead.py --no-video --breakdown   # + rerun's per-file, per-chunk cost
 
 Prints one ``key: value`` line per figure; ``--json FILE`` also writes them.
 """
@@ -133,6 +134,54 @@ def measure_rerun(
     return out
 
 
+def measure_breakdown(repeats: int, n: int = 1767) -> dict[str, float]:
+    """What rerun charges (s, medians of ``repeats``): an empty file (stream, file sink,
+    name, footer, close); each small static chunk (one entity's SeriesLines style, from 40
+    of them); each temporal chunk of ``n`` rows of 4 series (from 10 of them), the latter
+    two as differences to one entity alone."""
+    import uuid
+
+    import numpy as np
+    import rerun as rr
+
+    from pe_mujoco.outputs.recording import _Batch, _series_style
+
+    t = np.linspace(0.0, 10.0, n)
+    v = np.random.default_rng(0).random((n, 4))
+    style = _series_style(("a", "b"), ((1, 2, 3), (4, 5, 6)), None)
+
+    def one(path: Path, statics: int, temporals: int) -> float:
+        a = time.perf_counter()
+        rec = rr.RecordingStream("overhead", recording_id=uuid.uuid4().hex)
+        rec.save(path)
+        rec.send_recording_name("breakdown")
+        if statics or temporals:
+            b = _Batch()
+            for e in range(temporals):
+                b.scalars(f"t{e}", t, v, list("abcd"), [(1, 2, 3)] * 4)
+            for e in range(statics):
+                b.static_components(f"s{e}", style)
+            b.send(rec)
+        rec.disconnect()
+        return time.perf_counter() - a
+
+    shapes = {"empty": (0, 0), "one": (0, 1), "statics": (40, 1), "temporals": (0, 10)}
+    times: dict[str, list[float]] = {k: [] for k in shapes}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, shape in shapes.items():  # warm-up
+            one(Path(tmp) / f"{k}.rrd", *shape)
+        for _ in range(repeats):
+            for k, shape in shapes.items():
+                times[k].append(one(Path(tmp) / f"{k}.rrd", *shape))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    return {
+        "breakdown_empty_file_s": med["empty"],
+        "breakdown_static_chunk_s": (med["statics"] - med["one"]) / 40,
+        "breakdown_temporal_chunk_s": (med["temporals"] - med["one"]) / 9,
+        "breakdown_temporal_rows": float(n),
+    }
+
+
 def measure_video(
     case: str, n_frames: int, width: int, height: int, camera: str, quality: bool
 ) -> dict[str, float]:
@@ -191,6 +240,8 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
     p.add_argument("--no-video", action="store_true", help="skip the video figures")
     p.add_argument("--smoke", action="store_true", help="tiny run (a few seconds)")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
+    p.add_argument("--breakdown", action="store_true",
+                   help="also time rerun's own parts: an empty file, a chunk")  # fmt: skip
     p.add_argument("--baseline", type=Path, metavar="CHECKOUT",
                    help="also time another checkout's record_run in the same pairs "
                         "(e.g. a worktree of main)")  # fmt: skip
@@ -228,6 +279,13 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
                   f"ms -> overhead {100 * r['rerun_baseline_overhead_ratio']:.1f} %; this "
                   f"checkout / baseline {r['rerun_record_over_baseline']:.2f} (median of the "
                   "pairs)")  # fmt: skip
+    if args.breakdown:
+        b = measure_breakdown(2 if args.smoke else max(args.repeats, 3) * 3)
+        results.update(b)
+        print(f"rerun's own parts: an empty file {b['breakdown_empty_file_s'] * 1e3:.2f} ms, "
+              f"a small static chunk {b['breakdown_static_chunk_s'] * 1e3:.2f} ms, a chunk "
+              f"of {b['breakdown_temporal_rows']:.0f} rows of 4 series "
+              f"{b['breakdown_temporal_chunk_s'] * 1e3:.2f} ms")  # fmt: skip
     results["rerun_overhead_ratio_worst"] = worst
     results["rerun_target_met"] = float(worst <= RERUN_TARGET)
     met = "met" if worst <= RERUN_TARGET else "NOT met"

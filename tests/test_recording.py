@@ -243,12 +243,13 @@ def test_overhead_experiment_smoke_rerun(capsys):
     overhead = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(overhead)
     # this checkout as its own baseline: the pairs' ratio is computed, near 1
-    out = overhead.run(["--smoke", "--no-video", "--baseline", str(ROOT)])
+    out = overhead.run(["--smoke", "--no-video", "--baseline", str(ROOT), "--breakdown"])
     assert out["rerun_overhead_ratio"] > 0.0 and out["rerun_samples"] > 100
     assert out["rerun_overhead_ratio_min"] <= out["rerun_overhead_ratio"]
     assert out["rerun_overhead_ratio"] <= out["rerun_overhead_ratio_max"]
     assert out["rerun_record_over_baseline"] > 0.0
     assert out["rerun_target_met"] == float(out["rerun_overhead_ratio_worst"] <= 0.05)
+    assert out["breakdown_empty_file_s"] > 0.0 and out["breakdown_static_chunk_s"] > 0.0
     text = capsys.readouterr().out
     assert "overhead" in text and "the target <= 5 %" in text and "baseline" in text
 
