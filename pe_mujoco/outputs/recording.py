@@ -910,7 +910,7 @@ def record_run(
         blueprint: send the default layout with the recording.
         guarantees: ``{model: the guarantees block of its summary.json}`` where the caller
             has it (``pe-mujoco run``, reproduce): the verdict markers then say what the
-            console said, and are not computed a second time (3-7 ms on pursuit-case1).
+            console said, and the run is not judged a second time.
             A model missing from it, or None, is judged here.
 
     Open it with ``pe-mujoco view FILE.rrd`` (or ``rerun FILE.rrd``).
