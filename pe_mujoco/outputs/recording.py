@@ -273,12 +273,13 @@ def _packed_rgba(colors: np.ndarray) -> np.ndarray:
 class _Batch:
     """A recording's data gathered as Arrow columns and sent in a few record batches.
 
-    Columns that share a time axis (the same ``t`` array object) go into one record batch
-    (one ``send_record_batch`` call, split per entity by rerun); static components into one
-    more. This is ~5x cheaper than one ``log`` / ``send_columns`` call per entity, whose
+    Columns that share a time axis (the same ``t`` array object) go into one record batch,
+    static components into one more; rerun splits them into one chunk per entity
+    (``rerun.chunk.Chunk.from_record_batch``) and all chunks go in one ``send_chunks`` call.
+    This is ~5x cheaper than one ``log`` / ``send_columns`` call per entity, whose
     Python-side conversions dominate for the ~50 entities of a run. The component types and
     descriptors are rerun's own (from its archetype classes), so the chunks written are
-    those of the plain API (tests/test_recording.py checks the schemas match).
+    those of the plain API (tests/test_recording.py checks the schemas and values match).
     """
 
     def __init__(self) -> None:
