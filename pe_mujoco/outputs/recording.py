@@ -196,23 +196,31 @@ def _entity(path: str) -> str:
 
 
 def _field(entity: str, desc: rr.ComponentDescriptor, dtype: pa.DataType) -> pa.Field:
-    """An Arrow field of component ``desc`` of ``entity`` with rerun's column metadata."""
-    return _field_of(entity, desc.component, desc.archetype, desc.component_type, dtype)
+    """An Arrow field of component ``desc`` of ``entity`` with rerun's column metadata.
+
+    Cached on (entity, descriptor): a run's ~70 fields are those of the run before, and a
+    descriptor fixes its component's Arrow type (hashing a DataType costs ~4 us, more than
+    the rest); were ``dtype`` ever another, the record batch would refuse its array."""
+    field = _FIELDS.get((entity, desc))
+    if field is None:
+        if len(_FIELDS) >= 4096:  # a long process of many model keys: start over
+            _FIELDS.clear()
+        field = _FIELDS[(entity, desc)] = _make_field(entity, desc, dtype)
+    return field
 
 
-@functools.lru_cache(maxsize=4096)
-def _field_of(
-    entity: str, component: str, archetype: str | None, component_type: str | None,
-    dtype: pa.DataType,
-) -> pa.Field:  # fmt: skip
-    """:func:`_field`, cached: a run's ~70 fields are those of the run before."""
+#: :func:`_field`'s cache.
+_FIELDS: dict[tuple[str, rr.ComponentDescriptor], pa.Field] = {}
+
+
+def _make_field(entity: str, desc: rr.ComponentDescriptor, dtype: pa.DataType) -> pa.Field:
     meta = {b"rerun:kind": b"data", b"rerun:entity_path": entity.encode()}
-    meta[b"rerun:component"] = component.encode()
-    if archetype:
-        meta[b"rerun:archetype"] = archetype.encode()
-    if component_type:
-        meta[b"rerun:component_type"] = component_type.encode()
-    return pa.field(f"{entity}:{component}", dtype, metadata=meta)
+    meta[b"rerun:component"] = desc.component.encode()
+    if desc.archetype:
+        meta[b"rerun:archetype"] = desc.archetype.encode()
+    if desc.component_type:
+        meta[b"rerun:component_type"] = desc.component_type.encode()
+    return pa.field(f"{entity}:{desc.component}", dtype, metadata=meta)
 
 
 def _one_row(array: pa.Array) -> pa.Array:
@@ -581,7 +589,8 @@ def _mark_label(v: Mapping[str, Any]) -> str:
     return f"{v['label']} {words.get(v.get('outcome'), 'broken')}"
 
 
-def _role_rgb(role: str, variant: int = 0) -> list[int]:
+@functools.cache
+def _role_rgb(role: str, variant: int = 0) -> tuple[int, ...]:
     """A role's colour; variant 1 lighter (a second component, e.g. the right wheel), 2 and
     3 darker (set points)."""
     rgb = np.asarray(ROLE_RGB[role], dtype=float)
@@ -589,7 +598,7 @@ def _role_rgb(role: str, variant: int = 0) -> list[int]:
         rgb = rgb + 0.45 * (255.0 - rgb)
     if variant >= 2:
         rgb = 0.55 * rgb
-    return [int(round(c)) for c in rgb]
+    return tuple(int(round(c)) for c in rgb)
 
 
 def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Scenario) -> set[str]:
