@@ -49,7 +49,7 @@ set, the run's range axis put in). The verdict markers take the run's guarantees
 (one per entity and kind: a MuJoCo run's ~35 data chunks and the blueprint's ~32; ~0.1-0.2
 ms for a small static one, ~0.5-0.6 ms for 1,767 rows of 4 series) and per sample (~1.5 us,
 ~760 B to encode); an empty file costs ~1.3-5 ms to open and close (``overhead.py
---breakdown``): ~16 ms for pursuit-case1's 1,767 samples (2-core machine, shared).
+--breakdown``): 21-33 ms for pursuit-case1's 1,767 samples (2-core machine, shared).
 ``experiments/overhead.py``
 measures it against the simulation. The recording goes to its own
 :class:`rerun.RecordingStream`, never the global one.
