@@ -111,6 +111,10 @@ class PurePursuit:
         require("speed", self.speed, self.speed > 0, "speed > 0 (m/s)")
         require("gain", self.gain, self.gain > 0, "gain > 0 (1/s)")
 
+    def command_scalar(self, t, rho, delta, gamma, opponent_speed=None) -> tuple[float, float]:
+        """:meth:`command` for Python floats (the simulation hot loop), the same product."""
+        return pure_pursuit_scalar_core(gamma, self.speed, self.gain)
+
     def command(self, t, rho, delta, gamma, opponent_speed: float | None = None):
         gamma = np.asarray(gamma, dtype=float)
         v = np.full(gamma.shape, self.speed) if gamma.ndim else self.speed
@@ -119,3 +123,9 @@ class PurePursuit:
 
     def reorientation_error(self, rho, delta, gamma):
         return np.asarray(gamma, dtype=float)
+
+
+def pure_pursuit_scalar_core(gamma: float, speed: float, gain: float) -> tuple[float, float]:
+    """:class:`PurePursuit` on a float gamma (rad): (speed m/s, gain * gamma rad/s). Plain
+    floats (the engines' compiled control step compiles this very function)."""
+    return speed, gain * gamma

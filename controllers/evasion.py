@@ -96,13 +96,24 @@ def evasion_law_scalar(
     rho: float, delta: float, phi: float, v_p: float, gains: EvasionGains
 ) -> tuple[float, float]:
     """:func:`evasion_law` for Python floats (the simulation hot loop)."""
-    th = math.tanh(gains.c0 * phi)
+    return evasion_law_scalar_core(rho, delta, phi, v_p, gains.epsilon, gains.c0, gains.c,
+                                   gains.k, gains.rho_min)  # fmt: skip
+
+
+def evasion_law_scalar_core(
+    rho: float, delta: float, phi: float, v_p: float, epsilon: float, c0: float, c: float,
+    k: float, rho_min: float,
+) -> tuple[float, float]:  # fmt: skip
+    """:func:`evasion_law_scalar` with the gains as floats (epsilon -, c0 1/rad, c m/s, k 1/s,
+    rho_min m), eqs. (ve), (98a)-(98c): plain floats and the math module only, so the
+    engines' compiled control step compiles this very function."""
+    th = math.tanh(c0 * phi)
     th2 = th * th
-    v_e = (1.0 + gains.epsilon) * v_p * math.sqrt(1.0 + th2)
-    a = gains.c0 * (1.0 - th2) / (1.0 + th2)
+    v_e = (1.0 + epsilon) * v_p * math.sqrt(1.0 + th2)
+    a = c0 * (1.0 - th2) / (1.0 + th2)
     dt_ = delta - math.atan(th)
     omega_e = (a - 1.0) * (v_p * math.sin(phi) + v_e * math.sin(delta)) / rho + (
-        gains.k + gains.c / (rho - gains.rho_min)
+        k + c / (rho - rho_min)
     ) * dt_
     return v_e, omega_e
 

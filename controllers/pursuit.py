@@ -106,13 +106,24 @@ def pursuit_law_scalar(
 
     Used in the simulation hot loop; a test checks it equals the array version.
     """
-    th = math.tanh(gains.c0 * delta)
+    return pursuit_law_scalar_core(rho, delta, gamma, v_e, gains.epsilon, gains.c0, gains.c,
+                                   gains.k)  # fmt: skip
+
+
+def pursuit_law_scalar_core(
+    rho: float, delta: float, gamma: float, v_e: float, epsilon: float, c0: float, c: float,
+    k: float,
+) -> tuple[float, float]:  # fmt: skip
+    """:func:`pursuit_law_scalar` with the gains as floats (epsilon -, c0 1/rad, c m/s, k 1/s),
+    eqs. (vp), (5a)-(5c): plain floats and the math module only, so the engines' compiled
+    control step compiles this very function (pe_mujoco.engines.mujoco.episode.compiled)."""
+    th = math.tanh(c0 * delta)
     th2 = th * th
-    v_p = (1.0 + gains.epsilon) * v_e * math.sqrt(1.0 + th2)
-    a = gains.c0 * (1.0 - th2) / (1.0 + th2)
+    v_p = (1.0 + epsilon) * v_e * math.sqrt(1.0 + th2)
+    a = c0 * (1.0 - th2) / (1.0 + th2)
     gt = gamma + math.atan(th)
     omega_p = (1.0 + a) * (v_p * math.sin(gamma) - v_e * math.sin(delta)) / rho + (
-        gains.k + gains.c / rho
+        k + c / rho
     ) * gt
     return v_p, omega_p
 

@@ -90,9 +90,17 @@ class TanhLOS:
 
     def command_scalar(self, t, rho, delta, gamma) -> tuple[float, float]:
         """:meth:`command` for Python floats (the simulation hot loop)."""
-        if self.switch_off_time is not None and t > self.switch_off_time:
-            return self.speed, 0.0
-        return self.speed, self.gain * math.tanh(gamma)
+        off = math.inf if self.switch_off_time is None else self.switch_off_time
+        return tanh_los_scalar_core(t, gamma, self.speed, self.gain, off)
+
+
+def tanh_los_scalar_core(t: float, gamma: float, speed: float, gain: float, switch_off: float):
+    """:meth:`TanhLOS.command_scalar` with the parameters as floats: (speed m/s, gain *
+    tanh(gamma) rad/s) until ``switch_off`` (s; inf: never), then (speed, 0). Plain floats and
+    the math module (the engines' compiled control step compiles this very function)."""
+    if t > switch_off:
+        return speed, 0.0
+    return speed, gain * math.tanh(gamma)
 
 
 @dataclass(frozen=True)

@@ -280,31 +280,44 @@ class SpeedLimiter:
         """The limited value of target ``value`` after a step of ``dt`` (s); updates state."""
         if not dt > 0.0:
             raise ValueError(f"dt must be in (0, inf) s, got {dt!r}")
-        x = float(value)
         x0 = self._x0
-        if self._has_jerk:
-            dx0 = x0 - self._x1
-            dda = (x - x0) - dx0
-            if dda * (x - x0) > 0.0:
-                dt2 = dt * dt
-                lo, hi = self._j_lo * dt2, self._j_hi * dt2
-                if dda > hi:
-                    x = x0 + dx0 + hi
-                elif dda < lo:
-                    x = x0 + dx0 + lo
-        dx = x - x0
-        lo, hi = self._a_lo * dt, self._a_hi * dt
-        if dx > hi:
-            x = x0 + hi
-        elif dx < lo:
-            x = x0 + lo
-        if x > self._v_hi:
-            x = self._v_hi
-        elif x < self._v_lo:
-            x = self._v_lo
+        x = rate_limit(float(value), x0, self._x1, self._has_jerk, self._v_lo, self._v_hi,
+                       self._a_lo, self._a_hi, self._j_lo, self._j_hi, dt)  # fmt: skip
         self._x1 = x0
         self._x0 = x
         return x
+
+
+def rate_limit(
+    x: float, x0: float, x1: float, has_jerk: bool, v_lo: float, v_hi: float, a_lo: float,
+    a_hi: float, j_lo: float, j_hi: float, dt: float,
+) -> float:  # fmt: skip
+    """:meth:`SpeedLimiter.limit` on plain floats: target ``x``, the previous two outputs
+    ``x0`` (last) and ``x1``, the bounds (v: value, a: first, j: second derivative; +-inf
+    where unlimited; jerk applied only when ``has_jerk``) and the step ``dt`` (s); returns
+    the limited value (the caller shifts it into x0). The engines' compiled control step
+    compiles this very function."""
+    if has_jerk:
+        dx0 = x0 - x1
+        dda = (x - x0) - dx0
+        if dda * (x - x0) > 0.0:
+            dt2 = dt * dt
+            lo, hi = j_lo * dt2, j_hi * dt2
+            if dda > hi:
+                x = x0 + dx0 + hi
+            elif dda < lo:
+                x = x0 + dx0 + lo
+    dx = x - x0
+    lo, hi = a_lo * dt, a_hi * dt
+    if dx > hi:
+        x = x0 + hi
+    elif dx < lo:
+        x = x0 + lo
+    if x > v_hi:
+        x = v_hi
+    elif x < v_lo:
+        x = v_lo
+    return x
 
 
 class WheelCommand(NamedTuple):

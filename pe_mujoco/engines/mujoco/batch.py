@@ -53,7 +53,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
-from pe_mujoco.engines.mujoco.episode import rules
+from pe_mujoco.engines.mujoco.episode import compiled, rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.engines.mujoco.episode.scene import build_physics
@@ -185,7 +185,7 @@ class _PhysicalMetrics:
         np.take(qvel, self.wcols, axis=1, out=self.W[j])
         np.take(ctrl, self.acols, axis=1, out=self.C[j])
         self.sampled[j, sampled] = True
-        if running:
+        if len(running):
             self.sat[j, running] = saturated
         self.j = j + 1
         if self.j == len(self.Q):
@@ -336,10 +336,13 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
         h.start(plans, batch, sp)
     phys_hooks = [h for h in hooks if h.per_physics_step]
     sample_hooks = [h for h in hooks if h.wants_samples]
-    controllers = [_controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)]
     names = plans[0].robot_names  # scene order: the set points' columns are ctrl's
     act_cols = np.concatenate([sp.robots[r].actuators for r in names])
     measured = any(p.measured_opponent_speed for p in plans)
+    pk = compiled.pack(plans, sp, ctrl)  # the compiled control step, or None (Python path)
+    controllers = None if pk is not None else [
+        _controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)
+    ]  # fmt: skip
 
     # --- per episode: end, sampled figures (Python floats, as the serial kernel's logs)
     status: list[str | None] = [None] * n
@@ -352,7 +355,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     team_min = [math.inf] * n
     final = [(math.nan, math.nan, math.nan)] * n
     n_samples = [0] * n
-    rho_prev = [[0.0] * team] * n
+    rho_prev = [[0.0] * team] * n if pk is None else np.zeros((n, team))
     active = list(range(n))
     pursuer_geoms = [r.chassis_geom for r in sp.pursuers]
     touch = [_BatchTouch(batch, i, pursuer_geoms, sp.evader.chassis_geom) for i in range(n)]
@@ -365,7 +368,84 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
 
     k = 0
-    while True:
+    while pk is not None:  # the compiled control step (episode.compiled)
+        t = k * dt_c
+        ids = np.array(active, dtype=np.int64)
+        bad = warning[:, bad_warnings, 1].any(axis=1)  # counters, >= 0
+        compiled.step(pk, k, t, qpos, qvel, bad, ids, touch)
+        st = pk.ist[ids, compiled.ST]
+        if (st != compiled.S_NONE).any():
+            for i in ids[st == compiled.S_DIVERGED].tolist():
+                status[i], end_time[i] = DIVERGED, t
+                message[i] = rules.divergence_message(pk.finite(i), warning[i, bad_warnings, 1])
+            sampled = ids[st != compiled.S_DIVERGED]
+            running = ids[st == compiled.S_NONE]
+        else:
+            sampled = running = ids
+        ends = {}
+        for i in sampled[pk.ist[sampled, compiled.ST] != compiled.S_NONE].tolist():
+            stn, by = pk.status(i), int(pk.ist[i, compiled.BY])
+            status[i], end_time[i], ended_by[i] = stn, t, (None if by < 0 else by)
+            j_end = max(0, by)
+            te = event_time(plans[i], stn, k, rho_prev[i][j_end],
+                            float(pk.fs[i, pk.ERR + 3 * j_end]))  # fmt: skip
+            t_event[i] = math.nan if te is None else te
+            ends[i] = (stn, t_event[i])
+        if len(running):
+            ctrl[running[:, None], act_cols] = pk.out[running, : 2 * team + 2]
+            rho_prev[running] = pk.fs[running, pk.ERR : pk.ERR + 3 * team : 3]
+        R = team + 1
+        if len(sampled):
+            physical.record(qpos, qvel, ctrl, sampled, running,
+                            pk.out[running, 4 * R : 5 * R] > 0)  # fmt: skip
+            if hooks:
+                for h in hooks:
+                    h.control_step(k, batch, sampled)
+                if sample_hooks:
+                    logged = np.concatenate((pk.fs[sampled, pk.ERR : pk.ERR + 3],
+                                             pk.out[sampled, 2 * R : 2 * R + 4],
+                                             pk.out[sampled, 4 * R : 4 * R + 2]), axis=1)  # fmt: skip
+                    for h in sample_hooks:
+                        h.samples(k, sampled, logged, ends)
+        if not len(running):
+            break
+        near = []
+        if mates is not None and plans[0].teammate_range is not None:
+            for i in running.tolist():
+                q = qpos[i]
+                if mates[i].near([(q[a], q[a + 1]) for a in p_adr]):
+                    near.append(i)
+        ri = running
+        stepped[:] = False
+        stepped[ri] = True
+        active = running
+        try:
+            if phys_hooks or near:
+                for _ in range(nsub):
+                    batch.step(ids=ri, nstep=1)
+                    for i in near:
+                        mates[i].read(m, batch.get_data(i, scratch))
+                    for h in phys_hooks:
+                        h.physics_step(batch, ri)
+            else:
+                batch.step(ids=ri, nstep=nsub)
+        except SimulationError as err:
+            failed = {int(i) for i in err.ids}
+            for i in failed:
+                status[i] = rules.ERROR
+                message[i] = batch.error(i) or str(err)
+                end_time[i] = t
+                stepped[i] = False
+            active = [i for i in running.tolist() if i not in failed]
+        monitor.record(history, stepped)
+        k += 1
+    if pk is not None:
+        rho_min_seen, rho_max_seen = pk.fs[:, 0].tolist(), pk.fs[:, 1].tolist()
+        team_min = pk.fs[:, 2].tolist()
+        final = pk.fs[:, pk.FIN : pk.FIN + 3].tolist()
+        n_samples = pk.ist[:, compiled.NSAMP].tolist()
+
+    while pk is None:  # the Python path: the same step per episode on Python floats
         t = k * dt_c
         Q = qpos.tolist()
         V = qvel.tolist() if measured else None

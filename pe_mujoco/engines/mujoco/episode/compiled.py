@@ -1,0 +1,667 @@
+"""The compiled control step (issue 22): every running episode's control sample in one call.
+
+:func:`control_step` is one ``numba.njit(cache=True)`` function that does, for every episode
+of a batch (the serial kernel calls it with one), what the Python path does per episode
+(:func:`pe_mujoco.engines.mujoco.episode.controller.true_sample`, the end checks of
+:func:`pe_mujoco.engines.mujoco.episode.rules.end_status` and
+:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`), in the same order and on the
+same IEEE doubles:
+
+1. the true sample: poses from the free joints, each pair's unwrapped (rho, delta, gamma)
+   (PolarTracker's arithmetic; ``math.hypot`` as CPython computes it, :func:`_hypot`), the
+   divergence check;
+2. the end checks (diverged, captured, safety_breach, then *pending* when a chassis contact
+   may end the run: the caller reads MuJoCo's contacts and resumes the episode, then
+   time_limit) and the sampled figures (range extremes, samples);
+3. the measured errors (the plan's noise through a second tracker), the laws, the threat rule,
+   the wheel layers and the latency ring, writing each episode's set points, commands and
+   saturation flags.
+
+The laws are controllers/' own scalar functions compiled here (``*_scalar_core``,
+controllers.wheels.rate_limit and _saturate): one definition. What is written here again is
+checked against the Python path by tests/test_compiled.py: the polar tracking, CPython's
+hypot, the threat rules (numpy's argmin and pairwise sum), the wheel mapper's inverse
+kinematics. numpy's ``tan`` differs from libm's by an ulp on ~0.5 % of inputs, so the
+half-global law (which calls numpy's) has no compiled form: :func:`compiled_form` says why
+and the episode runs on the Python path.
+
+State lives in arrays, one row per episode (:class:`Packed`): the float state ``fs``, the int
+state ``ist``, the parameters ``fp`` / ``ip``, the latency ring, the opponent tables and the
+noise in windows of :data:`WINDOW` samples (copied from the plan's blocks of PLAN_BLOCK rows,
+so the numbers are the plan's), and the output ``out``. Units SI.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+from numba import njit
+
+from controllers.baselines import PurePursuit, pure_pursuit_scalar_core
+from controllers.evasion import EvasionLaw, evasion_law_scalar_core
+from controllers.pursuit import PursuitLaw, pursuit_law_scalar_core
+from controllers.strategies import TanhLOS, tanh_los_scalar_core
+from controllers.wheels import _saturate, rate_limit
+from pe_mujoco.engines.mujoco.episode.plan import PLAN_BLOCK
+from pe_mujoco.engines.mujoco.wheel_layer import wheel_layer_config
+
+_pursuit = njit(cache=True)(pursuit_law_scalar_core)
+_evasion = njit(cache=True)(evasion_law_scalar_core)
+_pure = njit(cache=True)(pure_pursuit_scalar_core)
+_tanh_los = njit(cache=True)(tanh_los_scalar_core)
+_rate_limit = njit(cache=True)(rate_limit)
+_sat = njit(cache=True)(_saturate)
+
+#: Environment variable: ``PE_MUJOCO_COMPILED=0`` runs every episode on the Python path
+#: (the reference the tests compare against).
+ENV = "PE_MUJOCO_COMPILED"
+#: Samples of opponent table and noise the kernel holds per episode (a divisor of PLAN_BLOCK).
+WINDOW = 250
+assert PLAN_BLOCK % WINDOW == 0
+
+# law codes (ip[LC + j]) and opponent codes (ip[OC + j])
+LAW_PURSUIT, LAW_EVASION, LAW_PURE = 0, 1, 2
+OPP_TABLE, OPP_TANH = 0, 1
+# statuses (ist[:, ST])
+S_NONE, S_CAPTURED, S_BREACH, S_CONTACT, S_TIME, S_DIVERGED, S_PENDING = range(7)
+STATUS_NAMES = (None, "captured", "safety_breach", "contact", "time_limit", "diverged")
+# int state columns
+FIRST, FIRST_M, TARGET, NSAMP, ST, BY, RESUME, BADCMD = range(8)
+N_IST = 8
+# float parameter columns (then the laws' 8 per pair, the opponents' 4 per pair)
+CAP, BREACH, CRANGE, WMAX, RAD, INV_R, HALF, DT, LEAD, HYST = range(10)
+VB, WB = 10, 16  # v and omega bounds: lo, hi of value, first, second derivative
+LP = 22
+# int parameter columns (then law codes, opponent codes, v_p indices, qpos addresses)
+STOP, LAST, POLICY, LAT, DEPTH, MEAS, NOISE, RULE, UNLIM, JERK_V, JERK_W, COMP, PURSUIT, VE = (
+    range(14)
+)
+IP0 = 14
+
+
+@njit(cache=True)
+def _hypot(x, y):
+    """math.hypot(x, y) as CPython 3.11 computes it (vector_norm: lossless scaling and
+    squaring, a differential correction), not libm's hypot (which differs by an ulp)."""
+    x, y = abs(x), abs(y)
+    mx = x if x > y else y
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if mx == 0.0:
+        return mx
+    m, e = math.frexp(mx)
+    if e < -1023:  # subnormals (CPython rescales by DBL_MIN and recurses)
+        dmin = 2.2250738585072014e-308
+        return dmin * _hypot(x / dmin, y / dmin)
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (x, y):
+        v = v * scale
+        # dl_mul(v, v): Dekker
+        t = v * 134217729.0
+        hi = t - (t - v)
+        lo = v - hi
+        p = hi * hi
+        q = hi * lo + lo * hi
+        z = p + q
+        zz = p - z + q + lo * lo
+        s = csum + z
+        frac2 += (csum - s) + z
+        csum = s
+        frac1 += zz
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    # dl_mul(-h, h)
+    mh = -h
+    t = mh * 134217729.0
+    ahi = t - (t - mh)
+    alo = mh - ahi
+    t = h * 134217729.0
+    bhi = t - (t - h)
+    blo = h - bhi
+    p = ahi * bhi
+    q = ahi * blo + alo * bhi
+    z = p + q
+    zz = p - z + q + alo * blo
+    s = csum + z
+    frac2 += (csum - s) + z
+    csum = s
+    frac1 += zz
+    v = csum - 1.0 + (frac1 + frac2)
+    h += v / (2.0 * h)
+    return h / scale
+
+
+@njit(cache=True)
+def _wrap(a):
+    """controllers.angles.wrap_to_pi of a float."""
+    two_pi = 2.0 * math.pi
+    w = (a + math.pi) % two_pi - math.pi
+    return w + two_pi if w <= -math.pi + 1e-9 else w
+
+
+@njit(cache=True)
+def _polar(fs, i, col_d, col_g, first, xp, yp, thp, xe, ye, the):
+    """PolarTracker.update with its state in fs[i, col_d], fs[i, col_g]."""
+    dx = xp - xe
+    dy = yp - ye
+    rho = _hypot(dx, dy)
+    delta_raw = math.atan2(dy, dx) + math.pi - the
+    gamma_raw = delta_raw + the - thp
+    if first:
+        d = _wrap(delta_raw)
+        g = _wrap(gamma_raw)
+    else:
+        two_pi = 2.0 * math.pi
+        d0, g0 = fs[i, col_d], fs[i, col_g]
+        d = d0 + ((delta_raw - d0 + math.pi) % two_pi - math.pi)
+        g = g0 + ((gamma_raw - g0 + math.pi) % two_pi - math.pi)
+    fs[i, col_d] = d
+    fs[i, col_g] = g
+    return rho, d, g
+
+
+@njit(cache=True)
+def _law(code, fp, i, o, t, rho, delta, gamma, speed):
+    """The agent's law of one pair (params fp[i, o:o + 8]); ``speed``: the measured
+    opponent speed, or NaN for the nominal one."""
+    if code == LAW_PURSUIT:
+        v = fp[i, o + 4] if math.isnan(speed) else speed
+        return _pursuit(rho, delta, gamma, v, fp[i, o], fp[i, o + 1], fp[i, o + 2], fp[i, o + 3])
+    if code == LAW_EVASION:
+        v = fp[i, o + 5] if math.isnan(speed) else speed
+        return _evasion(rho, delta, gamma - math.pi, v, fp[i, o], fp[i, o + 1], fp[i, o + 2],
+                        fp[i, o + 3], fp[i, o + 4])  # fmt: skip
+    return _pure(gamma, fp[i, o], fp[i, o + 1])
+
+
+@njit(cache=True)
+def _strategy(code, fp, i, o, tab, j, row, t, gamma):
+    """The opponent's strategy of pair j: its table row or its closed-loop form."""
+    if code == OPP_TABLE:
+        return tab[i, j, row, 0], tab[i, j, row, 1]
+    return _tanh_los(t, gamma, fp[i, o], fp[i, o + 1], fp[i, o + 2])
+
+
+@njit(cache=True)
+def _np_sum(a, n):
+    """np.sum of a[:n] for n <= 8 (numpy's reduction: the first element, plus the pairwise
+    sum of the rest, which below 8 elements is a plain loop from 0)."""
+    r = 0.0
+    for j in range(1, n):
+        r += a[j]
+    return a[0] + r
+
+
+@njit(cache=True)
+def control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out):
+    """Control sample k (time t s, window row ``row``) of the episodes ``ids``.
+
+    Q, V: the simulations' qpos, qvel (rows = episodes); bad: a divergence warning's
+    counter is non-zero. An episode with ist[i, RESUME] = 1 was left pending (a possible
+    chassis contact) by the previous call and its status resolved by the caller: it goes on
+    from the laws. Writes ist[i, ST] (S_*), ist[i, BY], and for the sampled ones out[i]:
+    set points (2R), commands (2R), saturation flags (R)."""
+    for ii in range(len(ids)):
+        i = ids[ii]
+        P = _npairs(ip, i)
+        R = P + 1
+        TD, TG, MD, MG, RP, ERR, POS, WL, FIN = _fs_cols(P)
+        if ist[i, RESUME] == 0:
+            # --- 1. the true sample (controller.true_sample)
+            for r in range(R):
+                a = ip[i, IP0 + 3 * P + r]
+                w, x, y, z = Q[i, a + 3], Q[i, a + 4], Q[i, a + 5], Q[i, a + 6]
+                fs[i, POS + 3 * r] = Q[i, a]
+                fs[i, POS + 3 * r + 1] = Q[i, a + 1]
+                fs[i, POS + 3 * r + 2] = math.atan2(2.0 * (w * z + x * y),
+                                                    1.0 - 2.0 * (y * y + z * z))  # fmt: skip
+            first = ist[i, FIRST] == 1
+            ist[i, FIRST] = 0
+            xe, ye, the = fs[i, POS + 3], fs[i, POS + 4], fs[i, POS + 5]
+            check = 0.0
+            for j in range(P):
+                o = 0 if j == 0 else 3 * (j + 1)
+                rho, d, g = _polar(fs, i, TD + j, TG + j, first, fs[i, POS + o],
+                                   fs[i, POS + o + 1], fs[i, POS + o + 2], xe, ye, the)  # fmt: skip
+                fs[i, ERR + 3 * j] = rho
+                fs[i, ERR + 3 * j + 1] = d
+                fs[i, ERR + 3 * j + 2] = g
+                check = rho + g if j == 0 else check + (rho + g)
+            # --- 2. the end checks (rules.end_status) and the sampled figures
+            if bad[i] or not math.isfinite(check):
+                ist[i, ST] = S_DIVERGED
+                ist[i, BY] = -1
+                continue
+            ist[i, NSAMP] += 1
+            fs[i, FIN], fs[i, FIN + 1], fs[i, FIN + 2] = fs[i, ERR], fs[i, ERR + 1], fs[i, ERR + 2]
+            rho0 = fs[i, ERR]
+            if rho0 < fs[i, 0]:
+                fs[i, 0] = rho0
+            if rho0 > fs[i, 1]:
+                fs[i, 1] = rho0
+            best, jb = fs[i, ERR], 0
+            for j in range(1, P):
+                if fs[i, ERR + 3 * j] < best:
+                    best, jb = fs[i, ERR + 3 * j], j
+            if P > 1 and best < fs[i, 2]:
+                fs[i, 2] = best
+            st, by = S_NONE, -1
+            if best <= fp[i, CAP]:
+                st, by = S_CAPTURED, jb
+            elif best <= fp[i, BREACH]:
+                st, by = S_BREACH, jb
+            else:
+                if ip[i, STOP] == 1:
+                    for j in range(P):
+                        if fs[i, ERR + 3 * j] < fp[i, CRANGE]:
+                            st = S_PENDING
+                if st == S_NONE and k >= ip[i, LAST]:
+                    st = S_TIME
+            ist[i, ST] = st
+            ist[i, BY] = by
+            if st == S_PENDING:
+                continue
+        ist[i, RESUME] = 0
+        _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out)
+        if ist[i, ST] == S_NONE:
+            _set_points(k, i, P, fs, ist, fp, ip, fifo, out)
+
+
+@njit(cache=True)
+def _npairs(ip, i):
+    return (ip.shape[1] - IP0 - 1) // 4  # LC, OC, VP per pair and R = P + 1 addresses
+
+
+@njit(cache=True)
+def _fs_cols(P):
+    """Float state columns: 0 min range, 1 max range, 2 team min range, then the true and
+    measured trackers' delta and gamma, the previous ranges, the errors (3P), the poses
+    (3R), the wheel layers (6R: x0, x1 of v and omega, the previous v and omega) and the
+    last sampled errors of pair 0 (3, the row's final_*; a diverged sample is not one)."""
+    TD = 3
+    TG = TD + P
+    MD = TG + P
+    MG = MD + P
+    RP = MG + P
+    ERR = RP + P
+    POS = ERR + 3 * P
+    WL = POS + 3 * (P + 1)
+    return TD, TG, MD, MG, RP, ERR, POS, WL, WL + 6 * (P + 1)
+
+
+@njit(cache=True)
+def _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out):
+    """Controller.commands: the measured errors, every robot's (v, omega) in out[i, CM:]."""
+    R = P + 1
+    TD, TG, MD, MG, RP, ERR, POS, WL, FIN = _fs_cols(P)
+    meas = np.empty((P, 3))
+    if ip[i, NOISE] == 1:
+        first = ist[i, FIRST_M] == 1
+        ist[i, FIRST_M] = 0
+        xe = fs[i, POS + 3] + noise[i, row, 3]
+        ye = fs[i, POS + 4] + noise[i, row, 4]
+        the = fs[i, POS + 5] + noise[i, row, 5]
+        for j in range(P):
+            a = 0 if j == 0 else 3 * (j + 1)
+            rho, d, g = _polar(fs, i, MD + j, MG + j, first, fs[i, POS + a] + noise[i, row, a],
+                               fs[i, POS + a + 1] + noise[i, row, a + 1],
+                               fs[i, POS + a + 2] + noise[i, row, a + 2], xe, ye, the)  # fmt: skip
+            meas[j, 0], meas[j, 1], meas[j, 2] = rho, d, g
+    else:
+        for j in range(P):
+            meas[j, 0] = fs[i, ERR + 3 * j]
+            meas[j, 1] = fs[i, ERR + 3 * j + 1]
+            meas[j, 2] = fs[i, ERR + 3 * j + 2]
+    LC, OC, VP = IP0, IP0 + P, IP0 + 2 * P
+    OPf = LP + 8 * P
+    measured = ip[i, MEAS] == 1
+    team = np.empty((P, 2))
+    ev = np.empty((P, 2))  # the evader's command against each pair
+    pursuit = ip[i, PURSUIT] == 1
+    for j in range(P):
+        m0, m1, m2 = meas[j, 0], meas[j, 1], meas[j, 2]
+        if pursuit:
+            speed = math.nan
+            if measured:
+                a = ip[i, VE]
+                speed = _hypot(V[i, a], V[i, a + 1])
+            team[j, 0], team[j, 1] = _law(ip[i, LC + j], fp, i, LP + 8 * j, t, m0, m1, m2, speed)
+            ev[j, 0], ev[j, 1] = _strategy(ip[i, OC + j], fp, i, OPf + 4 * j, tab, j, row, t, m2)
+        else:
+            team[j, 0], team[j, 1] = _strategy(ip[i, OC + j], fp, i, OPf + 4 * j, tab, j, row,
+                                               t, m2)  # fmt: skip
+            speed = math.nan
+            if measured:
+                a = ip[i, VP + j]
+                speed = _hypot(V[i, a], V[i, a + 1])
+            ev[j, 0], ev[j, 1] = _law(ip[i, LC + j], fp, i, LP + 8 * j, t, m0, m1, m2, speed)
+    # the threat rule (episode.threat, controllers.team)
+    if P == 1:
+        ve, we = ev[0, 0], ev[0, 1]
+        ist[i, TARGET] = 0
+    elif ip[i, RULE] == 0:  # nearest, with hysteresis
+        best, jb = meas[0, 0], 0
+        for j in range(1, P):
+            if meas[j, 0] < best:
+                best, jb = meas[j, 0], j
+        cur = ist[i, TARGET]
+        if cur >= 0 and not (meas[jb, 0] < (1.0 - fp[i, HYST]) * meas[cur, 0]):
+            jb = cur
+        ist[i, TARGET] = jb
+        ve, we = ev[jb, 0], ev[jb, 1]
+    else:  # weighted by rho^-2
+        w = np.empty(P)
+        for j in range(P):
+            w[j] = 1.0 / (meas[j, 0] * meas[j, 0])
+        s = _np_sum(w, P)
+        pv = np.empty(P)
+        pw = np.empty(P)
+        for j in range(P):
+            wj = w[j] / s
+            pv[j] = wj * ev[j, 0]
+            pw[j] = wj * ev[j, 1]
+        ve, we = _np_sum(pv, P), _np_sum(pw, P)
+        ist[i, TARGET] = -1
+    CM = 2 * R
+    out[i, CM], out[i, CM + 1] = team[0, 0], team[0, 1]
+    out[i, CM + 2], out[i, CM + 3] = ve, we
+    for j in range(1, P):
+        out[i, CM + 2 * (j + 1)] = team[j, 0]
+        out[i, CM + 2 * (j + 1) + 1] = team[j, 1]
+    SAT = 4 * R
+    for r in range(R):
+        out[i, SAT + r] = 0.0
+
+
+@njit(cache=True)
+def _set_points(k, i, P, fs, ist, fp, ip, fifo, out):
+    """Controller.set_points: every robot's WheelLayer, then the latency ring."""
+    R = P + 1
+    WL = _fs_cols(P)[7]
+    CM, SAT = 2 * R, 4 * R
+    dt = fp[i, DT]
+    for r in range(R):
+        v, w = out[i, CM + 2 * r], out[i, CM + 2 * r + 1]
+        c = WL + 6 * r
+        if ip[i, COMP] == 1:  # hold compensation
+            lead = fp[i, LEAD]
+            vh = v + lead * (v - fs[i, c + 4])
+            wh = w + lead * (w - fs[i, c + 5])
+            fs[i, c + 4] = v
+            fs[i, c + 5] = w
+            v, w = vh, wh
+        if not (math.isfinite(v) and math.isfinite(w)):
+            ist[i, BADCMD] = 1  # the caller raises the mapper's error
+            return
+        if ip[i, UNLIM] == 1:
+            vl, wl_ = v, w
+        else:
+            vl = _rate_limit(v, fs[i, c], fs[i, c + 1], ip[i, JERK_V] == 1, fp[i, VB],
+                             fp[i, VB + 1], fp[i, VB + 2], fp[i, VB + 3], fp[i, VB + 4],
+                             fp[i, VB + 5], dt)  # fmt: skip
+            fs[i, c + 1] = fs[i, c]
+            fs[i, c] = vl
+            wl_ = _rate_limit(w, fs[i, c + 2], fs[i, c + 3], ip[i, JERK_W] == 1, fp[i, WB],
+                              fp[i, WB + 1], fp[i, WB + 2], fp[i, WB + 3], fp[i, WB + 4],
+                              fp[i, WB + 5], dt)  # fmt: skip
+            fs[i, c + 3] = fs[i, c + 2]
+            fs[i, c + 2] = wl_
+        half = fp[i, HALF] * wl_
+        left = (vl - half) * fp[i, INV_R]
+        right = (vl + half) * fp[i, INV_R]
+        wmax, pol = fp[i, WMAX], ip[i, POLICY]
+        if pol == 0:
+            left, right, sat = _sat(left, right, wmax, "clip")
+        elif pol == 1:
+            left, right, sat = _sat(left, right, wmax, "scale")
+        else:
+            left, right, sat = _sat(left, right, wmax, "steer-first")
+        if sat:  # anti-windup: the limiters' last outputs are what was applied
+            rad = fp[i, RAD]
+            fs[i, c] = 0.5 * rad * (right + left)
+            fs[i, c + 2] = rad * (right - left) / (2.0 * fp[i, HALF])
+            out[i, SAT + r] = 1.0
+        out[i, 2 * r] = left
+        out[i, 2 * r + 1] = right
+    lat = ip[i, LAT]
+    if lat:
+        depth = ip[i, DEPTH]
+        s = k % depth
+        for c in range(2 * R):
+            fifo[i, s, c] = out[i, c]
+        s = (k - lat) % depth
+        for c in range(2 * R):
+            out[i, c] = fifo[i, s, c]
+
+
+_POLICIES = {"clip": 0, "scale": 1, "steer-first": 2}
+
+
+def compiled_form(plan) -> str | None:
+    """None when the plan's every law and opponent has a compiled form, else one line
+    saying which has none (the episode then runs on the Python path)."""
+    for j, (a, o) in enumerate(zip(plan.agents, plan.opponents, strict=True)):
+        if not isinstance(a, PursuitLaw | EvasionLaw | PurePursuit):
+            return f"law {type(a).__name__} (pair {j}) has no compiled form"
+        if not plan.open_loop_pairs[j] and not isinstance(o, TanhLOS):
+            if plan.measured_opponent_speed and _time_only(plan, j):
+                continue  # tabulated below from the same strategy
+            return f"opponent {type(o).__name__} (pair {j}) has no compiled form"
+    return None
+
+
+def _time_only(plan, j) -> bool:
+    from pe_mujoco.spec.registry import OPPONENTS
+
+    return bool(OPPONENTS[plan.pairs[j].opponent.kind].time_only)
+
+
+def enabled() -> bool:
+    """The compiled step is the default; ``PE_MUJOCO_COMPILED=0`` turns it off."""
+    return os.environ.get(ENV, "1") != "0"
+
+
+class Packed:
+    """The compiled step's arrays for ``plans`` (one team size), their start set points
+    ``start`` ((n, 2R) rad/s, scene order) and the free-joint qpos addresses ``adr`` and
+    planar-velocity qvel indices ``vadr`` of the robots (scene order)."""
+
+    def __init__(self, plans, start, adr, vadr) -> None:
+        n, P = len(plans), plans[0].n_pursuers
+        R = P + 1
+        self.n, self.P, self.R, self.plans = n, P, R, plans
+        cols = _fs_cols(P)
+        self.ERR, self.POS, self.FIN = cols[5], cols[6], cols[8]
+        self.fs = np.zeros((n, cols[8] + 3))
+        self.fs[:, cols[8] :] = math.nan
+        self.fs[:, 0], self.fs[:, 1], self.fs[:, 2] = math.inf, -math.inf, math.inf
+        self.ist = np.zeros((n, N_IST), dtype=np.int64)
+        self.ist[:, FIRST] = self.ist[:, FIRST_M] = 1
+        self.ist[:, TARGET] = -2
+        self.fp = np.zeros((n, LP + 12 * P))
+        self.ip = np.zeros((n, IP0 + 3 * P + R), dtype=np.int64)
+        depth = max(p.latency_steps for p in plans) + 1
+        self.fifo = np.zeros((n, depth, 2 * R))
+        self.tab = np.zeros((n, P, WINDOW, 2))
+        width = 3 * R
+        self.noise = np.zeros((n, WINDOW if any(p.has_noise for p in plans) else 1, width))
+        self.out = np.zeros((n, 5 * R))
+        self.big_tab: list = [None] * n  # the plan's current block of PLAN_BLOCK rows
+        self.big_noise: list = [None] * n
+        for i, p in enumerate(plans):
+            self._pack(i, p, start[i], adr, vadr)
+
+    def _pack(self, i, p, start, adr, vadr) -> None:
+        fp, ip, fs, P = self.fp[i], self.ip[i], self.fs[i], self.P
+        cfg = p.config
+        wl = wheel_layer_config(cfg)
+        fp[CAP], fp[BREACH], fp[CRANGE] = p.capture_radius, p.breach_level, p.contact_range
+        fp[WMAX] = math.inf if wl.w_max is None else float(wl.w_max)
+        fp[RAD], fp[INV_R], fp[HALF] = float(wl.radius), 1.0 / wl.radius, 0.5 * wl.track
+        fp[DT] = float(wl.control_dt)
+        fp[LEAD] = (0.5 * fp[DT] + float(wl.servo_lag_s)) / fp[DT]
+        fp[HYST] = p.hysteresis
+        from controllers.wheels import AxisLimits, SpeedLimiter
+
+        lims = []
+        for c0, axis in ((VB, wl.linear), (WB, wl.angular)):
+            lim = SpeedLimiter(AxisLimits() if axis is None else axis)
+            lims.append(lim)
+            (a, b), (c, d), (e, f) = lim.limits.bounds()
+            fp[c0 : c0 + 6] = (a, b, c, d, e, f)
+        ip[STOP], ip[LAST], ip[POLICY] = int(p.stop_on_contact), p.last_step, _POLICIES[wl.policy]
+        ip[LAT], ip[DEPTH] = p.latency_steps, p.latency_steps + 1
+        ip[MEAS], ip[NOISE] = int(p.measured_opponent_speed), int(p.has_noise)
+        ip[RULE] = 0 if p.evader_rule == "nearest" else 1
+        ip[UNLIM] = int(lims[0].unlimited and lims[1].unlimited)
+        ip[JERK_V], ip[JERK_W] = int(lims[0]._has_jerk), int(lims[1]._has_jerk)
+        ip[COMP], ip[PURSUIT] = int(wl.hold_compensation), int(p.is_pursuit)
+        ip[VE] = vadr[1]
+        for j, (a, o) in enumerate(zip(p.agents, p.opponents, strict=True)):
+            o8 = LP + 8 * j
+            if isinstance(a, PursuitLaw):
+                g = a.gains
+                ip[IP0 + j] = LAW_PURSUIT
+                fp[o8 : o8 + 5] = (g.epsilon, g.c0, g.c, g.k, a.evader_speed)
+            elif isinstance(a, EvasionLaw):
+                g = a.gains
+                ip[IP0 + j] = LAW_EVASION
+                fp[o8 : o8 + 6] = (g.epsilon, g.c0, g.c, g.k, g.rho_min, a.pursuer_speed)
+            else:
+                ip[IP0 + j] = LAW_PURE
+                fp[o8 : o8 + 2] = (a.speed, a.gain)
+            o4 = LP + 8 * P + 4 * j
+            if isinstance(o, TanhLOS) and not p.open_loop_pairs[j]:
+                ip[IP0 + P + j] = OPP_TANH
+                off = math.inf if o.switch_off_time is None else o.switch_off_time
+                fp[o4 : o4 + 3] = (o.speed, o.gain, off)
+            else:
+                ip[IP0 + P + j] = OPP_TABLE
+            ip[IP0 + 2 * P + j] = vadr[0] if j == 0 else vadr[j + 1]
+        ip[IP0 + 3 * P : IP0 + 3 * P + self.R] = adr
+        # wheel layers reset to the start commands (WheelLayer.reset)
+        WL = _fs_cols(P)[7]
+        for r, name in enumerate(p.robot_names):
+            v0, w0 = (float(x) for x in p.start_commands[name])
+            fs[WL + 6 * r : WL + 6 * r + 6] = (v0, v0, w0, w0, v0, w0)
+        self.fifo[i, :] = start
+
+    def refill(self, k: int, ids) -> None:
+        """Copy samples k .. k + WINDOW - 1 of the episodes' opponent tables and noise into
+        the kernel's windows (k a multiple of WINDOW), drawing the plan's next block of
+        PLAN_BLOCK rows where k starts one: the Python path's draws, the same numbers."""
+        r0 = k % PLAN_BLOCK
+        for i in ids:
+            p = self.plans[i]
+            if r0 == 0:
+                self.big_tab[i] = [
+                    _table_block(p, j, k) for j in range(self.P)
+                ]
+                self.big_noise[i] = p.noise_block(k, k + PLAN_BLOCK) if p.has_noise else None
+            for j, blk in enumerate(self.big_tab[i]):
+                if blk is not None:
+                    rows = blk[r0 : r0 + WINDOW]
+                    self.tab[i, j, : len(rows)] = rows
+            z = self.big_noise[i]
+            if z is not None:
+                rows = z[r0 : r0 + WINDOW]
+                self.noise[i, : len(rows)] = rows
+
+    def finite(self, i: int) -> bool:
+        """Whether episode i's last true sample passed the divergence check (the sum of
+        every pair's rho and gamma is finite)."""
+        e = self.fs[i, self.ERR : self.ERR + 3 * self.P].tolist()
+        check = e[0] + e[2]
+        for j in range(1, self.P):
+            check += e[3 * j] + e[3 * j + 2]
+        return math.isfinite(check)
+
+    def status(self, i: int) -> str | None:
+        return STATUS_NAMES[int(self.ist[i, ST])]
+
+
+def _table_block(plan, j, k0):
+    """The opponent's table of pair j from sample k0 (PLAN_BLOCK rows), or None (closed
+    loop). With the measured opponent speed a time-only strategy is not tabulated by the
+    plan (the Python path calls its ``command`` each sample); the same function on the
+    block's times gives the same doubles (tests/test_compiled.py)."""
+    blk = plan.opponent_block(k0, k0 + PLAN_BLOCK, j)
+    if blk is not None or not plan.measured_opponent_speed or not _time_only(plan, j):
+        return blk
+    k1 = min(k0 + PLAN_BLOCK, plan.n_samples)
+    m = max(0, k1 - k0)
+    t = np.arange(k0, k0 + m) * plan.control_dt
+    v, w = plan.opponents[j].command(t, np.ones(m), np.zeros(m), np.zeros(m))
+    return np.stack(np.broadcast_arrays(v, w, t)[:2], axis=1).astype(float)
+
+
+def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
+    """Finish rules.end_status for episode i left pending at sample k: a chassis contact
+    with the nearest touching pursuer (``touching(j)``, MuJoCo's contacts), else time_limit
+    at the last sample, else none; the next :func:`control_step` call on i resumes it."""
+    P, ERR = pk.P, pk.ERR
+    rhos = [float(pk.fs[i, ERR + 3 * j]) for j in range(P)]
+    st, by = S_NONE, -1
+    order = (0,) if P == 1 else sorted(range(P), key=rhos.__getitem__)
+    for j in order:  # nearest first
+        if rhos[j] < pk.fp[i, CRANGE] and touching(j):
+            st, by = S_CONTACT, j
+            break
+    if st == S_NONE and k >= pk.ip[i, LAST]:
+        st = S_TIME
+    pk.ist[i, ST], pk.ist[i, BY], pk.ist[i, RESUME] = st, by, 1
+
+
+def step(pk: Packed, k: int, t: float, Q, V, bad, ids, touch) -> None:
+    """One control sample of the episodes ``ids`` (an int64 array): :func:`control_step`,
+    the pending contact checks (``touch[i](j)``) and their resumption; raises the wheel
+    layer's error on a non-finite command, as the Python path does."""
+    row = k % WINDOW
+    if row == 0:
+        pk.refill(k, ids.tolist())
+    control_step(k, t, row, Q, V, bad, ids, pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab,
+                 pk.noise, pk.out)  # fmt: skip
+    st = pk.ist[ids, ST]
+    if (st == S_PENDING).any():
+        pend = ids[st == S_PENDING]
+        for i in pend.tolist():
+            resolve_pending(pk, i, k, touch[i])
+        control_step(k, t, row, Q, V, bad, pend, pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab,
+                     pk.noise, pk.out)  # fmt: skip
+    if pk.ist[ids, BADCMD].any():
+        i = int(ids[pk.ist[ids, BADCMD] == 1][0])
+        R = pk.R
+        cm = pk.out[i, 2 * R : 4 * R]
+        raise ValueError(f"v and omega must be finite, got commands {cm.tolist()!r} "
+                         f"(episode {i}, sample {k})")  # fmt: skip
+
+
+_NOTED: set[str] = set()
+
+
+def pack(plans, sp, ctrl) -> Packed | None:
+    """The compiled step's arrays for ``plans`` on the ScenePhysics ``sp`` (start set points
+    read from ``ctrl``, one row per plan, or one MjData's ctrl), or None: the step is turned
+    off (:data:`ENV`) or a plan has no compiled form; then one note on stderr per reason and
+    process (``pe-mujoco: note: ...``), and the episodes run on the Python path."""
+    if not enabled():
+        return None
+    for p in plans:
+        why = compiled_form(p)
+        if why is not None:
+            if why not in _NOTED:
+                _NOTED.add(why)
+                print(f"pe-mujoco: note: {why}: the episode runs on the Python control step",
+                      file=sys.stderr)  # fmt: skip
+            return None
+    names = plans[0].robot_names
+    robots = [sp.robots[r] for r in names]
+    cols = [int(a) for r in robots for a in r.actuators]
+    ctrl = np.atleast_2d(ctrl)
+    start = ctrl[:, cols]
+    return Packed(plans, start, [int(r.qpos) for r in robots], [int(r.qvel) for r in robots])
