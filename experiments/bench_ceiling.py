@@ -9,14 +9,18 @@ run to capture or ``--t-final``. Variants, each over the same episodes:
     rollout open loop, 1/2T  ``mujoco.rollout`` from the same start states, the start
                              set points held (no controller): MuJoCo's C loop, the ceiling
     serial Episode.run       :class:`pe_mujoco.engines.mujoco.serial.Episode`, the compiled
-                             model reused (laws, wheel layers, logs, plausibility)
-    run_batch, 1/2T          :func:`pe_mujoco.engines.mujoco.batch.run_batch`, 1 and 2 threads
+                             model reused (laws, wheel layers, logs, plausibility), with
+                             the compiled control step (pe_mujoco.engines.mujoco.episode.
+                             compiled, the default) and with the Python one ("py step":
+                             PE_MUJOCO_COMPILED=0)
+    run_batch, 1/2T          :func:`pe_mujoco.engines.mujoco.batch.run_batch`, 1 and 2
+                             threads, compiled and Python control step
 
 Prints each variant's physics steps per second of wall time and its ratio to the bare loop,
 the median [min, max] of the per-round ratios of paired, interleaved rounds
 (``experiments/paired.py``), the microseconds per episode per control step, and the two
-ratios the targets are about: run_batch / rollout on 2 threads (target >= 0.9) and serial
-/ bare (target >= 0.9).
+ratios the targets are about, for the compiled step and the Python one: run_batch /
+rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9).
 
     python experiments/bench_ceiling.py [--episodes 32] [--t-final 4] [--repeats 5]
                                         [--seed 0] [--smoke]
@@ -28,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -40,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # paired.py, also unde
 from paired import paired_ratios, print_table, ratio_between  # noqa: E402
 
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch  # noqa: E402
+from pe_mujoco.engines.mujoco.episode.compiled import ENV  # noqa: E402
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config  # noqa: E402
 from pe_mujoco.spec.scenarios import get_scenario  # noqa: E402
 
@@ -115,7 +121,11 @@ class Ceiling:
                               nstep=self.nstep)  # fmt: skip
         return len(self.scs) * self.nstep, time.perf_counter() - t0
 
-    def serial(self) -> tuple[int, float]:
+    def serial(self, compiled: bool = True) -> tuple[int, float]:
+        with _step(compiled):
+            return self._serial()
+
+    def _serial(self) -> tuple[int, float]:
         t0 = time.perf_counter()
         n = 0
         for sc in self.scs:
@@ -123,9 +133,10 @@ class Ceiling:
             n += (len(e.run().t) - 1) * e.nsub
         return n, time.perf_counter() - t0
 
-    def batch(self, nthread: int) -> tuple[int, float]:
+    def batch(self, nthread: int, compiled: bool = True) -> tuple[int, float]:
         t0 = time.perf_counter()
-        rows = run_batch([BatchEpisode(sc, self.cfg) for sc in self.scs], nthread=nthread)
+        with _step(compiled):
+            rows = run_batch([BatchEpisode(sc, self.cfg) for sc in self.scs], nthread=nthread)
         wall = time.perf_counter() - t0
         got = [r["status"] for r in rows]
         if got != self.status:  # the batch is the serial kernel's twin: same outcomes
@@ -134,6 +145,23 @@ class Ceiling:
 
     def close(self) -> None:
         self.pool.close()
+
+
+class _step:
+    """The compiled control step on or off (its environment variable) inside the block."""
+
+    def __init__(self, on: bool) -> None:
+        self.on = on
+
+    def __enter__(self):
+        self.old = os.environ.get(ENV)
+        os.environ[ENV] = "1" if self.on else "0"
+
+    def __exit__(self, *exc):
+        if self.old is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = self.old
 
 
 def main(argv=None) -> dict:
@@ -158,8 +186,11 @@ def main(argv=None) -> dict:
             "rollout open loop 1T": lambda: c.rollout(1),
             "rollout open loop 2T": lambda: c.rollout(2),
             "serial Episode.run": c.serial,
+            "serial Episode.run, py step": lambda: c.serial(False),
             "run_batch 1T": lambda: c.batch(1),
             "run_batch 2T": lambda: c.batch(2),
+            "run_batch 1T, py step": lambda: c.batch(1, False),
+            "run_batch 2T, py step": lambda: c.batch(2, False),
         }
         stats = paired_ratios(variants, baseline="bare mj_step", repeats=args.repeats)
     finally:
@@ -172,14 +203,20 @@ def main(argv=None) -> dict:
         for n, s in stats.items()
     }
     print_table(stats, notes=notes)
-    b_over_r, lo, hi = ratio_between(stats["run_batch 2T"], stats["rollout open loop 2T"])
-    s_over_b = stats["serial Episode.run"].median_ratio
-    print(f"run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] (target >= 0.9)")
-    print(f"serial / bare mj_step         : {s_over_b:.3f} (target >= 0.9)")
+    out = {}
+    for tag, sfx in (("compiled step", ""), ("Python step", ", py step")):
+        b_over_r, lo, hi = ratio_between(stats["run_batch 2T" + sfx], stats["rollout open loop 2T"])
+        s = stats["serial Episode.run" + sfx]
+        print(f"{tag:13s}: run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] "
+              f"(target >= 0.9); serial / bare mj_step: {s.median_ratio:.3f} "
+              f"[{s.min_ratio:.3f}, {s.max_ratio:.3f}] (target >= 0.9)")  # fmt: skip
+        out[sfx] = (b_over_r, s.median_ratio)
     return {
         "stats": stats,
-        "batch_over_rollout_2t": b_over_r,
-        "serial_over_bare": s_over_b,
+        "batch_over_rollout_2t": out[""][0],
+        "serial_over_bare": out[""][1],
+        "batch_over_rollout_2t_python": out[", py step"][0],
+        "serial_over_bare_python": out[", py step"][1],
         "physics_steps": c.total_steps,
     }
 

@@ -355,7 +355,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     team_min = [math.inf] * n
     final = [(math.nan, math.nan, math.nan)] * n
     n_samples = [0] * n
-    rho_prev = [[0.0] * team] * n if pk is None else np.zeros((n, team))
+    rho_prev = [[0.0] * team] * n
     active = list(range(n))
     pursuer_geoms = [r.chassis_geom for r in sp.pursuers]
     touch = [_BatchTouch(batch, i, pursuer_geoms, sp.evader.chassis_geom) for i in range(n)]
@@ -387,13 +387,12 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
             stn, by = pk.status(i), int(pk.ist[i, compiled.BY])
             status[i], end_time[i], ended_by[i] = stn, t, (None if by < 0 else by)
             j_end = max(0, by)
-            te = event_time(plans[i], stn, k, rho_prev[i][j_end],
+            te = event_time(plans[i], stn, k, float(pk.fs[i, pk.RP + j_end]),
                             float(pk.fs[i, pk.ERR + 3 * j_end]))  # fmt: skip
             t_event[i] = math.nan if te is None else te
             ends[i] = (stn, t_event[i])
         if len(running):
             ctrl[running[:, None], act_cols] = pk.out[running, : 2 * team + 2]
-            rho_prev[running] = pk.fs[running, pk.ERR : pk.ERR + 3 * team : 3]
         R = team + 1
         if len(sampled):
             physical.record(qpos, qvel, ctrl, sampled, running,

@@ -56,7 +56,7 @@ import signal
 import mujoco
 import numpy as np
 
-from pe_mujoco.engines.mujoco.episode import rules
+from pe_mujoco.engines.mujoco.episode import compiled, rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
@@ -153,12 +153,25 @@ class Episode:
         # the controller step (measured errors, laws, wheel layers, latency ring), the
         # batched kernel's too; the latency ring starts filled with the rolling set points
         start = tuple(ctrl[c] for c in ctrl_cols)
-        controller = Controller(plan, self.layers, start, {r: sp.robots[r].qvel for r in names})
-        polars, commands, set_points = controller.polars, controller.commands, controller.set_points
+        pk = compiled.pack([plan], sp, ctrl)  # the compiled step, or None: the Python path
+        if pk is None:
+            controller = Controller(plan, self.layers, start,
+                                    {r: sp.robots[r].qvel for r in names})  # fmt: skip
+            polars, commands, set_points = (controller.polars, controller.commands,
+                                            controller.set_points)  # fmt: skip
+        else:
+            Q1, V1 = qpos.reshape(1, -1), qvel.reshape(1, -1)  # views, C order
+            bad1, ids1 = np.zeros(1, bool), np.zeros(1, np.int64)
+            fs, ist, out = pk.fs, pk.ist, pk.out
+            R = n + 1
+            e0, e1, rp, s0, s1 = pk.ERR, pk.ERR + 3 * n, pk.RP, 4 * R, 5 * R
+            sstep, NONE, PENDING = compiled.serial_step, compiled.S_NONE, compiled.S_PENDING
+            WINDOW = compiled.WINDOW
         isfinite = math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
         touching = _Touch(d, [r.chassis_geom for r in sp.pursuers], sp.evader.chassis_geom)
+        touch1 = [touching]
         mates = TeammateContacts(plan, sp) if n > 1 else None
         # rules.diverged in plain Python: the divergence warnings' counters (live views)
         w0, w1, w2, w3 = (d.warning[w] for w in rules.DIVERGENCE_WARNINGS)
@@ -189,6 +202,47 @@ class Episode:
                             j = 0
                             SAT[:] = 0.0
                 t = k * dt_c
+                if pk is not None:  # the compiled step and the logs (episode.compiled)
+                    bad1[0] = w0.number or w1.number or w2.number or w3.number
+                    row = k % WINDOW
+                    if row == 0:
+                        pk.refill(k, [0])
+                    s_ = sstep(k, t, row, Q1, V1, bad1, ids1, fs, ist, pk.fp, pk.ip, pk.fifo,
+                               pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT,
+                               TGT)  # fmt: skip
+                    if s_ != NONE:
+                        if s_ == PENDING:  # a chassis contact may end it: MuJoCo's contacts
+                            compiled.resolve_pending(pk, 0, k, touching)
+                            s_ = sstep(k, t, row, Q1, V1, bad1, ids1, fs, ist, pk.fp, pk.ip,
+                                       pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL,
+                                       CMD, CTRL, SAT, TGT)  # fmt: skip
+                        compiled.check_commands(pk, ids1, k)  # s_ == -1: raises
+                        if s_ == compiled.S_DIVERGED:
+                            status, by = DIVERGED, None
+                            break
+                        if s_ != NONE:
+                            status, b_ = pk.status(0), int(ist[0, compiled.BY])
+                            by = None if b_ < 0 else b_
+                            for h in hooks:
+                                h.control_step(k, sp)
+                            break
+                    if hooks:
+                        for h in hooks:
+                            h.control_step(k, sp)
+                    near = mates is not None and mates.near(
+                        [(qpos[a], qpos[a + 1]) for a in p_adr])  # fmt: skip
+                    if phys_hooks or near:
+                        for _ in range(nsub):
+                            step(m, d)
+                            if near:
+                                mates.read(m, d)
+                            for h in phys_hooks:
+                                h.physics_step(sp)
+                    else:
+                        step(m, d, nsub)
+                    k += 1
+                    j += 1
+                    continue
                 q = qpos.tolist()
                 poses, errors, rhos, check = true_sample(q, adr, polars)
                 flat = [v for e in errors for v in e]
@@ -238,6 +292,9 @@ class Episode:
         except DiskFull as e:
             full = e
 
+        if pk is not None:  # the ranges at the end and at the last sample that went on
+            rhos = fs[0, e0:e1:3].tolist()
+            rhos_prev = fs[0, rp : rp + n].tolist() if k else [0.0] * n
         if full is None:
             i_end = 0 if by is None else by
             t_event = rules.event_time(plan, status, k, rhos_prev[i_end], rhos[i_end])

@@ -189,12 +189,26 @@ def _strategy(code, fp, i, o, tab, j, row, t, gamma):
 
 @njit(cache=True)
 def _np_sum(a, n):
-    """np.sum of a[:n] for n <= 8 (numpy's reduction: the first element, plus the pairwise
-    sum of the rest, which below 8 elements is a plain loop from 0)."""
-    r = 0.0
-    for j in range(1, n):
+    """np.sum of a[:n] for n <= 128, numpy's pairwise summation: a plain loop below 8
+    elements, else 8 accumulators combined pairwise, then the remainder."""
+    if n < 8:
+        r = 0.0
+        for j in range(n):
+            r += a[j]
+        return r
+    acc = np.empty(8)
+    for j in range(8):
+        acc[j] = a[j]
+    j = 8
+    while j < n - (n % 8):
+        for q in range(8):
+            acc[q] += a[j + q]
+        j += 8
+    r = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    while j < n:
         r += a[j]
-    return a[0] + r
+        j += 1
+    return r
 
 
 @njit(cache=True)
@@ -270,6 +284,8 @@ def control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, o
         _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out)
         if ist[i, ST] == S_NONE:
             _set_points(k, i, P, fs, ist, fp, ip, fifo, out)
+            for j in range(P):  # the ranges of the last sample that went on
+                fs[i, RP + j] = fs[i, ERR + 3 * j]
 
 
 @njit(cache=True)
@@ -476,7 +492,7 @@ class Packed:
         R = P + 1
         self.n, self.P, self.R, self.plans = n, P, R, plans
         cols = _fs_cols(P)
-        self.ERR, self.POS, self.FIN = cols[5], cols[6], cols[8]
+        self.RP, self.ERR, self.POS, self.FIN = cols[4], cols[5], cols[6], cols[8]
         self.fs = np.zeros((n, cols[8] + 3))
         self.fs[:, cols[8] :] = math.nan
         self.fs[:, 0], self.fs[:, 1], self.fs[:, 2] = math.inf, -math.inf, math.inf
@@ -600,6 +616,40 @@ def _table_block(plan, j, k0):
     return np.stack(np.broadcast_arrays(v, w, t)[:2], axis=1).astype(float)
 
 
+@njit(cache=True)
+def serial_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out, ctrl, j,
+                QPOS, QVEL, POL, CMD, CTRL, SAT, TGT):  # fmt: skip
+    """:func:`control_step` of the serial kernel's one episode (row 0), then its logs at row
+    j, as pe_mujoco.engines.mujoco.serial writes them: the state and every pair's errors;
+    unless diverged the commands and the evader's target; the set points into ``ctrl``
+    (while it goes on) and the ctrl and saturation logs. A pending episode logs nothing
+    beyond the state (the caller resolves it and calls again)."""
+    control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out)
+    P = _npairs(ip, 0)
+    R = P + 1
+    ERR = _fs_cols(P)[5]
+    QPOS[j, :] = Q[0]
+    QVEL[j, :] = V[0]
+    for c in range(3 * P):
+        POL[j, c] = fs[0, ERR + c]
+    st = ist[0, ST]
+    if ist[0, BADCMD] == 1:
+        return -1
+    if st == S_DIVERGED or st == S_PENDING:
+        return st
+    for c in range(2 * R):
+        CMD[j, c] = out[0, 2 * R + c]
+    TGT[j] = ist[0, TARGET]
+    if st == S_NONE:
+        for c in range(2 * R):
+            ctrl[c] = out[0, c]
+        for r in range(R):
+            SAT[j, r] = out[0, 4 * R + r]
+    for c in range(2 * R):
+        CTRL[j, c] = ctrl[c]
+    return st
+
+
 def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
     """Finish rules.end_status for episode i left pending at sample k: a chassis contact
     with the nearest touching pursuer (``touching(j)``, MuJoCo's contacts), else time_limit
@@ -627,16 +677,22 @@ def step(pk: Packed, k: int, t: float, Q, V, bad, ids, touch) -> None:
     control_step(k, t, row, Q, V, bad, ids, pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab,
                  pk.noise, pk.out)  # fmt: skip
     st = pk.ist[ids, ST]
-    if (st == S_PENDING).any():
-        pend = ids[st == S_PENDING]
+    pending = st == S_PENDING
+    if pending.any():
+        pend = ids[pending]
         for i in pend.tolist():
             resolve_pending(pk, i, k, touch[i])
         control_step(k, t, row, Q, V, bad, pend, pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab,
                      pk.noise, pk.out)  # fmt: skip
-    if pk.ist[ids, BADCMD].any():
-        i = int(ids[pk.ist[ids, BADCMD] == 1][0])
-        R = pk.R
-        cm = pk.out[i, 2 * R : 4 * R]
+    check_commands(pk, ids, k)
+
+
+def check_commands(pk: Packed, ids, k: int) -> None:
+    """Raise the wheel layer's error when an episode's law gave a non-finite command."""
+    bad = pk.ist[ids, BADCMD] == 1
+    if bad.any():
+        i = int(ids[bad][0])
+        cm = pk.out[i, 2 * pk.R : 4 * pk.R]
         raise ValueError(f"v and omega must be finite, got commands {cm.tolist()!r} "
                          f"(episode {i}, sample {k})")  # fmt: skip
 
@@ -662,6 +718,5 @@ def pack(plans, sp, ctrl) -> Packed | None:
     names = plans[0].robot_names
     robots = [sp.robots[r] for r in names]
     cols = [int(a) for r in robots for a in r.actuators]
-    ctrl = np.atleast_2d(ctrl)
-    start = ctrl[:, cols]
+    start = np.atleast_2d(ctrl)[:, cols]
     return Packed(plans, start, [int(r.qpos) for r in robots], [int(r.qvel) for r in robots])

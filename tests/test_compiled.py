@@ -1,0 +1,167 @@
+"""The compiled control step (pe_mujoco.engines.mujoco.episode.compiled) against the Python
+path it replaces (PE_MUJOCO_COMPILED=0), to the bit: for every registered law (each of its
+roles) and opponent, for the latency, noise and measured-speed options, the wheel layers'
+limits and policies, and teams under both threat rules; serial runs (every Trajectory series)
+and batched rows (every metric). A law or opponent without a compiled form must be listed in
+PYTHON_PATH (it then runs on the Python path with one note), so a new registry entry fails
+here until it has one or is listed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
+from pe_mujoco.engines.mujoco.episode import compiled
+from pe_mujoco.engines.mujoco.episode.plan import build_plan
+from pe_mujoco.engines.mujoco.serial import Episode
+from pe_mujoco.spec.registry import LAWS, OPPONENTS
+from pe_mujoco.spec.scenarios import get_scenario
+
+#: Laws with no compiled form (the Python path): half-global calls numpy's tan, which
+#: differs from libm's (numba's) by an ulp on ~0.5 % of inputs, and its cos(gamma) > 0
+#: branch turns an ulp into another run.
+PYTHON_PATH = {"half-global"}
+BASES = {"pursuit": "pursuit-case2", "evasion": "evasion-case1"}
+SHORT = {"t_final": 1.5, "capture_radius": 0.1}
+CASES = [
+    (role, law, opp) for law, entry in LAWS.items() for role in entry.roles for opp in OPPONENTS
+]
+
+
+def _scenario(role, law, opp, **extra):
+    return get_scenario(
+        BASES[role],
+        {**SHORT, "law.kind": law, "opponent.kind": opp, **OPPONENTS[opp].example, **extra},
+    )
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return a == b
+
+
+def _serial_both(sc, monkeypatch, seed=3):
+    monkeypatch.setenv(compiled.ENV, "1")
+    a = Episode(sc, seed=seed).run()
+    monkeypatch.setenv(compiled.ENV, "0")
+    b = Episode(sc, seed=seed).run()
+    monkeypatch.setenv(compiled.ENV, "1")
+    return a, b
+
+
+def _assert_same_run(a, b, what):
+    assert (a.status, a.captured, a.capture_time, a.meta["event_time"]) == (
+        b.status, b.captured, b.capture_time, b.meta["event_time"]), what  # fmt: skip
+    for key in ("t", "rho", "delta", "gamma", "cmd_pursuer", "cmd_evader", "pursuer_pose",
+                "evader_pose"):  # fmt: skip
+        assert np.array_equal(getattr(a, key), getattr(b, key), equal_nan=True), (what, key)
+    assert a.extra.keys() == b.extra.keys(), what
+    for key, x in a.extra.items():
+        assert np.array_equal(x, b.extra[key], equal_nan=True), (what, key)
+
+
+def _assert_same_rows(ra, rb, what):
+    for x, y in zip(ra, rb, strict=True):
+        for key in x:
+            if key != "wall_time_s":
+                assert _same(x[key], y[key]), (what, key, x[key], y[key])
+
+
+def test_every_registered_law_and_opponent_has_a_compiled_form_or_is_listed():
+    for role, law, opp in CASES:
+        why = compiled.compiled_form(build_plan(_scenario(role, law, opp)))
+        assert (why is None) == (law not in PYTHON_PATH), (role, law, opp, why)
+
+
+@pytest.mark.parametrize("role", sorted(BASES))
+def test_the_compiled_step_is_the_python_step_to_the_bit(role, monkeypatch):
+    """Every law of the role against every opponent, serial and batched."""
+    cases = [c for c in CASES if c[0] == role and c[1] not in PYTHON_PATH]
+    scs = [_scenario(*c) for c in cases]
+    for case, sc in zip(cases, scs, strict=True):
+        _assert_same_run(*_serial_both(sc, monkeypatch), case)
+    eps = [BatchEpisode(sc, seed=4) for sc in scs]
+    ra = run_batch(eps)
+    monkeypatch.setenv(compiled.ENV, "0")
+    rb = run_batch(eps)
+    _assert_same_rows(ra, rb, role)
+    assert {r["status"] for r in ra} <= {"captured", "time_limit", "safety_breach"}
+
+
+OPTIONS = [
+    {"mujoco.pose_noise_m": 0.02, "mujoco.heading_noise_rad": 0.01, "mujoco.latency_steps": 3},
+    {"mujoco.measured_opponent_speed": True},
+    {"mujoco.hold_compensation": False, "mujoco.saturation_policy": "clip",
+     "mujoco.max_linear_acceleration": 2.0, "mujoco.max_linear_jerk": 20.0,
+     "mujoco.max_angular_acceleration": 10.0, "mujoco.max_angular_jerk": 100.0},
+    {"mujoco.saturation_policy": "steer-first", "mujoco.servo_lag_s": 0.004,
+     "mujoco.wheel_speed_limit_rad_s": 12.0},
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("opts", OPTIONS, ids=["noise+latency", "measured", "limits", "steer"])
+def test_options_compile_to_the_bit(opts, monkeypatch):
+    scs = [
+        _scenario("pursuit", "global", "sinusoids", **opts),
+        _scenario("pursuit", "pure-pursuit", "constant", **opts),
+        _scenario("evasion", "global", "tanh-los", **opts),
+        _scenario("evasion", "global", "knots", **opts),
+    ]
+    for sc in scs:
+        assert compiled.compiled_form(build_plan(sc)) is None
+        _assert_same_run(*_serial_both(sc, monkeypatch), (sc.name, opts))
+    for group in (scs[:2], scs[2:]):  # one role per batch
+        eps = [BatchEpisode(sc, seed=7) for sc in group]
+        ra = run_batch(eps)
+        monkeypatch.setenv(compiled.ENV, "0")
+        rb = run_batch(eps)
+        monkeypatch.setenv(compiled.ENV, "1")
+        _assert_same_rows(ra, rb, opts)
+
+
+@pytest.mark.parametrize("rule", ["nearest", "weighted"])
+@pytest.mark.parametrize("role", sorted(BASES))
+def test_teams_compile_to_the_bit(rule, role, monkeypatch):
+    opp = "tanh-los" if role == "evasion" else "sinusoids"
+    extra = {"team.n": 3, "team.evader_rule": rule, "t_final": 2.0,
+             "mujoco.pose_noise_m": 0.01}  # fmt: skip
+    sc = _scenario(role, "global", opp, **extra)
+    a, b = _serial_both(sc, monkeypatch)
+    _assert_same_run(a, b, (rule, role))
+    assert np.array_equal(a.extra["team_target"], b.extra["team_target"])
+    eps = [BatchEpisode(sc, seed=s) for s in (1, 2)]
+    ra = run_batch(eps)
+    monkeypatch.setenv(compiled.ENV, "0")
+    rb = run_batch(eps)
+    _assert_same_rows(ra, rb, (rule, role))
+
+
+def test_a_law_without_a_compiled_form_runs_on_the_python_path_with_one_note(capsys):
+    sc = _scenario("pursuit", "half-global", "constant")
+    plan = build_plan(sc)
+    assert "HalfGlobalPursuit" in compiled.compiled_form(plan)
+    compiled._NOTED.clear()
+    rows = run_batch([BatchEpisode(sc), BatchEpisode(sc, seed=1)])
+    Episode(sc).run()
+    err = capsys.readouterr().err
+    assert err.count("pe-mujoco: note: law HalfGlobalPursuit") == 1
+    assert rows[0]["status"] in ("captured", "time_limit")
+
+
+def test_cpython_hypot_and_numpy_sum_are_reproduced():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=20000) * rng.choice([1e-300, 1e-3, 1.0, 1e3, 1e300], 20000)
+    y = rng.normal(size=20000) * rng.choice([1e-310, 1e-3, 1.0, 1e3], 20000)
+    special = [(0.0, 0.0), (-0.0, 3.0), (math.inf, 1.0), (1.0, -math.inf), (math.nan, 1.0),
+               (5e-324, 5e-324), (3.0, 4.0)]  # fmt: skip
+    for a, b in [*zip(x.tolist(), y.tolist(), strict=True), *special]:
+        got, want = compiled._hypot(a, b), math.hypot(a, b)
+        assert got == want or (math.isnan(got) and math.isnan(want)), (a, b)
+    for n in (*range(1, 20), 64, 128):
+        for _ in range(200):
+            v = rng.normal(size=n) * rng.choice([1e-3, 1.0, 1e3], n)
+            assert compiled._np_sum(v, n) == float(np.sum(v)), v
