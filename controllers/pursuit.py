@@ -122,9 +122,7 @@ def pursuit_law_scalar_core(
     v_p = (1.0 + epsilon) * v_e * math.sqrt(1.0 + th2)
     a = c0 * (1.0 - th2) / (1.0 + th2)
     gt = gamma + math.atan(th)
-    omega_p = (1.0 + a) * (v_p * math.sin(gamma) - v_e * math.sin(delta)) / rho + (
-        k + c / rho
-    ) * gt
+    omega_p = (1.0 + a) * (v_p * math.sin(gamma) - v_e * math.sin(delta)) / rho + (k + c / rho) * gt
     return v_p, omega_p
 
 

@@ -401,9 +401,9 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                 for h in hooks:
                     h.control_step(k, batch, sampled)
                 if sample_hooks:
-                    logged = np.concatenate((pk.fs[sampled, pk.ERR : pk.ERR + 3],
-                                             pk.out[sampled, 2 * R : 2 * R + 4],
-                                             pk.out[sampled, 4 * R : 4 * R + 2]), axis=1)  # fmt: skip
+                    e, o = pk.fs[sampled], pk.out[sampled]
+                    logged = np.concatenate((e[:, pk.ERR : pk.ERR + 3], o[:, 2 * R : 2 * R + 4],
+                                             o[:, 4 * R : 4 * R + 2]), axis=1)  # fmt: skip
                     for h in sample_hooks:
                         h.samples(k, sampled, logged, ends)
         if not len(running):

@@ -163,15 +163,13 @@ class Episode:
             Q1, V1 = qpos.reshape(1, -1), qvel.reshape(1, -1)  # views, C order
             bad1, ids1 = np.zeros(1, bool), np.zeros(1, np.int64)
             fs, ist, out = pk.fs, pk.ist, pk.out
-            R = n + 1
-            e0, e1, rp, s0, s1 = pk.ERR, pk.ERR + 3 * n, pk.RP, 4 * R, 5 * R
+            e0, e1, rp = pk.ERR, pk.ERR + 3 * n, pk.RP
             sstep, NONE, PENDING = compiled.serial_step, compiled.S_NONE, compiled.S_PENDING
             WINDOW = compiled.WINDOW
         isfinite = math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
         touching = _Touch(d, [r.chassis_geom for r in sp.pursuers], sp.evader.chassis_geom)
-        touch1 = [touching]
         mates = TeammateContacts(plan, sp) if n > 1 else None
         # rules.diverged in plain Python: the divergence warnings' counters (live views)
         w0, w1, w2, w3 = (d.warning[w] for w in rules.DIVERGENCE_WARNINGS)

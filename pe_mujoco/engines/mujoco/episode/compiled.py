@@ -76,8 +76,8 @@ CAP, BREACH, CRANGE, WMAX, RAD, INV_R, HALF, DT, LEAD, HYST = range(10)
 VB, WB = 10, 16  # v and omega bounds: lo, hi of value, first, second derivative
 LP = 22
 # int parameter columns (then law codes, opponent codes, v_p indices, qpos addresses)
-STOP, LAST, POLICY, LAT, DEPTH, MEAS, NOISE, RULE, UNLIM, JERK_V, JERK_W, COMP, PURSUIT, VE = (
-    range(14)
+STOP, LAST, POLICY, LAT, DEPTH, MEAS, NOISE, RULE, UNLIM, JERK_V, JERK_W, COMP, PURSUIT, VE = range(
+    14
 )
 IP0 = 14
 
@@ -575,9 +575,7 @@ class Packed:
         for i in ids:
             p = self.plans[i]
             if r0 == 0:
-                self.big_tab[i] = [
-                    _table_block(p, j, k) for j in range(self.P)
-                ]
+                self.big_tab[i] = [_table_block(p, j, k) for j in range(self.P)]
                 self.big_noise[i] = p.noise_block(k, k + PLAN_BLOCK) if p.has_noise else None
             for j, blk in enumerate(self.big_tab[i]):
                 if blk is not None:
