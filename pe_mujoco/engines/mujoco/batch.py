@@ -368,13 +368,14 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     end_status, event_time, DIVERGED = rules.end_status, rules.event_time, rules.DIVERGED
 
     k = 0
+    ids = np.arange(n, dtype=np.int64)
+    acols = act_cols.astype(np.int64)
+    if pk is not None:
+        stepped[:] = True  # every step below updates it only where ids shrink
     while pk is not None:  # the compiled control step (episode.compiled)
         t = k * dt_c
-        ids = np.array(active, dtype=np.int64)
-        bad = warning[:, bad_warnings, 1].any(axis=1)  # counters, >= 0
-        compiled.step(pk, k, t, qpos, qvel, bad, ids, touch)
-        st = pk.ist[ids, compiled.ST]
-        if (st != compiled.S_NONE).any():
+        if compiled.step(pk, k, t, qpos, qvel, warning, bad_warnings, ids, touch, ctrl, acols):
+            st = pk.ist[ids, compiled.ST]
             for i in ids[st == compiled.S_DIVERGED].tolist():
                 status[i], end_time[i] = DIVERGED, t
                 message[i] = rules.divergence_message(pk.finite(i), warning[i, bad_warnings, 1])
@@ -383,16 +384,15 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
         else:
             sampled = running = ids
         ends = {}
-        for i in sampled[pk.ist[sampled, compiled.ST] != compiled.S_NONE].tolist():
-            stn, by = pk.status(i), int(pk.ist[i, compiled.BY])
-            status[i], end_time[i], ended_by[i] = stn, t, (None if by < 0 else by)
-            j_end = max(0, by)
-            te = event_time(plans[i], stn, k, float(pk.fs[i, pk.RP + j_end]),
-                            float(pk.fs[i, pk.ERR + 3 * j_end]))  # fmt: skip
-            t_event[i] = math.nan if te is None else te
-            ends[i] = (stn, t_event[i])
-        if len(running):
-            ctrl[running[:, None], act_cols] = pk.out[running, : 2 * team + 2]
+        if len(running) < len(sampled):
+            for i in sampled[pk.ist[sampled, compiled.ST] != compiled.S_NONE].tolist():
+                stn, by = pk.status(i), int(pk.ist[i, compiled.BY])
+                status[i], end_time[i], ended_by[i] = stn, t, (None if by < 0 else by)
+                j_end = max(0, by)
+                te = event_time(plans[i], stn, k, float(pk.fs[i, pk.RP + j_end]),
+                                float(pk.fs[i, pk.ERR + 3 * j_end]))  # fmt: skip
+                t_event[i] = math.nan if te is None else te
+                ends[i] = (stn, t_event[i])
         R = team + 1
         if len(sampled):
             physical.record(qpos, qvel, ctrl, sampled, running,
@@ -415,9 +415,10 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                 if mates[i].near([(q[a], q[a + 1]) for a in p_adr]):
                     near.append(i)
         ri = running
-        stepped[:] = False
-        stepped[ri] = True
-        active = running
+        if len(ri) < len(ids):
+            stepped[:] = False
+            stepped[ri] = True
+        ids = running
         try:
             if phys_hooks or near:
                 for _ in range(nsub):
@@ -435,7 +436,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                 message[i] = batch.error(i) or str(err)
                 end_time[i] = t
                 stepped[i] = False
-            active = [i for i in running.tolist() if i not in failed]
+            ids = np.array([i for i in running.tolist() if i not in failed], dtype=np.int64)
         monitor.record(history, stepped)
         k += 1
     if pk is not None:

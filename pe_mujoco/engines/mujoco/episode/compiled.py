@@ -665,24 +665,57 @@ def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
     pk.ist[i, ST], pk.ist[i, BY], pk.ist[i, RESUME] = st, by, 1
 
 
-def step(pk: Packed, k: int, t: float, Q, V, bad, ids, touch) -> None:
-    """One control sample of the episodes ``ids`` (an int64 array): :func:`control_step`,
+@njit(cache=True)
+def batch_step(k, t, row, Q, V, warning, badw, ids, fs, ist, fp, ip, fifo, tab, noise, out,
+               ctrl, acols):  # fmt: skip
+    """:func:`control_step` of a batch's episodes ``ids``, the divergence flags read from
+    MuJoCo's warning counters (``warning[i, badw, 1]``), the set points of those that go on
+    written into the batch's ``ctrl`` (columns ``acols``). Returns (pending, ended,
+    bad command): how many episodes wait for a contact check, ended, gave a non-finite
+    command."""
+    n = Q.shape[0]
+    bad = np.zeros(n, np.bool_)
+    for ii in range(len(ids)):
+        i = ids[ii]
+        for c in range(len(badw)):
+            if warning[i, badw[c], 1] > 0:
+                bad[i] = True
+    control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out)
+    pending = ended = badcmd = 0
+    for ii in range(len(ids)):
+        i = ids[ii]
+        st = ist[i, ST]
+        if ist[i, BADCMD] == 1:
+            badcmd += 1
+        elif st == S_PENDING:
+            pending += 1
+        elif st != S_NONE:
+            ended += 1
+        else:
+            for c in range(len(acols)):
+                ctrl[i, acols[c]] = out[i, c]
+    return pending, ended, badcmd
+
+
+def step(pk: Packed, k: int, t: float, Q, V, warning, badw, ids, touch, ctrl, acols):
+    """One control sample of a batch's episodes ``ids`` (an int64 array): :func:`batch_step`,
     the pending contact checks (``touch[i](j)``) and their resumption; raises the wheel
-    layer's error on a non-finite command, as the Python path does."""
+    layer's error on a non-finite command, as the Python path does. Returns whether any
+    episode ended."""
     row = k % WINDOW
     if row == 0:
         pk.refill(k, ids.tolist())
-    control_step(k, t, row, Q, V, bad, ids, pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab,
-                 pk.noise, pk.out)  # fmt: skip
-    st = pk.ist[ids, ST]
-    pending = st == S_PENDING
-    if pending.any():
-        pend = ids[pending]
+    args = (pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab, pk.noise, pk.out, ctrl, acols)
+    pending, ended, badcmd = batch_step(k, t, row, Q, V, warning, badw, ids, *args)
+    if pending:
+        pend = ids[pk.ist[ids, ST] == S_PENDING]
         for i in pend.tolist():
             resolve_pending(pk, i, k, touch[i])
-        control_step(k, t, row, Q, V, bad, pend, pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab,
-                     pk.noise, pk.out)  # fmt: skip
-    check_commands(pk, ids, k)
+        _, more, bad2 = batch_step(k, t, row, Q, V, warning, badw, pend, *args)
+        ended, badcmd = ended + more, badcmd + bad2
+    if badcmd:
+        check_commands(pk, ids, k)
+    return ended > 0
 
 
 def check_commands(pk: Packed, ids, k: int) -> None:
