@@ -187,7 +187,18 @@ class _PhysicalMetrics:
         self.sampled[j, sampled] = True
         if len(running):
             self.sat[j, running] = saturated
-        self.j = j + 1
+        self._next()
+
+    def record_compiled(self, qpos, qvel, ctrl, sampled, out, sat_col) -> None:
+        """:meth:`record` from the compiled step's output rows ``out`` (saturation flags in
+        columns ``sat_col`` .., zero for the episodes that ended): one compiled gather."""
+        compiled.gather_metrics(self.j, qpos, qvel, ctrl, sampled, out, sat_col, self.qcols,
+                                self.vcols, self.wcols, self.acols, self.Q, self.V, self.W,
+                                self.C, self.sat, self.sampled)  # fmt: skip
+        self._next()
+
+    def _next(self) -> None:
+        self.j += 1
         if self.j == len(self.Q):
             self._flush()
 
@@ -395,8 +406,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                 ends[i] = (stn, t_event[i])
         R = team + 1
         if len(sampled):
-            physical.record(qpos, qvel, ctrl, sampled, running,
-                            pk.out[running, 4 * R : 5 * R] > 0)  # fmt: skip
+            physical.record_compiled(qpos, qvel, ctrl, sampled, pk.out, 4 * R)
             if hooks:
                 for h in hooks:
                     h.control_step(k, batch, sampled)
@@ -427,8 +437,8 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
                         mates[i].read(m, batch.get_data(i, scratch))
                     for h in phys_hooks:
                         h.physics_step(batch, ri)
-            else:
-                batch.step(ids=ri, nstep=nsub)
+            else:  # all of them: no ids to check
+                batch.step(ids=None if len(ri) == n else ri.astype(np.int32), nstep=nsub)
         except SimulationError as err:
             failed = {int(i) for i in err.ids}
             for i in failed:

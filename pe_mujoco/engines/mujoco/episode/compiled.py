@@ -697,6 +697,28 @@ def batch_step(k, t, row, Q, V, warning, badw, ids, fs, ist, fp, ip, fifo, tab, 
     return pending, ended, badcmd
 
 
+@njit(cache=True)
+def gather_metrics(j, qpos, qvel, ctrl, sampled, out, sat_col, qcols, vcols, wcols, acols, Q, V,
+                   W, C, SAT, SAMPLED):  # fmt: skip
+    """Row j of the batch's physical-metric buffers (pe_mujoco.engines.mujoco.batch): every
+    episode's state columns, its set points; the sampled episodes marked, with their
+    saturation flags (out[i, sat_col + r] > 0)."""
+    for i in range(qpos.shape[0]):
+        for c in range(len(qcols)):
+            Q[j, i, c] = qpos[i, qcols[c]]
+        for c in range(len(vcols)):
+            V[j, i, c] = qvel[i, vcols[c]]
+        for c in range(len(wcols)):
+            W[j, i, c] = qvel[i, wcols[c]]
+        for c in range(len(acols)):
+            C[j, i, c] = ctrl[i, acols[c]]
+    for ii in range(len(sampled)):
+        i = sampled[ii]
+        SAMPLED[j, i] = True
+        for r in range(SAT.shape[2]):
+            SAT[j, i, r] = out[i, sat_col + r] > 0.0
+
+
 def step(pk: Packed, k: int, t: float, Q, V, warning, badw, ids, touch, ctrl, acols):
     """One control sample of a batch's episodes ``ids`` (an int64 array): :func:`batch_step`,
     the pending contact checks (``touch[i](j)``) and their resumption; raises the wheel
