@@ -165,3 +165,21 @@ def test_cpython_hypot_and_numpy_sum_are_reproduced():
         for _ in range(200):
             v = rng.normal(size=n) * rng.choice([1e-3, 1.0, 1e3], n)
             assert compiled._np_sum(v, n) == float(np.sum(v)), v
+
+
+def test_the_compiled_laws_are_the_controllers_own_functions():
+    """One definition: the kernel compiles controllers/' scalar cores, not copies of them."""
+    from controllers import baselines, evasion, pursuit, strategies, wheels
+
+    pairs = [
+        (compiled._pursuit, pursuit.pursuit_law_scalar_core),
+        (compiled._evasion, evasion.evasion_law_scalar_core),
+        (compiled._pure, baselines.pure_pursuit_scalar_core),
+        (compiled._tanh_los, strategies.tanh_los_scalar_core),
+        (compiled._rate_limit, wheels.rate_limit),
+        (compiled._sat, wheels._saturate),
+    ]
+    for jitted, source in pairs:
+        assert jitted.py_func is source
+    args = (2.0, 0.3, -1.1, 1.0, 0.2, 1.0, 5.0, 0.1)
+    assert compiled._pursuit(*args) == pursuit.pursuit_law_scalar_core(*args)

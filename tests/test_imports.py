@@ -1,4 +1,4 @@
-"""The split by role: controllers/ is pure numpy (no mujoco, dm_control, rerun, mediapy)."""
+"""The split by role: controllers/ is pure numpy (no mujoco, dm_control, rerun, mediapy, numba)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-FORBIDDEN = {"mujoco", "dm_control", "rerun", "mediapy"}
+FORBIDDEN = {"mujoco", "dm_control", "rerun", "mediapy", "numba"}
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -20,15 +20,20 @@ size; :func:`run_batch` splits a mixed list); its teammate contacts are read eac
 step of the intervals in which two of its pursuers are near (the whole batch then steps one
 physics step at a time, the same physics), as in the serial kernel.
 
-What is not: each episode's controller is the serial kernel's own, built from the plan
-and stepped on the same Python floats
-(:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`:
-PolarTracker.update, the laws' ``command_scalar``, one WheelLayer per robot, the latency
-ring, the plan's noise and opponent table in blocks), because numpy's
-vectorised atan2, hypot, tanh... differ from the math module's by an ulp, and the
-half-global law's branch (cos gamma > 0) turns an ulp into a different run. A batched
-episode's set points and states are therefore bit-identical to ``pe-mujoco run``'s
-(tests/test_batch_mujoco.py), and a sweep row replays to the same status and numbers.
+* the control step (issue 22): one compiled call per control sample for every running
+  episode (:func:`pe_mujoco.engines.mujoco.episode.compiled.batch_step`: true sample, end
+  checks, measured errors, laws, threat rule, wheel layers, latency ring, the set points
+  into ``ctrl``), the same function the serial kernel calls with one episode, on the same
+  IEEE doubles as the Python path (tests/test_compiled.py). An episode whose law has no
+  compiled form (half-global) runs the batch on the Python path: each episode's
+  :class:`pe_mujoco.engines.mujoco.episode.controller.Controller` on Python floats, with one
+  note on stderr; ``PE_MUJOCO_COMPILED=0`` forces it (the tests' reference).
+
+Either way a batched episode's set points and states are bit-identical to ``pe-mujoco
+run``'s (tests/test_batch_mujoco.py), and a sweep row replays to the same status and numbers
+(numpy's vectorised atan2, hypot, tanh... differ from the math module's by an ulp, and the
+half-global law's branch (cos gamma > 0) turns an ulp into a different run: neither path
+uses them).
 
 Per episode :func:`run_batch` returns a dict of metrics (see :data:`METRIC_KEYS`): status
 ("captured", "safety_breach", "contact", "time_limit", "diverged", "error"), capture or

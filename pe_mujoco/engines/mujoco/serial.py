@@ -38,7 +38,11 @@ from
 too. The
 hot loop does no name lookups and no per-step allocation beyond Python floats: addresses are
 cached in :class:`pe_mujoco.engines.mujoco.physics.ScenePhysics` and logs are preallocated in
-chunks. Hooks
+chunks. The control step and the logs of a sample are one compiled call
+(:func:`pe_mujoco.engines.mujoco.episode.compiled.serial_step`, the batched kernel's step for
+one episode) unless the scenario's law has no compiled form or ``PE_MUJOCO_COMPILED=0``: then
+the Python path (:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`), the same
+numbers. Hooks
 (:class:`pe_mujoco.engines.mujoco.episode.EpisodeHook`) observe each control (or physics) step.
 
 :class:`pe_mujoco.spec.config.MujocoConfig` (re-exported here) holds the options of the model and

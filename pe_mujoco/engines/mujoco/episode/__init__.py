@@ -5,7 +5,9 @@ seed;
 :mod:`pe_mujoco.engines.mujoco.episode.rules` holds the status vocabulary and the end checks;
 :mod:`pe_mujoco.engines.mujoco.episode.scene` compiles the scene;
 :mod:`pe_mujoco.engines.mujoco.episode.hooks` is the
-per-step extension point. The serial kernel (pe_mujoco.engines.mujoco.serial), the batched kernel
+per-step extension point; :mod:`pe_mujoco.engines.mujoco.episode.controller` is the control
+step on Python floats and :mod:`pe_mujoco.engines.mujoco.episode.compiled` its compiled
+form (numba), which both kernels run by default. The serial kernel (pe_mujoco.engines.mujoco.serial), the batched kernel
 (pe_mujoco.engines.mujoco.batch) and the composer task (pe_mujoco.engines.mujoco.tasks) are thin
 users.
 """

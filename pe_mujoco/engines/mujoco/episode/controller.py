@@ -22,6 +22,11 @@ evader, pursuer2 ..): the poses, the commands, the set points (two per robot, th
 Both kernels calling this one step is what makes a batched episode's set points equal the
 serial kernel's to the bit (numpy's vectorised atan2, tanh, hypot... differ from the math
 module's by an ulp, and the half-global law's branches turn an ulp into another run).
+
+This is the Python path: by default both kernels run the compiled form of this step
+(pe_mujoco.engines.mujoco.episode.compiled, equal to it to the bit, tests/test_compiled.py);
+this one runs a scenario with no compiled form (the half-global law), the composer task,
+and every run under ``PE_MUJOCO_COMPILED=0``.
 """
 
 from __future__ import annotations
