@@ -23,7 +23,12 @@ ratios the targets are about, for the compiled step and the Python one: run_batc
 rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9).
 
     python experiments/bench_ceiling.py [--episodes 32] [--t-final 4] [--repeats 5]
-                                        [--seed 0] [--smoke]
+                                        [--seed 0] [--smoke] [--account]
+
+``--account``: also splits one run of the serial loop and of run_batch (1 and 2 threads,
+compiled step) into the time in MuJoCo's step, in the contact-plausibility monitor, in the
+control step and the rest, in microseconds per episode per control step (the timers add a
+little to each).
 
 ``--smoke``: 4 episodes of 0.3 s, 2 rounds (a test runs it in seconds).
 """
@@ -147,6 +152,54 @@ class Ceiling:
         self.pool.close()
 
 
+def account(c: Ceiling) -> dict[str, dict[str, float]]:
+    """One run of the serial loop and of run_batch (1 and 2 threads), each split into MuJoCo's
+    step, the plausibility monitor, the control step and the rest (us per episode per control
+    step), by timers around those calls."""
+    import mujoco.batch as mb
+
+    from pe_mujoco.engines.mujoco import plausibility
+    from pe_mujoco.engines.mujoco.episode import compiled
+
+    acc: dict[str, float] = {}
+    saved = []
+
+    def timed(obj, name, key):
+        f = getattr(obj, name)
+        saved.append((obj, name, f))
+
+        def g(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                acc[key] = acc.get(key, 0.0) + time.perf_counter() - t0
+
+        setattr(obj, name, g)
+
+    timed(mujoco, "mj_step", "physics")
+    timed(mb.Batch, "step", "physics")
+    timed(plausibility.PlausibilityMonitor, "record", "plausibility")
+    timed(compiled, "serial_step", "control step")
+    timed(compiled, "step", "control step")
+    out = {}
+    samples = c.total_steps / c.nsub
+    try:
+        for name, run in (("serial Episode.run", c.serial), ("run_batch 1T", lambda: c.batch(1)),
+                          ("run_batch 2T", lambda: c.batch(2))):  # fmt: skip
+            acc.clear()
+            t0 = time.perf_counter()
+            run()
+            total = time.perf_counter() - t0
+            parts = {k: 1e6 * v / samples for k, v in acc.items()}
+            parts["rest"] = 1e6 * (total - sum(acc.values())) / samples
+            out[name] = parts
+    finally:
+        for obj, name, f in reversed(saved):
+            setattr(obj, name, f)
+    return out
+
+
 class _step:
     """The compiled control step on or off (its environment variable) inside the block."""
 
@@ -171,6 +224,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeats", type=int, default=5, help="paired rounds")
     ap.add_argument("--seed", type=int, default=0, help="of the random starts")
     ap.add_argument("--smoke", action="store_true", help="4 episodes of 0.3 s, 2 rounds")
+    ap.add_argument("--account", action="store_true", help="where the time of one run goes")
     args = ap.parse_args(argv)
     if args.smoke:
         args.episodes, args.t_final, args.repeats = 4, 0.3, 2
@@ -193,6 +247,7 @@ def main(argv=None) -> dict:
             "run_batch 2T, py step": lambda: c.batch(2, False),
         }
         stats = paired_ratios(variants, baseline="bare mj_step", repeats=args.repeats)
+        accounts = account(c) if args.account else None
     finally:
         c.close()
     print(f"{CASE}, {args.episodes} episodes from random starts (seed {args.seed}), t_final "
@@ -203,6 +258,10 @@ def main(argv=None) -> dict:
         for n, s in stats.items()
     }
     print_table(stats, notes=notes)
+    if accounts:
+        print("where the time goes (one run each), us per episode per control step:")
+        for name, parts in accounts.items():
+            print(f"  {name:22s} " + ", ".join(f"{k} {v:6.1f}" for k, v in parts.items()))
     out = {}
     for tag, sfx in (("compiled step", ""), ("Python step", ", py step")):
         b_over_r, lo, hi = ratio_between(stats["run_batch 2T" + sfx], stats["rollout open loop 2T"])
