@@ -25,12 +25,12 @@ LOCK := constraints.txt
 
 $(STAMP): pyproject.toml $(LOCK) | $(VENV)/bin/python
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e .
-	$(BIN)/python -m pe_mujoco.engines.mujoco.episode.compiled  # compile the control step once
+	$(BIN)/python -m pe_mujoco.engines.mujoco.warm  # compile the control step once
 	touch $(STAMP)
 
 $(DEV_STAMP): pyproject.toml $(LOCK) | $(VENV)/bin/python
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e ".[dev]"
-	$(BIN)/python -m pe_mujoco.engines.mujoco.episode.compiled  # compile the control step once
+	$(BIN)/python -m pe_mujoco.engines.mujoco.warm  # compile the control step once
 	touch $(STAMP) $(DEV_STAMP)
 
 # Re-pin: the newest versions pyproject.toml allows, resolved in a scratch venv, frozen into

@@ -183,3 +183,13 @@ def test_the_compiled_laws_are_the_controllers_own_functions():
         assert jitted.py_func is source
     args = (2.0, 0.3, -1.1, 1.0, 0.2, 1.0, 5.0, 0.1)
     assert compiled._pursuit(*args) == pursuit.pursuit_law_scalar_core(*args)
+
+
+@pytest.mark.parametrize("role", sorted(BASES))
+def test_measured_speed_against_every_opponent_compiles_to_the_bit(role, monkeypatch):
+    """With the measured opponent speed the plan does not tabulate a time-only opponent (the
+    Python path calls its numpy ``command`` each sample); the compiled step tabulates the same
+    function on the block's times: the same doubles, for every registered opponent."""
+    for opp in OPPONENTS:
+        sc = _scenario(role, "global", opp, **{"mujoco.measured_opponent_speed": True})
+        _assert_same_run(*_serial_both(sc, monkeypatch), (role, opp))

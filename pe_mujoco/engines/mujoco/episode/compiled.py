@@ -773,20 +773,3 @@ def pack(plans, sp, ctrl) -> Packed | None:
     cols = [int(a) for r in robots for a in r.actuators]
     start = np.atleast_2d(ctrl)[:, cols]
     return Packed(plans, start, [int(r.qpos) for r in robots], [int(r.qvel) for r in robots])
-
-
-def warm() -> None:
-    """Compile (or load from numba's cache) the kernels both MuJoCo kernels call, on one short
-    episode of each: ``make setup`` runs it, so the first run after an install does not pay
-    the compilation (~15 s on a 2-core machine; ~0.4 s to load them afterwards)."""
-    from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
-    from pe_mujoco.engines.mujoco.serial import Episode
-    from pe_mujoco.spec.scenarios import get_scenario
-
-    sc = get_scenario("pursuit-case2", {"t_final": 0.05})
-    Episode(sc).run()
-    run_batch([BatchEpisode(sc)])
-
-
-if __name__ == "__main__":
-    warm()
