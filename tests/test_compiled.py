@@ -193,3 +193,19 @@ def test_measured_speed_against_every_opponent_compiles_to_the_bit(role, monkeyp
     for opp in OPPONENTS:
         sc = _scenario(role, "global", opp, **{"mujoco.measured_opponent_speed": True})
         _assert_same_run(*_serial_both(sc, monkeypatch), (role, opp))
+
+
+def test_a_chassis_contact_ends_the_compiled_run_as_the_python_one(monkeypatch):
+    """Without pass-through the compiled step leaves an episode pending near the evader, the
+    kernel reads MuJoCo's contacts and resumes it: the same contact, at the same sample."""
+    sc = get_scenario("pursuit-case2", {"t_final": 8.0, "capture_radius": 0.1, "evader.x": 3.0,
+                                        "evader.y": 0.5, "mujoco.pass_through": False})  # fmt: skip
+    a, b = _serial_both(sc, monkeypatch)
+    assert a.status == "contact"
+    _assert_same_run(a, b, "contact")
+    eps = [BatchEpisode(sc, seed=s) for s in (0, 1)]
+    ra = run_batch(eps)
+    monkeypatch.setenv(compiled.ENV, "0")
+    rb = run_batch(eps)
+    assert [r["status"] for r in ra] == ["contact", "contact"]
+    _assert_same_rows(ra, rb, "contact")
