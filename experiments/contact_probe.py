@@ -21,7 +21,9 @@ monitor uses), and prints, per episode and as a summary over the episodes:
     python experiments/contact_probe.py SPEC --friction-timeconst 0.05 --fidelity
 
 ``--fidelity`` first prints the paper cases' nominal fidelity (tests/test_fidelity.py's
-setting); ``--friction-timeconst`` scans the wheel-ground friction rows' time constant.
+setting); ``--friction-timeconst`` scans the wheel-ground friction rows' time constant;
+``--tyre S`` sets the tyre's saturation slip speed (m/s; ``--tyre 0``: the model without
+the tyre, pe_mujoco.engines.mujoco.tyre).
 
 ``--where KEY=VALUE`` keeps rows whose swept value equals VALUE; ``KEY~A,B`` keeps rows whose
 value's text contains A or B (patches are lists). Units SI. Deterministic (the study's seeds).
@@ -30,6 +32,7 @@ value's text contains A or B (patches are lists). Units SI. Deterministic (the s
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -192,7 +195,10 @@ def fidelity(friction_timeconst=None) -> list[dict]:
 
     out = []
     for name in ("pursuit-case1", "pursuit-case2", "evasion-case1", "evasion-case2"):
-        sc = get_scenario(name, {"capture_radius": 0.1, "mujoco.pass_through": True})
+        over = {"capture_radius": 0.1, "mujoco.pass_through": True}
+        if TYRE is not None:
+            over["mujoco.tyre_saturation_slip_m_s"] = TYRE
+        sc = get_scenario(name, over)
         ep = _episode(sc, friction_timeconst=friction_timeconst)
         c = compare(simulate(sc), ep.run())
         row = {
@@ -212,10 +218,17 @@ def fidelity(friction_timeconst=None) -> list[dict]:
     return out
 
 
+#: ``--tyre``: the tyre's saturation slip speed (m/s, 0: off); None keeps the run's.
+TYRE = None
+
+
 def probe(task, friction_timeconst=None) -> dict:
     """Probe figures of one resolved MuJoCo task (pe_mujoco.studies.sweep EpisodeTask)."""
     hook = ContactProbe()
-    ep = _episode(task.scenario, task.config, task.seed, [hook], friction_timeconst)
+    config = task.config
+    if TYRE is not None:
+        config = dataclasses.replace(config, tyre_saturation_slip_m_s=TYRE)
+    ep = _episode(task.scenario, config, task.seed, [hook], friction_timeconst)
     traj = ep.run()
     out = dict(traj.meta["hooks"]["contact_probe"])
     out["status"] = traj.meta.get("status", "")
@@ -243,9 +256,13 @@ def main(argv=None) -> list[dict]:
         "--normal-timeconst", type=float, default=None,
         help="override the wheel-ground pairs' normal solref time constant (s)",
     )  # fmt: skip
+    ap.add_argument(
+        "--tyre", type=float, default=None,
+        help="the tyre's saturation slip speed (m/s; 0: off, MuJoCo's plain soft friction)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
-    global IMPRATIO, NORMAL_TIMECONST
-    IMPRATIO, NORMAL_TIMECONST = args.impratio, args.normal_timeconst
+    global IMPRATIO, NORMAL_TIMECONST, TYRE
+    IMPRATIO, NORMAL_TIMECONST, TYRE = args.impratio, args.normal_timeconst, args.tyre
     if args.fidelity:
         fidelity(args.friction_timeconst)
     if args.spec is None and args.smoke:  # --smoke alone: the slip-patch study's smoke rows

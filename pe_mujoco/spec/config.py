@@ -92,6 +92,10 @@ class MujocoConfig:
             middle of the hold interval, u_k + (u_k - u_{k-1})/2, cancelling the half-period
             delay of the zero-order hold (the largest error source against the continuous
             kinematic reference; models/README.md). False: plain zero-order hold of u_k.
+        tyre_saturation_slip_m_s: contact-point slip speed (m/s) above which the wheel-ground
+            friction rows' damping demand stops growing (pe_mujoco.engines.mujoco.tyre,
+            models/README.md "Tyre"); 0: off, MuJoCo's plain soft friction (the patch-edge
+            re-grip spike, 21x static load).
     """
 
     control_rate_hz: float = 100.0
@@ -118,6 +122,7 @@ class MujocoConfig:
     latency_steps: int = 0
     pose_noise_m: float = 0.0
     heading_noise_rad: float = 0.0
+    tyre_saturation_slip_m_s: float = C.TYRE_SATURATION_SLIP_M_S
     #: the robot (a folder of models/, pe_mujoco.spec.robots), both robots of the scene
     robot: str = DEFAULT_ROBOT
 
@@ -168,6 +173,7 @@ class MujocoConfig:
         )
         check("pose_noise_m", self.pose_noise_m >= 0, ">= 0 (m)")
         check("heading_noise_rad", self.heading_noise_rad >= 0, ">= 0 (rad)")
+        check("tyre_saturation_slip_m_s", self.tyre_saturation_slip_m_s >= 0, ">= 0 (m/s; 0: off)")
         patches = tuple(_as_patch(p) for p in self.low_friction_patches)
         object.__setattr__(self, "low_friction_patches", patches)
         self.substeps()  # the control period is a whole number of physics steps

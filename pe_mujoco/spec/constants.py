@@ -115,6 +115,9 @@ MAX_WHEEL_SPEED_RAD_S = 100.0
 MAX_TORQUE_NM = 100.0
 MAX_MOTOR_KV = 1000.0
 TIMESTEP_S = 0.002
+#: Tyre (pe_mujoco.engines.mujoco.tyre): contact-point slip speed (m/s) above which the
+#: wheel-ground friction rows' damping demand B_f s stops growing (models/README.md, "Tyre").
+TYRE_SATURATION_SLIP_M_S = 0.1
 FLOOR_FRICTION = 1.0
 
 

@@ -62,6 +62,7 @@ from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids, groun
 from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
+from pe_mujoco.engines.mujoco.tyre import BatchTyreHook
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig
@@ -304,8 +305,10 @@ TEAM_KEYS = ("n_pursuers", "captured_by", "breached_by", "team_min_range",
 
 
 def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
-    """:func:`run_batch` of episodes of one team size."""
+    """:func:`run_batch` of episodes of one team size; the tyre
+    (pe_mujoco.engines.mujoco.tyre) runs first among the hooks."""
     t_wall0 = time.perf_counter()
+    hooks = (BatchTyreHook(), *hooks)
     n = len(episodes)
     cfgs = [e.config for e in episodes]
     team = episodes[0].scenario.n_pursuers

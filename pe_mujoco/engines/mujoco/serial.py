@@ -63,6 +63,7 @@ from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # n
 from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook, figures_of
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
+from pe_mujoco.engines.mujoco.tyre import TyreHook
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import (  # noqa: F401 - re-exported
@@ -124,8 +125,9 @@ class Episode:
         spill = None
         if self.log_dir is not None and n_max > SPILL_SAMPLES:
             spill = LogSpill(self.log_dir)
-        # contact plausibility is measured in every run (pe_mujoco.engines.mujoco.plausibility)
-        self.hooks = [PlausibilityHook(log=spill), *self.user_hooks]
+        # every run: the tyre (pe_mujoco.engines.mujoco.tyre) acts on the friction rows first,
+        # then contact plausibility is measured (pe_mujoco.engines.mujoco.plausibility)
+        self.hooks = [TyreHook(), PlausibilityHook(log=spill), *self.user_hooks]
 
         # logs: LOG_CHUNK samples; in memory they double when full (up to n_max), so memory
         # follows the samples actually logged, not t_final; spilled, each full chunk is

@@ -1,8 +1,10 @@
 """The one extension point of the episode kernels: per-step hooks.
 
 A hook observes a running episode without changing it (a recorder, a streamed log, a
-plausibility metric). The serial kernel (pe_mujoco.engines.mujoco.serial.Episode) calls, for each
-hook:
+plausibility metric), with one exception that both kernels add first to every run: the
+tyre (pe_mujoco.engines.mujoco.tyre), which sets the wheel-ground pairs' friction time
+constant from each wheel's slip at every control sample. The serial kernel
+(pe_mujoco.engines.mujoco.serial.Episode) calls, for each hook:
 
     start(plan, sp)        once, after the start state is set (sp: ScenePhysics)
     control_step(k, sp)    at every control sample k = 0, 1, ..., after the end checks and

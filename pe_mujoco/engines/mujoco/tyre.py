@@ -1,0 +1,132 @@
+"""A tyre whose friction demand saturates with slip speed (models/README.md, "Tyre").
+
+MuJoCo's soft friction rows ask, for a wheel-ground contact sliding at contact-point slip
+speed s, for a reference acceleration of -B_f s, with B_f = 2 / (dmax tc) the rows' damping
+(tc the pair's ``solreffriction`` time constant). Through the elliptic cone a saturated
+contact turns that demand into a separating acceleration of about mu B_f s: a wheel that
+slid at 4.5 m/s on a mu 0.02 patch and meets the mu 1 floor is thrown up its suspension
+(peak load 21x static). A tyre's friction force saturates with slip speed instead; here the
+demand does: at every control sample each wheel's pairs get
+
+    tc(s) = tc0 max(1, s / s_sat),  so  B_f(s) s = B_f0 min(s, s_sat)
+
+(:func:`friction_timeconst`), tc0 the pair's own time constant (4 ms), s_sat the run's
+``MujocoConfig.tyre_saturation_slip_m_s`` (default 0.1 m/s,
+:data:`pe_mujoco.spec.constants.TYRE_SATURATION_SLIP_M_S`; 0: off). Below s_sat (every
+nominal run: the soft friction's creep is 4-7 mm/s) the contact is the model's, unchanged.
+Above it the demand stays at B_f0 s_sat = 53 m/s^2, still above what the cone transmits
+to a sliding wheel (mu N / m_eff, models/README.md "Tyre"), so a sliding wheel keeps the
+full Coulomb force mu N, without the separating kick.
+
+The slip is the contact-point slip v + omega x (0, 0, -r) (r the rolling radius) of the
+wheel bodies' world-frame velocity sensors, as the plausibility monitor reads it, from the
+last physics step of the hold. The time constant is set per control sample (10 ms): at the
+patch edge the slip decays over tenths of a second, so the hold's lag is small.
+
+Both kernels run it as a hook (pe_mujoco.engines.mujoco.episode.hooks), the one hook that
+acts on the model: :class:`TyreHook` (serial: ``MjModel.pair_solreffriction``) and
+:class:`BatchTyreHook` (batched: the per-simulation copy, ``Batch.expand``). Units SI.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pe_mujoco.engines.mujoco.episode.hooks import BatchHook, EpisodeHook
+from pe_mujoco.engines.mujoco.physics import scene_robot_names
+from pe_mujoco.spec import constants as C
+
+
+def friction_timeconst(tc0, slip, s_sat=C.TYRE_SATURATION_SLIP_M_S):
+    """Friction rows' time constant (s) of a wheel sliding at contact-point slip ``slip``
+    (m/s): ``tc0 max(1, slip / s_sat)``, so the rows' damping demand B_f(s) s is
+    B_f0 min(s, s_sat); ``s_sat`` 0: off (tc0). Broadcasts over arrays."""
+    s_sat = np.asarray(s_sat, dtype=float)
+    scale = np.where(s_sat > 0, s_sat, np.inf)
+    return tc0 * np.maximum(1.0, np.asarray(slip) / scale)
+
+
+class _Layout:
+    """Sensor addresses of every wheel's world-frame velocities, and the wheel-ground pairs
+    of each wheel (pe_mujoco.engines.mujoco.arena.add_wheel_ground_pairs)."""
+
+    def __init__(self, model: mujoco.MjModel, rolling_radius: float) -> None:
+        lin, ang, geoms = [], [], []
+        for role in scene_robot_names(model):
+            for s_lin, s_ang, g in zip(
+                C.WHEEL_LINVEL_SENSORS, C.WHEEL_ANGVEL_SENSORS, C.WHEEL_GEOMS, strict=True
+            ):
+                for name, out in ((s_lin, lin), (s_ang, ang)):
+                    i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, C.scoped(role, name))
+                    if i < 0:
+                        raise KeyError(f"no sensor {C.scoped(role, name)!r} (robot.xml)")
+                    out.append(int(model.sensor_adr[i]))
+                geoms.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(role, g)))
+        lin, ang = np.array(lin), np.array(ang)
+        self.vx, self.vy = lin, lin + 1
+        self.wx, self.wy = ang, ang + 1
+        wheel_of = {g: k for k, g in enumerate(geoms)}
+        pairs = [p for p in range(model.npair) if int(model.pair_geom2[p]) in wheel_of]
+        #: the wheel-ground pairs and, for each, its wheel (index into the wheels above)
+        self.pairs = np.array(pairs, dtype=np.intp)
+        self.wheel = np.array([wheel_of[int(model.pair_geom2[p])] for p in pairs], dtype=np.intp)
+        self.radius = float(rolling_radius)
+
+    def slip(self, sensordata: np.ndarray) -> np.ndarray:
+        """Contact-point slip speed (m/s) of every wheel: ``sensordata`` (..., nsensordata)
+        gives (..., nwheels)."""
+        r = self.radius
+        sx = sensordata[..., self.vx] - r * sensordata[..., self.wy]
+        sy = sensordata[..., self.vy] + r * sensordata[..., self.wx]
+        return np.hypot(sx, sy)
+
+
+class TyreHook(EpisodeHook):
+    """The serial kernel's tyre: at the start and every control sample, each wheel's pairs'
+    friction time constant from its slip (:func:`friction_timeconst`); the model's own time
+    constants are restored at the end (a Physics may be reused by the next episode)."""
+
+    def start(self, plan, sp) -> None:
+        self.attach(sp, plan.config.tyre_saturation_slip_m_s)
+
+    def attach(self, sp, s_sat: float) -> None:
+        """On a ScenePhysics ``sp`` with saturation slip ``s_sat`` (m/s; 0: off); then
+        :meth:`control_step` before each hold (what :meth:`start` does for an episode)."""
+        self.m, self.d = sp.model, sp.data
+        self.L = _Layout(self.m, sp.robot_spec.rolling_radius_m)
+        self.tc0 = self.m.pair_solreffriction[self.L.pairs, 0].copy()
+        self.s_sat = float(s_sat)
+        self.control_step(0, sp)
+
+    def control_step(self, k: int, sp) -> None:
+        L = self.L
+        s = L.slip(self.d.sensordata)[L.wheel]
+        self.m.pair_solreffriction[L.pairs, 0] = friction_timeconst(self.tc0, s, self.s_sat)
+
+    def finish(self, n: int) -> dict:
+        self.m.pair_solreffriction[self.L.pairs, 0] = self.tc0
+        return {}
+
+
+class BatchTyreHook(BatchHook):
+    """The batched kernel's tyre: :class:`TyreHook` on each simulation's own copy of the
+    pairs' time constants (``Batch.expand("pair_solreffriction")``)."""
+
+    def start(self, plans, batch, sp) -> None:
+        self.L = _Layout(sp.model, sp.robot_spec.rolling_radius_m)
+        self.tc = batch.expand("pair_solreffriction")
+        self.tc0 = self.tc[:, self.L.pairs, 0].copy()  # (nsim, npairs)
+        self.sensordata = batch.bind("sensordata")
+        self.s_sat = np.array([p.config.tyre_saturation_slip_m_s for p in plans])[:, None]
+        self.control_step(0, batch, np.arange(self.tc.shape[0]))
+
+    def control_step(self, k: int, batch, ids) -> None:
+        L = self.L
+        s = L.slip(self.sensordata[ids])[:, L.wheel]
+        self.tc[ids[:, None], L.pairs[None, :], 0] = friction_timeconst(
+            self.tc0[ids], s, self.s_sat[ids]
+        )
+
+    def finish(self, n_samples) -> list[dict]:
+        return [{} for _ in range(self.tc.shape[0])]
