@@ -64,8 +64,8 @@ class _Layout:
                     out.append(int(model.sensor_adr[i]))
                 geoms.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(role, g)))
         lin, ang = np.array(lin), np.array(ang)
-        self.vx, self.vy = lin, lin + 1
-        self.wx, self.wy = ang, ang + 1
+        #: per wheel, the sensordata columns of (v_x, v_y, omega_x, omega_y), world frame
+        self.cols = np.stack([lin, lin + 1, ang, ang + 1], axis=-1)
         wheel_of = {g: k for k, g in enumerate(geoms)}
         pairs = [p for p in range(model.npair) if int(model.pair_geom2[p]) in wheel_of]
         #: the wheel-ground pairs and, for each, its wheel (index into the wheels above)
@@ -76,10 +76,9 @@ class _Layout:
     def slip(self, sensordata: np.ndarray) -> np.ndarray:
         """Contact-point slip speed (m/s) of every wheel: ``sensordata`` (..., nsensordata)
         gives (..., nwheels)."""
+        x = sensordata[..., self.cols]  # (..., nwheels, 4)
         r = self.radius
-        sx = sensordata[..., self.vx] - r * sensordata[..., self.wy]
-        sy = sensordata[..., self.vy] + r * sensordata[..., self.wx]
-        return np.hypot(sx, sy)
+        return np.hypot(x[..., 0] - r * x[..., 3], x[..., 1] + r * x[..., 2])
 
 
 class TyreHook(EpisodeHook):
@@ -97,12 +96,19 @@ class TyreHook(EpisodeHook):
         self.L = _Layout(self.m, sp.robot_spec.rolling_radius_m)
         self.tc0 = self.m.pair_solreffriction[self.L.pairs, 0].copy()
         self.s_sat = float(s_sat)
+        self.hot = True  # the first sample writes the rows
         self.control_step(0, sp)
 
     def control_step(self, k: int, sp) -> None:
+        if self.s_sat == 0.0:  # off: the model's own rows
+            return
         L = self.L
-        s = L.slip(self.d.sensordata)[L.wheel]
-        self.m.pair_solreffriction[L.pairs, 0] = friction_timeconst(self.tc0, s, self.s_sat)
+        s = L.slip(self.d.sensordata)
+        hot = bool(s.max() > self.s_sat)
+        if hot or self.hot:  # (all below s_sat since the last sample: the rows are tc0)
+            tc = friction_timeconst(self.tc0, s[L.wheel], self.s_sat)
+            self.m.pair_solreffriction[L.pairs, 0] = tc
+        self.hot = hot
 
     def finish(self, n: int) -> dict:
         self.m.pair_solreffriction[self.L.pairs, 0] = self.tc0
@@ -115,18 +121,30 @@ class BatchTyreHook(BatchHook):
 
     def start(self, plans, batch, sp) -> None:
         self.L = _Layout(sp.model, sp.robot_spec.rolling_radius_m)
+        n = len(plans)
+        self.s_sat = np.array([p.config.tyre_saturation_slip_m_s for p in plans])
+        self.on = bool((self.s_sat > 0).any())
+        self.n = n
+        if not self.on:  # off everywhere: the model's own rows, nothing bound
+            return
         self.tc = batch.expand("pair_solreffriction")
         self.tc0 = self.tc[:, self.L.pairs, 0].copy()  # (nsim, npairs)
         self.sensordata = batch.bind("sensordata")
-        self.s_sat = np.array([p.config.tyre_saturation_slip_m_s for p in plans])[:, None]
-        self.control_step(0, batch, np.arange(self.tc.shape[0]))
+        self.hot = np.ones(n, dtype=bool)  # the first sample writes the rows
+        self.control_step(0, batch, np.arange(n))
 
     def control_step(self, k: int, batch, ids) -> None:
+        if not self.on:
+            return
         L = self.L
-        s = L.slip(self.sensordata[ids])[:, L.wheel]
-        self.tc[ids[:, None], L.pairs[None, :], 0] = friction_timeconst(
-            self.tc0[ids], s, self.s_sat[ids]
-        )
+        s = L.slip(self.sensordata[ids])  # (len(ids), nwheels)
+        hot = s.max(axis=1) > self.s_sat[ids]
+        write = hot | self.hot[ids]
+        self.hot[ids] = hot
+        if write.any():  # (all below s_sat since the last sample: the rows are tc0)
+            i = ids[write]
+            tc = friction_timeconst(self.tc0[i], s[write][:, L.wheel], self.s_sat[i, None])
+            self.tc[i[:, None], L.pairs[None, :], 0] = tc
 
     def finish(self, n_samples) -> list[dict]:
-        return [{} for _ in range(self.tc.shape[0])]
+        return [{} for _ in range(self.n)]
