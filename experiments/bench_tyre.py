@@ -9,7 +9,9 @@ process, paired and interleaved (``experiments/paired.py``; ratio = with / witho
 
     python experiments/bench_tyre.py [--repeats 7] [--smoke]
 
-Units: physics steps per second of wall time. ``--smoke``: 1 s episodes, 2 rounds.
+Units: physics steps per second of this process's CPU time (``time.process_time``: the
+other engineers' load on the shared machine moves wall time by tens of per cent from one
+round to the next, CPU time much less). ``--smoke``: 1 s episodes, 2 rounds.
 """
 
 from __future__ import annotations
@@ -40,9 +42,9 @@ def serial(scenario, physics, s_sat: float):
 
     def run():
         ep = Episode(scenario, cfg, physics=physics)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         traj = ep.run()
-        return (len(traj.t) - 1) * ep.nsub, time.perf_counter() - t0
+        return (len(traj.t) - 1) * ep.nsub, time.process_time() - t0
 
     return run
 
@@ -52,9 +54,9 @@ def batched(scenarios, s_sat: float):
     eps = [BatchEpisode(s, _with(s, s_sat)) for s in scenarios]
 
     def run():
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         rows = run_batch(eps)
-        wall = time.perf_counter() - t0
+        wall = time.process_time() - t0
         return sum(round(r["end_time"] / 0.002) for r in rows), wall
 
     return run

@@ -14,7 +14,7 @@ import pytest
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
 from pe_mujoco.engines.mujoco.plausibility import FIGURES, caster_static_load
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, physical_summary
-from pe_mujoco.engines.mujoco.tyre import TyreHook, friction_timeconst
+from pe_mujoco.engines.mujoco.tyre import TyreHook, friction_timeconst, saturation_slip
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig
 from pe_mujoco.spec.errors import ConfigError
@@ -29,7 +29,9 @@ def test_friction_timeconst_saturates_the_demand():
     b0 = 2.0 / (0.95 * tc0)
     demand = 2.0 / (0.95 * tc) * s  # B_f(s) s
     assert demand == pytest.approx(b0 * np.minimum(s, s_sat))
-    assert friction_timeconst(tc0, s, 0.0) == pytest.approx([tc0] * 5)  # 0: off
+    off = saturation_slip(0.0)  # the config's 0: off
+    assert friction_timeconst(tc0, s, off) == pytest.approx([tc0] * 5)
+    assert saturation_slip(0.1) == 0.1
     with pytest.raises(ConfigError, match="tyre_saturation_slip_m_s"):
         MujocoConfig(tyre_saturation_slip_m_s=-0.1)
 

@@ -30,6 +30,9 @@ acts on the model: :class:`TyreHook` (serial: ``MjModel.pair_solreffriction``) a
 
 from __future__ import annotations
 
+import math
+from math import hypot
+
 import mujoco
 import numpy as np
 
@@ -38,13 +41,17 @@ from pe_mujoco.engines.mujoco.physics import scene_robot_names
 from pe_mujoco.spec import constants as C
 
 
-def friction_timeconst(tc0, slip, s_sat=C.TYRE_SATURATION_SLIP_M_S):
+def friction_timeconst(tc0, slip, s_sat):
     """Friction rows' time constant (s) of a wheel sliding at contact-point slip ``slip``
     (m/s): ``tc0 max(1, slip / s_sat)``, so the rows' damping demand B_f(s) s is
-    B_f0 min(s, s_sat); ``s_sat`` 0: off (tc0). Broadcasts over arrays."""
-    s_sat = np.asarray(s_sat, dtype=float)
-    scale = np.where(s_sat > 0, s_sat, np.inf)
-    return tc0 * np.maximum(1.0, np.asarray(slip) / scale)
+    B_f0 min(s, s_sat); ``s_sat`` > 0 (m/s; ``math.inf``: off, tc0). Broadcasts."""
+    return tc0 * np.maximum(1.0, slip / s_sat)
+
+
+def saturation_slip(value: float) -> float:
+    """``MujocoConfig.tyre_saturation_slip_m_s`` as :func:`friction_timeconst` takes it
+    (0, off: infinity)."""
+    return float(value) if value > 0 else math.inf
 
 
 class _Layout:
@@ -93,21 +100,29 @@ class TyreHook(EpisodeHook):
         """On a ScenePhysics ``sp`` with saturation slip ``s_sat`` (m/s; 0: off); then
         :meth:`control_step` before each hold (what :meth:`start` does for an episode)."""
         self.m, self.d = sp.model, sp.data
-        self.L = _Layout(self.m, sp.robot_spec.rolling_radius_m)
-        self.tc0 = self.m.pair_solreffriction[self.L.pairs, 0].copy()
-        self.s_sat = float(s_sat)
+        L = self.L = _Layout(self.m, sp.robot_spec.rolling_radius_m)
+        self.tc0 = self.m.pair_solreffriction[L.pairs, 0].copy()
+        self.s_sat = saturation_slip(s_sat)
+        # the per-sample path in plain Python floats (a control sample costs ~90-150 us of
+        # CPU: numpy's per-call overhead on 4 wheels would add several per cent)
+        self.sd = self.d.sensordata
+        self.idx = L.cols.reshape(-1)
+        self.starts = tuple(range(0, self.idx.size, 4))  # each wheel's 4 columns in idx
+        self.rows = self.m.pair_solreffriction.reshape(-1)  # flat view: (p, 0) is 2 p
+        self.flat = 2 * L.pairs
         self.hot = True  # the first sample writes the rows
         self.control_step(0, sp)
 
     def control_step(self, k: int, sp) -> None:
-        if self.s_sat == 0.0:  # off: the model's own rows
+        s_sat = self.s_sat
+        if s_sat == math.inf:  # off: the model's own rows
             return
-        L = self.L
-        s = L.slip(self.d.sensordata)
-        hot = bool(s.max() > self.s_sat)
+        x, r = self.sd[self.idx].tolist(), self.L.radius
+        slips = [hypot(x[i] - r * x[i + 3], x[i + 1] + r * x[i + 2]) for i in self.starts]
+        hot = max(slips) > s_sat
         if hot or self.hot:  # (all below s_sat since the last sample: the rows are tc0)
-            tc = friction_timeconst(self.tc0, s[L.wheel], self.s_sat)
-            self.m.pair_solreffriction[L.pairs, 0] = tc
+            s = np.array(slips)[self.L.wheel]
+            self.rows[self.flat] = friction_timeconst(self.tc0, s, s_sat)
         self.hot = hot
 
     def finish(self, n: int) -> dict:
@@ -122,8 +137,8 @@ class BatchTyreHook(BatchHook):
     def start(self, plans, batch, sp) -> None:
         self.L = _Layout(sp.model, sp.robot_spec.rolling_radius_m)
         n = len(plans)
-        self.s_sat = np.array([p.config.tyre_saturation_slip_m_s for p in plans])
-        self.on = bool((self.s_sat > 0).any())
+        self.s_sat = np.array([saturation_slip(p.config.tyre_saturation_slip_m_s) for p in plans])
+        self.on = bool(np.isfinite(self.s_sat).any())
         self.n = n
         if not self.on:  # off everywhere: the model's own rows, nothing bound
             return
