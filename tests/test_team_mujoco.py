@@ -15,7 +15,12 @@ import pytest
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch
 from pe_mujoco.engines.mujoco.episode.plan import chassis_overlap
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for
-from pe_mujoco.engines.mujoco.plausibility import FIGURES
+from pe_mujoco.engines.mujoco.plausibility import (
+    FIGURES,
+    collision_moment,
+    envelope_of,
+    robot_geometry,
+)
 from pe_mujoco.engines.mujoco.serial import Episode, physical_summary
 from pe_mujoco.engines.mujoco.tasks import TeamTask, law_policy, load
 from pe_mujoco.spec import constants as C
@@ -267,3 +272,32 @@ def test_against_a_time_only_evader_each_pursuer_runs_its_one_on_one_game():
         np.testing.assert_array_equal(tr.extra["team_pursuer_pose"][:, i], alone.pursuer_pose)
         np.testing.assert_array_equal(tr.extra["team_rho"][:, i], alone.rho)
         np.testing.assert_array_equal(tr.evader_pose, alone.evader_pose)
+
+
+def test_a_teammate_collision_gets_its_derived_wheel_load_allowance():
+    """models/README.md, "Collisions": a teammate's push of moment M about the centre-of-mass
+    height adds up to M / b to a wheel (quasi-static); the run's wheel bound is
+    1 + 2 (mu W h + M) / (W b), so the collision is not an implausible contact."""
+    tr = _run_warning_free(_meet())
+    events = tr.meta["teammate_contacts"]
+    fig = tr.meta["hooks"]["plausibility"]
+    model = Episode(_meet()).sp.model
+    base, geo = envelope_of(model), robot_geometry(model)
+    moment = collision_moment(events)
+    assert moment > 0
+    # a push between two chassis boxes (0.04-0.22 m above the floor) about h = 0.082 m:
+    # M <= F max |z - h| = 0.14 m F
+    for e in events:
+        assert 0.0 <= e["peak_moment_n_m"] <= 0.14 * e["peak_force_n"]
+    W, b = geo["weight_n"], geo["track_m"]
+    allowed = base.with_collision(moment, W, b).max_wheel_load_ratio
+    assert allowed == pytest.approx(base.max_wheel_load_ratio + 2 * moment / (W * b))
+    # the collision loads a wheel beyond the friction-only bound (measured 2.15x static),
+    # within the collision bound (4.79x), with no wheel off the floor: plausible
+    assert base.max_wheel_load_ratio < fig["peak_wheel_load_ratio"] <= allowed
+    assert fig["unloaded_fraction"] == 0.0 and fig["plausible"]
+    # the batched kernel gives the same allowance
+    (row,) = run_batch([BatchEpisode(_meet())])
+    assert row["plausible"] and row["peak_wheel_load_ratio"] == pytest.approx(
+        fig["peak_wheel_load_ratio"], rel=1e-9
+    )

@@ -60,7 +60,7 @@ from pe_mujoco.engines.mujoco.episode.scene import build_physics
 from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.physics import ScenePhysics, floor_geom_ids, ground_pair_sources
 from pe_mujoco.engines.mujoco.plausibility import KEYS as PLAUSIBILITY_KEYS
-from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor
+from pe_mujoco.engines.mujoco.plausibility import PlausibilityMonitor, collision_moment
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
 from pe_mujoco.engines.mujoco.tyre import BatchTyreHook
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
@@ -458,6 +458,9 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     wall = time.perf_counter() - t_wall0
     n_samples = np.array(n_samples, dtype=np.intp)
     share = n_samples / max(1, int(n_samples.sum()))
+    if mates is not None:  # a teammate's push: its derived allowance (plausibility.Envelope)
+        for i, mt in enumerate(mates):
+            monitor.allow_collision(i, collision_moment(mt.close()))
     plausibility = monitor.results()
     figures = physical.results(n_samples)
     out = []

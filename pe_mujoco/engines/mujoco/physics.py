@@ -99,6 +99,57 @@ def ground_pair_sources(model: mujoco.MjModel) -> list[tuple[int, int]]:
     return out
 
 
+def caster_static_load(model: mujoco.MjModel, role: str = C.PURSUER) -> float:
+    """What one caster of ``role`` carries at the static ride height (N): its mount's spring
+    preload k (0 - springref) plus the ball's weight (the robot's robot.xml, class caster_mount);
+    0 for a caster fixed to the chassis. The driven wheels carry the rest of the weight."""
+    g = float(np.linalg.norm(model.opt.gravity))
+    out = []
+    for name in C.CASTER_GEOMS:
+        body = int(model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM,
+                                                       C.scoped(role, name))])  # fmt: skip
+        j = int(model.body_jntadr[body])
+        if int(model.body_jntnum[body]) != 1 or model.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE:
+            out.append(0.0)
+            continue
+        spring = float(model.jnt_stiffness[j]) * -float(model.qpos_spring[model.jnt_qposadr[j]])
+        out.append(spring + float(model.body_mass[body]) * g)
+    return float(np.mean(out))
+
+
+def robot_geometry(
+    model: mujoco.MjModel, robot: RobotSpec | None = None, role: str = C.PURSUER
+) -> dict[str, float]:
+    """The robot's load-transfer geometry (m) in ``model`` at its ``home`` ride height:
+    centre-of-mass height above the floor, caster distance from the axle, track, rolling
+    radius; its weight (N) and the share of it one caster carries at rest. ``robot``: the
+    scene's robot (its rolling radius; default the default robot)."""
+    d = mujoco.MjData(model)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
+    if key >= 0:
+        mujoco.mj_resetDataKeyframe(model, d, key)
+    mujoco.mj_forward(model, d)
+
+    def gid(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(role, name))
+
+    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(role, C.CHASSIS_BODY))
+    frame = int(model.body_parentid[chassis])
+    wheels = [d.geom_xpos[gid(n)] for n in C.WHEEL_GEOMS]
+    axle = 0.5 * (wheels[0] + wheels[1])
+    floor = axle[2] - (robot or default_robot()).rolling_radius_m  # the contact points' height
+    arm = np.mean([np.hypot(*(d.geom_xpos[gid(n)] - axle)[:2]) for n in C.CASTER_GEOMS])
+    weight = float(model.body_subtreemass[frame]) * float(np.linalg.norm(model.opt.gravity))
+    return {
+        "weight_n": weight,
+        "wheel_radius_m": float(axle[2] - floor),
+        "com_height_m": float(d.subtree_com[frame][2] - floor),
+        "caster_arm_m": float(arm),
+        "track_m": float(np.hypot(*(wheels[0] - wheels[1])[:2])),
+        "caster_static_fraction": caster_static_load(model, role) / weight,
+    }
+
+
 class _RobotIndex:
     """Cached addresses of one attached robot in a compiled model."""
 

@@ -46,6 +46,7 @@ The monitor copies only the sensor columns it reads, into a buffer of at most
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -53,7 +54,12 @@ import mujoco
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
-from pe_mujoco.engines.mujoco.physics import scene_robot_names
+from pe_mujoco.engines.mujoco.physics import (  # noqa: F401 - re-exported
+    caster_static_load,
+    robot_geometry,
+    scene_robot_names,
+)
+from pe_mujoco.engines.mujoco.tyre import TyreHook
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.errors import DiskFull
 from pe_mujoco.spec.robots import RobotSpec
@@ -157,6 +163,25 @@ class Envelope:
             max_caster_load_fraction=caster_static_fraction + pitch,
         )
 
+    def with_collision(self, moment_n_m: float, weight_n: float, track_m: float) -> Envelope:
+        """The envelope of a run whose chassis were pushed by a teammate: a horizontal
+        contact force F at height z puts the moment F |z - h| on the robot about its centre
+        of mass (``moment_n_m``, the largest of the run: the teammate events'
+        ``peak_moment_n_m``, pe_mujoco.engines.mujoco.episode.teammates). Taken by the
+        wheels (a push from the side; one from the front goes to a caster and unloads the
+        wheels), it adds M / b to one wheel's load on top of the lateral transfer the
+        tyres' friction already allows: the wheel bound becomes
+        1 + 2 (mu W h + M) / (W b), i.e. ``max_wheel_load_ratio`` + 2 M / (W b). Quasi-
+        static (the chassis' roll inertia spreads a short push: the bound is an upper one);
+        the other bounds are unchanged (a wheel still cannot lift below 2.4 g)."""
+        extra = 2.0 * max(0.0, float(moment_n_m)) / (float(weight_n) * float(track_m))
+        return dataclasses.replace(self, max_wheel_load_ratio=self.max_wheel_load_ratio + extra)
+
+
+def collision_moment(events) -> float:
+    """The largest ``peak_moment_n_m`` (N m) of a run's teammate contact events (0: none)."""
+    return max((float(e.get("peak_moment_n_m", 0.0)) for e in events), default=0.0)
+
 
 def verdict(figures: dict, envelope: Envelope) -> list[str]:
     """Names (with values and thresholds) of the run's figures outside ``envelope``."""
@@ -257,39 +282,6 @@ def ground_friction(model: mujoco.MjModel) -> float:
     return float(model.pair_friction[:, 0].max()) if model.npair else C.FLOOR_FRICTION
 
 
-def robot_geometry(
-    model: mujoco.MjModel, robot: RobotSpec | None = None, role: str = C.PURSUER
-) -> dict[str, float]:
-    """The robot's load-transfer geometry (m) in ``model`` at its ``home`` ride height:
-    centre-of-mass height above the floor, caster distance from the axle, track, rolling
-    radius; its weight (N) and the share of it one caster carries at rest. ``robot``: the
-    scene's robot (its rolling radius; default the default robot)."""
-    d = mujoco.MjData(model)
-    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
-    if key >= 0:
-        mujoco.mj_resetDataKeyframe(model, d, key)
-    mujoco.mj_forward(model, d)
-
-    def gid(name):
-        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.scoped(role, name))
-
-    chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, C.scoped(role, C.CHASSIS_BODY))
-    frame = int(model.body_parentid[chassis])
-    wheels = [d.geom_xpos[gid(n)] for n in C.WHEEL_GEOMS]
-    axle = 0.5 * (wheels[0] + wheels[1])
-    floor = axle[2] - (robot or default_robot()).rolling_radius_m  # the contact points' height
-    arm = np.mean([np.hypot(*(d.geom_xpos[gid(n)] - axle)[:2]) for n in C.CASTER_GEOMS])
-    weight = float(model.body_subtreemass[frame]) * float(np.linalg.norm(model.opt.gravity))
-    return {
-        "weight_n": weight,
-        "wheel_radius_m": float(axle[2] - floor),
-        "com_height_m": float(d.subtree_com[frame][2] - floor),
-        "caster_arm_m": float(arm),
-        "track_m": float(np.hypot(*(wheels[0] - wheels[1])[:2])),
-        "caster_static_fraction": caster_static_load(model, role) / weight,
-    }
-
-
 #: The envelope's friction is never below the tyre on dry ground (mu 1, the nominal floor):
 #: on a slippery floor the quasi-static transfer mu h / L is tighter than the few per cent
 #: the unmodelled vertical dynamics (suspension settling, the chassis' pitch pendulum) add
@@ -302,24 +294,6 @@ def envelope_friction(mu: float) -> float:
     """The friction (dimensionless) the envelope of a run whose largest ground friction is
     ``mu`` is derived at: max(mu, :data:`ENVELOPE_MIN_FRICTION`)."""
     return max(float(mu), ENVELOPE_MIN_FRICTION)
-
-
-def caster_static_load(model: mujoco.MjModel, role: str = C.PURSUER) -> float:
-    """What one caster of ``role`` carries at the static ride height (N): its mount's spring
-    preload k (0 - springref) plus the ball's weight (the robot's robot.xml, class caster_mount);
-    0 for a caster fixed to the chassis. The driven wheels carry the rest of the weight."""
-    g = float(np.linalg.norm(model.opt.gravity))
-    out = []
-    for name in C.CASTER_GEOMS:
-        body = int(model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM,
-                                                       C.scoped(role, name))])  # fmt: skip
-        j = int(model.body_jntadr[body])
-        if int(model.body_jntnum[body]) != 1 or model.jnt_type[j] != mujoco.mjtJoint.mjJNT_SLIDE:
-            out.append(0.0)
-            continue
-        spring = float(model.jnt_stiffness[j]) * -float(model.qpos_spring[model.jnt_qposadr[j]])
-        out.append(spring + float(model.body_mass[body]) * g)
-    return float(np.mean(out))
 
 
 def torque_limit(model: mujoco.MjModel) -> float:
@@ -449,7 +423,7 @@ class PlausibilityMonitor:
         self.series_sink = None
         self.dt = float(model.opt.timestep)
         self.nsim = int(nsim)
-        geometry = robot_geometry(model, robot)
+        geometry = self.geometry = robot_geometry(model, robot)
         mus = np.broadcast_to(ground_friction(model) if mu is None else mu, (self.nsim,))
         taus = np.broadcast_to(
             torque_limit(model) if torque_limit_nm is None else torque_limit_nm, (self.nsim,)
@@ -550,6 +524,16 @@ class PlausibilityMonitor:
             a["work_min"] = wmin[:, -1].copy()
         self._j = 0
 
+    def allow_collision(self, i: int, moment_n_m: float) -> None:
+        """Simulation ``i``'s chassis took a teammate's push of moment ``moment_n_m`` (N m,
+        :func:`collision_moment`): its envelope gets the collision allowance
+        (:meth:`Envelope.with_collision`). Call before :meth:`results`."""
+        if moment_n_m > 0:
+            g = self.geometry
+            self.envelopes[i] = self.envelopes[i].with_collision(
+                moment_n_m, g["weight_n"], g["track_m"]
+            )
+
     def results(self) -> list[dict]:
         """One dict of figures per simulation (keys :data:`KEYS`); ``implausible`` lists the
         figures outside the simulation's derived envelope ("" when plausible)."""
@@ -616,9 +600,12 @@ def replay_contacts(episode, traj) -> dict:
     }  # fmt: skip
     steps = 0
     ctrl_log = {role: traj.extra[f"{role}_wheel_cmd_rad_s"] for role in names}
+    tyre = TyreHook()  # the friction rows as the kernel set them (pe_mujoco.engines.mujoco.tyre)
+    tyre.attach(sp, episode.config.tyre_saturation_slip_m_s)
     for k in range(len(traj.t) - 1):
         for role in names:
             d.ctrl[sp.robots[role].ctrl_slice] = ctrl_log[role][k]
+        tyre.control_step(k, sp)
         for _ in range(nsub):
             mujoco.mj_step(m, d)
             mujoco.mj_rnePostConstraint(m, d)
@@ -672,6 +659,7 @@ def replay_contacts(episode, traj) -> dict:
         out[f"{role}_contact_energy_injected_j"] = a["inj"]
     for f in FIGURES:
         out[f] = max(out[f"{r}_{f}"] for r in names)
+    tyre.finish(0)  # the model's own rows again
     return out
 
 

@@ -61,7 +61,11 @@ from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
 from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
-from pe_mujoco.engines.mujoco.plausibility import PlausibilityHook, figures_of
+from pe_mujoco.engines.mujoco.plausibility import (
+    PlausibilityHook,
+    collision_moment,
+    figures_of,
+)
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
 from pe_mujoco.engines.mujoco.tyre import TyreHook
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
@@ -127,7 +131,8 @@ class Episode:
             spill = LogSpill(self.log_dir)
         # every run: the tyre (pe_mujoco.engines.mujoco.tyre) acts on the friction rows first,
         # then contact plausibility is measured (pe_mujoco.engines.mujoco.plausibility)
-        self.hooks = [TyreHook(), PlausibilityHook(log=spill), *self.user_hooks]
+        plausibility = PlausibilityHook(log=spill)
+        self.hooks = [TyreHook(), plausibility, *self.user_hooks]
 
         # logs: LOG_CHUNK samples; in memory they double when full (up to n_max), so memory
         # follows the samples actually logged, not t_final; spilled, each full chunk is
@@ -266,6 +271,8 @@ class Episode:
         elif spill is not None:
             arrays = spill.arrays()
         contacts = None if mates is None else mates.close()
+        if contacts:  # a teammate's push: its derived allowance (plausibility.Envelope)
+            plausibility.monitor.allow_collision(0, collision_moment(contacts))
         traj = self._trajectory(arrays, series, status, t_event, by, contacts)
         for h in hooks:
             try:

@@ -43,6 +43,7 @@ from pe_mujoco.engines.mujoco.episode.plan import build_plan
 from pe_mujoco.engines.mujoco.episode.scene import scene_for
 from pe_mujoco.engines.mujoco.episode.teammates import TeammateContacts
 from pe_mujoco.engines.mujoco.physics import ScenePhysics
+from pe_mujoco.engines.mujoco.tyre import TyreHook
 from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig
@@ -55,6 +56,16 @@ CAPTURE_BONUS = 100.0
 BREACH_PENALTY = -100.0
 #: The action spec's bounds as a multiple of what the wheels reach alone (see above).
 ACTION_MARGIN = 10.0
+
+
+def _tyre(previous: TyreHook | None, sp: ScenePhysics, plan) -> TyreHook:
+    """The episode's tyre (pe_mujoco.engines.mujoco.tyre), as the kernels run it: the
+    previous episode's restores the model's own friction rows first."""
+    if previous is not None:
+        previous.finish(0)
+    tyre = TyreHook()
+    tyre.attach(sp, plan.config.tyre_saturation_slip_m_s)
+    return tyre
 
 
 class _ScenarioTask(composer.Task):
@@ -141,6 +152,7 @@ class _PursuitEvasionTask(_ScenarioTask):
         del random_state  # the plan's seed draws the noise; the start state is the scenario's
         sp = self._scene(physics)
         self._plan.start(sp, self._layers)
+        self._tyre = _tyre(getattr(self, "_tyre", None), sp, self._plan)
         # dm_control's reset context ends with a forward pass with actuation disabled, which
         # leaves actuator_velocity at 0 while the wheels roll: redo it before the first step
         # (else the servos' first sub-step sees a full speed error, a torque kick).
@@ -178,6 +190,7 @@ class _PursuitEvasionTask(_ScenarioTask):
         ctrl = sp.data.ctrl
         for col, value in zip(self._ctrl_cols, setpoints, strict=True):
             ctrl[col] = value
+        self._tyre.control_step(k, sp)
 
     def after_step(self, physics, random_state):
         del random_state
@@ -348,6 +361,7 @@ class TeamTask(_ScenarioTask):
         sp = self._scene(physics)
         plan = self._plan
         plan.start(sp, self._layers)
+        self._tyre = _tyre(getattr(self, "_tyre", None), sp, plan)
         self._needs_forward = True  # as the one-on-one task (its initialize_episode)
         start = tuple(float(c) for c in sp.data.ctrl)
         qvel = {name: sp.robots[name].qvel for name in plan.robot_names}
@@ -383,6 +397,7 @@ class TeamTask(_ScenarioTask):
             self._needs_forward = False
         out, _ = self._ctl.set_points(self._k, cmds)
         sp.data.ctrl[:] = out
+        self._tyre.control_step(self._k, sp)
         q = sp.data.qpos
         self._near = self._mates.near([(q[r.qpos], q[r.qpos + 1]) for r in sp.pursuers])
 
@@ -444,9 +459,7 @@ class TeamTask(_ScenarioTask):
         """The teammate contacts so far (pe_mujoco.engines.mujoco.episode.teammates), those
         still going on included."""
         done = list(self._mates.events)
-        for (i, j), (t0, impulse, peak, steps) in sorted(self._mates.open.items()):
-            done.append({"t": t0, "pair": [i, j], "impulse_n_s": impulse,
-                         "duration_s": steps * self._mates.dt, "peak_force_n": peak})  # fmt: skip
+        done += [self._mates.record(key) for key in sorted(self._mates.open)]
         return sorted(done, key=lambda e: (e["t"], e["pair"]))
 
     def law_actions(self) -> list[np.ndarray]:

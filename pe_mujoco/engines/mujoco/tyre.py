@@ -31,7 +31,7 @@ acts on the model: :class:`TyreHook` (serial: ``MjModel.pair_solreffriction``) a
 from __future__ import annotations
 
 import math
-from math import hypot
+from math import sqrt
 
 import mujoco
 import numpy as np
@@ -85,7 +85,8 @@ class _Layout:
         gives (..., nwheels)."""
         x = sensordata[..., self.cols]  # (..., nwheels, 4)
         r = self.radius
-        return np.hypot(x[..., 0] - r * x[..., 3], x[..., 1] + r * x[..., 2])
+        sx, sy = x[..., 0] - r * x[..., 3], x[..., 1] + r * x[..., 2]
+        return np.sqrt(sx * sx + sy * sy)
 
 
 class TyreHook(EpisodeHook):
@@ -118,7 +119,10 @@ class TyreHook(EpisodeHook):
         if s_sat == math.inf:  # off: the model's own rows
             return
         x, r = self.sd[self.idx].tolist(), self.L.radius
-        slips = [hypot(x[i] - r * x[i + 3], x[i + 1] + r * x[i + 2]) for i in self.starts]
+        slips = []
+        for i in self.starts:  # as _Layout.slip, operation for operation (bit-identical)
+            sx, sy = x[i] - r * x[i + 3], x[i + 1] + r * x[i + 2]
+            slips.append(sqrt(sx * sx + sy * sy))
         hot = max(slips) > s_sat
         if hot or self.hot:  # (all below s_sat since the last sample: the rows are tc0)
             s = np.array(slips)[self.L.wheel]
