@@ -16,7 +16,10 @@ sensors). It prints, per recorded contact event:
   over its static load (0: a wheel off the floor); ``caster/W``: the largest caster load over
   the robot's weight;
 
-then the run's plausibility verdict per pursuer (pe_mujoco.engines.mujoco.plausibility).
+then the largest push moment about the centre-of-mass height (the events'
+``peak_moment_n_m``), the wheel bound with and without the collision allowance it gives
+(models/README.md, "Collisions") and the run's plausibility verdict per pursuer
+(pe_mujoco.engines.mujoco.plausibility).
 
     python experiments/teammate_contact.py [--x 3.0] [--y 1.0] [--t-final 4.0] [--smoke]
 
@@ -33,7 +36,12 @@ import mujoco
 import numpy as np
 
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
-from pe_mujoco.engines.mujoco.plausibility import caster_static_load
+from pe_mujoco.engines.mujoco.plausibility import (
+    caster_static_load,
+    collision_moment,
+    envelope_of,
+    robot_geometry,
+)
 from pe_mujoco.engines.mujoco.serial import Episode
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.scenarios import scenario_from_dict
@@ -147,6 +155,13 @@ def main(argv=None) -> dict:
                 "contact_energy_injected_j")  # fmt: skip
         vals = ", ".join(f"{k} {figures[f'{name}_{k}']:.3g}" for k in keys)
         print(f"{name}: {vals}")
+    base = envelope_of(sp.model, robot=sp.robot_spec)
+    geo = robot_geometry(sp.model, sp.robot_spec)
+    moment = collision_moment(events)
+    allowed = base.with_collision(moment, geo["weight_n"], geo["track_m"])
+    print(f"largest push moment about the centre-of-mass height: {moment:.1f} N m; wheel bound "
+          f"{base.max_wheel_load_ratio:.3f} without the push, {allowed.max_wheel_load_ratio:.3f} "
+          "with it (1 + 2 (mu W h + M) / (W b))")  # fmt: skip
     print(f"run plausible: {figures['plausible']} {figures['implausible']}".rstrip())
     tilt = max((o["max_roll_rad"] for o in out), default=0.0)
     print(f"largest chassis roll during a contact: {math.degrees(tilt):.2f} deg")

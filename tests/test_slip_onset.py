@@ -81,13 +81,15 @@ def test_no_slip_where_demand_stays_below_mu_g(mu):
     assert lat.max() < CREEP
 
 
-def _ramp(mu, jerk=6.0, seconds=1.2):
+def _ramp(mu, jerk=6.0, seconds=1.2, s_sat=0.1):
     """Straight start under an acceleration demand rising at ``jerk`` (m/s^3): wheel set
     points v(t) / r with v = jerk t^2 / 2, torque limit out of the way. Returns t, the
     demand jerk t (m/s^2), the body's forward speed and the wheels' rim speed (m/s), and the
-    robot's load-transfer geometry."""
+    robot's load-transfer geometry. The tyre (pe_mujoco.engines.mujoco.tyre) is set every
+    5 physics steps (10 ms), as in an episode; ``s_sat`` 0: without it."""
     from pe_mujoco.engines.mujoco.plausibility import robot_geometry
     from pe_mujoco.engines.mujoco.serial import build_physics
+    from pe_mujoco.engines.mujoco.tyre import TyreHook
     from pe_mujoco.spec import constants as C
     from pe_mujoco.spec.config import MujocoConfig
 
@@ -99,7 +101,11 @@ def _ramp(mu, jerk=6.0, seconds=1.2):
     n = int(seconds / sp.timestep)
     t = sp.timestep * np.arange(1, n + 1)
     fwd, rim = np.zeros(n), np.zeros(n)
+    tyre = TyreHook()
+    tyre.attach(sp, s_sat)
     for k in range(n):
+        if k % 5 == 0:
+            tyre.control_step(k // 5, sp)
         w = 0.5 * jerk * t[k] ** 2 / r
         sp.set_wheel_command(C.PURSUER, w, w)
         sp.step()
