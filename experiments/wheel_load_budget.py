@@ -19,7 +19,7 @@ the three terms / N_s, and |F_y| / (mu (N_L + N_R)) at that step; then the same 
 worst episode, the maxima over the episodes, and how many exceed the derived bound.
 
     python experiments/wheel_load_budget.py experiments/studies/globality.toml \
-        --where law.kind=half-global [--limit N] [--smoke]
+        --where law.kind=half-global [--limit N] [--smoke] [--tyre S]
 
 Units SI; deterministic (the study's seeds). ``--smoke``: the spec's smoke rows.
 """
@@ -27,6 +27,7 @@ Units SI; deterministic (the study's seeds). ``--smoke``: the spec's smoke rows.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -118,6 +119,8 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--limit", type=int, default=0, help="at most N episodes (0: all)")
     ap.add_argument("--smoke", action="store_true", help="the spec's smoke rows")
     ap.add_argument("--quiet", action="store_true", help="summary only")
+    ap.add_argument("--tyre", type=float, default=None,
+                    help="the tyre's saturation slip (m/s; 0: off); default the run's")  # fmt: skip
     args = ap.parse_args(argv)
     spec_path = args.spec or str(Path(__file__).resolve().parent / "studies" / "globality.toml")
     spec = load_spec(spec_path, smoke=args.smoke)
@@ -127,7 +130,10 @@ def main(argv=None) -> list[dict]:
     for params, task in iter_resolved(spec):
         if task.model != "mujoco" or not _keep(params, args.where):
             continue
-        ep = Episode(task.scenario, task.config, seed=task.seed, hooks=[WheelLoadBudget()])
+        config = task.config
+        if args.tyre is not None:
+            config = dataclasses.replace(config, tyre_saturation_slip_m_s=args.tyre)
+        ep = Episode(task.scenario, config, seed=task.seed, hooks=[WheelLoadBudget()])
         if bound is None:
             bound = envelope_of(ep.sp.model, robot=ep.sp.robot_spec).max_wheel_load_ratio
         r = ep.run().meta["hooks"]["wheel_load_budget"]
