@@ -39,11 +39,13 @@ def _crossing(t, x, level):
     return float(t[k - 1] + s * (t[k] - t[k - 1]))
 
 
-def _runs(mu, t_final):
+def _runs(mu, t_final, s_sat=0.1):
+    """The ideal demand, the friction-limited ideal robot's lateral slip and MuJoCo's on
+    pursuit-case1 at floor friction ``mu``; ``s_sat``: the tyre's saturation slip (m/s)."""
     sc = get_scenario(
         "pursuit-case1",
         {"capture_radius": 0.1, "mujoco.pass_through": True, "mujoco.floor_friction": mu,
-         "t_final": t_final},
+         "t_final": t_final, "mujoco.tyre_saturation_slip_m_s": s_sat},
     )  # fmt: skip
     sc = effective_scenario(sc)
     kin, mj = simulate(sc), simulate_mujoco(sc)
