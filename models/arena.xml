@@ -42,8 +42,11 @@
          meets when it re-grips (the patch-edge spike) and the soft friction's creep
          a / B_f in a turn (nominal fidelity). Measured, 4 ms (B_f 526 1/s) is the only
          value that keeps evasion-case2's paths within 0.1 m; 8 ms halves the spike but
-         moves them 0.6 m. Normal rows as the floor's. The pair's sliding friction is the
-         floor geom's it pairs with. -->
+         moves them 0.6 m. This is the value at rest: the tyre
+         (pe_mujoco/engines/mujoco/tyre.py) raises each wheel's to 4 ms x slip / 0.1 m/s
+         while it slides faster than 0.1 m/s, so the damping demand saturates with slip
+         speed (models/README.md, "Tyre"). Normal rows as the floor's. The pair's sliding
+         friction is the floor geom's it pairs with. -->
     <default class="wheel_ground">
       <pair condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.004 1"
         solimp="0 0.95 0.001 0.5 2" solreffriction="0.004 1"/>
