@@ -126,6 +126,9 @@ def _physical_row(sc) -> dict:
             "outcome": outcome or "", "contacts": len(contacts),
             "impulse_n_s": float(sum(c["impulse_n_s"] for c in contacts)),
             "ratio": tm / tk if tk > 0 else math.nan,
+            "peak_wheel_load_ratio": float(s.get("peak_wheel_load_ratio", math.nan)),
+            "push_moment_n_m": float(max((c.get("peak_moment_n_m", 0.0) for c in contacts),
+                                         default=0.0)),
             "implausible": s.get("implausible", "") or ""}  # fmt: skip
 
 
