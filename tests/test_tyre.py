@@ -101,3 +101,19 @@ def test_batch_runs_the_serial_tyre_at_a_patch_edge():
         assert ps["peak_contact_slip_m_s"] > C.TYRE_SATURATION_SLIP_M_S  # the tyre acted
         for key in FIGURES:
             assert r[key] == pytest.approx(ps[key], rel=1e-9, abs=1e-9), key
+
+
+def test_a_run_that_raised_leaves_no_raised_rows_to_the_next():
+    """The tyre restores the model's own time constants at the end, and takes them from the
+    first attach to a ScenePhysics, so a run that raised mid-slide cannot pass its raised
+    rows on to the next run on the same physics."""
+    _, sp = build_physics(MujocoConfig(low_friction_patches=[[0.0, 0.0, 1.0, 1.0, 0.02]]))
+    own = sp.model.pair_solreffriction[:, 0].copy()
+    tyre = TyreHook()
+    tyre.attach(sp, 0.1)
+    sp.model.pair_solreffriction[:, 0] *= 7.0  # as if a run had raised them, then raised
+    again = TyreHook()
+    again.attach(sp, 0.1)
+    assert np.array_equal(again.tc0, own[again.L.pairs])
+    again.finish(0)
+    assert np.array_equal(sp.model.pair_solreffriction[:, 0], own)

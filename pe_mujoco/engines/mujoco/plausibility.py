@@ -124,7 +124,9 @@ class Envelope:
             i.e. at a_y > g b / (2 h) = 2.4 g, beyond any mu <= 1: 0.
         max_wheel_load_ratio: peak wheel normal force over the static load m g / 2: the
             lateral load transfer at the largest acceleration friction allows,
-            1 + 2 mu h / b (b track, h centre-of-mass height).
+            1 + 2 mu h / b (b track, h centre-of-mass height); a run whose chassis a
+            teammate pushed adds 2 M / (W b) for the push's moment M
+            (:meth:`with_collision`).
         max_caster_load_fraction: peak caster load over the robot's weight W = m g. The
             robot's pitch balance about its centre of mass, N L = F h + d(spin)/dt, with
             the wheels' spin-up fed by the motors (sum I alpha = 2 tau - F r), gives

@@ -102,7 +102,12 @@ class TyreHook(EpisodeHook):
         :meth:`control_step` before each hold (what :meth:`start` does for an episode)."""
         self.m, self.d = sp.model, sp.data
         L = self.L = _Layout(self.m, sp.robot_spec.rolling_radius_m)
-        self.tc0 = self.m.pair_solreffriction[L.pairs, 0].copy()
+        # the model's own time constants, taken at the first attach to this ScenePhysics (a
+        # run that raised before finish would leave a later run raised ones)
+        own = getattr(sp, "_tyre_tc0", None)
+        if own is None:
+            own = sp._tyre_tc0 = self.m.pair_solreffriction[L.pairs, 0].copy()
+        self.tc0 = own
         self.s_sat = saturation_slip(s_sat)
         # the per-sample path in plain Python floats (a control sample costs ~90-150 us of
         # CPU: numpy's per-call overhead on 4 wheels would add several per cent)
