@@ -199,7 +199,9 @@ def test_monitor_copies_only_used_columns_into_a_bounded_buffer():
     for nsim in (1, 32, 512):
         mon = PlausibilityMonitor(m, nsim=nsim)
         assert mon._buf.nbytes <= BUFFER_BYTES
-        assert mon._buf.shape[-1] == len(mon.layout.cols) < m.nhistory
+        # one simulation buffers whole history rows (a memcpy), a batch the columns read
+        width = m.nhistory if nsim == 1 else len(mon.layout.cols)
+        assert mon._buf.shape[-1] == width and len(mon.layout.cols) < m.nhistory
     # per robot: 2 wheel + 2 caster loads, 2 x 3 linvel, 2 x 2 angvel, per sample; + times
     n = mon.layout.n
     assert len(mon.layout.cols) == 2 * 14 * n + n

@@ -228,7 +228,8 @@ class PlausibilityHook(EpisodeHook):
         self.log = log
 
     def start(self, plan, sp) -> None:
-        self.monitor = PlausibilityMonitor(sp.model, series=True, robot=sp.robot_spec)
+        self.monitor = PlausibilityMonitor(sp.model, series=True, robot=sp.robot_spec,
+                                           parts=scene_parts(sp))  # fmt: skip
         self._record = self.monitor.record
         self._history = sp.data.history
         self.series = series_names(self.monitor.layout.names)
@@ -392,6 +393,20 @@ class _Layout:
         self.radius = (robot or default_robot()).rolling_radius_m
 
 
+def scene_parts(sp) -> tuple:
+    """What a :class:`PlausibilityMonitor` derives from the compiled scene alone (the sensor
+    layout and the robot's geometry), computed once per
+    :class:`pe_mujoco.engines.mujoco.physics.ScenePhysics` and kept on it: the serial kernel
+    builds a monitor per episode on a reused scene."""
+    parts = getattr(sp, "_plausibility_parts", None)
+    if parts is None:
+        parts = sp._plausibility_parts = (
+            _Layout(sp.model, sp.robot_spec),
+            robot_geometry(sp.model, sp.robot_spec),
+        )
+    return parts
+
+
 class PlausibilityMonitor:
     """Accumulates the contact figures of ``nsim`` simulations of one compiled scene.
 
@@ -409,6 +424,11 @@ class PlausibilityMonitor:
             default robot.
         torque_limit_nm: (nsim,) motor torque limit of each simulation (N m); default
             :func:`torque_limit` of ``model``.
+        parts: :func:`scene_parts` of the ScenePhysics of ``model`` and ``robot`` (else
+            derived here).
+
+    One simulation's buffer holds whole history rows (a contiguous copy per record; the
+    columns read are taken at the reduction), a batch's only the columns read.
 
     Call :meth:`record` after every ``mj_step(m, d, nsub)`` with ``MjData.history`` (shape
     (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
@@ -416,16 +436,18 @@ class PlausibilityMonitor:
 
     def __init__(
         self, model: mujoco.MjModel, nsim: int = 1, chunk: int = CHUNK, series: bool = False,
-        mu=None, robot: RobotSpec | None = None, torque_limit_nm=None,
+        mu=None, robot: RobotSpec | None = None, torque_limit_nm=None, parts=None,
     ) -> None:  # fmt: skip
-        self.layout = _Layout(model, robot)
+        if parts is None:
+            parts = (_Layout(model, robot), robot_geometry(model, robot))
+        self.layout, geometry = parts
+        self.geometry = geometry
         # per record (control interval) series of simulation 0, for recordings: {name: list
         # of float arrays, one per flush}, or handed to series_sink(name, values) when set
         self.series = {name: [] for name in series_names(self.layout.names)} if series else None
         self.series_sink = None
         self.dt = float(model.opt.timestep)
         self.nsim = int(nsim)
-        geometry = self.geometry = robot_geometry(model, robot)
         mus = np.broadcast_to(ground_friction(model) if mu is None else mu, (self.nsim,))
         taus = np.broadcast_to(
             torque_limit(model) if torque_limit_nm is None else torque_limit_nm, (self.nsim,)
@@ -434,7 +456,9 @@ class PlausibilityMonitor:
             Envelope.derive(envelope_friction(u), float(t), **geometry)
             for u, t in zip(mus, taus, strict=True)
         ]
-        ncols = len(self.layout.cols)
+        # one simulation: whole history rows (a memcpy each record; columns at the reduction)
+        self._raw = self.nsim == 1
+        ncols = int(model.nhistory) if self._raw else len(self.layout.cols)
         chunk = max(1, min(int(chunk), BUFFER_BYTES // (8 * self.nsim * ncols)))
         self._buf = np.zeros((chunk, self.nsim, ncols))
         self._mask = np.zeros((chunk, self.nsim), dtype=bool)
@@ -468,7 +492,10 @@ class PlausibilityMonitor:
         """Buffer one control step's sensor history (``active``: (nsim,) bool mask of the
         simulations that were stepped; default all)."""
         j = self._j
-        self._buf[j] = history[..., self.layout.cols]  # the used columns only
+        if self._raw:
+            self._buf[j] = history
+        else:
+            self._buf[j] = history[..., self.layout.cols]  # the used columns only
         if active is None:
             self._mask[j] = True
         else:
@@ -482,6 +509,8 @@ class PlausibilityMonitor:
         if k == 0:
             return
         H, M = self._buf[:k], self._mask[:k]  # (k, S, nh), (k, S)
+        if self._raw:
+            H = H[..., self.layout.cols]
         L = self.layout
         n = L.n
         # samples in time order inside each record (the history is a ring buffer)
