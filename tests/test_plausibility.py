@@ -285,3 +285,72 @@ def test_contact_probe_agrees_with_the_monitor():
     assert row["load"] == pytest.approx(mon["peak_wheel_load_ratio"], rel=1e-9)
     assert row["caster"] == pytest.approx(mon["peak_caster_load_fraction"], rel=1e-9, abs=1e-12)
     assert row["unloaded_pct"] == pytest.approx(100.0 * mon["unloaded_fraction"], abs=1e-9)
+
+
+def _numpy_reduce(mon, H, M):
+    """The monitor's reduction in numpy's vectorised form (the form the compiled
+    plausibility._reduce replaced): the accumulators and simulation 0's series."""
+    L, n = mon.layout, mon.layout.n
+    order = np.argsort(H[..., L.time_idx], axis=-1)
+    Mf = M[..., None]
+    out = {}
+    for role in L.names:
+        a = {k: np.zeros(mon.nsim) for k in ("unl", "cst", "pw", "pc", "ps", "work", "wmin")}
+        Fw, Fc = H[..., L.wheel_load[role]], H[..., L.caster_load[role]]
+        v, w = H[..., L.linvel[role]], H[..., L.angvel[role]]
+        loaded = Fw >= 0.01 * L.static_load[role]
+        a["unl"] = ((~loaded.all(axis=-1)) & Mf).sum(axis=(0, 2)).astype(float)
+        over = L.caster_static[role] + 0.01 * L.weight[role]
+        a["cst"] = ((Fc > over).any(axis=-1) & Mf).sum(axis=(0, 2)).astype(float)
+        a["pw"] = np.maximum(0.0, np.where(Mf, Fw.max(-1), 0).max((0, 2)))
+        a["pc"] = np.maximum(0.0, np.where(Mf, Fc.max(-1), 0).max((0, 2)))
+        r = L.radius
+        slip = np.where(
+            loaded & Mf[..., None],
+            np.hypot(v[..., 0] - r * w[..., 1], v[..., 1] + r * w[..., 0]),
+            0.0,
+        )
+        a["ps"] = np.maximum(0.0, slip.max(axis=(0, 2, 3)))
+        P = np.take_along_axis(np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0), order, axis=-1)
+        steps = P.transpose(1, 0, 2).reshape(mon.nsim, -1) * mon.dt
+        Wk = np.cumsum(np.concatenate([np.zeros((mon.nsim, 1)), steps], axis=1), axis=1)[:, 1:]
+        wmin = np.minimum(np.minimum.accumulate(Wk, axis=1), 0.0)
+        a["inj"] = np.maximum(0.0, (Wk - wmin).max(axis=1))
+        a["work"], a["wmin"] = Wk[:, -1], wmin[:, -1]
+        a["series"] = (Fw[:, 0].min(axis=(1, 2)), Fc[:, 0].max(axis=(1, 2)),
+                       slip[:, 0].max(axis=(1, 2)))  # fmt: skip
+        out[role] = a
+    return out, n
+
+
+def test_compiled_reduction_equals_numpy_to_the_bit():
+    """plausibility._reduce (numba) gives numpy's vectorised reduction's accumulators and
+    series bit for bit, on a run's sensor histories, for one simulation (whole history rows)
+    and for a batch of three with masked records (the columns read)."""
+    ep, _ = _episode(t_final=1.0)
+    sp = ep.sp
+    ep.reset()
+    hist = []
+    for _ in range(60):
+        mujoco.mj_step(sp.model, sp.data, ep.nsub)
+        hist.append(np.array(sp.data.history))
+    rng = np.random.default_rng(3)
+    for nsim in (1, 3):
+        mon = PlausibilityMonitor(sp.model, nsim=nsim, series=True, robot=sp.robot_spec)
+        rows = [np.stack([hist[(i + 7 * s) % len(hist)] for s in range(nsim)]) for i in range(60)]
+        mask = rng.random((60, nsim)) < 0.8 if nsim > 1 else np.ones((60, 1), bool)
+        for h, m in zip(rows, mask, strict=True):
+            mon.record(h if nsim > 1 else h[0], m if nsim > 1 else None)
+        mon._flush()
+        H = np.stack(rows)[..., mon.layout.cols]
+        ref, _ = _numpy_reduce(mon, H, mask)
+        names = {"unl": "unloaded", "cst": "caster_steps", "pw": "peak_wheel",
+                 "pc": "peak_caster", "ps": "peak_slip", "work": "work", "wmin": "work_min",
+                 "inj": "peak_inject"}  # fmt: skip
+        for role, a in ref.items():
+            for short, key in names.items():
+                assert a[short].tobytes() == mon._acc[role][key].tobytes(), (nsim, role, key)
+            for x, name in zip(a["series"], ("wheel_load_min_n", "caster_load_max_n",
+                                              "contact_slip_max_m_s"), strict=True):  # fmt: skip
+                assert x.tobytes() == mon.series_values(f"{role}_{name}").tobytes()
+        assert any(mon._acc[r]["peak_inject"].max() > 0 for r in ref)  # not all zeros

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
 from pe_mujoco.engines.mujoco.physics import (  # noqa: F401 - re-exported
@@ -393,6 +394,95 @@ class _Layout:
         self.radius = (robot or default_robot()).rolling_radius_m
 
 
+#: Rows of a robot's accumulators (one column per simulation).
+_ACC = ("unloaded", "caster_steps", "peak_wheel", "peak_caster", "peak_slip", "work",
+        "work_min", "peak_inject")  # fmt: skip
+
+
+@njit(cache=True)
+def _mx(a, b):
+    """np.maximum of two floats (NaN propagates)."""
+    return a if (a > b or a != a) else b
+
+
+@njit(cache=True)
+def _mn(a, b):
+    """np.minimum of two floats (NaN propagates)."""
+    return a if (a < b or a != a) else b
+
+
+@njit(cache=True)
+def _reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series):
+    """One robot's figures over the buffered records H (k, S, ncols) with mask M (k, S):
+    the monitor's reduction of each record's samples in time order (the history is a ring
+    buffer), element for element numpy's vectorised form (same comparisons, products, sums
+    and running sums in the same order: the same bits). ``wl``/``cl`` (n, 2), ``lv`` (n, 2,
+    3), ``av`` (n, 2, 2): the robot's columns in H; ``loaded_min``: the unloaded threshold
+    (N); ``over``: the loaded-caster threshold (N); ``r``: the rolling radius (m); ``dt``:
+    the physics step (s); ``acc``: the accumulators (rows _ACC, one column per
+    simulation), updated; ``series`` (3, k) or (3, 0): simulation 0's per record smallest
+    wheel load, largest caster load, largest slip."""
+    k, S = M.shape
+    n = time_idx.shape[0]
+    order = np.empty(n, np.int64)
+    tv = np.empty(n)
+    P = np.empty(n)
+    for s in range(S):
+        unl = acc[0, s]
+        cst = acc[1, s]
+        pw = acc[2, s]
+        pc = acc[3, s]
+        ps = acc[4, s]
+        W = acc[5, s]
+        wmin = acc[6, s]
+        inj = acc[7, s]
+        for kk in range(k):
+            m = M[kk, s]
+            h = H[kk, s]
+            smin, cmax, slmax = np.inf, -np.inf, -np.inf
+            for i in range(n):
+                f0, f1 = h[wl[i, 0]], h[wl[i, 1]]
+                c0, c1 = h[cl[i, 0]], h[cl[i, 1]]
+                l0, l1 = f0 >= loaded_min, f1 >= loaded_min
+                if m:
+                    if not (l0 and l1):
+                        unl += 1.0
+                    if c0 > over or c1 > over:
+                        cst += 1.0
+                pw = _mx(pw, _mx(f0, f1) if m else 0.0)
+                pc = _mx(pc, _mx(c0, c1) if m else 0.0)
+                sl = -np.inf
+                for w in range(2):
+                    sx = h[lv[i, w, 0]] - r * h[av[i, w, 1]]
+                    sy = h[lv[i, w, 1]] + r * h[av[i, w, 0]]
+                    lw = l0 if w == 0 else l1
+                    v = math.hypot(sx, sy) if (lw and m) else 0.0
+                    sl = _mx(sl, v)
+                ps = _mx(ps, sl)
+                if s == 0 and series.shape[1]:
+                    smin = _mn(smin, _mn(f0, f1))
+                    cmax = _mx(cmax, _mx(c0, c1))
+                    slmax = _mx(slmax, sl)
+                P[i] = (f0 * h[lv[i, 0, 2]] + f1 * h[lv[i, 1, 2]]) if m else 0.0
+                tv[i] = h[time_idx[i]]
+            if s == 0 and series.shape[1]:
+                series[0, kk], series[1, kk], series[2, kk] = smin, cmax, slmax
+            # the samples in time order (insertion sort: stable, as numpy's on a few values)
+            for i in range(n):
+                order[i] = i
+            for i in range(1, n):
+                j = i
+                while j > 0 and tv[order[j - 1]] > tv[order[j]]:
+                    order[j - 1], order[j] = order[j], order[j - 1]
+                    j -= 1
+            for i in range(n):
+                W = W + P[order[i]] * dt
+                wmin = _mn(wmin, W)
+                inj = _mx(inj, W - wmin)
+        acc[0, s], acc[1, s], acc[2, s], acc[3, s] = unl, cst, pw, pc
+        acc[4, s], acc[5, s], acc[6, s], acc[7, s] = ps, W, wmin, inj
+
+
 def scene_parts(sp) -> tuple:
     """What a :class:`PlausibilityMonitor` derives from the compiled scene alone (the sensor
     layout and the robot's geometry), computed once per
@@ -463,21 +553,11 @@ class PlausibilityMonitor:
         self._buf = np.zeros((chunk, self.nsim, ncols))
         self._mask = np.zeros((chunk, self.nsim), dtype=bool)
         self._j = 0
-        z = np.zeros
-        self._steps = z(self.nsim)
-        self._acc = {
-            role: {
-                "unloaded": z(self.nsim),
-                "caster_steps": z(self.nsim),
-                "peak_wheel": z(self.nsim),
-                "peak_caster": z(self.nsim),
-                "peak_slip": z(self.nsim),
-                "work": z(self.nsim),
-                "work_min": z(self.nsim),
-                "peak_inject": z(self.nsim),
-            }
-            for role in self.layout.names
-        }
+        self._steps = np.zeros(self.nsim)
+        # per robot, the accumulators (rows _ACC) of every simulation, updated by _reduce
+        self._acc_rows = {role: np.zeros((len(_ACC), self.nsim)) for role in self.layout.names}
+        self._acc = {role: dict(zip(_ACC, rows, strict=True))  # views of the rows
+                     for role, rows in self._acc_rows.items()}  # fmt: skip
 
     def _put_series(self, name: str, values: np.ndarray) -> None:
         self.series[name].append(values)
@@ -513,46 +593,19 @@ class PlausibilityMonitor:
             H = H[..., self.layout.cols]
         L = self.layout
         n = L.n
-        # samples in time order inside each record (the history is a ring buffer)
-        order = np.argsort(H[..., L.time_idx], axis=-1)  # (k, S, n)
-        Mf = M[..., None]  # (k, S, 1)
         self._steps += (M.sum(axis=0) * n).astype(float)
+        out = np.empty((3, k if self.series is not None else 0))
         for role in L.names:
-            a = self._acc[role]
-            Fw = H[..., L.wheel_load[role]]  # (k, S, n, 2)
-            Fc = H[..., L.caster_load[role]]
-            v = H[..., L.linvel[role]]  # (k, S, n, 2, 3)
-            w = H[..., L.angvel[role]]
             static = L.static_load[role]
-            loaded = Fw >= UNLOADED_LOAD_FRACTION * static  # (k, S, n, 2)
-            unl = (~loaded.all(axis=-1)) & Mf
-            a["unloaded"] += unl.sum(axis=(0, 2))
             over = L.caster_static[role] + CASTER_LOADED_FRACTION * L.weight[role]
-            cst = (Fc > over).any(axis=-1) & Mf
-            a["caster_steps"] += cst.sum(axis=(0, 2))
-            a["peak_wheel"] = np.maximum(a["peak_wheel"], np.where(Mf, Fw.max(-1), 0).max((0, 2)))
-            a["peak_caster"] = np.maximum(a["peak_caster"], np.where(Mf, Fc.max(-1), 0).max((0, 2)))
-            r = L.radius  # contact point: the rolling radius below the axle
-            sx = v[..., 0] - r * w[..., 1]
-            sy = v[..., 1] + r * w[..., 0]
-            slip = np.where(loaded & Mf[..., None], np.hypot(sx, sy), 0.0)
+            _reduce(H, M, L.time_idx, L.wheel_load[role], L.caster_load[role], L.linvel[role],
+                    L.angvel[role], UNLOADED_LOAD_FRACTION * static, over, L.radius, self.dt,
+                    self._acc_rows[role], out)  # fmt: skip
             if self.series is not None:
                 put = self.series_sink or self._put_series
-                put(f"{role}_wheel_load_min_n", Fw[:, 0].min(axis=(1, 2)))
-                put(f"{role}_caster_load_max_n", Fc[:, 0].max(axis=(1, 2)))
-                put(f"{role}_contact_slip_max_m_s", slip[:, 0].max(axis=(1, 2)))
-            a["peak_slip"] = np.maximum(a["peak_slip"], slip.max(axis=(0, 2, 3)))
-            # normal contact power, in time order, then the largest rise of its integral
-            P = np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0)  # (k, S, n)
-            P = np.take_along_axis(P, order, axis=-1)
-            # one left-to-right running sum from the work so far: the same bits however the
-            # control steps are chunked (the buffer's length depends on the batch size)
-            steps = P.transpose(1, 0, 2).reshape(self.nsim, -1) * self.dt
-            Wk = np.cumsum(np.concatenate([a["work"][:, None], steps], axis=1), axis=1)[:, 1:]
-            wmin = np.minimum(np.minimum.accumulate(Wk, axis=1), a["work_min"][:, None])
-            a["peak_inject"] = np.maximum(a["peak_inject"], (Wk - wmin).max(axis=1))
-            a["work"] = Wk[:, -1].copy()
-            a["work_min"] = wmin[:, -1].copy()
+                put(f"{role}_wheel_load_min_n", out[0].copy())
+                put(f"{role}_caster_load_max_n", out[1].copy())
+                put(f"{role}_contact_slip_max_m_s", out[2].copy())
         self._j = 0
 
     def allow_collision(self, i: int, moment_n_m: float) -> None:
