@@ -385,8 +385,5 @@ class ScenePhysics:
 
     def warnings(self) -> dict[str, int]:
         """Non-zero MuJoCo warning counters, by warning name."""
-        out = {}
-        for i, w in enumerate(self.data.warning):
-            if w.number:
-                out[mujoco.mjtWarning(i).name] = int(w.number)
-        return out
+        numbers = self.data.warning.number.tolist()  # one array read, not a view per warning
+        return {mujoco.mjtWarning(i).name: v for i, v in enumerate(numbers) if v}
