@@ -117,3 +117,36 @@ def test_a_run_that_raised_leaves_no_raised_rows_to_the_next():
     assert np.array_equal(again.tc0, own[again.L.pairs])
     again.finish(0)
     assert np.array_equal(sp.model.pair_solreffriction[:, 0], own)
+
+
+def test_compiled_sample_equals_the_python_floats_path():
+    """tyre._sample (numba) writes the rows and says hot exactly as the per-sample path in
+    plain Python floats did (the sensordata gathered, each wheel's slip, Python's max, the
+    rows from friction_timeconst), on sensordata from slow creep to sliding wheels."""
+    from math import sqrt
+
+    from pe_mujoco.engines.mujoco.tyre import _sample
+
+    _, sp = build_physics(MujocoConfig())
+    hook = TyreHook()
+    hook.attach(sp, 0.1)
+    rng = np.random.default_rng(7)
+    ref_rows = hook.rows.copy()
+    ref_hot = hot = True
+    for scale in (1e-3, 0.05, 0.3, 2.0, 1e-3, 1e-3, 0.5):
+        sd = rng.normal(0.0, scale, size=hook.sd.shape)
+        x, r = sd[hook.idx].tolist(), hook.L.radius
+        slips = []
+        for i in range(0, hook.idx.size, 4):
+            sx, sy = x[i] - r * x[i + 3], x[i + 1] + r * x[i + 2]
+            slips.append(sqrt(sx * sx + sy * sy))
+        new_hot = max(slips) > 0.1
+        if new_hot or ref_hot:
+            s = np.array(slips)[hook.L.wheel]
+            ref_rows[hook.flat] = friction_timeconst(hook.tc0, s, 0.1)
+        ref_hot = new_hot
+        rows = hook.rows.copy()
+        hot = _sample(sd, hook.idx, r, 0.1, hot, rows, hook.flat, hook.tc0, hook.wheel)
+        hook.rows[:] = rows
+        assert hot == ref_hot and rows.tobytes() == ref_rows.tobytes(), scale
+    hook.finish(0)

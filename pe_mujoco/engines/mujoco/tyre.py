@@ -31,10 +31,10 @@ acts on the model: :class:`TyreHook` (serial: ``MjModel.pair_solreffriction``) a
 from __future__ import annotations
 
 import math
-from math import sqrt
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from pe_mujoco.engines.mujoco.episode.hooks import BatchHook, EpisodeHook
 from pe_mujoco.engines.mujoco.physics import scene_robot_names
@@ -89,6 +89,34 @@ class _Layout:
         return np.sqrt(sx * sx + sy * sy)
 
 
+@njit(cache=True)
+def _sample(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel):
+    """One control sample of :class:`TyreHook`: every wheel's contact-point slip from the
+    sensordata ``sd`` (columns ``idx``, 4 per wheel: v_x, v_y, omega_x, omega_y), as
+    _Layout.slip, operation for operation; while a wheel slides faster than ``s_sat`` (m/s),
+    or on the sample after, the pairs' time constants ``rows[flat]`` =
+    :func:`friction_timeconst` of ``tc0`` and their wheel's slip (``wheel``). Returns
+    whether a wheel slid faster than ``s_sat`` (the largest slip as Python's ``max`` finds
+    it: a NaN is kept only when first)."""
+    nw = idx.size // 4
+    slips = np.empty(nw)
+    for q in range(nw):
+        i = 4 * q
+        sx = sd[idx[i]] - r * sd[idx[i + 3]]
+        sy = sd[idx[i + 1]] + r * sd[idx[i + 2]]
+        slips[q] = math.sqrt(sx * sx + sy * sy)
+    top = slips[0]
+    for q in range(1, nw):
+        if slips[q] > top:
+            top = slips[q]
+    hot = top > s_sat
+    if hot or hot_before:  # (all below s_sat since the last sample: the rows are tc0)
+        for p in range(flat.size):
+            x = slips[wheel[p]] / s_sat
+            rows[flat[p]] = tc0[p] * (x if (x > 1.0 or x != x) else 1.0)  # np.maximum
+    return hot
+
+
 class TyreHook(EpisodeHook):
     """The serial kernel's tyre: at the start and every control sample, each wheel's pairs'
     friction time constant from its slip (:func:`friction_timeconst`); the model's own time
@@ -101,7 +129,10 @@ class TyreHook(EpisodeHook):
         """On a ScenePhysics ``sp`` with saturation slip ``s_sat`` (m/s; 0: off); then
         :meth:`control_step` before each hold (what :meth:`start` does for an episode)."""
         self.m, self.d = sp.model, sp.data
-        L = self.L = _Layout(self.m, sp.robot_spec.rolling_radius_m)
+        L = getattr(sp, "_tyre_layout", None)  # the model's: built once per ScenePhysics
+        if L is None:
+            L = sp._tyre_layout = _Layout(self.m, sp.robot_spec.rolling_radius_m)
+        self.L = L
         # the model's own time constants, taken at the first attach to this ScenePhysics (a
         # run that raised before finish would leave a later run raised ones)
         own = getattr(sp, "_tyre_tc0", None)
@@ -109,13 +140,14 @@ class TyreHook(EpisodeHook):
             own = sp._tyre_tc0 = self.m.pair_solreffriction[L.pairs, 0].copy()
         self.tc0 = own
         self.s_sat = saturation_slip(s_sat)
-        # the per-sample path in plain Python floats (a control sample costs ~90-150 us of
-        # CPU: numpy's per-call overhead on 4 wheels would add several per cent)
+        # the per-sample path compiled (_sample: a control sample costs ~90-150 us of CPU,
+        # numpy's per-call overhead on 4 wheels would add several per cent)
         self.sd = self.d.sensordata
-        self.idx = L.cols.reshape(-1)
-        self.starts = tuple(range(0, self.idx.size, 4))  # each wheel's 4 columns in idx
+        self.idx = np.ascontiguousarray(L.cols.reshape(-1), dtype=np.intp)
         self.rows = self.m.pair_solreffriction.reshape(-1)  # flat view: (p, 0) is 2 p
-        self.flat = 2 * L.pairs
+        self.flat = np.ascontiguousarray(2 * L.pairs, dtype=np.intp)
+        self.wheel = np.ascontiguousarray(L.wheel, dtype=np.intp)
+        self.tc0 = np.ascontiguousarray(self.tc0, dtype=float)
         self.hot = True  # the first sample writes the rows
         self.control_step(0, sp)
 
@@ -123,16 +155,8 @@ class TyreHook(EpisodeHook):
         s_sat = self.s_sat
         if s_sat == math.inf:  # off: the model's own rows
             return
-        x, r = self.sd[self.idx].tolist(), self.L.radius
-        slips = []
-        for i in self.starts:  # as _Layout.slip, operation for operation (bit-identical)
-            sx, sy = x[i] - r * x[i + 3], x[i + 1] + r * x[i + 2]
-            slips.append(sqrt(sx * sx + sy * sy))
-        hot = max(slips) > s_sat
-        if hot or self.hot:  # (all below s_sat since the last sample: the rows are tc0)
-            s = np.array(slips)[self.L.wheel]
-            self.rows[self.flat] = friction_timeconst(self.tc0, s, s_sat)
-        self.hot = hot
+        self.hot = _sample(self.sd, self.idx, self.L.radius, s_sat, self.hot, self.rows,
+                           self.flat, self.tc0, self.wheel)  # fmt: skip
 
     def finish(self, n: int) -> dict:
         self.m.pair_solreffriction[self.L.pairs, 0] = self.tc0
