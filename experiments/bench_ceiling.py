@@ -28,7 +28,9 @@ rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9).
 ``--account``: also splits one run of the serial loop and of run_batch (1 and 2 threads,
 compiled step) into the time in MuJoCo's step, in the contact-plausibility monitor, in the
 control step and the rest, in microseconds per episode per control step (the timers add a
-little to each).
+little to each). The serial loop's compiled step also does the tyre's slip check and copies
+the monitor's sensor history (its "control step"); its "plausibility" is the monitor's
+reductions.
 
 ``--smoke``: 4 episodes of 0.3 s, 2 rounds (a test runs it in seconds).
 """
@@ -179,7 +181,8 @@ def account(c: Ceiling) -> dict[str, dict[str, float]]:
 
     timed(mujoco, "mj_step", "physics")
     timed(mb.Batch, "step", "physics")
-    timed(plausibility.PlausibilityMonitor, "record", "plausibility")
+    timed(plausibility.PlausibilityMonitor, "record", "plausibility")  # the batch's
+    timed(plausibility.PlausibilityMonitor, "filled", "plausibility")  # the serial's reductions
     timed(compiled, "serial_step", "control step")
     timed(compiled, "step", "control step")
     out = {}

@@ -120,12 +120,12 @@ def test_a_run_that_raised_leaves_no_raised_rows_to_the_next():
 
 
 def test_compiled_sample_equals_the_python_floats_path():
-    """tyre._sample (numba) writes the rows and says hot exactly as the per-sample path in
+    """tyre.sample_step (numba) writes the rows and says hot exactly as the per-sample path in
     plain Python floats did (the sensordata gathered, each wheel's slip, Python's max, the
     rows from friction_timeconst), on sensordata from slow creep to sliding wheels."""
     from math import sqrt
 
-    from pe_mujoco.engines.mujoco.tyre import _sample
+    from pe_mujoco.engines.mujoco.tyre import sample_step
 
     _, sp = build_physics(MujocoConfig())
     hook = TyreHook()
@@ -146,7 +146,7 @@ def test_compiled_sample_equals_the_python_floats_path():
             ref_rows[hook.flat] = friction_timeconst(hook.tc0, s, 0.1)
         ref_hot = new_hot
         rows = hook.rows.copy()
-        hot = _sample(sd, hook.idx, r, 0.1, hot, rows, hook.flat, hook.tc0, hook.wheel)
+        hot = sample_step(sd, hook.idx, r, 0.1, hot, rows, hook.flat, hook.tc0, hook.wheel)
         hook.rows[:] = rows
         assert hot == ref_hot and rows.tobytes() == ref_rows.tobytes(), scale
     hook.finish(0)

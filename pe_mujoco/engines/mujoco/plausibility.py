@@ -584,6 +584,21 @@ class PlausibilityMonitor:
         if self._j == self._buf.shape[0]:
             self._flush()
 
+    def direct_rows(self) -> np.ndarray:
+        """The buffer as (chunk, nhistory) rows, for a caller that copies each control
+        step's whole ``MjData.history`` into the next row itself (the serial kernel's
+        compiled step: one simulation, always stepped); then :meth:`filled`."""
+        if not self._raw:
+            raise ValueError("direct rows are a one-simulation monitor's")
+        self._mask[:] = True
+        return self._buf[:, 0]
+
+    def filled(self, n: int) -> None:
+        """``n`` records were written into :meth:`direct_rows` since the last reduction
+        (the buffer full, or the run's end): reduce them."""
+        self._j = n
+        self._flush()
+
     def _flush(self) -> None:
         k = self._j
         if k == 0:

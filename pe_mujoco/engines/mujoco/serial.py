@@ -172,7 +172,9 @@ class Episode:
                                             controller.set_points)  # fmt: skip
         else:
             Q1, V1 = qpos.reshape(1, -1), qvel.reshape(1, -1)  # views, C order
-            bad1, ids1 = np.zeros(1, bool), np.zeros(1, np.int64)
+            ids1 = np.zeros(1, np.int64)
+            wnum = d.warning.number  # live view of the warning counters
+            badw = np.array(rules.DIVERGENCE_WARNINGS, dtype=np.intp)
             fs, ist, out = pk.fs, pk.ist, pk.out
             e0, e1, rp = pk.ERR, pk.ERR + 3 * n, pk.RP
             sstep, NONE, PENDING = compiled.serial_step, compiled.S_NONE, compiled.S_PENDING
@@ -189,6 +191,13 @@ class Episode:
         phys_hooks = [h for h in hooks if h.per_physics_step]
         for h in hooks:
             h.start(plan, sp)
+        if pk is not None:  # the compiled step does the tyre's and the monitor's sample too
+            tyre_state = hooks[0].kernel_state()
+            monitor = getattr(plausibility, "monitor", None)  # (a bench may replace the hook)
+            HB = monitor.direct_rows() if monitor is not None else np.zeros((1, m.nhistory))
+            hist, hj, hcap = d.history, 0, len(HB) if monitor is not None else 0
+            user_hooks = hooks[2:]  # the caller's, called here
+            gather = (*tyre_state, hist, HB)
 
         status = by = None
         full: DiskFull | None = None  # set when the streamed logs filled the disk
@@ -212,19 +221,18 @@ class Episode:
                             SAT[:] = 0.0
                 t = k * dt_c
                 if pk is not None:  # the compiled step and the logs (episode.compiled)
-                    bad1[0] = w0.number or w1.number or w2.number or w3.number
                     row = k % WINDOW
                     if row == 0:
                         pk.refill(k, [0])
-                    s_ = sstep(k, t, row, Q1, V1, bad1, ids1, fs, ist, pk.fp, pk.ip, pk.fifo,
-                               pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT,
-                               TGT)  # fmt: skip
+                    s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp, pk.ip,
+                               pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL, CMD,
+                               CTRL, SAT, TGT, *gather, hj)  # fmt: skip
                     if s_ != NONE:
                         if s_ == PENDING:  # a chassis contact may end it: MuJoCo's contacts
                             compiled.resolve_pending(pk, 0, k, touching)
-                            s_ = sstep(k, t, row, Q1, V1, bad1, ids1, fs, ist, pk.fp, pk.ip,
-                                       pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL,
-                                       CMD, CTRL, SAT, TGT)  # fmt: skip
+                            s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp,
+                                       pk.ip, pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS,
+                                       QVEL, POL, CMD, CTRL, SAT, TGT, *gather, hj)  # fmt: skip
                         compiled.check_commands(pk, ids1, k)  # s_ == -1: raises
                         if s_ == compiled.S_DIVERGED:
                             status, by = DIVERGED, None
@@ -232,11 +240,18 @@ class Episode:
                         if s_ != NONE:
                             status, b_ = pk.status(0), int(ist[0, compiled.BY])
                             by = None if b_ < 0 else b_
-                            for h in hooks:
+                            if k and hcap:
+                                hj += 1
+                            for h in user_hooks:
                                 h.control_step(k, sp)
                             break
-                    if hooks:
-                        for h in hooks:
+                    if k and hcap:  # the step wrote the monitor's record in row hj
+                        hj += 1
+                        if hj == hcap:
+                            monitor.filled(hj)
+                            hj = 0
+                    if user_hooks:
+                        for h in user_hooks:
                             h.control_step(k, sp)
                     near = mates is not None and mates.near(
                         [(qpos[a], qpos[a + 1]) for a in p_adr])  # fmt: skip
@@ -302,6 +317,8 @@ class Episode:
             full = e
 
         if pk is not None:  # the ranges at the end and at the last sample that went on
+            if monitor is not None:
+                monitor.filled(hj)  # the records written since the last reduction
             rhos = fs[0, e0:e1:3].tolist()
             rhos_prev = fs[0, rp : rp + n].tolist() if k else [0.0] * n
         if full is None:

@@ -90,7 +90,7 @@ class _Layout:
 
 
 @njit(cache=True)
-def _sample(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel):
+def sample_step(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel):
     """One control sample of :class:`TyreHook`: every wheel's contact-point slip from the
     sensordata ``sd`` (columns ``idx``, 4 per wheel: v_x, v_y, omega_x, omega_y), as
     _Layout.slip, operation for operation; while a wheel slides faster than ``s_sat`` (m/s),
@@ -140,7 +140,7 @@ class TyreHook(EpisodeHook):
             own = sp._tyre_tc0 = self.m.pair_solreffriction[L.pairs, 0].copy()
         self.tc0 = own
         self.s_sat = saturation_slip(s_sat)
-        # the per-sample path compiled (_sample: a control sample costs ~90-150 us of CPU,
+        # the per-sample path compiled (sample_step: a control sample costs ~90-150 us of CPU,
         # numpy's per-call overhead on 4 wheels would add several per cent)
         self.sd = self.d.sensordata
         self.idx = np.ascontiguousarray(L.cols.reshape(-1), dtype=np.intp)
@@ -155,8 +155,18 @@ class TyreHook(EpisodeHook):
         s_sat = self.s_sat
         if s_sat == math.inf:  # off: the model's own rows
             return
-        self.hot = _sample(self.sd, self.idx, self.L.radius, s_sat, self.hot, self.rows,
+        self.hot = sample_step(self.sd, self.idx, self.L.radius, s_sat, self.hot, self.rows,
                            self.flat, self.tc0, self.wheel)  # fmt: skip
+
+    def kernel_state(self) -> tuple:
+        """What the serial kernel's compiled step needs to run :meth:`control_step` itself
+        (pe_mujoco.engines.mujoco.episode.compiled.serial_step, after :meth:`start`):
+        (sensordata, floats [rolling radius, s_sat, hot], ints [wheels, pairs, idx, flat,
+        wheel], the flat friction rows, tc0); the kernel keeps ``hot`` in the floats."""
+        tyf = np.array([self.L.radius, self.s_sat, 1.0 if self.hot else 0.0])
+        tyi = np.concatenate(([self.idx.size // 4, self.flat.size], self.idx, self.flat,
+                              self.wheel)).astype(np.intp)  # fmt: skip
+        return self.sd, tyf, tyi, self.rows, self.tc0
 
     def finish(self, n: int) -> dict:
         self.m.pair_solreffriction[self.L.pairs, 0] = self.tc0

@@ -46,6 +46,7 @@ from controllers.pursuit import PursuitLaw, pursuit_law_scalar_core
 from controllers.strategies import TanhLOS, tanh_los_scalar_core
 from controllers.wheels import _saturate, rate_limit
 from pe_mujoco.engines.mujoco.episode.plan import PLAN_BLOCK
+from pe_mujoco.engines.mujoco.tyre import sample_step as _tyre_step
 from pe_mujoco.engines.mujoco.wheel_layer import wheel_layer_config
 
 _pursuit = njit(cache=True)(pursuit_law_scalar_core)
@@ -615,13 +616,27 @@ def _table_block(plan, j, k0):
 
 
 @njit(cache=True)
-def serial_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out, ctrl, j,
-                QPOS, QVEL, POL, CMD, CTRL, SAT, TGT):  # fmt: skip
+def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, noise, out, ctrl,
+                j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd, tyf, tyi, pair_rows, tc0, history,
+                HB, hj):  # fmt: skip
     """:func:`control_step` of the serial kernel's one episode (row 0), then its logs at row
     j, as pe_mujoco.engines.mujoco.serial writes them: the state and every pair's errors;
     unless diverged the commands and the evader's target; the set points into ``ctrl``
     (while it goes on) and the ctrl and saturation logs. A pending episode logs nothing
-    beyond the state (the caller resolves it and calls again)."""
+    beyond the state (the caller resolves it and calls again).
+
+    The divergence flag is read from MuJoCo's warning counters (``wnum``, the live
+    ``MjData.warning.number``, at ``badw``). Where the sample's hooks run (it goes on or
+    ended, neither pending nor diverged) the step also does the two built-in hooks' work:
+    the tyre's (:func:`pe_mujoco.engines.mujoco.tyre.sample_step` with
+    :meth:`~pe_mujoco.engines.mujoco.tyre.TyreHook.kernel_state`'s arrays; ``tyf[2]`` its
+    hot flag) and, from sample 1, the plausibility monitor's record (``history`` copied into
+    row ``hj`` of :meth:`~pe_mujoco.engines.mujoco.plausibility.PlausibilityMonitor.
+    direct_rows` ``HB``)."""
+    bad = np.zeros(1, np.bool_)
+    for c in range(len(badw)):
+        if wnum[badw[c]] != 0:
+            bad[0] = True
     control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out)
     P = _npairs(ip, 0)
     R = P + 1
@@ -645,6 +660,14 @@ def serial_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, ou
             SAT[j, r] = out[0, 4 * R + r]
     for c in range(2 * R):
         CTRL[j, c] = ctrl[c]
+    if tyf[1] != math.inf:  # the tyre (off: the model's own rows)
+        nw, npair = tyi[0], tyi[1]
+        a = 2 + 4 * nw
+        hot = _tyre_step(sd, tyi[2:a], tyf[0], tyf[1], tyf[2] != 0.0, pair_rows,
+                         tyi[a : a + npair], tc0, tyi[a + npair : a + 2 * npair])  # fmt: skip
+        tyf[2] = 1.0 if hot else 0.0
+    if k > 0:  # the plausibility record of the interval (k - 1, k]
+        HB[hj, :] = history
     return st
 
 
