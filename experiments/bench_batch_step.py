@@ -15,6 +15,9 @@ before and after: on this shared 2-core machine a Batch.step call of a few milli
 for both its threads, so it loses the second one whenever another process holds a core.
 
     python experiments/bench_batch_step.py [--episodes 32] [--samples 200] [--repeats 5]
+                                           [--smoke]
+
+``--smoke``: 4 episodes, 1 round (a test runs it in seconds).
 """
 
 from __future__ import annotations
@@ -47,7 +50,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--samples", type=int, default=200, help="control steps per variant")
     ap.add_argument("--repeats", type=int, default=5, help="paired rounds")
+    ap.add_argument("--smoke", action="store_true", help="4 episodes, 1 round")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.episodes, args.repeats = 4, 1
     for name, v in (("--episodes", args.episodes), ("--samples", args.samples),
                     ("--repeats", args.repeats)):  # fmt: skip
         if v < 1:
