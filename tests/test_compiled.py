@@ -62,6 +62,9 @@ def _assert_same_run(a, b, what):
     assert a.extra.keys() == b.extra.keys(), what
     for key, x in a.extra.items():
         assert np.array_equal(x, b.extra[key], equal_nan=True), (what, key)
+    # the plausibility figures: the compiled step copies the monitor's records itself
+    fa, fb = a.meta["hooks"]["plausibility"], b.meta["hooks"]["plausibility"]
+    assert fa.keys() == fb.keys() and all(_same(fa[k], fb[k]) for k in fa), what
 
 
 def _assert_same_rows(ra, rb, what):
@@ -209,3 +212,16 @@ def test_a_chassis_contact_ends_the_compiled_run_as_the_python_one(monkeypatch):
     rb = run_batch(eps)
     assert [r["status"] for r in ra] == ["contact", "contact"]
     _assert_same_rows(ra, rb, "contact")
+
+
+def test_a_sliding_tyre_run_compiles_to_the_bit(monkeypatch):
+    """Wheels spinning on a mu 0.02 patch (the tyre acts: the compiled step's tyre sample
+    writes the friction rows) end as on the Python path: every series, the figures."""
+    patch = [[0.0, 0.0, 2.0, 2.0, 0.02]]
+    sc = get_scenario("pursuit-case2", {
+        "capture_radius": 0.1, "t_final": 2.5, "evader.y": -3.0, "omega_max": 1.0,
+        "mujoco.start_at_speed": False, "mujoco.low_friction_patches": patch,
+    })  # fmt: skip
+    a, b = _serial_both(sc, monkeypatch)
+    assert a.meta["hooks"]["plausibility"]["peak_contact_slip_m_s"] > 0.1  # the tyre acted
+    _assert_same_run(a, b, "tyre")
