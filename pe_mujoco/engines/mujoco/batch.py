@@ -320,6 +320,22 @@ TEAM_KEYS = ("n_pursuers", "captured_by", "breached_by", "team_min_range",
              "teammate_contacts", "teammate_impulse_n_s", "teammate_peak_force_n")  # fmt: skip
 
 
+def _hold(batch: Batch, ri, ids, nsub: int, near, mates, m, scratch, phys_hooks) -> None:
+    """One hold interval (``nsub`` physics steps) of the running simulations ``ri``, the same
+    in both control paths: step by step while a per-physics-step hook listens or a team has
+    two pursuers near (``near``: their simulations; their contacts are read every step),
+    else one ``Batch.step`` of ``nsub`` steps over ``ids`` (None: every simulation)."""
+    if phys_hooks or near:
+        for _ in range(nsub):
+            batch.step(ids=ri, nstep=1)
+            for i in near:
+                mates[i].read(m, batch.get_data(i, scratch))
+            for h in phys_hooks:
+                h.physics_step(batch, ri)
+    else:
+        batch.step(ids=ids, nstep=nsub)
+
+
 def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
     """:func:`run_batch` of episodes of one team size; the tyre
     (pe_mujoco.engines.mujoco.tyre) runs first among the hooks."""
@@ -438,15 +454,9 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
             stepped[ri] = True
         ids = running
         try:
-            if phys_hooks or near:
-                for _ in range(nsub):
-                    batch.step(ids=ri, nstep=1)
-                    for i in near:
-                        mates[i].read(m, batch.get_data(i, scratch))
-                    for h in phys_hooks:
-                        h.physics_step(batch, ri)
-            else:  # all of them: no ids to check
-                batch.step(ids=None if len(ri) == n else ri.astype(np.int32), nstep=nsub)
+            # ids None when every simulation runs: Batch.step has no ids to check
+            _hold(batch, ri, None if len(ri) == n else ri.astype(np.int32), nsub, near,
+                  mates, m, scratch, phys_hooks)  # fmt: skip
         except SimulationError as err:
             failed = {int(i) for i in err.ids}
             for i in failed:
@@ -530,15 +540,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
         stepped[ri] = True
         active = running
         try:
-            if phys_hooks or near:
-                for _ in range(nsub):
-                    batch.step(ids=ri, nstep=1)
-                    for i in near:
-                        mates[i].read(m, batch.get_data(i, scratch))
-                    for h in phys_hooks:
-                        h.physics_step(batch, ri)
-            else:
-                batch.step(ids=ri, nstep=nsub)
+            _hold(batch, ri, ri, nsub, near, mates, m, scratch, phys_hooks)
         except SimulationError as err:
             failed = {int(i) for i in err.ids}
             for i in failed:

@@ -189,6 +189,22 @@ class Episode:
 
         hooks = self.hooks
         phys_hooks = [h for h in hooks if h.per_physics_step]
+
+        def hold(positions) -> None:
+            # one hold interval (nsub physics steps) of both control paths: step by step
+            # while a per-physics-step hook listens or two pursuers are near (their
+            # contacts are read every step), else in one call
+            near = mates is not None and mates.near(positions)
+            if phys_hooks or near:
+                for _ in range(nsub):
+                    step(m, d)
+                    if near:
+                        mates.read(m, d)
+                    for h in phys_hooks:
+                        h.physics_step(sp)
+            else:
+                step(m, d, nsub)
+
         for h in hooks:
             h.start(plan, sp)
         if pk is not None:  # the compiled step does the tyre's and the monitor's sample too
@@ -253,17 +269,7 @@ class Episode:
                     if user_hooks:
                         for h in user_hooks:
                             h.control_step(k, sp)
-                    near = mates is not None and mates.near(
-                        [(qpos[a], qpos[a + 1]) for a in p_adr])  # fmt: skip
-                    if phys_hooks or near:
-                        for _ in range(nsub):
-                            step(m, d)
-                            if near:
-                                mates.read(m, d)
-                            for h in phys_hooks:
-                                h.physics_step(sp)
-                    else:
-                        step(m, d, nsub)
+                    hold([(qpos[a], qpos[a + 1]) for a in p_adr] if mates is not None else ())
                     k += 1
                     j += 1
                     continue
@@ -295,16 +301,7 @@ class Episode:
                 if hooks:
                     for h in hooks:
                         h.control_step(k, sp)
-                near = mates is not None and mates.near([(q[a], q[a + 1]) for a in p_adr])
-                if phys_hooks or near:
-                    for _ in range(nsub):
-                        step(m, d)
-                        if near:
-                            mates.read(m, d)
-                        for h in phys_hooks:
-                            h.physics_step(sp)
-                else:
-                    step(m, d, nsub)
+                hold([(q[a], q[a + 1]) for a in p_adr] if mates is not None else ())
                 rhos_prev = rhos
                 k += 1
                 j += 1
