@@ -320,20 +320,36 @@ TEAM_KEYS = ("n_pursuers", "captured_by", "breached_by", "team_min_range",
              "teammate_contacts", "teammate_impulse_n_s", "teammate_peak_force_n")  # fmt: skip
 
 
-def _hold(batch: Batch, ri, ids, nsub: int, near, mates, m, scratch, phys_hooks) -> None:
+def _hold(
+    batch: Batch, ri, ids, nsub: int, near, mates, m, scratch, phys_hooks, t: float, ends
+) -> set[int]:
     """One hold interval (``nsub`` physics steps) of the running simulations ``ri``, the same
     in both control paths: step by step while a per-physics-step hook listens or a team has
     two pursuers near (``near``: their simulations; their contacts are read every step),
-    else one ``Batch.step`` of ``nsub`` steps over ``ids`` (None: every simulation)."""
-    if phys_hooks or near:
-        for _ in range(nsub):
-            batch.step(ids=ri, nstep=1)
-            for i in near:
-                mates[i].read(m, batch.get_data(i, scratch))
-            for h in phys_hooks:
-                h.physics_step(batch, ri)
-    else:
-        batch.step(ids=ids, nstep=nsub)
+    else one ``Batch.step`` of ``nsub`` steps over ``ids`` (None: every simulation).
+
+    A simulation whose step raises ends with status "error" at time ``t`` (s): ``ends`` is
+    (status, message, end_time, stepped), written for it. Returns the failed simulations."""
+    try:
+        if phys_hooks or near:
+            for _ in range(nsub):
+                batch.step(ids=ri, nstep=1)
+                for i in near:
+                    mates[i].read(m, batch.get_data(i, scratch))
+                for h in phys_hooks:
+                    h.physics_step(batch, ri)
+        else:
+            batch.step(ids=ids, nstep=nsub)
+    except SimulationError as err:
+        status, message, end_time, stepped = ends
+        failed = {int(i) for i in err.ids}
+        for i in failed:
+            status[i] = rules.ERROR
+            message[i] = batch.error(i) or str(err)
+            end_time[i] = t
+            stepped[i] = False
+        return failed
+    return set()
 
 
 def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[dict]:
@@ -389,6 +405,7 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     rho_max_seen = [-math.inf] * n
     team_min = [math.inf] * n
     final = [(math.nan, math.nan, math.nan)] * n
+    ends = (status, message, end_time, stepped)  # what _hold writes for a failed step
     n_samples = [0] * n
     rho_prev = [[0.0] * team] * n
     active = list(range(n))
@@ -453,17 +470,10 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
             stepped[:] = False
             stepped[ri] = True
         ids = running
-        try:
-            # ids None when every simulation runs: Batch.step has no ids to check
-            _hold(batch, ri, None if len(ri) == n else ri.astype(np.int32), nsub, near,
-                  mates, m, scratch, phys_hooks)  # fmt: skip
-        except SimulationError as err:
-            failed = {int(i) for i in err.ids}
-            for i in failed:
-                status[i] = rules.ERROR
-                message[i] = batch.error(i) or str(err)
-                end_time[i] = t
-                stepped[i] = False
+        # ids None when every simulation runs: Batch.step has no ids to check
+        failed = _hold(batch, ri, None if len(ri) == n else ri.astype(np.int32), nsub, near,
+                       mates, m, scratch, phys_hooks, t, ends)  # fmt: skip
+        if failed:
             ids = np.array([i for i in running.tolist() if i not in failed], dtype=np.int64)
         monitor.record(history, stepped)
         k += 1
@@ -539,15 +549,8 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
         stepped[:] = False
         stepped[ri] = True
         active = running
-        try:
-            _hold(batch, ri, ri, nsub, near, mates, m, scratch, phys_hooks)
-        except SimulationError as err:
-            failed = {int(i) for i in err.ids}
-            for i in failed:
-                status[i] = rules.ERROR
-                message[i] = batch.error(i) or str(err)
-                end_time[i] = t
-                stepped[i] = False
+        failed = _hold(batch, ri, ri, nsub, near, mates, m, scratch, phys_hooks, t, ends)
+        if failed:
             active = [i for i in running if i not in failed]
         monitor.record(history, stepped)
         k += 1
