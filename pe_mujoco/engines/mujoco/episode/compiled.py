@@ -84,6 +84,24 @@ IP0 = 14
 
 
 @njit(cache=True)
+def _add_product(csum, frac1, frac2, a, b):
+    """CPython 3.11's vector_norm step: the exact product a b (dl_mul, Dekker's split) added
+    to the running sum csum with its two error terms; returns (csum, frac1, frac2)."""
+    t = a * 134217729.0
+    ahi = t - (t - a)
+    alo = a - ahi
+    t = b * 134217729.0
+    bhi = t - (t - b)
+    blo = b - bhi
+    p = ahi * bhi
+    q = ahi * blo + alo * bhi
+    z = p + q
+    zz = p - z + q + alo * blo
+    s = csum + z
+    return s, frac1 + zz, frac2 + ((csum - s) + z)
+
+
+@njit(cache=True)
 def _hypot(x, y):
     """math.hypot(x, y) as CPython 3.11 computes it (vector_norm: lossless scaling and
     squaring, a differential correction), not libm's hypot (which differs by an ulp)."""
@@ -103,35 +121,9 @@ def _hypot(x, y):
     csum, frac1, frac2 = 1.0, 0.0, 0.0
     for v in (x, y):
         v = v * scale
-        # dl_mul(v, v): Dekker
-        t = v * 134217729.0
-        hi = t - (t - v)
-        lo = v - hi
-        p = hi * hi
-        q = hi * lo + lo * hi
-        z = p + q
-        zz = p - z + q + lo * lo
-        s = csum + z
-        frac2 += (csum - s) + z
-        csum = s
-        frac1 += zz
+        csum, frac1, frac2 = _add_product(csum, frac1, frac2, v, v)
     h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    # dl_mul(-h, h)
-    mh = -h
-    t = mh * 134217729.0
-    ahi = t - (t - mh)
-    alo = mh - ahi
-    t = h * 134217729.0
-    bhi = t - (t - h)
-    blo = h - bhi
-    p = ahi * bhi
-    q = ahi * blo + alo * bhi
-    z = p + q
-    zz = p - z + q + alo * blo
-    s = csum + z
-    frac2 += (csum - s) + z
-    csum = s
-    frac1 += zz
+    csum, frac1, frac2 = _add_product(csum, frac1, frac2, -h, h)
     v = csum - 1.0 + (frac1 + frac2)
     h += v / (2.0 * h)
     return h / scale
