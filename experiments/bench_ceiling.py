@@ -11,7 +11,7 @@ run to capture or ``--t-final``. Variants, each over the same episodes:
     serial Episode.run       :class:`pe_mujoco.engines.mujoco.serial.Episode`, the compiled
                              model reused (laws, wheel layers, logs, plausibility), with
                              the compiled control step (pe_mujoco.engines.mujoco.episode.
-                             compiled, the default) and with the Python one ("py step":
+                             compiled: PE_MUJOCO_COMPILED=1) and with the Python one ("py step":
                              PE_MUJOCO_COMPILED=0)
     run_batch, 1/2T          :func:`pe_mujoco.engines.mujoco.batch.run_batch`, 1 and 2
                              threads, compiled and Python control step
@@ -52,7 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # paired.py, also unde
 from paired import paired_ratios, print_table, ratio_between  # noqa: E402
 
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch  # noqa: E402
-from pe_mujoco.engines.mujoco.episode.compiled import ENV  # noqa: E402
+from pe_mujoco.engines.mujoco.episode.lane import ENV  # noqa: E402
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config  # noqa: E402
 from pe_mujoco.spec.scenarios import get_scenario  # noqa: E402
 

@@ -288,8 +288,8 @@ def test_contact_probe_agrees_with_the_monitor():
 
 
 def _numpy_reduce(mon, H, M):
-    """The monitor's reduction in numpy's vectorised form (the form the compiled
-    plausibility._reduce replaced): the accumulators and simulation 0's series."""
+    """The monitor's reduction in numpy's vectorised form, written here independently of
+    the module's two: the accumulators and simulation 0's series, from zero."""
     L, n = mon.layout, mon.layout.n
     order = np.argsort(H[..., L.time_idx], axis=-1)
     Mf = M[..., None]
@@ -323,10 +323,15 @@ def _numpy_reduce(mon, H, M):
     return out, n
 
 
-def test_compiled_reduction_equals_numpy_to_the_bit():
-    """plausibility._reduce (numba) gives numpy's vectorised reduction's accumulators and
-    series bit for bit, on a run's sensor histories, for one simulation (whole history rows)
-    and for a batch of three with masked records (the columns read)."""
+def test_compiled_reduction_equals_numpy_to_the_bit(monkeypatch):
+    """The monitor's two reductions, plausibility._reduce (numpy, the Python lane) and
+    episode.compiled.monitor_reduce (numba, the compiled lane), give the same accumulators
+    and series bit for bit, and both equal an independent numpy reference, on a run's sensor
+    histories: one simulation (whole history rows) and a batch of three with masked
+    records, in one reduction and in chunks of 7 records (the running sums carried)."""
+    from pe_mujoco.engines.mujoco import plausibility
+    from pe_mujoco.engines.mujoco.episode import compiled
+
     ep, _ = _episode(t_final=1.0)
     sp = ep.sp
     ep.reset()
@@ -335,22 +340,30 @@ def test_compiled_reduction_equals_numpy_to_the_bit():
         mujoco.mj_step(sp.model, sp.data, ep.nsub)
         hist.append(np.array(sp.data.history))
     rng = np.random.default_rng(3)
+    names = {"unl": "unloaded", "cst": "caster_steps", "pw": "peak_wheel",
+             "pc": "peak_caster", "ps": "peak_slip", "work": "work", "wmin": "work_min",
+             "inj": "peak_inject"}  # fmt: skip
+    series = ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
     for nsim in (1, 3):
-        mon = PlausibilityMonitor(sp.model, nsim=nsim, series=True, robot=sp.robot_spec)
         rows = [np.stack([hist[(i + 7 * s) % len(hist)] for s in range(nsim)]) for i in range(60)]
         mask = rng.random((60, nsim)) < 0.8 if nsim > 1 else np.ones((60, 1), bool)
-        for h, m in zip(rows, mask, strict=True):
-            mon.record(h if nsim > 1 else h[0], m if nsim > 1 else None)
-        mon._flush()
+        runs = {}
+        for form, fn in (("numpy", plausibility._reduce), ("numba", compiled.monitor_reduce)):
+            monkeypatch.setattr(plausibility, "_reducer", lambda fn=fn: fn)
+            for chunk in (64, 7):
+                mon = PlausibilityMonitor(sp.model, nsim=nsim, chunk=chunk, series=True,
+                                          robot=sp.robot_spec)  # fmt: skip
+                for h, m in zip(rows, mask, strict=True):
+                    mon.record(h if nsim > 1 else h[0], m if nsim > 1 else None)
+                mon._flush()
+                runs[form, chunk] = mon
         H = np.stack(rows)[..., mon.layout.cols]
         ref, _ = _numpy_reduce(mon, H, mask)
-        names = {"unl": "unloaded", "cst": "caster_steps", "pw": "peak_wheel",
-                 "pc": "peak_caster", "ps": "peak_slip", "work": "work", "wmin": "work_min",
-                 "inj": "peak_inject"}  # fmt: skip
-        for role, a in ref.items():
-            for short, key in names.items():
-                assert a[short].tobytes() == mon._acc[role][key].tobytes(), (nsim, role, key)
-            for x, name in zip(a["series"], ("wheel_load_min_n", "caster_load_max_n",
-                                              "contact_slip_max_m_s"), strict=True):  # fmt: skip
-                assert x.tobytes() == mon.series_values(f"{role}_{name}").tobytes()
+        for (form, chunk), mon in runs.items():
+            for role, a in ref.items():
+                for short, key in names.items():
+                    got = mon._acc[role][key].tobytes()
+                    assert a[short].tobytes() == got, (nsim, form, chunk, role, key)
+                for x, name in zip(a["series"], series, strict=True):
+                    assert x.tobytes() == mon.series_values(f"{role}_{name}").tobytes()
         assert any(mon._acc[r]["peak_inject"].max() > 0 for r in ref)  # not all zeros

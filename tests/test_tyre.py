@@ -119,13 +119,20 @@ def test_a_run_that_raised_leaves_no_raised_rows_to_the_next():
     assert np.array_equal(sp.model.pair_solreffriction[:, 0], own)
 
 
-def test_compiled_sample_equals_the_python_floats_path():
-    """tyre.sample_step (numba) writes the rows and says hot exactly as the per-sample path in
-    plain Python floats did (the sensordata gathered, each wheel's slip, Python's max, the
-    rows from friction_timeconst), on sensordata from slow creep to sliding wheels."""
+@pytest.mark.parametrize("form", ["python", "numba"])
+def test_compiled_sample_equals_the_python_floats_path(form):
+    """Both lanes' per-sample slip check, tyre.sample_step (plain Python) and its numba
+    compilation episode.compiled.tyre_step, write the rows and say hot exactly as a reference
+    on Python floats (the sensordata gathered, each wheel's slip, Python's max, the rows from
+    friction_timeconst), on sensordata from slow creep to sliding wheels."""
     from math import sqrt
 
-    from pe_mujoco.engines.mujoco.tyre import sample_step
+    from pe_mujoco.engines.mujoco import tyre
+
+    if form == "numba":
+        from pe_mujoco.engines.mujoco.episode.compiled import tyre_step as sample_step
+    else:
+        sample_step = tyre.sample_step
 
     _, sp = build_physics(MujocoConfig())
     hook = TyreHook()

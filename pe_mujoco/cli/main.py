@@ -14,6 +14,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from pe_mujoco.engines.mujoco.episode import lane
 from pe_mujoco.spec.errors import UserError
 from pe_mujoco.spec.files import check_input_file
 from pe_mujoco.spec.registry import ENGINES
@@ -433,6 +434,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     _terminate_as_interrupt()
     try:
+        lane.mode()  # a bad PE_MUJOCO_COMPILED is one error before any work
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*sufficient conditions violated.*")
             warnings.showwarning = _plain_warning_once

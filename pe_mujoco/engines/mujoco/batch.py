@@ -20,14 +20,16 @@ size; :func:`run_batch` splits a mixed list); its teammate contacts are read eac
 step of the intervals in which two of its pursuers are near (the whole batch then steps one
 physics step at a time, the same physics), as in the serial kernel.
 
-* the control step (issue 22): one compiled call per control sample for every running
-  episode (:func:`pe_mujoco.engines.mujoco.episode.compiled.batch_step`: true sample, end
-  checks, measured errors, laws, threat rule, wheel layers, latency ring, the set points
-  into ``ctrl``), the same function the serial kernel calls with one episode, on the same
-  IEEE doubles as the Python path (tests/test_compiled.py). An episode whose law has no
-  compiled form (half-global) runs the batch on the Python path: each episode's
-  :class:`pe_mujoco.engines.mujoco.episode.controller.Controller` on Python floats, with one
-  note on stderr; ``PE_MUJOCO_COMPILED=0`` forces it (the tests' reference).
+* the control step (issue 22): on the compiled lane (:mod:`pe_mujoco.engines.mujoco.
+  episode.lane`: a process with enough work, or ``PE_MUJOCO_COMPILED=1``) one compiled call per
+  control sample for every running episode
+  (:func:`pe_mujoco.engines.mujoco.episode.compiled.batch_step`: true sample, end checks, measured
+  errors, laws, threat rule, wheel layers, latency ring, the set points into ``ctrl``), the same
+  function the serial kernel calls with one episode, on the same IEEE doubles as the Python path
+  (tests/test_compiled.py). An episode whose law has no compiled form (half-global) runs the batch
+  on the Python path: each episode's :class:`pe_mujoco.engines.mujoco.episode.controller.Controller`
+  on Python floats, with one note on stderr; so does the Python lane (a short batch in a fresh
+  process, or ``PE_MUJOCO_COMPILED=0``, the tests' reference).
 
 Either way a batched episode's set points and states are bit-identical to ``pe-mujoco
 run``'s (tests/test_batch_mujoco.py), and a sweep row replays to the same status and numbers
@@ -58,7 +60,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
-from pe_mujoco.engines.mujoco.episode import compiled, rules
+from pe_mujoco.engines.mujoco.episode import lane, rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan, write_start
 from pe_mujoco.engines.mujoco.episode.scene import build_physics
@@ -198,6 +200,8 @@ class _PhysicalMetrics:
     def record_compiled(self, qpos, qvel, ctrl, sampled, out, sat_col) -> None:
         """:meth:`record` from the compiled step's output rows ``out`` (saturation flags in
         columns ``sat_col`` .., zero for the episodes that ended): one compiled gather."""
+        from pe_mujoco.engines.mujoco.episode import compiled  # loaded: the compiled lane
+
         compiled.gather_metrics(self.j, qpos, qvel, ctrl, sampled, out, sat_col, self.qcols,
                                 self.vcols, self.wcols, self.acols, self.Q, self.V, self.W,
                                 self.C, self.sat, self.sampled)  # fmt: skip
@@ -390,7 +394,11 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     names = plans[0].robot_names  # scene order: the set points' columns are ctrl's
     act_cols = np.concatenate([sp.robots[r].actuators for r in names])
     measured = any(p.measured_opponent_speed for p in plans)
-    pk = compiled.pack(plans, sp, ctrl)  # the compiled control step, or None (Python path)
+    pk = None  # the compiled control step (episode.lane chooses), or None: the Python path
+    if lane.choose(sum(p.n_samples for p in plans)):
+        from pe_mujoco.engines.mujoco.episode import compiled
+
+        pk = compiled.pack(plans, sp, ctrl)
     controllers = None if pk is not None else [
         _controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)
     ]  # fmt: skip

@@ -52,8 +52,8 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from pe_mujoco.engines.mujoco.episode import lane
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
 from pe_mujoco.engines.mujoco.physics import (  # noqa: F401 - re-exported
     caster_static_load,
@@ -399,88 +399,57 @@ _ACC = ("unloaded", "caster_steps", "peak_wheel", "peak_caster", "peak_slip", "w
         "work_min", "peak_inject")  # fmt: skip
 
 
-@njit(cache=True)
-def _mx(a, b):
-    """np.maximum of two floats (NaN propagates)."""
-    return a if (a > b or a != a) else b
-
-
-@njit(cache=True)
-def _mn(a, b):
-    """np.minimum of two floats (NaN propagates)."""
-    return a if (a < b or a != a) else b
-
-
-@njit(cache=True)
 def _reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series):
-    """One robot's figures over the buffered records H (k, S, ncols) with mask M (k, S):
-    the monitor's reduction of each record's samples in time order (the history is a ring
-    buffer), element for element numpy's vectorised form (same comparisons, products, sums
-    and running sums in the same order: the same bits). ``wl``/``cl`` (n, 2), ``lv`` (n, 2,
-    3), ``av`` (n, 2, 2): the robot's columns in H; ``loaded_min``: the unloaded threshold
-    (N); ``over``: the loaded-caster threshold (N); ``r``: the rolling radius (m); ``dt``:
-    the physics step (s); ``acc``: the accumulators (rows _ACC, one column per
-    simulation), updated; ``series`` (3, k) or (3, 0): simulation 0's per record smallest
-    wheel load, largest caster load, largest slip."""
-    k, S = M.shape
-    n = time_idx.shape[0]
-    order = np.empty(n, np.int64)
-    tv = np.empty(n)
-    P = np.empty(n)
-    for s in range(S):
-        unl = acc[0, s]
-        cst = acc[1, s]
-        pw = acc[2, s]
-        pc = acc[3, s]
-        ps = acc[4, s]
-        W = acc[5, s]
-        wmin = acc[6, s]
-        inj = acc[7, s]
-        for kk in range(k):
-            m = M[kk, s]
-            h = H[kk, s]
-            smin, cmax, slmax = np.inf, -np.inf, -np.inf
-            for i in range(n):
-                f0, f1 = h[wl[i, 0]], h[wl[i, 1]]
-                c0, c1 = h[cl[i, 0]], h[cl[i, 1]]
-                l0, l1 = f0 >= loaded_min, f1 >= loaded_min
-                if m:
-                    if not (l0 and l1):
-                        unl += 1.0
-                    if c0 > over or c1 > over:
-                        cst += 1.0
-                pw = _mx(pw, _mx(f0, f1) if m else 0.0)
-                pc = _mx(pc, _mx(c0, c1) if m else 0.0)
-                sl = -np.inf
-                for w in range(2):
-                    sx = h[lv[i, w, 0]] - r * h[av[i, w, 1]]
-                    sy = h[lv[i, w, 1]] + r * h[av[i, w, 0]]
-                    lw = l0 if w == 0 else l1
-                    v = math.hypot(sx, sy) if (lw and m) else 0.0
-                    sl = _mx(sl, v)
-                ps = _mx(ps, sl)
-                if s == 0 and series.shape[1]:
-                    smin = _mn(smin, _mn(f0, f1))
-                    cmax = _mx(cmax, _mx(c0, c1))
-                    slmax = _mx(slmax, sl)
-                P[i] = (f0 * h[lv[i, 0, 2]] + f1 * h[lv[i, 1, 2]]) if m else 0.0
-                tv[i] = h[time_idx[i]]
-            if s == 0 and series.shape[1]:
-                series[0, kk], series[1, kk], series[2, kk] = smin, cmax, slmax
-            # the samples in time order (insertion sort: stable, as numpy's on a few values)
-            for i in range(n):
-                order[i] = i
-            for i in range(1, n):
-                j = i
-                while j > 0 and tv[order[j - 1]] > tv[order[j]]:
-                    order[j - 1], order[j] = order[j], order[j - 1]
-                    j -= 1
-            for i in range(n):
-                W = W + P[order[i]] * dt
-                wmin = _mn(wmin, W)
-                inj = _mx(inj, W - wmin)
-        acc[0, s], acc[1, s], acc[2, s], acc[3, s] = unl, cst, pw, pc
-        acc[4, s], acc[5, s], acc[6, s], acc[7, s] = ps, W, wmin, inj
+    """One robot's figures over the buffered records H (k, S, ncols) with mask M (k, S), in
+    numpy's vectorised form (the Python lane; the compiled lane runs
+    :func:`pe_mujoco.engines.mujoco.episode.compiled.monitor_reduce`, the same bits: tested).
+    ``wl``/``cl`` (n, 2), ``lv`` (n, 2, 3), ``av`` (n, 2, 2): the robot's columns in H, n
+    samples per record (the history is a ring buffer: their order is by ``time_idx``);
+    ``loaded_min``: the unloaded threshold (N); ``over``: the loaded-caster threshold (N);
+    ``r``: the rolling radius (m); ``dt``: the physics step (s); ``acc``: the accumulators
+    (rows _ACC, one column per simulation), updated; ``series`` (3, k) or (3, 0):
+    simulation 0's per record smallest wheel load, largest caster load, largest slip."""
+    unl, cst, pw, pc, ps, work, work_min, inj = acc
+    Mf = M[..., None]  # (k, S, 1)
+    Fw = H[..., wl]  # (k, S, n, 2)
+    Fc = H[..., cl]
+    v = H[..., lv]  # (k, S, n, 2, 3)
+    w = H[..., av]
+    loaded = Fw >= loaded_min  # (k, S, n, 2)
+    unl += ((~loaded.all(axis=-1)) & Mf).sum(axis=(0, 2))
+    cst += ((Fc > over).any(axis=-1) & Mf).sum(axis=(0, 2))
+    pw[:] = np.maximum(pw, np.where(Mf, Fw.max(-1), 0).max((0, 2)))
+    pc[:] = np.maximum(pc, np.where(Mf, Fc.max(-1), 0).max((0, 2)))
+    # the contact point: the rolling radius below the axle
+    sx, sy = v[..., 0] - r * w[..., 1], v[..., 1] + r * w[..., 0]
+    slip = np.where(loaded & Mf[..., None], np.hypot(sx, sy), 0.0)
+    if series.shape[1]:
+        series[0] = Fw[:, 0].min(axis=(1, 2))
+        series[1] = Fc[:, 0].max(axis=(1, 2))
+        series[2] = slip[:, 0].max(axis=(1, 2))
+    ps[:] = np.maximum(ps, slip.max(axis=(0, 2, 3)))
+    # normal contact power, in time order, then the largest rise of its integral: one
+    # left-to-right running sum from the work so far (the same bits however the control
+    # steps are chunked: the buffer's length depends on the batch size)
+    order = np.argsort(H[..., time_idx], axis=-1, kind="stable")  # (k, S, n)
+    P = np.take_along_axis(np.where(Mf, (Fw * v[..., 2]).sum(-1), 0.0), order, axis=-1)
+    steps = P.transpose(1, 0, 2).reshape(M.shape[1], -1) * dt
+    Wk = np.cumsum(np.concatenate([work[:, None], steps], axis=1), axis=1)[:, 1:]
+    wmin = np.minimum(np.minimum.accumulate(Wk, axis=1), work_min[:, None])
+    inj[:] = np.maximum(inj, (Wk - wmin).max(axis=1))
+    work[:] = Wk[:, -1]
+    work_min[:] = wmin[:, -1]
+
+
+def _reducer():
+    """The monitor's reduction of the lane this process runs (episode.lane.active): the
+    compiled one where the lane is forced on or the compiled module is loaded (its fixed cost
+    paid), else numpy's (the same bits)."""
+    if lane.active():
+        from pe_mujoco.engines.mujoco.episode import compiled
+
+        return compiled.monitor_reduce
+    return _reduce
 
 
 def scene_parts(sp) -> tuple:
@@ -610,10 +579,11 @@ class PlausibilityMonitor:
         n = L.n
         self._steps += (M.sum(axis=0) * n).astype(float)
         out = np.empty((3, k if self.series is not None else 0))
+        reduce = _reducer()
         for role in L.names:
             static = L.static_load[role]
             over = L.caster_static[role] + CASTER_LOADED_FRACTION * L.weight[role]
-            _reduce(H, M, L.time_idx, L.wheel_load[role], L.caster_load[role], L.linvel[role],
+            reduce(H, M, L.time_idx, L.wheel_load[role], L.caster_load[role], L.linvel[role],
                     L.angvel[role], UNLOADED_LOAD_FRACTION * static, over, L.radius, self.dt,
                     self._acc_rows[role], out)  # fmt: skip
             if self.series is not None:

@@ -40,9 +40,10 @@ hot loop does no name lookups and no per-step allocation beyond Python floats: a
 cached in :class:`pe_mujoco.engines.mujoco.physics.ScenePhysics` and logs are preallocated in
 chunks. The control step and the logs of a sample are one compiled call
 (:func:`pe_mujoco.engines.mujoco.episode.compiled.serial_step`, the batched kernel's step for
-one episode) unless the scenario's law has no compiled form or ``PE_MUJOCO_COMPILED=0``: then
-the Python path (:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`), the same
-numbers. Hooks
+one episode) where the process runs the compiled lane (:mod:`pe_mujoco.engines.mujoco.episode.
+lane`: by the work it has, or ``PE_MUJOCO_COMPILED``) and the scenario's law has a compiled
+form; else the Python path (:class:`pe_mujoco.engines.mujoco.episode.controller.Controller`),
+the same numbers. Hooks
 (:class:`pe_mujoco.engines.mujoco.episode.EpisodeHook`) observe each control (or physics) step.
 
 :class:`pe_mujoco.spec.config.MujocoConfig` (re-exported here) holds the options of the model and
@@ -60,7 +61,7 @@ import signal
 import mujoco
 import numpy as np
 
-from pe_mujoco.engines.mujoco.episode import compiled, rules
+from pe_mujoco.engines.mujoco.episode import lane, rules
 from pe_mujoco.engines.mujoco.episode.controller import Controller, true_sample
 from pe_mujoco.engines.mujoco.episode.plan import build_plan
 from pe_mujoco.engines.mujoco.episode.scene import build_physics, scene_for  # noqa: F401 - re-exported
@@ -164,7 +165,11 @@ class Episode:
         # the controller step (measured errors, laws, wheel layers, latency ring), the
         # batched kernel's too; the latency ring starts filled with the rolling set points
         start = tuple(ctrl[c] for c in ctrl_cols)
-        pk = compiled.pack([plan], sp, ctrl)  # the compiled step, or None: the Python path
+        pk = None  # the compiled step (episode.lane chooses), or None: the Python path
+        if lane.choose(plan.n_samples):
+            from pe_mujoco.engines.mujoco.episode import compiled
+
+            pk = compiled.pack([plan], sp, ctrl)
         if pk is None:
             controller = Controller(plan, self.layers, start,
                                     {r: sp.robots[r].qvel for r in names})  # fmt: skip

@@ -34,7 +34,6 @@ import math
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from pe_mujoco.engines.mujoco.episode.hooks import BatchHook, EpisodeHook
 from pe_mujoco.engines.mujoco.physics import scene_robot_names
@@ -89,15 +88,15 @@ class _Layout:
         return np.sqrt(sx * sx + sy * sy)
 
 
-@njit(cache=True)
 def sample_step(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel):
-    """One control sample of :class:`TyreHook`: every wheel's contact-point slip from the
-    sensordata ``sd`` (columns ``idx``, 4 per wheel: v_x, v_y, omega_x, omega_y), as
-    _Layout.slip, operation for operation; while a wheel slides faster than ``s_sat`` (m/s),
-    or on the sample after, the pairs' time constants ``rows[flat]`` =
-    :func:`friction_timeconst` of ``tc0`` and their wheel's slip (``wheel``). Returns
-    whether a wheel slid faster than ``s_sat`` (the largest slip as Python's ``max`` finds
-    it: a NaN is kept only when first)."""
+    """One control sample of :class:`TyreHook` (plain Python on the Python lane; the compiled lane
+    runs numba's compilation of this same function, ``episode.compiled.tyre_step``): every wheel's
+    contact-point slip from the sensordata ``sd`` (columns ``idx``, 4 per wheel: v_x, v_y, omega_x,
+    omega_y), as _Layout.slip, operation for operation; while a wheel slides faster than ``s_sat``
+    (m/s), or on the sample after, the pairs' time constants ``rows[flat]`` =
+    :func:`friction_timeconst` of ``tc0`` and their wheel's slip (``wheel``). Returns whether a
+    wheel slid faster than ``s_sat`` (the largest slip as Python's ``max`` finds it: a NaN is kept
+    only when first)."""
     nw = idx.size // 4
     slips = np.empty(nw)
     for q in range(nw):
@@ -140,8 +139,8 @@ class TyreHook(EpisodeHook):
             own = sp._tyre_tc0 = self.m.pair_solreffriction[L.pairs, 0].copy()
         self.tc0 = own
         self.s_sat = saturation_slip(s_sat)
-        # the per-sample path compiled (sample_step: a control sample costs ~90-150 us of CPU,
-        # numpy's per-call overhead on 4 wheels would add several per cent)
+        # the per-sample path on scalars (sample_step: a control sample costs ~90-150 us of
+        # CPU, numpy's per-call overhead on 4 wheels would add several per cent)
         self.sd = self.d.sensordata
         self.idx = np.ascontiguousarray(L.cols.reshape(-1), dtype=np.intp)
         self.rows = self.m.pair_solreffriction.reshape(-1)  # flat view: (p, 0) is 2 p

@@ -34,7 +34,6 @@ so the numbers are the plan's), and the output ``out``. Units SI.
 from __future__ import annotations
 
 import math
-import os
 import sys
 
 import numpy as np
@@ -45,8 +44,9 @@ from controllers.evasion import EvasionLaw, evasion_law_scalar_core
 from controllers.pursuit import PursuitLaw, pursuit_law_scalar_core
 from controllers.strategies import TanhLOS, tanh_los_scalar_core
 from controllers.wheels import _saturate, rate_limit
+from pe_mujoco.engines.mujoco import tyre
+from pe_mujoco.engines.mujoco.episode.lane import ENV  # noqa: F401 - re-exported
 from pe_mujoco.engines.mujoco.episode.plan import PLAN_BLOCK
-from pe_mujoco.engines.mujoco.tyre import sample_step as _tyre_step
 from pe_mujoco.engines.mujoco.wheel_layer import wheel_layer_config
 
 _pursuit = njit(cache=True)(pursuit_law_scalar_core)
@@ -55,10 +55,9 @@ _pure = njit(cache=True)(pure_pursuit_scalar_core)
 _tanh_los = njit(cache=True)(tanh_los_scalar_core)
 _rate_limit = njit(cache=True)(rate_limit)
 _sat = njit(cache=True)(_saturate)
+#: the tyre's per-sample slip check (tyre.sample_step, written once in plain Python)
+tyre_step = njit(cache=True)(tyre.sample_step)
 
-#: Environment variable: ``PE_MUJOCO_COMPILED=0`` runs every episode on the Python path
-#: (the reference the tests compare against).
-ENV = "PE_MUJOCO_COMPILED"
 #: Samples of opponent table and noise the kernel holds per episode (a divisor of PLAN_BLOCK).
 WINDOW = 250
 assert PLAN_BLOCK % WINDOW == 0
@@ -470,11 +469,6 @@ def _time_only(plan, j) -> bool:
     return bool(OPPONENTS[plan.pairs[j].opponent.kind].time_only)
 
 
-def enabled() -> bool:
-    """The compiled step is the default; ``PE_MUJOCO_COMPILED=0`` turns it off."""
-    return os.environ.get(ENV, "1") != "0"
-
-
 class Packed:
     """The compiled step's arrays for ``plans`` (one team size), their start set points
     ``start`` ((n, 2R) rad/s, scene order) and the free-joint qpos addresses ``adr`` and
@@ -655,7 +649,7 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
     if tyf[1] != math.inf:  # the tyre (off: the model's own rows)
         nw, npair = tyi[0], tyi[1]
         a = 2 + 4 * nw
-        hot = _tyre_step(sd, tyi[2:a], tyf[0], tyf[1], tyf[2] != 0.0, pair_rows,
+        hot = tyre_step(sd, tyi[2:a], tyf[0], tyf[1], tyf[2] != 0.0, pair_rows,
                          tyi[a : a + npair], tc0, tyi[a + npair : a + 2 * npair])  # fmt: skip
         tyf[2] = 1.0 if hot else 0.0
     if k > 0:  # the plausibility record of the interval (k - 1, k]
@@ -770,11 +764,10 @@ _NOTED: set[str] = set()
 
 def pack(plans, sp, ctrl) -> Packed | None:
     """The compiled step's arrays for ``plans`` on the ScenePhysics ``sp`` (start set points
-    read from ``ctrl``, one row per plan, or one MjData's ctrl), or None: the step is turned
-    off (:data:`ENV`) or a plan has no compiled form; then one note on stderr per reason and
-    process (``pe-mujoco: note: ...``), and the episodes run on the Python path."""
-    if not enabled():
-        return None
+    read from ``ctrl``, one row per plan, or one MjData's ctrl), or None: a plan has no
+    compiled form; then one note on stderr per reason and process (``pe-mujoco: note:
+    ...``), and the episodes run on the Python path. The kernels call it only where
+    :func:`pe_mujoco.engines.mujoco.episode.lane.choose` took the compiled lane."""
     for p in plans:
         why = compiled_form(p)
         if why is not None:
@@ -788,3 +781,87 @@ def pack(plans, sp, ctrl) -> Packed | None:
     cols = [int(a) for r in robots for a in r.actuators]
     start = np.atleast_2d(ctrl)[:, cols]
     return Packed(plans, start, [int(r.qpos) for r in robots], [int(r.qvel) for r in robots])
+
+
+@njit(cache=True)
+def _mx(a, b):
+    """np.maximum of two floats (NaN propagates)."""
+    return a if (a > b or a != a) else b
+
+
+@njit(cache=True)
+def _mn(a, b):
+    """np.minimum of two floats (NaN propagates)."""
+    return a if (a < b or a != a) else b
+
+
+@njit(cache=True)
+def monitor_reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series):
+    """The plausibility monitor's reduction (its numpy form, the Python lane's, is
+    pe_mujoco.engines.mujoco.plausibility._reduce) of one robot's figures over the buffered records
+    H (k, S, ncols) with mask M (k, S): each record's samples in time order (the history is a ring
+    buffer), element for element numpy's vectorised form (same comparisons, products, sums and
+    running sums in the same order: the same bits). ``wl``/``cl`` (n, 2), ``lv`` (n, 2, 3), ``av``
+    (n, 2, 2): the robot's columns in H; ``loaded_min``: the unloaded threshold (N); ``over``: the
+    loaded-caster threshold (N); ``r``: the rolling radius (m); ``dt``: the physics step (s);
+    ``acc``: the accumulators (rows _ACC, one column per simulation), updated; ``series`` (3, k) or
+    (3, 0): simulation 0's per record smallest wheel load, largest caster load, largest slip."""
+    k, S = M.shape
+    n = time_idx.shape[0]
+    order = np.empty(n, np.int64)
+    tv = np.empty(n)
+    P = np.empty(n)
+    for s in range(S):
+        unl = acc[0, s]
+        cst = acc[1, s]
+        pw = acc[2, s]
+        pc = acc[3, s]
+        ps = acc[4, s]
+        W = acc[5, s]
+        wmin = acc[6, s]
+        inj = acc[7, s]
+        for kk in range(k):
+            m = M[kk, s]
+            h = H[kk, s]
+            smin, cmax, slmax = np.inf, -np.inf, -np.inf
+            for i in range(n):
+                f0, f1 = h[wl[i, 0]], h[wl[i, 1]]
+                c0, c1 = h[cl[i, 0]], h[cl[i, 1]]
+                l0, l1 = f0 >= loaded_min, f1 >= loaded_min
+                if m:
+                    if not (l0 and l1):
+                        unl += 1.0
+                    if c0 > over or c1 > over:
+                        cst += 1.0
+                pw = _mx(pw, _mx(f0, f1) if m else 0.0)
+                pc = _mx(pc, _mx(c0, c1) if m else 0.0)
+                sl = -np.inf
+                for w in range(2):
+                    sx = h[lv[i, w, 0]] - r * h[av[i, w, 1]]
+                    sy = h[lv[i, w, 1]] + r * h[av[i, w, 0]]
+                    lw = l0 if w == 0 else l1
+                    v = math.hypot(sx, sy) if (lw and m) else 0.0
+                    sl = _mx(sl, v)
+                ps = _mx(ps, sl)
+                if s == 0 and series.shape[1]:
+                    smin = _mn(smin, _mn(f0, f1))
+                    cmax = _mx(cmax, _mx(c0, c1))
+                    slmax = _mx(slmax, sl)
+                P[i] = (f0 * h[lv[i, 0, 2]] + f1 * h[lv[i, 1, 2]]) if m else 0.0
+                tv[i] = h[time_idx[i]]
+            if s == 0 and series.shape[1]:
+                series[0, kk], series[1, kk], series[2, kk] = smin, cmax, slmax
+            # the samples in time order (insertion sort: stable, as numpy's on a few values)
+            for i in range(n):
+                order[i] = i
+            for i in range(1, n):
+                j = i
+                while j > 0 and tv[order[j - 1]] > tv[order[j]]:
+                    order[j - 1], order[j] = order[j], order[j - 1]
+                    j -= 1
+            for i in range(n):
+                W = W + P[order[i]] * dt
+                wmin = _mn(wmin, W)
+                inj = _mx(inj, W - wmin)
+        acc[0, s], acc[1, s], acc[2, s], acc[3, s] = unl, cst, pw, pc
+        acc[4, s], acc[5, s], acc[6, s], acc[7, s] = ps, W, wmin, inj
