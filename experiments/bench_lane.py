@@ -78,7 +78,7 @@ def main(argv=None) -> dict:
                                            "evader.x": 3.0 + i, "evader.y": 1.0 - i})
             for i in range(a.episodes)
         ]  # fmt: skip
-        _, sp = build_physics(mujoco_config(scenarios[0]))
+        sp = build_physics(mujoco_config(scenarios[0]))  # (dm_control Physics, ScenePhysics)
         _serial(True, scenarios[:1], sp)  # warm-up: the kernels loaded in this process
         _serial(False, scenarios[:1], sp)
         per = {True: [], False: []}
