@@ -227,3 +227,25 @@ def test_a_kept_scene_gives_the_run_of_a_freshly_built_one():
     run_batch([BatchEpisode(b)])  # compiles b's scene and keeps it
     (ra,) = run_batch([BatchEpisode(a)])  # runs on b's scene
     _assert_row_is_serial_run(ra, Episode(a).run())
+
+
+def _same_row(a: dict, b: dict) -> bool:
+    keys = set(a) - {"wall_time_s"}  # the one figure that is a timing
+    return set(a) == set(b) and all(
+        a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k]))
+        for k in keys
+    )
+
+
+@pytest.mark.parametrize("lane", ["1", "0"])
+def test_threads_give_the_one_thread_rows_to_the_bit(lane, monkeypatch):
+    """run_batch on 2 and 3 threads (round-robin groups, each a one-thread Batch on its own
+    Python thread) returns, in the order given, the rows of one batch on one thread, on
+    both lanes: five episodes of two lengths, two of them sliding (the tyre acts)."""
+    monkeypatch.setenv("PE_MUJOCO_COMPILED", lane)
+    eps = [BatchEpisode(s) for s in _scenarios()]
+    one = run_batch(eps, nthread=1)
+    assert len({r["end_time"] for r in one}) > 1  # groups that end at different times
+    for nthread in (2, 3):
+        rows = run_batch(eps, nthread=nthread)
+        assert all(_same_row(a, b) for a, b in zip(one, rows, strict=True)), nthread

@@ -54,6 +54,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -305,14 +306,39 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
         raise ValueError(f"run_batch: episodes need one model_key, got {len(keys)}")
     sizes = sorted({e.scenario.n_pursuers for e in episodes})
     if len(sizes) == 1:
+        if nthread > 1 and not hooks and len(episodes) > 1:
+            return _run_threads(episodes, nthread)
         return _run_batch(episodes, nthread, hooks)
     if hooks:
         raise ValueError(f"run_batch: hooks need episodes of one team size, got {sizes}")
     out: list = [None] * len(episodes)
     for size in sizes:
         ids = [i for i, e in enumerate(episodes) if e.scenario.n_pursuers == size]
-        for i, row in zip(ids, _run_batch([episodes[i] for i in ids], nthread), strict=True):
+        group = [episodes[i] for i in ids]
+        rows = _run_threads(group, nthread) if nthread > 1 else _run_batch(group, 1)
+        for i, row in zip(ids, rows, strict=True):
             out[i] = row
+    return out
+
+
+def _run_threads(episodes: list[BatchEpisode], nthread: int) -> list[dict]:
+    """Episodes of one team size, no hooks, on ``nthread`` threads: split round-robin into
+    ``nthread`` groups, each group one :func:`_run_batch` on a one-thread Batch of its own,
+    the groups on Python threads at once (MuJoCo's step and the compiled control step run
+    without the GIL). One Batch of ``nthread`` threads ends each 5-step call when its
+    slowest thread does, so a core another process holds stalls both (README, Performance:
+    `Batch.step` per control step on 2 threads 0.866 of rollout's on 1 with one core busy);
+    here each group goes on by itself. A row does not depend on the other episodes of its
+    batch (tests/test_batch_mujoco.py: batched rows equal serial runs to the bit), so the
+    rows are the same as one Batch's, in the order given."""
+    n = len(episodes)
+    groups = [list(range(g, n, nthread)) for g in range(min(nthread, n))]
+    out: list = [None] * n
+    with ThreadPoolExecutor(len(groups), thread_name_prefix="pe-mujoco-batch") as pool:
+        futures = [pool.submit(_run_batch, [episodes[i] for i in g], 1) for g in groups]
+        for g, f in zip(groups, futures, strict=True):
+            for i, row in zip(g, f.result(), strict=True):
+                out[i] = row
     return out
 
 

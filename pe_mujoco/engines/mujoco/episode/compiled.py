@@ -674,7 +674,7 @@ def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
     pk.ist[i, ST], pk.ist[i, BY], pk.ist[i, RESUME] = st, by, 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
 def batch_step(k, t, row, Q, V, warning, badw, ids, fs, ist, fp, ip, fifo, tab, noise, out,
                ctrl, acols):  # fmt: skip
     """:func:`control_step` of a batch's episodes ``ids``, the divergence flags read from
@@ -706,7 +706,7 @@ def batch_step(k, t, row, Q, V, warning, badw, ids, fs, ist, fp, ip, fifo, tab, 
     return pending, ended, badcmd
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
 def gather_metrics(j, qpos, qvel, ctrl, sampled, out, sat_col, qcols, vcols, wcols, acols, Q, V,
                    W, C, SAT, SAMPLED):  # fmt: skip
     """Row j of the batch's physical-metric buffers (pe_mujoco.engines.mujoco.batch): every
@@ -795,7 +795,7 @@ def _mn(a, b):
     return a if (a < b or a != a) else b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
 def monitor_reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series):
     """The plausibility monitor's reduction (its numpy form, the Python lane's, is
     pe_mujoco.engines.mujoco.plausibility._reduce) of one robot's figures over the buffered records
