@@ -219,6 +219,17 @@ class Episode:
             hist, hj, hcap = d.history, 0, len(HB) if monitor is not None else 0
             user_hooks = hooks[2:]  # the caller's, called here
             gather = (*tyre_state, hist, HB)
+            # the loop itself compiled (compiled.serial_run: mj_step called from numba)
+            # unless Python runs per sample: the caller's hooks, a per-physics-step hook,
+            # teammates (their contacts are read while near)
+            fast = None
+            if not user_hooks and not phys_hooks and mates is None:
+                fn, why = compiled.mj_step_address()
+                if fn is None:
+                    compiled.serial_loop_note(why)
+                else:
+                    fast = (fn, m._address, d._address, nsub, dt_c, compiled.RUN_LIMIT)
+            srun, MORE = compiled.serial_run, compiled.S_MORE
 
         status = by = None
         full: DiskFull | None = None  # set when the streamed logs filled the disk
@@ -245,9 +256,21 @@ class Episode:
                     row = k % WINDOW
                     if row == 0:
                         pk.refill(k, [0])
-                    s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp, pk.ip,
-                               pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL, CMD,
-                               CTRL, SAT, TGT, *gather, hj)  # fmt: skip
+                    if fast is not None:  # samples k, k + 1, .. until Python is due
+                        s_, k, j, hj = srun(*fast, k, cap, hcap, Q1, V1, wnum, badw, ids1, fs,
+                                            ist, pk.fp, pk.ip, pk.fifo, pk.tab, pk.noise, out,
+                                            ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
+                                            *gather, hj)  # fmt: skip
+                        if s_ == MORE:  # samples before k done; the logs, window, monitor
+                            if hcap and hj == hcap:
+                                monitor.filled(hj)
+                                hj = 0
+                            continue
+                        t, row = k * dt_c, k % WINDOW  # sample k's step returned s_
+                    else:
+                        s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp, pk.ip,
+                                   pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL,
+                                   CMD, CTRL, SAT, TGT, *gather, hj)  # fmt: skip
                     if s_ != NONE:
                         if s_ == PENDING:  # a chassis contact may end it: MuJoCo's contacts
                             compiled.resolve_pending(pk, 0, k, touching)

@@ -37,7 +37,9 @@ import math
 import sys
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from controllers.baselines import PurePursuit, pure_pursuit_scalar_core
 from controllers.evasion import EvasionLaw, evasion_law_scalar_core
@@ -655,6 +657,111 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
     if k > 0:  # the plausibility record of the interval (k - 1, k]
         HB[hj, :] = history
     return st
+
+
+# --- the serial loop compiled: MuJoCo's own mj_step called from numba (issue 22 item 1)
+
+#: :func:`serial_run`'s return code when it stopped for the caller's bookkeeping (the logs
+#: full, the monitor's buffer full, a window boundary, the bound on samples per call) with
+#: every sample before ``k`` complete; a status S_* or -1 (a bad command) is
+#: :func:`serial_step`'s of sample ``k``, not yet handled.
+S_MORE = -2
+#: Samples one :func:`serial_run` call runs at most (Ctrl-C waits for the call's end; the
+#: window boundary, every WINDOW samples, comes first while WINDOW is smaller).
+RUN_LIMIT = 1000
+
+
+@intrinsic
+def _call_model_data(typingctx, fn, m, d):
+    """``fn(m, d)``: a C function ``void f(const mjModel*, mjData*)`` at address ``fn``
+    called on the structs at addresses ``m`` and ``d`` (int64 each): MuJoCo's own
+    ``mj_step`` with no Python in between. The address is an argument, not a global, so
+    the functions that call it are cached (numba refuses to cache ctypes objects)."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i8p = ir.IntType(8).as_pointer()
+        fty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
+        f = builder.inttoptr(args[0], fty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ids, fs, ist, fp,
+               ip, fifo, tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
+               tyf, tyi, pair_rows, tc0, history, HB, hj):  # fmt: skip
+    """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
+    Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % WINDOW,
+    then the hold's ``nsub`` physics steps, ``mj_step`` (address ``fn``) on the MjModel and
+    MjData at addresses ``ma``, ``da`` (whose arrays Q, V, wnum, ctrl, sd, history and the
+    model's friction rows ``pair_rows`` view), sample after sample, the same operations in
+    the same order as the per-sample loop of pe_mujoco.engines.mujoco.serial.
+
+    Returns (code, k, j, hj). code :data:`S_MORE`: samples up to k - 1 are complete and
+    the caller's bookkeeping is due before sample k: the logs are full (j == cap), the
+    monitor's buffer is full (hj == hcap > 0: reduce it, then hj = 0), k starts a window of
+    the opponent tables and noise (refill), or ``limit`` samples ran (Ctrl-C is seen
+    between calls). Else code is serial_step's return of sample k (S_NONE excluded), which
+    the caller handles as the per-sample loop does, nothing of sample k after the step
+    done. ``hcap`` 0: no monitor records."""
+    n = 0
+    while True:
+        s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo,
+                        tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
+                        tyf, tyi, pair_rows, tc0, history, HB, hj)  # fmt: skip
+        if s != S_NONE:
+            return s, k, j, hj
+        if k > 0 and hcap > 0:  # the step wrote the monitor's record in row hj
+            hj += 1
+        for _ in range(nsub):
+            _call_model_data(fn, ma, da)
+        k += 1
+        j += 1
+        n += 1
+        if j == cap or (hcap > 0 and hj == hcap) or k % WINDOW == 0 or n >= limit:
+            return S_MORE, k, j, hj
+
+
+_MJ_STEP: list = []  # (address of MuJoCo's mj_step, or None, and why not)
+
+
+def mj_step_address() -> tuple[int | None, str | None]:
+    """The address of ``mj_step`` in the libmujoco the ``mujoco`` package loaded, for
+    :func:`serial_run`, or (None, why not): the library not found beside the package or
+    the bindings' structs without ``_address``. Looked up once per process."""
+    if not _MJ_STEP:
+        _MJ_STEP.append(_find_mj_step())
+    return _MJ_STEP[0]
+
+
+def _find_mj_step() -> tuple[int | None, str | None]:
+    import ctypes
+    import glob
+
+    import mujoco
+
+    if not hasattr(mujoco.MjModel, "_address") or not hasattr(mujoco.MjData, "_address"):
+        return None, "mujoco's MjModel/MjData have no _address"
+    folder = os.path.dirname(mujoco.__file__)
+    libs = sorted(p for pat in ("libmujoco.so*", "libmujoco.*dylib", "mujoco.dll")
+                  for p in glob.glob(os.path.join(folder, pat)))  # fmt: skip
+    if not libs:
+        return None, f"no libmujoco in {folder}"
+    try:  # the library already loaded by the bindings: dlopen gives the same one
+        return ctypes.cast(ctypes.CDLL(libs[0]).mj_step, ctypes.c_void_p).value, None
+    except (OSError, AttributeError) as e:
+        return None, f"cannot load mj_step from {libs[0]}: {e}"
+
+
+def serial_loop_note(why: str) -> None:
+    """One note per reason and process: the serial kernel's loop stays per sample."""
+    if why not in _NOTED:
+        _NOTED.add(why)
+        print(f"pe-mujoco: note: {why}: the serial loop calls mj_step from Python",
+              file=sys.stderr)  # fmt: skip
 
 
 def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
