@@ -1,0 +1,116 @@
+"""The serial kernel's loop compiled (pe_mujoco.engines.mujoco.episode.compiled.serial_run:
+the control step and MuJoCo's own mj_step called from numba, sample after sample) against
+the per-sample loop it replaces (the same compiled step, then ``mj_step(m, d, nsub)`` from
+Python), to the bit: every Trajectory series and the plausibility figures, with the tyre
+acting on a slip patch and with latency and noise, across the logs' growth and spill, the
+monitor's buffer and the opponent/noise windows; a Ctrl-C between two calls keeps the
+samples completed, as the per-sample loop does."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+from test_compiled import _assert_same_run
+
+from pe_mujoco.engines.mujoco import serial
+from pe_mujoco.engines.mujoco.episode import compiled
+from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
+from pe_mujoco.engines.mujoco.serial import Episode
+from pe_mujoco.spec.scenarios import get_scenario
+
+NOISY = {"mujoco.pose_noise_m": 0.02, "mujoco.heading_noise_rad": 0.01,
+         "mujoco.latency_steps": 3}  # fmt: skip
+#: robots starting at rest on a mu 0.02 patch around the agent: its wheels spin, the tyre acts
+SLIPPY = {"mujoco.start_at_speed": False, "t_final": 3.0, "capture_radius": 0.1}
+CASES = {
+    "pursuit": get_scenario("pursuit-case2", {
+        **SLIPPY, **NOISY, "evader.y": -3.0, "omega_max": 1.0,
+        "mujoco.low_friction_patches": [[0.0, 0.0, 2.0, 2.0, 0.02]]}),
+    "evasion": get_scenario("evasion-case1", {
+        **SLIPPY, **NOISY, "mujoco.low_friction_patches": [[0.0, 8.0, 2.0, 2.0, 0.02]]}),
+}  # fmt: skip
+
+
+class _Nop(EpisodeHook):
+    """A caller's hook that observes nothing (it sends the run down the per-sample loop)."""
+
+    def finish(self, n: int) -> dict:
+        return {}
+
+
+def _counted(monkeypatch) -> list:
+    """Count serial_run's calls (Episode.run looks it up in compiled at each run)."""
+    calls, f = [], compiled.serial_run
+
+    def g(*a):
+        calls.append(a[6])  # k
+        return f(*a)
+
+    monkeypatch.setattr(compiled, "serial_run", g)
+    return calls
+
+
+def _per_sample(monkeypatch) -> None:
+    monkeypatch.setattr(compiled, "mj_step_address", lambda: (None, "test: no mj_step"))
+
+
+@pytest.mark.parametrize("role", sorted(CASES))
+def test_the_compiled_loop_is_the_per_sample_loop_to_the_bit(role, monkeypatch, capsys):
+    sc = CASES[role]
+    calls = _counted(monkeypatch)
+    a = Episode(sc, seed=5).run()
+    assert len(calls) > 1  # the compiled loop ran, across window and monitor boundaries
+    assert a.meta["hooks"]["plausibility"]["peak_contact_slip_m_s"] > 0.1  # the tyre acted
+    n = len(calls)
+    b = Episode(sc, seed=5, hooks=[_Nop()]).run()  # a caller's hook: per sample
+    compiled._NOTED.clear()
+    _per_sample(monkeypatch)
+    c = Episode(sc, seed=5).run()
+    Episode(sc, seed=5).run()
+    assert len(calls) == n
+    assert capsys.readouterr().err.count("the serial loop calls mj_step from Python") == 1
+    _assert_same_run(a, b, role)
+    _assert_same_run(a, c, role)
+
+
+@pytest.mark.parametrize("spill", [False, True], ids=["grown", "spilled"])
+def test_logs_grown_or_spilled_mid_loop_are_the_per_sample_loops(spill, monkeypatch, tmp_path):
+    """Logs of 37 rows (grown, or streamed to files past 50 samples): the compiled loop
+    stops at every full chunk and goes on; the same Trajectory."""
+    monkeypatch.setattr(serial, "LOG_CHUNK", 37)
+    monkeypatch.setattr(serial, "SPILL_SAMPLES", 50)
+    sc = CASES["pursuit"]
+    runs = []
+    for fast in (True, False):
+        if not fast:
+            _per_sample(monkeypatch)
+        log_dir = tmp_path / f"logs{fast}" if spill else None
+        runs.append(Episode(sc, seed=2, log_dir=log_dir).run())
+    a, b = runs
+    assert len(a.t) > 200 and (a.meta.get("log_dir") is not None) == spill
+    _assert_same_run(a, b, spill)
+
+
+def test_ctrl_c_between_calls_keeps_the_completed_samples():
+    """SIGINT mid-run (seen when a serial_run call returns): status interrupted, and the
+    samples kept are the uninterrupted run's first ones, to the bit."""
+    sc = get_scenario("evasion-case1", {"t_final": 40.0})  # 4001 samples, ~1.5 s
+    full = Episode(sc).run()
+    ep = Episode(sc)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        cut = ep.run(interruptible=True)
+    finally:
+        timer.cancel()
+    assert cut.status == "interrupted"
+    n = len(cut.t)
+    assert 0 < n < len(full.t)
+    for key in ("t", "rho", "delta", "gamma", "cmd_evader", "pursuer_pose", "evader_pose"):
+        assert np.array_equal(getattr(cut, key), getattr(full, key)[:n]), key
+    for key, x in cut.extra.items():
+        assert len(x) == n and np.array_equal(x, full.extra[key][:n], equal_nan=True), key
