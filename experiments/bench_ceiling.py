@@ -11,8 +11,11 @@ run to capture or ``--t-final``. Variants, each over the same episodes:
     serial Episode.run       :class:`pe_mujoco.engines.mujoco.serial.Episode`, the compiled
                              model reused (laws, wheel layers, logs, plausibility), with
                              the compiled control step (pe_mujoco.engines.mujoco.episode.
-                             compiled: PE_MUJOCO_COMPILED=1) and with the Python one ("py step":
-                             PE_MUJOCO_COMPILED=0)
+                             compiled: PE_MUJOCO_COMPILED=1; the loop too,
+                             compiled.serial_run, MuJoCo's mj_step called from numba), the
+                             compiled step with the loop in Python ("per-sample loop":
+                             mj_step(m, d, nsub) from Python each sample) and the Python step
+                             ("py step": PE_MUJOCO_COMPILED=0)
     run_batch, 1/2T          :func:`pe_mujoco.engines.mujoco.batch.run_batch`, 1 and 2
                              threads, compiled and Python control step
 
@@ -25,12 +28,14 @@ rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9).
     python experiments/bench_ceiling.py [--episodes 32] [--t-final 4] [--repeats 5]
                                         [--seed 0] [--smoke] [--account]
 
-``--account``: also splits one run of the serial loop and of run_batch (1 and 2 threads,
-compiled step) into the time in MuJoCo's step, in the contact-plausibility monitor, in the
-control step and the rest, in microseconds per episode per control step (the timers add a
-little to each). The serial loop's compiled step also does the tyre's slip check and copies
-the monitor's sensor history (its "control step"); its "plausibility" is the monitor's
-reductions.
+``--account``: also splits one run of the serial loop (compiled, and with the per-sample
+loop) and of run_batch (1 and 2 threads, compiled step) into the time in MuJoCo's step, in
+the contact-plausibility monitor, in the control step and the rest, in microseconds per
+episode per control step (the timers add a little to each). The serial loop's compiled
+step also does the tyre's slip check and copies the monitor's sensor history (its "control
+step"); its "plausibility" is the monitor's reductions; the compiled loop's calls
+(serial_run: control steps and mj_step together, no timer between them) are its
+"compiled loop".
 
 ``--smoke``: 4 episodes of 0.3 s, 2 rounds (a test runs it in seconds).
 """
@@ -128,9 +133,20 @@ class Ceiling:
                               nstep=self.nstep)  # fmt: skip
         return len(self.scs) * self.nstep, time.perf_counter() - t0
 
-    def serial(self, compiled: bool = True) -> tuple[int, float]:
-        with _step(compiled):
-            return self._serial()
+    def serial(self, compiled: bool = True, loop: bool = True) -> tuple[int, float]:
+        """The serial kernel; ``loop`` False: the compiled step's per-sample loop (MuJoCo's
+        mj_step called from Python), as when compiled.serial_run cannot be used."""
+        from pe_mujoco.engines.mujoco.episode import compiled as cm
+
+        found = cm.mj_step_address
+        if not loop:
+            cm.mj_step_address = lambda: (None, "bench: per-sample loop")
+            cm._NOTED.add("bench: per-sample loop")  # (no note)
+        try:
+            with _step(compiled):
+                return self._serial()
+        finally:
+            cm.mj_step_address = found
 
     def _serial(self) -> tuple[int, float]:
         t0 = time.perf_counter()
@@ -154,10 +170,11 @@ class Ceiling:
         self.pool.close()
 
 
-def account(c: Ceiling) -> dict[str, dict[str, float]]:
-    """One run of the serial loop and of run_batch (1 and 2 threads), each split into MuJoCo's
-    step, the plausibility monitor, the control step and the rest (us per episode per control
-    step), by timers around those calls."""
+def account(c: Ceiling, serial_only: bool = False) -> dict[str, dict[str, float]]:
+    """One run of the serial loop (compiled, per-sample) and of run_batch (1 and 2 threads;
+    not with ``serial_only``), each split into MuJoCo's step, the plausibility monitor, the
+    control step, the compiled loop and the rest (us per episode per control step), by
+    timers around those calls."""
     import mujoco.batch as mb
 
     from pe_mujoco.engines.mujoco import plausibility
@@ -184,12 +201,17 @@ def account(c: Ceiling) -> dict[str, dict[str, float]]:
     timed(plausibility.PlausibilityMonitor, "record", "plausibility")  # the batch's
     timed(plausibility.PlausibilityMonitor, "filled", "plausibility")  # the serial's reductions
     timed(compiled, "serial_step", "control step")
+    timed(compiled, "serial_run", "compiled loop")
     timed(compiled, "step", "control step")
     out = {}
     samples = c.total_steps / c.nsub
     try:
-        for name, run in (("serial Episode.run", c.serial), ("run_batch 1T", lambda: c.batch(1)),
+        for name, run in (("serial Episode.run", c.serial),
+                          ("serial per-sample loop", lambda: c.serial(loop=False)),
+                          ("run_batch 1T", lambda: c.batch(1)),
                           ("run_batch 2T", lambda: c.batch(2))):  # fmt: skip
+            if serial_only and not name.startswith("serial"):
+                continue
             acc.clear()
             t0 = time.perf_counter()
             run()
@@ -228,6 +250,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=0, help="of the random starts")
     ap.add_argument("--smoke", action="store_true", help="4 episodes of 0.3 s, 2 rounds")
     ap.add_argument("--account", action="store_true", help="where the time of one run goes")
+    ap.add_argument(
+        "--serial-only",
+        action="store_true",
+        help="the bare loop and the serial variants only (the serial target)",
+    )
     args = ap.parse_args(argv)
     if args.smoke:
         args.episodes, args.t_final, args.repeats = 4, 0.3, 2
@@ -243,14 +270,17 @@ def main(argv=None) -> dict:
             "rollout open loop 1T": lambda: c.rollout(1),
             "rollout open loop 2T": lambda: c.rollout(2),
             "serial Episode.run": c.serial,
+            "serial Episode.run, per-sample loop": lambda: c.serial(loop=False),
             "serial Episode.run, py step": lambda: c.serial(False),
             "run_batch 1T": lambda: c.batch(1),
             "run_batch 2T": lambda: c.batch(2),
             "run_batch 1T, py step": lambda: c.batch(1, False),
             "run_batch 2T, py step": lambda: c.batch(2, False),
         }
+        if args.serial_only:
+            variants = {k: v for k, v in variants.items() if k.startswith(("bare", "serial"))}
         stats = paired_ratios(variants, baseline="bare mj_step", repeats=args.repeats)
-        accounts = account(c) if args.account else None
+        accounts = account(c, args.serial_only) if args.account else None
     finally:
         c.close()
     print(f"{CASE}, {args.episodes} episodes from random starts (seed {args.seed}), t_final "
@@ -267,18 +297,27 @@ def main(argv=None) -> dict:
             print(f"  {name:22s} " + ", ".join(f"{k} {v:6.1f}" for k, v in parts.items()))
     out = {}
     for tag, sfx in (("compiled step", ""), ("Python step", ", py step")):
-        b_over_r, lo, hi = ratio_between(stats["run_batch 2T" + sfx], stats["rollout open loop 2T"])
         s = stats["serial Episode.run" + sfx]
-        print(f"{tag:13s}: run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] "
-              f"(target >= 0.9); serial / bare mj_step: {s.median_ratio:.3f} "
-              f"[{s.min_ratio:.3f}, {s.max_ratio:.3f}] (target >= 0.9)")  # fmt: skip
+        line = (f"serial / bare mj_step: {s.median_ratio:.3f} [{s.min_ratio:.3f}, "
+                f"{s.max_ratio:.3f}] (target >= 0.9)")  # fmt: skip
+        b_over_r = math.nan
+        if not args.serial_only:
+            b_over_r, lo, hi = ratio_between(stats["run_batch 2T" + sfx],
+                                             stats["rollout open loop 2T"])  # fmt: skip
+            line = (f"run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] "
+                    f"(target >= 0.9); " + line)  # fmt: skip
+        print(f"{tag:13s}: {line}")
         out[sfx] = (b_over_r, s.median_ratio)
+    loop, lo, hi = ratio_between(stats["serial Episode.run"],
+                                 stats["serial Episode.run, per-sample loop"])  # fmt: skip
+    print(f"serial Episode.run, compiled loop / per-sample loop: {loop:.3f} [{lo:.3f}, {hi:.3f}]")
     return {
         "stats": stats,
         "batch_over_rollout_2t": out[""][0],
         "serial_over_bare": out[""][1],
         "batch_over_rollout_2t_python": out[", py step"][0],
         "serial_over_bare_python": out[", py step"][1],
+        "serial_loop_over_per_sample": loop,
         "physics_steps": c.total_steps,
     }
 
