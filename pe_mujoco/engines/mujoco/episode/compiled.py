@@ -689,7 +689,7 @@ def _call_model_data(typingctx, fn, m, d):
     return sig, codegen
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # the GIL released, as mujoco.mj_step releases it
 def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ids, fs, ist, fp,
                ip, fifo, tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
                tyf, tyi, pair_rows, tc0, history, HB, hj):  # fmt: skip
@@ -706,7 +706,12 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, id
     the opponent tables and noise (refill), or ``limit`` samples ran (Ctrl-C is seen
     between calls). Else code is serial_step's return of sample k (S_NONE excluded), which
     the caller handles as the per-sample loop does, nothing of sample k after the step
-    done. ``hcap`` 0: no monitor records."""
+    done. ``hcap`` 0: no monitor records.
+
+    One difference from ``mujoco.mj_step``: a MuJoCo *error* (mju_error, not a warning;
+    none is raised by stepping a valid model whose arena fits) is not turned into
+    ``mujoco.FatalError`` here (the bindings do that around each of their calls): MuJoCo's
+    default handler prints it and ends the process."""
     n = 0
     while True:
         s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo,
