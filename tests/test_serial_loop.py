@@ -98,10 +98,10 @@ def test_logs_grown_or_spilled_mid_loop_are_the_per_sample_loops(spill, monkeypa
 def test_ctrl_c_between_calls_keeps_the_completed_samples():
     """SIGINT mid-run (seen when a serial_run call returns): status interrupted, and the
     samples kept are the uninterrupted run's first ones, to the bit."""
-    sc = get_scenario("evasion-case1", {"t_final": 40.0})  # 4001 samples, ~1.5 s
+    sc = get_scenario("evasion-case1", {"t_final": 150.0})  # 15,001 samples, ~1 s
     full = Episode(sc).run()
     ep = Episode(sc)
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
         cut = ep.run(interruptible=True)

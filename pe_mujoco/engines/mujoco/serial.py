@@ -126,7 +126,13 @@ class Episode:
 
     def run(self, interruptible: bool = False) -> Trajectory:
         """Run to the end status. ``interruptible``: Ctrl-C (KeyboardInterrupt) ends the run
-        with status ``interrupted`` and the samples completed so far (else it propagates)."""
+        with status ``interrupted`` and the samples completed so far (else it propagates).
+
+        With the compiled step and no Python to run per sample (no caller's hooks, no
+        per-physics-step hook, one pursuer) the loop itself is compiled
+        (:func:`pe_mujoco.engines.mujoco.episode.compiled.serial_run`: the step and MuJoCo's
+        ``mj_step`` from numba, returning to Python at full logs, full monitor buffers,
+        window boundaries and every RUN_LIMIT samples); the same numbers as per sample."""
         self.reset()
         plan, sp = self.plan, self.sp
         m, d = sp.model, sp.data
