@@ -283,7 +283,8 @@ class Episode:
                             s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp,
                                        pk.ip, pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS,
                                        QVEL, POL, CMD, CTRL, SAT, TGT, *gather, hj)  # fmt: skip
-                        compiled.check_commands(pk, ids1, k)  # s_ == -1: raises
+                        if s_ == compiled.S_BADCMD:  # a non-finite command: raises
+                            compiled.check_commands(pk, ids1, k)
                         if s_ == compiled.S_DIVERGED:
                             status, by = DIVERGED, None
                             break

@@ -666,6 +666,8 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
 #: every sample before ``k`` complete; a status S_* or -1 (a bad command) is
 #: :func:`serial_step`'s of sample ``k``, not yet handled.
 S_MORE = -2
+#: :func:`serial_step`'s return when the law gave a non-finite command (check_commands raises).
+S_BADCMD = -1
 #: Samples one :func:`serial_run` call runs at most (Ctrl-C waits for the call's end; the
 #: window boundary, every WINDOW samples, comes first while WINDOW is smaller).
 RUN_LIMIT = 1000
