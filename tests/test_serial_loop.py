@@ -17,7 +17,7 @@ import pytest
 from test_compiled import _assert_same_run
 
 from pe_mujoco.engines.mujoco import serial
-from pe_mujoco.engines.mujoco.episode import compiled
+from pe_mujoco.engines.mujoco.episode import compiled, lane
 from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook
 from pe_mujoco.engines.mujoco.serial import Episode
 from pe_mujoco.spec.scenarios import get_scenario
@@ -33,6 +33,12 @@ CASES = {
     "evasion": get_scenario("evasion-case1", {
         **SLIPPY, **NOISY, "mujoco.low_friction_patches": [[0.0, 8.0, 2.0, 2.0, 0.02]]}),
 }  # fmt: skip
+
+
+@pytest.fixture(autouse=True)
+def _compiled_lane(monkeypatch):
+    """The compiled lane (episode.lane would choose by the work this process had)."""
+    monkeypatch.setenv(lane.ENV, "1")
 
 
 class _Nop(EpisodeHook):

@@ -747,6 +747,7 @@ def mj_step_address() -> tuple[int | None, str | None]:
 def _find_mj_step() -> tuple[int | None, str | None]:
     import ctypes
     import glob
+    import os
 
     import mujoco
 
