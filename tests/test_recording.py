@@ -347,13 +347,25 @@ def test_verdict_markers_come_from_the_given_guarantees_block(runs, tmp_path):
     path = record_run(scenario, {"kinematic": tr}, tmp_path / "v.rrd",
                       guarantees={"kinematic": given})  # fmt: skip
     data = read_recording(path)
-    marks = data["/events/kinematic/verdicts"]
-    np.testing.assert_allclose(marks[TIMELINE], [1.25])
-    assert "WARN" in str(marks["TextLog:level"][0])
-    assert given["verdicts"][name]["label"] in str(marks["TextLog:text"][0])
-    assert "/world/kinematic/violations" in data
+    # one TextLog entity: start, the violation, the end, in time order
+    log = data["/events/kinematic"]
+    np.testing.assert_allclose(log[TIMELINE], [tr.t[0], 1.25, tr.t[-1]])
+    levels = [str(v) for v in log["TextLog:level"]]
+    assert "WARN" in levels[1] and "INFO" in levels[0] and "INFO" in levels[2]
+    assert given["verdicts"][name]["label"] in str(log["TextLog:text"][1])
+    assert "start" in str(log["TextLog:text"][0])
+    # one Points3D entity: the violation's marker at the pursuer, then the end's
+    marks = data["/world/kinematic/events"]
+    np.testing.assert_allclose(marks[TIMELINE], [1.25, tr.t[-1]])
+    p = np.asarray(tr.pursuer_pose)
+    at = [np.interp(1.25, tr.t, p[:, 0]), np.interp(1.25, tr.t, p[:, 1]), 0.6]
+    np.testing.assert_allclose(marks["Points3D:positions"][0], at, rtol=1e-6)
+    np.testing.assert_allclose(marks["Points3D:positions"][1], [*p[-1, :2], 0.5], rtol=1e-6)
+    assert given["verdicts"][name]["label"] in str(marks["Points3D:labels"][0])
+    assert not any(e.endswith(("/verdicts", "/violations")) for e in data)
     own = read_recording(record_run(scenario, {"kinematic": tr}, tmp_path / "own.rrd"))
-    assert "/events/kinematic/verdicts" not in own
+    assert len(own["/events/kinematic"][TIMELINE]) == 2  # start and end: nothing broken
+    assert len(own["/world/kinematic/events"][TIMELINE]) == 1
 
 
 _UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")

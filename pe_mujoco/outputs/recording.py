@@ -13,10 +13,10 @@ lies on the ``sim_time`` timeline (a duration, s). Each trajectory goes under it
     world/M/<role>_trail         Points3D of the axle midpoint per sample (the 3D view shows
                                  them from t = 0 to the cursor: a trail); static LineStrips3D
                                  of the whole path (faint)
-    world/M/events, events/M     marker and TextLog at the capture / breach / end time
-    world/M/violations,          marker and WARN-level TextLog at the first violation of each
-    events/M/verdicts            guarantee outside its bound (pe_mujoco.theory.guarantees), with the
-                                 console line's text
+    world/M/events, events/M     Points3D markers and TextLog lines, in time order: the start
+                                 (text), the capture / breach / end (INFO), the first violation
+                                 of each guarantee outside its bound (WARN, the console line's
+                                 text; pe_mujoco.theory.guarantees)
     plots/range/M                rho (m)
     plots/range/bounds/rho_bar   rho_bar(t) majorant (pursuit), ``safety_lower``: rho_lower(t)
                                  (evasion), ``levels``: max-range bound, rho_min, capture
@@ -440,33 +440,6 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
         w.static_components(f"world/{key}/{name}_trail", _trail_style(rgb))
         w.vectors(f"world/{key}/{name}_trail", t, "Points3D", {"positions": trail})
         w.static_components(f"world/{key}/{name}_trail", _path_strip(trail, rgb))
-    # event marker and text
-    i = _end_index(traj)
-    label = {"captured": "capture", "safety_breach": "safety breach"}.get(traj.status, traj.status)
-    t_ev = float(t[i])
-    p = np.asarray(traj.pursuer_pose, dtype=float)[i]
-    w.columns(
-        f"world/{key}/events",
-        np.array([t_ev]),
-        rr.Points3D.columns(
-            positions=[(p[0], p[1], 0.5)],
-            radii=[0.08],
-            colors=_rgba([_shade((255, 255, 255), shade)]),
-            labels=[f"{label} ({key}) t={t_ev:.2f} s"],
-        ),
-    )
-    located = traj.capture_time if traj.captured else traj.breach_time
-    if located is not None and abs(float(located) - t_ev) > 1e-9:
-        # the event time located between samples (what summary.json reports), then the sample
-        when = f"t = {float(located):.4f} s (sample at {t_ev:.3f} s: rho = {traj.rho[i]:.4f} m)"
-    else:
-        when = f"t = {t_ev:.4f} s, rho = {float(traj.rho[i]):.4f} m"
-    text = [f"{key}: start ({traj.role})", f"{key}: {label} at {when}"]
-    w.columns(
-        f"events/{key}",
-        np.array([float(t[0]), t_ev]),
-        rr.TextLog.columns(text=text, level=["INFO", "INFO"]),
-    )
 
 
 @functools.lru_cache(maxsize=64)
@@ -545,39 +518,74 @@ def _label(name: str) -> str:
     return "P" + (name[len(C.PURSUER) :] or "1")
 
 
-def _log_verdicts(
-    w: _Batch, key: str, scenario: Scenario, traj: Trajectory, block: Mapping[str, Any] | None
+def _log_events(
+    w: _Batch, key: str, shade: int, scenario: Scenario, traj: Trajectory,
+    block: Mapping[str, Any] | None,
 ) -> None:
-    """WARN events (and 3D markers at the pursuer) at each guarantee's first violation.
+    """The run's events, one Points3D entity ``world/M/events`` and one TextLog entity
+    ``events/M``, rows in time order: the start (text), the capture / breach / end (a white
+    marker 0.5 m above the pursuer and an INFO line), and each guarantee's first violation
+    outside its bound (an orange marker 0.6 m up and a WARN line with the console's text).
 
     ``block`` is the run's ``guarantees`` block of summary.json (what the console printed);
-    None computes it here (pe_mujoco.theory.guarantees.guarantees_block).
+    None computes it here (pe_mujoco.theory.guarantees.guarantees_block). One entity per
+    kind, not one for the end and one for the violations: the 3D view and the event log
+    show the same, at half the chunks.
     """
     from pe_mujoco.theory.guarantees import guarantees_block, verdict_line
     from pe_mujoco.theory.summary import theorem_bounds
 
+    t = traj.t
+    i = _end_index(traj)
+    label = {"captured": "capture", "safety_breach": "safety breach"}.get(traj.status, traj.status)
+    t_ev = float(t[i])
+    p = np.asarray(traj.pursuer_pose, dtype=float)
+    located = traj.capture_time if traj.captured else traj.breach_time
+    if located is not None and abs(float(located) - t_ev) > 1e-9:
+        # the event time located between samples (what summary.json reports), then the sample
+        when = f"t = {float(located):.4f} s (sample at {t_ev:.3f} s: rho = {traj.rho[i]:.4f} m)"
+    else:
+        when = f"t = {t_ev:.4f} s, rho = {float(traj.rho[i]):.4f} m"
+    times = [float(t[0]), t_ev]
+    text = [f"{key}: start ({traj.role})", f"{key}: {label} at {when}"]
+    level = ["INFO", "INFO"]
+    mark_t = [t_ev]
+    mark_xyz = [(p[i, 0], p[i, 1], 0.5)]
+    mark_r, mark_rgb = [0.08], [_shade((255, 255, 255), shade)]
+    mark_label = [f"{label} ({key}) t={t_ev:.2f} s"]
+
     if block is None:
         block = guarantees_block(scenario, traj, theorem_bounds(scenario))
     names = list(block.get("broken", ())) + list(block.get("exceeded", ()))
-    times = [block["verdicts"][n]["first_violation_time"] for n in names]
-    names = [n for n, tv in zip(names, times, strict=True) if tv is not None]
-    if not names:
-        return
-    tv = np.array([block["verdicts"][n]["first_violation_time"] for n in names], dtype=float)
-    text = [verdict_line(key, n, block) for n in names]
-    w.columns(f"events/{key}/verdicts", tv,
-              rr.TextLog.columns(text=text, level=["WARN"] * len(names)))  # fmt: skip
-    p = np.asarray(traj.pursuer_pose, dtype=float)
-    px, py = np.interp(tv, traj.t, p[:, 0]), np.interp(tv, traj.t, p[:, 1])
+    names = [n for n in names if block["verdicts"][n]["first_violation_time"] is not None]
+    if names:
+        tv = np.array([block["verdicts"][n]["first_violation_time"] for n in names], float)
+        times += tv.tolist()
+        text += [verdict_line(key, n, block) for n in names]
+        level += ["WARN"] * len(names)
+        px, py = np.interp(tv, traj.t, p[:, 0]), np.interp(tv, traj.t, p[:, 1])
+        mark_t += tv.tolist()
+        mark_xyz += [(x, y, 0.6) for x, y in zip(px, py, strict=True)]
+        mark_r += [0.1] * len(names)
+        mark_rgb += [(255, 140, 0)] * len(names)
+        mark_label += [_mark_label(block["verdicts"][n]) for n in names]
+    # rows in time order (stable: at one time the end comes before a violation)
+    o = np.argsort(mark_t, kind="stable")
     w.columns(
-        f"world/{key}/violations",
-        tv,
+        f"world/{key}/events",
+        np.asarray(mark_t)[o],
         rr.Points3D.columns(
-            positions=np.column_stack([px, py, np.full(len(tv), 0.6)]),
-            radii=np.full(len(tv), 0.1),
-            colors=_rgba([(255, 140, 0)] * len(tv)),
-            labels=[_mark_label(block["verdicts"][n]) for n in names],
+            positions=np.asarray(mark_xyz, float)[o],
+            radii=np.asarray(mark_r)[o],
+            colors=_rgba([mark_rgb[j] for j in o]),
+            labels=[mark_label[j] for j in o],
         ),
+    )
+    o = np.argsort(times, kind="stable")
+    w.columns(
+        f"events/{key}",
+        np.asarray(times)[o],
+        rr.TextLog.columns(text=[text[j] for j in o], level=[level[j] for j in o]),
     )
 
 
@@ -722,9 +730,16 @@ def _log_bounds(w: _Batch, scenario: Scenario, trajectories: Mapping[str, Trajec
     return top
 
 
+@functools.cache
+def _world_coordinates() -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
+    """Static ViewCoordinates of ``world`` (right-handed, z up), built once per process
+    (~0.4 ms a time: rerun's enum conversion)."""
+    return _static_components(rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+
+
 def _log_scene(w: _Batch, scenario: Scenario) -> None:
     """Static world: z-up coordinates and the low-friction floor patches, if any."""
-    w.static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+    w.static_components("world", _world_coordinates())
     patches = []
     try:
         patches = list((scenario.mujoco or {}).get("low_friction_patches", ()))
@@ -945,7 +960,7 @@ def record_run(
         for key, traj in trajectories.items():
             _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
             panels |= _log_series(w, key, order[key], traj, scenario)
-            _log_verdicts(w, key, scenario, traj, (guarantees or {}).get(key))
+            _log_events(w, key, order[key], scenario, traj, (guarantees or {}).get(key))
         top = _log_bounds(w, scenario, trajectories)
         if blueprint:  # first: built while the file sink has nothing to encode yet
             rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
