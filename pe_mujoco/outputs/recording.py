@@ -518,10 +518,8 @@ def _label(name: str) -> str:
     return "P" + (name[len(C.PURSUER) :] or "1")
 
 
-def _log_events(
-    w: _Batch, key: str, shade: int, scenario: Scenario, traj: Trajectory,
-    block: Mapping[str, Any] | None,
-) -> None:
+def _log_events(w: _Batch, key: str, shade: int, scenario: Scenario, traj: Trajectory,
+                block: Mapping[str, Any] | None) -> None:  # fmt: skip
     """The run's events, one Points3D entity ``world/M/events`` and one TextLog entity
     ``events/M``, rows in time order: the start (text), the capture / breach / end (a white
     marker 0.5 m above the pursuer and an INFO line), and each guarantee's first violation
