@@ -155,3 +155,27 @@ def test_recording_overhead_line_sums_the_measured_times():
     assert line == ("recordings: 0.10 s for 2 case(s), 3.3 % of the 3.0 s their runs and "
                     "figures took (worst b, 5.0 %)")  # fmt: skip
     assert R.recording_overhead_line([skipped]) is None
+    # the first-use set-up is counted apart, and with videos the line says its times are
+    # wall times on a thread beside the video
+    line = R.recording_overhead_line([a, b], warm_s=0.5, videos=True)
+    assert line.startswith("recordings: 0.10 s for 2 case(s), 3.3 % ")
+    assert "set-up once before them 0.50 s" in line
+    assert "beside each case's video" in line and "overhead.py" in line
+    assert "video" not in R.recording_overhead_line([a, b], warm_s=0.5)
+
+
+def test_warm_pays_the_first_use_once():
+    """After recording.warm() a first recording in the process pays no import: pyarrow's
+    pandas shim (where pandas is installed) and rerun's templates are loaded."""
+    import subprocess
+    import sys
+
+    from pe_mujoco.outputs.recording import _TEMPLATES
+
+    code = ("import sys; import pe_mujoco.outputs.recording as r; had = 'pandas' in "
+            "sys.modules; r.warm(); import importlib.util as u; "
+            "print(had, 'pandas' in sys.modules or u.find_spec('pandas') is None, "
+            "r._descriptors.cache_info().currsize)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()  # fmt: skip
+    assert out[0] == "False" and out[1] == "True" and int(out[2]) == len(_TEMPLATES)

@@ -902,6 +902,18 @@ def _replayed_blueprint(
 
 
 # --- public API -----------------------------------------------------------------------
+def warm() -> None:
+    """Pay now what a process's first recording pays besides its own work: pyarrow's first
+    conversion, which imports pandas where it is installed (the dev install: nevergrad
+    pulls it in; ~0.4 s here), and rerun's archetype templates (:func:`_descriptors`).
+    ``pe-mujoco reproduce`` calls it once before its worker processes fork, so they share
+    it and each case's recording time is the recording's own."""
+    pa.array(np.zeros(1))
+    for archetype in _TEMPLATES:
+        _descriptors(archetype)
+    _world_coordinates()
+
+
 def check_recording_path(path: str | Path) -> None:
     """One-line :class:`UserError` for a recording path rerun would refuse after the run: a
     folder, or a name not ending in ``.rrd``."""

@@ -846,6 +846,13 @@ def reproduce(
     workers = max(1, min(len(cases), workers or os.cpu_count() or 1))
     per_case = 1 + bool(recordings) + bool(videos)
     results: list[CaseResult] = []
+    warm_s = None
+    if recordings:  # first-use costs paid once here, shared by the forked workers
+        from pe_mujoco.outputs.recording import warm
+
+        t0 = time.perf_counter()
+        warm()
+        warm_s = time.perf_counter() - t0
     with tqdm(total=len(cases) * per_case, desc="reproduce", unit="step",
               disable=not progress) as bar:  # fmt: skip
         if workers == 1:
@@ -862,27 +869,41 @@ def reproduce(
     rows = [case_row(r, out) for r in results]
     md, csv_path = write_summary(out, rows, wanted, seed, results)
     print(f"summary -> {md}, {csv_path}, {out / 'index.html'}")
-    line = recording_overhead_line(results)
+    line = recording_overhead_line(results, warm_s, videos)
     if line:
         print(line)
     return rows
 
 
-def recording_overhead_line(results: Sequence[CaseResult]) -> str | None:
-    """What the rerun recordings cost, measured in this reproduce (wall times, so shared
-    with whatever else runs): e.g. "recordings: 0.12 s for 7 case(s), 0.8 % of the 15.3 s
-    their runs and figures took (worst pursuit-case1, 4.9 %)". None without recordings.
-    With videos each recording is written on a thread beside the video, off the case's
-    critical path."""
+def recording_overhead_line(
+    results: Sequence[CaseResult], warm_s: float | None = None, videos: bool = False
+) -> str | None:
+    """What the rerun recordings took in this reproduce, and what that figure counts: the
+    sum of the cases' ``record_run`` wall times against their runs and figures, the worst
+    case, and ``warm_s`` (s), the first-use set-up paid once before the cases
+    (:func:`pe_mujoco.outputs.recording.warm`). With ``videos`` each recording is written on
+    a thread beside its case's video, which holds the interpreter's lock most of the time:
+    then its wall time is mostly waiting, not the recording's cost, and the line says so.
+    None without recordings. E.g. "recordings: 0.12 s for 7 case(s), 0.8 % of the 15.3 s
+    their runs and figures took (worst pursuit-case1, 4.9 %); set-up once before them 0.45
+    s"."""
     timed = [r for r in results if r.record_s is not None and r.simulate_s > 0]
     if not timed:
         return None
     rec = sum(r.record_s for r in timed)
     sim = sum(r.simulate_s for r in timed)
     worst = max(timed, key=lambda r: r.record_s / r.simulate_s)
-    return (f"recordings: {rec:.2f} s for {len(timed)} case(s), {100 * rec / sim:.1f} % of the "
-            f"{sim:.1f} s their runs and figures took (worst {worst.case}, "
+    line = (f"recordings: {rec:.2f} s for {len(timed)} case(s), {100 * rec / sim:.1f} % of "
+            f"the {sim:.1f} s their runs and figures took (worst {worst.case}, "
             f"{100 * worst.record_s / worst.simulate_s:.1f} %)")  # fmt: skip
+    if warm_s is not None:
+        line += (f"; set-up once before them {warm_s:.2f} s (pyarrow's first conversion, "
+                 "importing pandas where installed)")  # fmt: skip
+    if videos:
+        line += ("; wall times on a thread beside each case's video, which holds the "
+                 "interpreter's lock: mostly waiting, not the recordings' cost "
+                 "(python experiments/overhead.py --all-cases measures that)")  # fmt: skip
+    return line
 
 
 def _run_parallel(
@@ -894,11 +915,10 @@ def _run_parallel(
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    # imported once here, shared by the forked workers (copy on write)
+    # imported once here, shared by the forked workers (copy on write); the recording
+    # module is, warmed, by reproduce
     import pe_mujoco.outputs.plots  # noqa: F401
 
-    if recordings:
-        import pe_mujoco.outputs.recording  # noqa: F401
     if videos:
         import pe_mujoco.outputs.video  # noqa: F401
     order = sorted(range(len(cases)), key=lambda i: -float(scenarios[i].t_final))
