@@ -363,6 +363,22 @@ def test_verdict_markers_come_from_the_given_guarantees_block(runs, tmp_path):
     np.testing.assert_allclose(marks["Points3D:positions"][1], [*p[-1, :2], 0.5], rtol=1e-6)
     assert given["verdicts"][name]["label"] in str(marks["Points3D:labels"][0])
     assert not any(e.endswith(("/verdicts", "/violations")) for e in data)
+    # the markers' columns are what rerun's own Points3D.columns writes
+    slow = tmp_path / "slow.rrd"
+    rec = rr.RecordingStream("t", recording_id="slow")
+    rec.save(slow)
+    rec.send_columns("world/kinematic/events",
+                     indexes=[rr.TimeColumn(TIMELINE, duration=marks[TIMELINE])],
+                     columns=rr.Points3D.columns(
+                         positions=marks["Points3D:positions"], radii=[0.1, 0.08],
+                         colors=[(255, 140, 0, 255), (255, 255, 255, 255)],
+                         labels=[str(v[0]) for v in marks["Points3D:labels"]]))  # fmt: skip
+    rec.disconnect()
+    entity = "/world/kinematic/events"
+    assert _component_schemas(path, entity) == _component_schemas(slow, entity)
+    want = read_recording(slow)[entity]
+    for col in set(want) - {TIMELINE}:
+        np.testing.assert_array_equal(marks[col], want[col], err_msg=col)
     own = read_recording(record_run(scenario, {"kinematic": tr}, tmp_path / "own.rrd"))
     assert len(own["/events/kinematic"][TIMELINE]) == 2  # start and end: nothing broken
     assert len(own["/world/kinematic/events"][TIMELINE]) == 1

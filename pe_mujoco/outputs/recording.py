@@ -234,7 +234,8 @@ _TEMPLATES = {
     "Scalars": lambda: rr.Scalars.columns(scalars=[0.0]),
     "Transform3D": lambda: rr.Transform3D.columns(translation=[[0.0] * 3],
                                                   quaternion=[[0.0, 0.0, 0.0, 1.0]]),
-    "Points3D": lambda: rr.Points3D.columns(positions=[[0.0] * 3]),
+    "Points3D": lambda: rr.Points3D.columns(positions=[[0.0] * 3], radii=[1.0], colors=[0],
+                                            labels=["x"]),
     "SeriesLines": lambda: rr.SeriesLines(colors=[0], names=["x"], widths=[1.0]),
     "LineStrips3D": lambda: rr.LineStrips3D([[[0.0] * 3]]),
 }  # fmt: skip
@@ -325,17 +326,23 @@ class _Batch:
             self.static_arrays.append(arr)
 
     def vectors(
-        self, path: str, t: np.ndarray, archetype: str, columns: Mapping[str, np.ndarray]
+        self, path: str, t: np.ndarray, archetype: str, columns: Mapping[str, Any]
     ) -> None:
-        """Temporal components of one d-vector per sample of t, built as Arrow directly
-        (``{"translation": (N, 3), ...}`` of a key of ``_TEMPLATES``): what
-        ``rr.<archetype>.columns(...)`` gives, at a tenth of its cost."""
+        """Temporal components of one value per sample of t, built as Arrow directly
+        (``{"translation": (N, 3), ...}`` of a key of ``_TEMPLATES``: a d-vector, or a
+        number or string, per row): what ``rr.<archetype>.columns(...)`` gives, at a tenth
+        of its cost."""
         entity = _entity(path)
         fields, arrays = self._group(t)
         desc = _descriptors(archetype)
         for name, values in columns.items():
             d, list_type = desc[f"{archetype}:{name}"]
-            arr = _rows_of_vectors(values, list_type)
+            if isinstance(list_type.value_type, pa.FixedSizeListType):
+                arr = _rows_of_vectors(values, list_type)
+            else:
+                inner = pa.array(values, type=list_type.value_type)
+                offsets = pa.array(np.arange(len(inner) + 1, dtype=np.int32))
+                arr = pa.ListArray.from_arrays(offsets, inner, type=list_type)
             fields.append(_field(entity, d, arr.type))
             arrays.append(arr)
 
@@ -569,15 +576,16 @@ def _log_events(w: _Batch, key: str, shade: int, scenario: Scenario, traj: Traje
         mark_label += [_mark_label(block["verdicts"][n]) for n in names]
     # rows in time order (stable: at one time the end comes before a violation)
     o = np.argsort(mark_t, kind="stable")
-    w.columns(
+    w.vectors(
         f"world/{key}/events",
         np.asarray(mark_t)[o],
-        rr.Points3D.columns(
-            positions=np.asarray(mark_xyz, float)[o],
-            radii=np.asarray(mark_r)[o],
-            colors=_rgba([mark_rgb[j] for j in o]),
-            labels=[mark_label[j] for j in o],
-        ),
+        "Points3D",
+        {
+            "positions": np.asarray(mark_xyz, float)[o],
+            "radii": np.asarray(mark_r, np.float32)[o],
+            "colors": _packed_rgba(_rgba([mark_rgb[j] for j in o])),
+            "labels": [mark_label[j] for j in o],
+        },
     )
     o = np.argsort(times, kind="stable")
     w.columns(
