@@ -325,9 +325,7 @@ class _Batch:
             self.static_fields.append(_field(entity, desc, arr.type))
             self.static_arrays.append(arr)
 
-    def vectors(
-        self, path: str, t: np.ndarray, archetype: str, columns: Mapping[str, Any]
-    ) -> None:
+    def vectors(self, path: str, t: np.ndarray, archetype: str, columns: Mapping[str, Any]) -> None:
         """Temporal components of one value per sample of t, built as Arrow directly
         (``{"translation": (N, 3), ...}`` of a key of ``_TEMPLATES``: a d-vector, or a
         number or string, per row): what ``rr.<archetype>.columns(...)`` gives, at a tenth
