@@ -882,8 +882,9 @@ def recording_overhead_line(
     sum of the cases' ``record_run`` wall times against their runs and figures, the worst
     case, and ``warm_s`` (s), the first-use set-up paid once before the cases
     (:func:`pe_mujoco.outputs.recording.warm`). With ``videos`` each recording is written on
-    a thread beside its case's video, which holds the interpreter's lock most of the time:
-    then its wall time is mostly waiting, not the recording's cost, and the line says so.
+    a thread beside its case's video, which holds the interpreter's lock and the cores most
+    of the time: then its wall time is mostly waiting, not the recording's cost (4.5x the
+    times without videos in one measurement), and the line says so.
     None without recordings. E.g. "recordings: 0.12 s for 7 case(s), 0.8 % of the 15.3 s
     their runs and figures took (worst pursuit-case1, 4.9 %); set-up once before them 0.45
     s"."""
@@ -900,9 +901,10 @@ def recording_overhead_line(
         line += (f"; set-up once before them {warm_s:.2f} s (pyarrow's first conversion, "
                  "importing pandas where installed)")  # fmt: skip
     if videos:
-        line += ("; wall times on a thread beside each case's video, which holds the "
-                 "interpreter's lock: mostly waiting, not the recordings' cost "
-                 "(python experiments/overhead.py --all-cases measures that)")  # fmt: skip
+        line += ("; wall times on a thread beside each case's video, mostly waiting for "
+                 "the interpreter's lock and the cores the video's rendering and encoding "
+                 "hold: not the recordings' cost (python experiments/overhead.py "
+                 "--all-cases measures that)")  # fmt: skip
     return line
 
 
