@@ -67,12 +67,18 @@ def _record_baseline(baseline: Any, scenario: Any, trajs: dict, path: Path, bloc
 
 
 def measure_rerun(
-    case: str, repeats: int, t_final: float | None = None, baseline: Any = None
+    case: str,
+    repeats: int,
+    t_final: float | None = None,
+    baseline: Any = None,
+    blueprint_part: bool = False,
 ) -> dict[str, float]:
     """Median wall times (s) of simulate_mujoco and of record_run, and their ratio (the
     median, min and max over the paired repeats). With ``baseline`` (:func:`load_baseline`)
     each repeat also records with it, the two in alternating order: its overhead and the
-    median per-repeat ratio record / baseline record."""
+    median per-repeat ratio record / baseline record. With ``blueprint_part`` each repeat
+    also records without the blueprint (``blueprint=False``), in the same alternation: the
+    median per-repeat difference is what the blueprint costs."""
     from pe_mujoco.engines.mujoco.serial import simulate_mujoco
     from pe_mujoco.outputs.recording import record_run
     from pe_mujoco.spec.scenarios import get_scenario
@@ -93,22 +99,25 @@ def measure_rerun(
         t3 = time.perf_counter()
         if baseline is not None:
             _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
-        sims, recs, bases = [], [], []
+        sims: list[float] = []
+        times: dict[str, list[float]] = {"new": [], "baseline": [], "no_blueprint": []}
+        order = ["new"] + ["baseline"] * (baseline is not None)
+        order += ["no_blueprint"] * blueprint_part
         for i in range(repeats):
             a = time.perf_counter()
             traj = simulate_mujoco(scenario)
             b = time.perf_counter()
             blocks = {"mujoco": guarantees_block(scenario, traj, bounds)}
-            order = ["new", "baseline"] if baseline is not None else ["new"]
             for name in order if i % 2 == 0 else order[::-1]:
                 c = time.perf_counter()
-                if name == "new":
-                    record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)
-                else:
+                if name == "baseline":
                     _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
-                d = time.perf_counter()
-                (recs if name == "new" else bases).append(d - c)
+                else:
+                    record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks,
+                               blueprint=name == "new")  # fmt: skip
+                times[name].append(time.perf_counter() - c)
             sims.append(b - a)
+        recs, bases = times["new"], times["baseline"]
         size = rrd.stat().st_size
     sim, rec = statistics.median(sims), statistics.median(recs)
     ratios = [r / s for r, s in zip(recs, sims, strict=True)]
@@ -124,6 +133,10 @@ def measure_rerun(
         "rerun_first_record_s": t3 - t2,
         "rerun_file_bytes": float(size),
     }
+    if times["no_blueprint"]:
+        out["rerun_blueprint_s"] = statistics.median(
+            [r - n for r, n in zip(recs, times["no_blueprint"], strict=True)]
+        )
     if bases:
         base_ratios = [r / s for r, s in zip(bases, sims, strict=True)]
         out["rerun_baseline_record_s"] = statistics.median(bases)
@@ -260,7 +273,7 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
     cases = [args.case] if not args.all_cases else list(PAPER_CASES)
     worst = 0.0
     for case in cases:
-        r = measure_rerun(case, args.repeats, t_final, baseline)
+        r = measure_rerun(case, args.repeats, t_final, baseline, args.breakdown)
         if case == cases[0]:
             results.update(r)
         else:
@@ -274,6 +287,9 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
               f"{100 * r['rerun_overhead_ratio_min']:.1f}-"
               f"{100 * r['rerun_overhead_ratio_max']:.1f} %): {meets} the target "
               f"<= {100 * RERUN_TARGET:.0f} %")  # fmt: skip
+        if "rerun_blueprint_s" in r:
+            print(f"  of which the blueprint {r['rerun_blueprint_s'] * 1e3:.1f} ms (median of "
+                  "the per-pair differences to a recording without it)")  # fmt: skip
         if "rerun_baseline_record_s" in r:
             print(f"  baseline {args.baseline}: record {r['rerun_baseline_record_s'] * 1e3:.1f} "
                   f"ms -> overhead {100 * r['rerun_baseline_overhead_ratio']:.1f} %; this "

@@ -250,8 +250,11 @@ def test_overhead_experiment_smoke_rerun(capsys):
     assert out["rerun_record_over_baseline"] > 0.0
     assert out["rerun_target_met"] == float(out["rerun_overhead_ratio_worst"] <= 0.05)
     assert out["breakdown_empty_file_s"] > 0.0 and out["breakdown_static_chunk_s"] > 0.0
+    # the blueprint's part: a difference of paired wall times, below the whole recording
+    assert out["rerun_blueprint_s"] < out["rerun_record_s"]
     text = capsys.readouterr().out
     assert "overhead" in text and "the target <= 5 %" in text and "baseline" in text
+    assert "of which the blueprint" in text
 
 
 def test_event_text_gives_the_event_located_time(runs, tmp_path):
