@@ -45,11 +45,12 @@ one call; the blueprint is sent first. What does not depend on the run's data is
 per process: the robots' bodies and heading arrows (per robot, colour and model), the
 series' names and colours, the Arrow fields, the blueprint's rows (per scenario and panel
 set, the run's range axis put in). The verdict markers take the run's guarantees block
-(summary.json's) when the caller has it. What is left is mostly rerun's own work per chunk
-(one per entity and kind: a MuJoCo run's ~35 data chunks and the blueprint's ~32; ~0.1-0.2
-ms for a small static one, ~0.5-0.6 ms for 1,767 rows of 4 series) and per sample (~1.5 us,
-~760 B to encode); an empty file costs ~1.3-5 ms to open and close (``overhead.py
---breakdown``): 21-33 ms for pursuit-case1's 1,767 samples (2-core machine, shared).
+(summary.json's) when the caller has it. What is left is mostly rerun's own work: the
+blueprint, 6-14 ms (its own stream of 30 entities, flushed to memory and then into the
+file), an empty file 2.2-3.2 ms (stream, sink, flush, footer, close), and one chunk per entity
+and kind (a MuJoCo run's 35 data chunks, 18 static; ~0.1-0.2 ms for a small static one,
+~0.4-0.8 ms for 1,767 rows of 4 series) and per sample (~1.5 us, ~600 B to encode): 25-58 ms
+for pursuit-case1's 1,767 samples (``overhead.py --breakdown``, 2-core machine, shared).
 ``experiments/overhead.py``
 measures it against the simulation. The recording goes to its own
 :class:`rerun.RecordingStream`, never the global one.
