@@ -173,15 +173,18 @@ def test_mujoco_wheel_limit_forces_a_break_caused_by_saturation(tmp_path):
     assert len(brk) == 1 and "evader saturated" in brk[0] and " m at t = " in brk[0]
     assert "evader wheel saturation from 0.00 s" in brk[0]
     assert v["outcome"] == "assumption_failed" and g["counterexamples"] == []
-    # the rerun recording: a WARN event at each first violation, with the console text
+    # the rerun recording: a WARN event at each first violation, with the console text, in
+    # the run's event log (INFO: the start and the end)
     from pe_mujoco.outputs.recording import read_recording
 
-    ev = read_recording(rrd, prefix="/events/mujoco/verdicts")["/events/mujoco/verdicts"]
-    assert set(np.ravel(ev["TextLog:level"])) == {"WARN"}
+    ev = read_recording(rrd, prefix="/events/mujoco")["/events/mujoco"]
+    levels = [str(x) for x in np.ravel(ev["TextLog:level"])]
     texts = [str(x) for x in np.ravel(ev["TextLog:text"])]
     assert brk[0] in texts
     i = texts.index(brk[0])
+    assert levels[i] == "WARN" and levels.count("INFO") == 2
     assert ev["sim_time"][i] == pytest.approx(v["first_violation_time"])
+    assert list(ev["sim_time"]) == sorted(ev["sim_time"])
     # the figure: the violation marked on rho(t), the breach named a breach
     from pe_mujoco.outputs.plots import figure_bounds, make_run_figure
     from pe_mujoco.spec.trajectory import Trajectory
