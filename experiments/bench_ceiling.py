@@ -17,7 +17,9 @@ run to capture or ``--t-final``. Variants, each over the same episodes:
                              mj_step(m, d, nsub) from Python each sample) and the Python step
                              ("py step": PE_MUJOCO_COMPILED=0)
     run_batch, 1/2T          :func:`pe_mujoco.engines.mujoco.batch.run_batch`, 1 and 2
-                             threads, compiled and Python control step
+                             threads (2: a one-thread Batch per thread), compiled and
+                             Python control step; "2T, one Batch": one Batch of 2 threads
+                             (what run_batch does when a hook listens)
 
 Prints each variant's physics steps per second of wall time and its ratio to the bare loop,
 the median [min, max] of the per-round ratios of paired, interleaved rounds
@@ -156,10 +158,16 @@ class Ceiling:
             n += (len(e.run().t) - 1) * e.nsub
         return n, time.perf_counter() - t0
 
-    def batch(self, nthread: int, compiled: bool = True) -> tuple[int, float]:
+    def batch(self, nthread: int, compiled: bool = True, one: bool = False) -> tuple[int, float]:
+        """run_batch; ``one``: as one Batch of ``nthread`` threads (a no-op hook makes
+        run_batch keep one Batch), not its per-thread groups."""
+        from pe_mujoco.engines.mujoco.episode.hooks import BatchHook
+
+        hooks = [BatchHook()] if one else ()
         t0 = time.perf_counter()
         with _step(compiled):
-            rows = run_batch([BatchEpisode(sc, self.cfg) for sc in self.scs], nthread=nthread)
+            eps = [BatchEpisode(sc, self.cfg) for sc in self.scs]
+            rows = run_batch(eps, nthread=nthread, hooks=hooks)
         wall = time.perf_counter() - t0
         got = [r["status"] for r in rows]
         if got != self.status:  # the batch is the serial kernel's twin: same outcomes
@@ -174,7 +182,8 @@ def account(c: Ceiling, serial_only: bool = False) -> dict[str, dict[str, float]
     """One run of the serial loop (compiled, per-sample) and of run_batch (1 and 2 threads;
     not with ``serial_only``), each split into MuJoCo's step, the plausibility monitor, the
     control step, the compiled loop and the rest (us per episode per control step), by
-    timers around those calls."""
+    timers around those calls; on 2 threads the timers add up both threads' time, and the
+    rest is what is left of twice the wall time."""
     import mujoco.batch as mb
 
     from pe_mujoco.engines.mujoco import plausibility
@@ -215,7 +224,8 @@ def account(c: Ceiling, serial_only: bool = False) -> dict[str, dict[str, float]
             acc.clear()
             t0 = time.perf_counter()
             run()
-            total = time.perf_counter() - t0
+            # 2 threads: the timers add up both threads' time, so the rest is of 2 x wall
+            total = (2 if name.endswith("2T") else 1) * (time.perf_counter() - t0)
             parts = {k: 1e6 * v / samples for k, v in acc.items()}
             parts["rest"] = 1e6 * (total - sum(acc.values())) / samples
             out[name] = parts
@@ -274,6 +284,7 @@ def main(argv=None) -> dict:
             "serial Episode.run, py step": lambda: c.serial(False),
             "run_batch 1T": lambda: c.batch(1),
             "run_batch 2T": lambda: c.batch(2),
+            "run_batch 2T, one Batch": lambda: c.batch(2, one=True),
             "run_batch 1T, py step": lambda: c.batch(1, False),
             "run_batch 2T, py step": lambda: c.batch(2, False),
         }
@@ -292,7 +303,10 @@ def main(argv=None) -> dict:
     }
     print_table(stats, notes=notes)
     if accounts:
-        print("where the time goes (one run each), us per episode per control step:")
+        print(
+            "where the time goes (one run each), us per episode per control step "
+            "(2T: of both threads' time, 2 x wall; its rest includes a thread's idle):"
+        )
         for name, parts in accounts.items():
             print(f"  {name:22s} " + ", ".join(f"{k} {v:6.1f}" for k, v in parts.items()))
     out = {}
@@ -311,6 +325,10 @@ def main(argv=None) -> dict:
     loop, lo, hi = ratio_between(stats["serial Episode.run"],
                                  stats["serial Episode.run, per-sample loop"])  # fmt: skip
     print(f"serial Episode.run, compiled loop / per-sample loop: {loop:.3f} [{lo:.3f}, {hi:.3f}]")
+    if not args.serial_only:
+        g, lo, hi = ratio_between(stats["run_batch 2T"], stats["run_batch 2T, one Batch"])
+        print(f"run_batch 2T, a Batch per thread / one Batch of 2 threads: {g:.3f} "
+              f"[{lo:.3f}, {hi:.3f}]")  # fmt: skip
     return {
         "stats": stats,
         "batch_over_rollout_2t": out[""][0],

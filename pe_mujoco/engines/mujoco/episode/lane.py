@@ -10,7 +10,7 @@ choice is about cost only:
 * the compiled lane costs a process a fixed ~1.1 s once: importing numba, its typing and
   target registries, the kernels from numba's cache (``make setup`` fills it). A 2 s run
   from the command line took 2.8-2.9 s with it against 1.4-1.5 s without;
-* it saves ~20 us of Python per control sample, so it pays off after about
+* it saves ~12-20 us of Python per control sample, so it pays off after about
   :data:`BREAK_EVEN_SAMPLES` control samples in one process.
 
 This module never imports numba: a process that only runs short episodes (a paper case, a
@@ -38,8 +38,9 @@ ENV = "PE_MUJOCO_COMPILED"
 #: Its allowed values: ``auto`` by the work a process has, ``1`` always, ``0`` never.
 MODES = ("auto", "1", "0")
 #: Control samples (all episodes, all runs of one process) after which ``auto`` takes the
-#: compiled lane: the ~1.1 s fixed cost over the ~20 us it saves per control sample.
-BREAK_EVEN_SAMPLES = 50_000
+#: compiled lane: its ~1.1 s fixed cost over the ~12-20 us it saves per control sample
+#: (experiments/bench_lane.py: break-even 67,000 to 88,000 samples, README "Performance").
+BREAK_EVEN_SAMPLES = 80_000
 _COMPILED = "pe_mujoco.engines.mujoco.episode.compiled"
 
 _asked = 0  # control samples asked of this process by choose() so far
