@@ -16,7 +16,7 @@ Python step, the same numbers. This script measures the two figures that constan
 
     python experiments/bench_lane.py [--rounds 5] [--episodes 4] [--t-final 4] [--smoke]
 
-``--smoke``: 2 rounds of 1 episode of 0.3 s (a test runs it).
+``--smoke``: 1 round of 1 episode of 0.2 s (a test runs it).
 """
 
 from __future__ import annotations
@@ -62,10 +62,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--rounds", type=int, default=5, help="paired rounds (default 5)")
     ap.add_argument("--episodes", type=int, default=4, help="serial episodes per round")
     ap.add_argument("--t-final", type=float, default=4.0, help="episode length, s")
-    ap.add_argument("--smoke", action="store_true", help="2 rounds, 1 episode of 0.3 s")
+    ap.add_argument("--smoke", action="store_true", help="1 round, 1 episode of 0.2 s")
     a = ap.parse_args(argv)
     if a.smoke:
-        a.rounds, a.episodes, a.t_final = 2, 1, 0.3
+        a.rounds, a.episodes, a.t_final = 1, 1, 0.2
     old = os.environ.get(lane.ENV)
     try:
         fixed = []

@@ -34,11 +34,11 @@ def _probe(value: str | None) -> list[str]:
     return out.stdout.split()
 
 
-@pytest.mark.parametrize("value, loads", [(None, "False"), ("auto", "False"), ("0", "False"),
-                                          ("1", "True")])  # fmt: skip
+@pytest.mark.parametrize("value, loads", [(None, "False"), ("1", "True")])
 def test_a_short_run_in_a_fresh_process_loads_numba_only_when_forced(value, loads):
     """A 0.2 s serial run and a 2-episode batch (tyre on) in a fresh process: numba is not
-    imported on ``auto`` (the default) or ``0``; ``1`` takes the compiled lane."""
+    imported on the default (``auto``); ``1`` takes the compiled lane. (``0`` never does:
+    :func:`lane.choose` returns False before any count, test below.)"""
     got = _probe(value)
     assert got == [loads, "21"]
 

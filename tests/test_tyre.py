@@ -157,3 +157,53 @@ def test_compiled_sample_equals_the_python_floats_path(form):
         hook.rows[:] = rows
         assert hot == ref_hot and rows.tobytes() == ref_rows.tobytes(), scale
     hook.finish(0)
+
+
+class _FakeBatch:
+    """What BatchTyreHook reads of a mujoco.batch.Batch: expanded time constants, bound
+    sensordata."""
+
+    def __init__(self, model, n: int, rng) -> None:
+        self.tc = np.repeat(model.pair_solreffriction[None].copy(), n, axis=0)
+        self.sd = rng.normal(0.0, 1e-3, size=(n, model.nsensordata))
+
+    def expand(self, name):
+        assert name == "pair_solreffriction"
+        return self.tc
+
+    def bind(self, name):
+        assert name == "sensordata"
+        return self.sd
+
+
+def test_the_batched_tyres_two_forms_write_the_same_rows():
+    """BatchTyreHook's numpy form (the Python lane) and its compiled form (compiled.
+    batch_tyre_step) write the same time constants and hot flags bit for bit, on 5
+    simulations with per-simulation saturation slips (one off), from creep to sliding, a
+    NaN slip and a subset of simulations sampled."""
+    from pe_mujoco.engines.mujoco.tyre import BatchTyreHook
+
+    _, sp = build_physics(MujocoConfig())
+    plans = [dataclasses.make_dataclass("P", [("config", object)])(MujocoConfig(
+        tyre_saturation_slip_m_s=s)) for s in (0.1, 0.05, 0.2, 0.0, 0.1)]  # fmt: skip
+    from pe_mujoco.engines.mujoco.episode.compiled import batch_tyre_step
+
+    hooks = {}
+    for form, kernel in (("numpy", None), ("numba", batch_tyre_step)):
+        rng = np.random.default_rng(11)
+        fake = _FakeBatch(sp.model, len(plans), rng)
+        hook = BatchTyreHook(kernel)
+        hook.start(plans, fake, sp)
+        trace = []
+        for k, scale in enumerate((1e-3, 0.05, 0.3, 2.0, 1e-3, 0.5, 1e-3)):
+            fake.sd[:] = rng.normal(0.0, scale, size=fake.sd.shape)
+            if k == 5:
+                fake.sd[2, hook.L.cols[1, 0]] = np.nan
+            ids = np.arange(len(plans)) if k % 2 == 0 else np.array([0, 2, 3])
+            hook.control_step(k, fake, ids)
+            trace.append((fake.tc.copy(), hook.hot.copy()))
+        hooks[form] = trace
+    for (a, ha), (b, hb) in zip(hooks["numpy"], hooks["numba"], strict=True):
+        assert a.tobytes() == b.tobytes() and np.array_equal(ha, hb)
+    hot = [h for _, h in hooks["numba"]]
+    assert any(h.any() for h in hot) and not all(h.all() for h in hot)

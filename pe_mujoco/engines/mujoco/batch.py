@@ -386,7 +386,6 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     """:func:`run_batch` of episodes of one team size; the tyre
     (pe_mujoco.engines.mujoco.tyre) runs first among the hooks."""
     t_wall0 = time.perf_counter()
-    hooks = (BatchTyreHook(), *hooks)
     n = len(episodes)
     cfgs = [e.config for e in episodes]
     team = episodes[0].scenario.n_pursuers
@@ -404,6 +403,14 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     write_start(qpos, qvel, ctrl, sp.robots, plans)
     batch.forward()
+    # the compiled control step (episode.lane chooses; before the hooks and the monitor,
+    # which take their compiled forms on that lane), or None: the Python path
+    pk = None
+    if lane.choose(sum(p.n_samples for p in plans)):
+        from pe_mujoco.engines.mujoco.episode import compiled
+
+        pk = compiled.pack(plans, sp, ctrl)
+    hooks = (BatchTyreHook(compiled.batch_tyre_step if pk is not None else None), *hooks)
     # every physics step, from sensor histories; each episode's envelope from its friction
     mu = [max([c.floor_friction] + [p.friction for p in c.low_friction_patches]) for c in cfgs]
     tau = np.array([c.torque_limit_nm for c in cfgs])
@@ -420,11 +427,6 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     names = plans[0].robot_names  # scene order: the set points' columns are ctrl's
     act_cols = np.concatenate([sp.robots[r].actuators for r in names])
     measured = any(p.measured_opponent_speed for p in plans)
-    pk = None  # the compiled control step (episode.lane chooses), or None: the Python path
-    if lane.choose(sum(p.n_samples for p in plans)):
-        from pe_mujoco.engines.mujoco.episode import compiled
-
-        pk = compiled.pack(plans, sp, ctrl)
     controllers = None if pk is not None else [
         _controller(p, sp.robots, ctrl[i]) for i, p in enumerate(plans)
     ]  # fmt: skip

@@ -522,6 +522,12 @@ class PlausibilityMonitor:
         self._buf = np.zeros((chunk, self.nsim, ncols))
         self._mask = np.zeros((chunk, self.nsim), dtype=bool)
         self._j = 0
+        self._gather = None  # the compiled lane's record of a batch (episode.lane)
+        if not self._raw and lane.active():
+            from pe_mujoco.engines.mujoco.episode import compiled
+
+            self._gather = compiled.monitor_gather
+            self._cols = np.ascontiguousarray(self.layout.cols, dtype=np.intp)
         self._steps = np.zeros(self.nsim)
         # per robot, the accumulators (rows _ACC) of every simulation, updated by _reduce
         self._acc_rows = {role: np.zeros((len(_ACC), self.nsim)) for role in self.layout.names}
@@ -543,6 +549,12 @@ class PlausibilityMonitor:
         j = self._j
         if self._raw:
             self._buf[j] = history
+        elif self._gather is not None and active is not None:  # the compiled lane's copy
+            self._gather(self._buf, self._mask, j, history, self._cols, active)
+            self._j = j + 1
+            if self._j == self._buf.shape[0]:
+                self._flush()
+            return
         else:
             self._buf[j] = history[..., self.layout.cols]  # the used columns only
         if active is None:

@@ -174,7 +174,12 @@ class TyreHook(EpisodeHook):
 
 class BatchTyreHook(BatchHook):
     """The batched kernel's tyre: :class:`TyreHook` on each simulation's own copy of the
-    pairs' time constants (``Batch.expand("pair_solreffriction")``)."""
+    pairs' time constants (``Batch.expand("pair_solreffriction")``). ``kernel``: its
+    compiled form, pe_mujoco.engines.mujoco.episode.compiled.batch_tyre_step (the batched
+    kernel passes it on the compiled lane; the same bits), or None: numpy."""
+
+    def __init__(self, kernel=None) -> None:
+        self.kernel = kernel
 
     def start(self, plans, batch, sp) -> None:
         self.L = _Layout(sp.model, sp.robot_spec.rolling_radius_m)
@@ -188,10 +193,17 @@ class BatchTyreHook(BatchHook):
         self.tc0 = self.tc[:, self.L.pairs, 0].copy()  # (nsim, npairs)
         self.sensordata = batch.bind("sensordata")
         self.hot = np.ones(n, dtype=bool)  # the first sample writes the rows
+        if self.kernel is not None:
+            L = self.L
+            self.args = (np.ascontiguousarray(L.cols.reshape(-1), dtype=np.intp), L.radius,
+                         self.s_sat, self.hot, self.tc, L.pairs, self.tc0, L.wheel)  # fmt: skip
         self.control_step(0, batch, np.arange(n))
 
     def control_step(self, k: int, batch, ids) -> None:
         if not self.on:
+            return
+        if self.kernel is not None:
+            self.kernel(self.sensordata, np.asarray(ids, dtype=np.int64), *self.args)
             return
         L = self.L
         s = L.slip(self.sensordata[ids])  # (len(ids), nwheels)

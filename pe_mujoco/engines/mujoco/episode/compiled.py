@@ -980,3 +980,47 @@ def monitor_reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc,
                 inj = _mx(inj, W - wmin)
         acc[0, s], acc[1, s], acc[2, s], acc[3, s] = unl, cst, pw, pc
         acc[4, s], acc[5, s], acc[6, s], acc[7, s] = ps, W, wmin, inj
+
+
+@njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
+def batch_tyre_step(sd, ids, idx, r, s_sat, hot, tc, pairs, tc0, wheel):
+    """One control sample of the batched tyre (pe_mujoco.engines.mujoco.tyre.BatchTyreHook)
+    for the simulations ``ids``, as its numpy form computes it, element for element: each
+    wheel's contact-point slip from ``sd`` (nsim, nsensordata) at the columns ``idx`` (4 per
+    wheel: v_x, v_y, omega_x, omega_y), its largest as numpy's max finds it (a NaN anywhere
+    gives NaN, not hot), hot where it exceeds ``s_sat[i]`` (m/s); where hot now or on the
+    sample before, the pairs' time constants ``tc[i, pairs[p], 0]`` = ``tc0[i, p]`` times
+    numpy's maximum(1, slip of the pair's wheel / s_sat[i]); ``hot`` updated."""
+    nw = idx.size // 4
+    slips = np.empty(nw)
+    for ii in range(ids.size):
+        i = ids[ii]
+        top = -np.inf
+        nan = False
+        for q in range(nw):
+            c = 4 * q
+            sx = sd[i, idx[c]] - r * sd[i, idx[c + 3]]
+            sy = sd[i, idx[c + 1]] + r * sd[i, idx[c + 2]]
+            v = np.sqrt(sx * sx + sy * sy)
+            slips[q] = v
+            if v != v:
+                nan = True
+            elif v > top:
+                top = v
+        now = (not nan) and top > s_sat[i]
+        if now or hot[i]:
+            for p in range(pairs.size):
+                x = slips[wheel[p]] / s_sat[i]
+                tc[i, pairs[p], 0] = tc0[i, p] * (x if (x > 1.0 or x != x) else 1.0)
+        hot[i] = now
+
+
+@njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
+def monitor_gather(buf, mask, j, history, cols, active):
+    """The plausibility monitor's record of a batch (PlausibilityMonitor.record, its numpy
+    form ``buf[j] = history[..., cols]``, ``mask[j] = active``): the used sensor-history
+    columns of every simulation copied into row ``j`` of the buffer."""
+    for i in range(history.shape[0]):
+        for c in range(cols.size):
+            buf[j, i, c] = history[i, cols[c]]
+        mask[j, i] = active[i]
