@@ -547,20 +547,14 @@ class PlausibilityMonitor:
         """Buffer one control step's sensor history (``active``: (nsim,) bool mask of the
         simulations that were stepped; default all)."""
         j = self._j
-        if self._raw:
-            self._buf[j] = history
-        elif self._gather is not None and active is not None:  # the compiled lane's copy
+        if self._gather is not None and active is not None:  # the compiled lane's copy
             self._gather(self._buf, self._mask, j, history, self._cols, active)
-            self._j = j + 1
-            if self._j == self._buf.shape[0]:
-                self._flush()
-            return
         else:
-            self._buf[j] = history[..., self.layout.cols]  # the used columns only
-        if active is None:
-            self._mask[j] = True
-        else:
-            self._mask[j] = active
+            if self._raw:
+                self._buf[j] = history
+            else:
+                self._buf[j] = history[..., self.layout.cols]  # the used columns only
+            self._mask[j] = True if active is None else active
         self._j = j + 1
         if self._j == self._buf.shape[0]:
             self._flush()
