@@ -314,10 +314,8 @@ def run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list[
     out: list = [None] * len(episodes)
     for size in sizes:
         ids = [i for i, e in enumerate(episodes) if e.scenario.n_pursuers == size]
-        group = [episodes[i] for i in ids]
-        rows = _run_threads(group, nthread) if nthread > 1 else _run_batch(group, 1)
-        for i, row in zip(ids, rows, strict=True):
-            out[i] = row
+        for i, row in zip(ids, run_batch([episodes[i] for i in ids], nthread), strict=True):
+            out[i] = row  # (one team size: the branch above)
     return out
 
 
