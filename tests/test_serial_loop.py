@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 
 import numpy as np
 import pytest
@@ -101,18 +100,22 @@ def test_logs_grown_or_spilled_mid_loop_are_the_per_sample_loops(spill, monkeypa
     _assert_same_run(a, b, spill)
 
 
-def test_ctrl_c_between_calls_keeps_the_completed_samples():
-    """SIGINT mid-run (seen when a serial_run call returns): status interrupted, and the
-    samples kept are the uninterrupted run's first ones, to the bit."""
-    sc = get_scenario("evasion-case1", {"t_final": 150.0})  # 15,001 samples, ~1 s
+def test_ctrl_c_between_calls_keeps_the_completed_samples(monkeypatch):
+    """SIGINT mid-run (seen when a serial_run call returns: sent here just before the 4th
+    call of 1,000 samples each, so the test does not race the clock): status interrupted,
+    and the samples kept are the uninterrupted run's first ones, to the bit."""
+    sc = get_scenario("evasion-case1", {"t_final": 150.0})  # 15,001 samples
     full = Episode(sc).run()
-    ep = Episode(sc)
-    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        cut = ep.run(interruptible=True)
-    finally:
-        timer.cancel()
+    real, calls = compiled.serial_run, []
+
+    def serial_run(*args):
+        calls.append(1)
+        if len(calls) == 4:
+            os.kill(os.getpid(), signal.SIGINT)  # Python raises it at its next bytecode
+        return real(*args)
+
+    monkeypatch.setattr(compiled, "serial_run", serial_run)
+    cut = Episode(sc).run(interruptible=True)
     assert cut.status == "interrupted"
     n = len(cut.t)
     assert 0 < n < len(full.t)
