@@ -115,7 +115,14 @@ def test_ctrl_c_between_calls_keeps_the_completed_samples(monkeypatch):
         return real(*args)
 
     monkeypatch.setattr(compiled, "serial_run", serial_run)
-    cut = Episode(sc).run(interruptible=True)
+    # Python's own SIGINT handler for the test (an earlier test in the same process may
+    # have left another one installed)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        cut = Episode(sc).run(interruptible=True)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert len(calls) == 4
     assert cut.status == "interrupted"
     n = len(cut.t)
     assert 0 < n < len(full.t)
