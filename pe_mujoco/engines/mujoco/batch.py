@@ -165,7 +165,8 @@ class _PhysicalMetrics:
     fractions over the samples and every robot, as :func:`pe_mujoco.spec.metrics.reduce_series`.
     """
 
-    def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64) -> None:
+    def __init__(self, sp: ScenePhysics, kv, tau_max, chunk: int = 64, gather=None) -> None:
+        self.gather = gather
         robots = tuple(sp.robots.values())  # scene order
         self.nr = nr = len(robots)
         n = len(kv)
@@ -200,10 +201,10 @@ class _PhysicalMetrics:
 
     def record_compiled(self, qpos, qvel, ctrl, sampled, out, sat_col) -> None:
         """:meth:`record` from the compiled step's output rows ``out`` (saturation flags in
-        columns ``sat_col`` .., zero for the episodes that ended): one compiled gather."""
-        from pe_mujoco.engines.mujoco.episode import compiled  # loaded: the compiled lane
-
-        compiled.gather_metrics(self.j, qpos, qvel, ctrl, sampled, out, sat_col, self.qcols,
+        columns ``sat_col`` .., zero for the episodes that ended): one compiled gather
+        (``gather``: compiled.gather_metrics, passed by the batched kernel on the compiled
+        lane)."""
+        self.gather(self.j, qpos, qvel, ctrl, sampled, out, sat_col, self.qcols,
                                 self.vcols, self.wcols, self.acols, self.Q, self.V, self.W,
                                 self.C, self.sat, self.sampled)  # fmt: skip
         self._next()
@@ -415,7 +416,12 @@ def _run_batch(episodes: list[BatchEpisode], nthread: int = 1, hooks=()) -> list
     monitor = PlausibilityMonitor(
         m, nsim=n, mu=np.array(mu), robot=sp.robot_spec, torque_limit_nm=tau
     )
-    physical = _PhysicalMetrics(sp, [c.motor_kv for c in cfgs], [c.torque_limit_nm for c in cfgs])
+    physical = _PhysicalMetrics(
+        sp,
+        [c.motor_kv for c in cfgs],
+        [c.torque_limit_nm for c in cfgs],
+        gather=compiled.gather_metrics if pk is not None else None,
+    )
     history = batch.bind("history")
     stepped = np.zeros(n, dtype=bool)
     for h in hooks:

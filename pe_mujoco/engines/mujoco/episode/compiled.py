@@ -766,10 +766,14 @@ def _find_mj_step() -> tuple[int | None, str | None]:
 
 def serial_loop_note(why: str) -> None:
     """One note per reason and process: the serial kernel's loop stays per sample."""
+    _note_once(why, "the serial loop calls mj_step from Python")
+
+
+def _note_once(why: str, then: str) -> None:
+    """``pe-mujoco: note: {why}: {then}`` on stderr, once per reason and process."""
     if why not in _NOTED:
         _NOTED.add(why)
-        print(f"pe-mujoco: note: {why}: the serial loop calls mj_step from Python",
-              file=sys.stderr)  # fmt: skip
+        print(f"pe-mujoco: note: {why}: {then}", file=sys.stderr)
 
 
 def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
@@ -886,10 +890,7 @@ def pack(plans, sp, ctrl) -> Packed | None:
     for p in plans:
         why = compiled_form(p)
         if why is not None:
-            if why not in _NOTED:
-                _NOTED.add(why)
-                print(f"pe-mujoco: note: {why}: the episode runs on the Python control step",
-                      file=sys.stderr)  # fmt: skip
+            _note_once(why, "the episode runs on the Python control step")
             return None
     names = plans[0].robot_names
     robots = [sp.robots[r] for r in names]
