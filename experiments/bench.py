@@ -3,10 +3,12 @@
 In one process: (1) a bare ``mj_step`` loop (one call per physics step, nothing else) on the
 compiled pursuit/evasion scene, robots rolling; (2) the full episode loop of
 :func:`pe_mujoco.engines.mujoco.serial.simulate_mujoco` (laws, opponent, polar errors, wheel layers,
-logging) for the same number of physics steps. Prints both throughputs (physics steps per
-second of wall time) and their ratio, the median [min, max] of the per-round ratios of
-paired, interleaved rounds (``experiments/paired.py``, the statistic of every bench here);
-the target is a ratio >= 0.8.
+logging) for the same number of physics steps, on each control-step lane
+(pe_mujoco.engines.mujoco.episode.lane: the compiled one, ``PE_MUJOCO_COMPILED=1``, what long
+runs and sweeps take; the Python one, ``=0``, what a short run in a fresh process takes).
+Prints the throughputs (physics steps per second of wall time) and their ratios, the median
+[min, max] of the per-round ratios of paired, interleaved rounds (``experiments/paired.py``,
+the statistic of every bench here); the target is a ratio >= 0.8.
 
     python experiments/bench.py [--scenario pursuit-case2] [--repeats 7] [--smoke]
 
@@ -16,6 +18,7 @@ the target is a ratio >= 0.8.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -25,6 +28,7 @@ import mujoco
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # paired.py, also under runpy
 from paired import paired_ratios, print_table  # noqa: E402
 
+from pe_mujoco.engines.mujoco.episode import lane  # noqa: E402
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config  # noqa: E402
 from pe_mujoco.spec.scenarios import get_scenario  # noqa: E402
 
@@ -41,12 +45,21 @@ def bare_loop(scenario, physics, n_steps: int) -> tuple[int, float]:
     return n_steps, time.perf_counter() - t0
 
 
-def episode_loop(scenario, physics) -> tuple[int, float]:
-    """(physics steps, wall s) of one full episode loop on a compiled model reused."""
-    episode = Episode(scenario, mujoco_config(scenario), physics=physics)
-    t0 = time.perf_counter()
-    traj = episode.run()
-    wall = time.perf_counter() - t0
+def episode_loop(scenario, physics, compiled: bool = True) -> tuple[int, float]:
+    """(physics steps, wall s) of one full episode loop on a compiled model reused, on the
+    compiled lane or the Python one (the lane's variable set for the call)."""
+    old = os.environ.get(lane.ENV)
+    os.environ[lane.ENV] = "1" if compiled else "0"
+    try:
+        episode = Episode(scenario, mujoco_config(scenario), physics=physics)
+        t0 = time.perf_counter()
+        traj = episode.run()
+        wall = time.perf_counter() - t0
+    finally:
+        if old is None:
+            os.environ.pop(lane.ENV, None)
+        else:
+            os.environ[lane.ENV] = old
     return (len(traj.t) - 1) * episode.nsub, wall
 
 
@@ -69,14 +82,18 @@ def main(argv=None) -> dict:
         {
             "bare mj_step loop": lambda: bare_loop(scenario, physics, n_steps),
             "episode loop": lambda: episode_loop(scenario, physics),
+            "episode loop, Python lane": lambda: episode_loop(scenario, physics, False),
         },
         baseline="bare mj_step loop",
         repeats=args.repeats,
     )
     print(f"scenario {scenario.name}: {n_steps} physics steps per run")
-    print_table(stats, notes={"episode loop": "(laws + wheel layers + logging; target >= 0.8)"})
+    print_table(stats, notes={"episode loop": "(compiled lane: laws + wheel layers + logging; "
+                                              "target >= 0.8)"})  # fmt: skip
     bare, ep = stats["bare mj_step loop"], stats["episode loop"]
+    py = stats["episode loop, Python lane"]
     return {
+        "ratio_python_lane": py.median_ratio,
         "bare_steps_per_s": bare.median_throughput,
         "episode_steps_per_s": ep.median_throughput,
         "ratio": ep.median_ratio,
