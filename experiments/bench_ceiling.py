@@ -5,7 +5,13 @@ from seeded random starts (the evader 3-10 m away at a random bearing and headin
 run to capture or ``--t-final``. Variants, each over the same episodes:
 
     bare mj_step             a Python loop of ``mj_step`` from each episode's start state,
-                             as many physics steps as its serial run took (nothing else)
+                             as many physics steps as its serial run took, the start set
+                             points held (nothing else)
+    bare mj_step, replayed   the same loop with the serial run's own set points written to
+                             ``ctrl`` at each control step: the physics the serial run
+                             stepped, bit for bit (checked: the same end poses), with no
+                             controller. The held loop steps other physics (robots rolling
+                             on from their start set points, no turns), which costs less
     rollout open loop, 1/2T  ``mujoco.rollout`` from the same start states, the start
                              set points held (no controller): MuJoCo's C loop, the ceiling
     serial Episode.run       :class:`pe_mujoco.engines.mujoco.serial.Episode`, the compiled
@@ -25,7 +31,8 @@ Prints each variant's physics steps per second of wall time and its ratio to the
 the median [min, max] of the per-round ratios of paired, interleaved rounds
 (``experiments/paired.py``), the microseconds per episode per control step, and the two
 ratios the targets are about, for the compiled step and the Python one: run_batch /
-rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9).
+rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9), the serial one
+against both bare loops.
 
     python experiments/bench_ceiling.py [--episodes 32] [--t-final 4] [--repeats 5]
                                         [--seed 0] [--smoke] [--account]
@@ -95,6 +102,14 @@ class Ceiling:
         trajs = [e.run() for e in self.episodes]
         self.steps = [(len(tr.t) - 1) * self.nsub for tr in trajs]
         self.status = [tr.status for tr in trajs]
+        # each episode's set points at each control sample (scene order: the pursuer's
+        # wheels, the evader's), for the replayed bare loop
+        self.set_points = [
+            np.concatenate([tr.extra["pursuer_wheel_cmd_rad_s"],
+                            tr.extra["evader_wheel_cmd_rad_s"]], axis=1)[: s // self.nsub]
+            for tr, s in zip(trajs, self.steps, strict=True)
+        ]  # fmt: skip
+        self.end_poses = [(tr.pursuer_pose[-1, :2], tr.evader_pose[-1, :2]) for tr in trajs]
         # start states and set points of each episode, for the bare loop and rollout
         nstate = mujoco.mj_stateSize(self.m, STATE)
         self.x0 = np.zeros((len(scs), nstate))
@@ -124,6 +139,32 @@ class Ceiling:
             for _ in range(n):
                 step(m, d)
             wall += time.perf_counter() - t0
+        return self.total_steps, wall
+
+    def replay(self) -> tuple[int, float]:
+        """The bare loop with each serial run's own set points written at each control
+        sample: the same physics as the serial run, no controller."""
+        d, step, wall = self.physics[1].data, mujoco.mj_step, 0.0
+        m, nsub = self.m, self.nsub
+        sp = self.physics[1]
+        pa, ea = sp.robots["pursuer"].qpos, sp.robots["evader"].qpos
+        for i, u in enumerate(self.set_points):
+            mujoco.mj_resetData(m, d)  # the solver's warm start too, as Episode.reset does
+            mujoco.mj_setState(m, d, self.x0[i], STATE)
+            d.ctrl[:] = self.u0[i]
+            mujoco.mj_forward(m, d)
+            ctrl = d.ctrl
+            t0 = time.perf_counter()
+            for row in u:
+                ctrl[:] = row
+                for _ in range(nsub):
+                    step(m, d)
+            wall += time.perf_counter() - t0
+            p, e = self.end_poses[i]
+            if not (np.array_equal(d.qpos[pa : pa + 2], p)
+                    and np.array_equal(d.qpos[ea : ea + 2], e)):  # fmt: skip
+                raise RuntimeError(f"episode {i}: the replayed set points did not reproduce "
+                                   "the serial run's end poses")  # fmt: skip
         return self.total_steps, wall
 
     def rollout(self, nthread: int) -> tuple[int, float]:
@@ -277,6 +318,7 @@ def main(argv=None) -> dict:
     try:
         variants = {
             "bare mj_step": c.bare,
+            "bare mj_step, replayed": c.replay,
             "rollout open loop 1T": lambda: c.rollout(1),
             "rollout open loop 2T": lambda: c.rollout(2),
             "serial Episode.run": c.serial,
@@ -312,8 +354,10 @@ def main(argv=None) -> dict:
     out = {}
     for tag, sfx in (("compiled step", ""), ("Python step", ", py step")):
         s = stats["serial Episode.run" + sfx]
+        rp, rlo, rhi = ratio_between(s, stats["bare mj_step, replayed"])
         line = (f"serial / bare mj_step: {s.median_ratio:.3f} [{s.min_ratio:.3f}, "
-                f"{s.max_ratio:.3f}] (target >= 0.9)")  # fmt: skip
+                f"{s.max_ratio:.3f}], / bare replayed: {rp:.3f} [{rlo:.3f}, {rhi:.3f}] "
+                "(target >= 0.9)")  # fmt: skip
         b_over_r = math.nan
         if not args.serial_only:
             b_over_r, lo, hi = ratio_between(stats["run_batch 2T" + sfx],
@@ -321,7 +365,7 @@ def main(argv=None) -> dict:
             line = (f"run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] "
                     f"(target >= 0.9); " + line)  # fmt: skip
         print(f"{tag:13s}: {line}")
-        out[sfx] = (b_over_r, s.median_ratio)
+        out[sfx] = (b_over_r, s.median_ratio, rp)
     loop, lo, hi = ratio_between(stats["serial Episode.run"],
                                  stats["serial Episode.run, per-sample loop"])  # fmt: skip
     print(f"serial Episode.run, compiled loop / per-sample loop: {loop:.3f} [{lo:.3f}, {hi:.3f}]")
@@ -335,6 +379,9 @@ def main(argv=None) -> dict:
         "serial_over_bare": out[""][1],
         "batch_over_rollout_2t_python": out[", py step"][0],
         "serial_over_bare_python": out[", py step"][1],
+        "serial_over_replayed": out[""][2],
+        "serial_over_replayed_python": out[", py step"][2],
+        "replayed_over_bare": stats["bare mj_step, replayed"].median_ratio,
         "serial_loop_over_per_sample": loop,
         "physics_steps": c.total_steps,
     }
