@@ -66,6 +66,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # paired.py, also unde
 from paired import paired_ratios, print_table, ratio_between  # noqa: E402
 
 from pe_mujoco.engines.mujoco.batch import BatchEpisode, run_batch  # noqa: E402
+from pe_mujoco.engines.mujoco.episode.hooks import EpisodeHook  # noqa: E402
 from pe_mujoco.engines.mujoco.episode.lane import ENV  # noqa: E402
 from pe_mujoco.engines.mujoco.serial import Episode, build_physics, mujoco_config  # noqa: E402
 from pe_mujoco.spec.scenarios import get_scenario  # noqa: E402
@@ -97,9 +98,14 @@ class Ceiling:
         self.cfg = mujoco_config(scs[0])
         self.physics = build_physics(self.cfg)
         self.m = self.physics[1].model
+        rows = _FrictionRows()  # the tyre's friction rows at each sample, for the replay
         self.episodes = [Episode(sc, self.cfg, physics=self.physics) for sc in scs]
         self.nsub = self.episodes[0].nsub
-        trajs = [e.run() for e in self.episodes]
+        trajs = []
+        for sc in scs:
+            rows.start_episode()
+            trajs.append(Episode(sc, self.cfg, physics=self.physics, hooks=[rows]).run())
+        self.friction = rows.changes
         self.steps = [(len(tr.t) - 1) * self.nsub for tr in trajs]
         self.status = [tr.status for tr in trajs]
         # each episode's set points at each control sample (scene order: the pursuer's
@@ -148,15 +154,18 @@ class Ceiling:
         m, nsub = self.m, self.nsub
         sp = self.physics[1]
         pa, ea = sp.robots["pursuer"].qpos, sp.robots["evader"].qpos
+        rows = m.pair_solreffriction
         for i, u in enumerate(self.set_points):
             mujoco.mj_resetData(m, d)  # the solver's warm start too, as Episode.reset does
             mujoco.mj_setState(m, d, self.x0[i], STATE)
             d.ctrl[:] = self.u0[i]
             mujoco.mj_forward(m, d)
-            ctrl = d.ctrl
+            ctrl, changes = d.ctrl, self.friction[i]
             t0 = time.perf_counter()
-            for row in u:
+            for k, row in enumerate(u):
                 ctrl[:] = row
+                if k in changes:  # the tyre's write of the friction rows (pe_mujoco...tyre)
+                    rows[:] = changes[k]
                 for _ in range(nsub):
                     step(m, d)
             wall += time.perf_counter() - t0
@@ -217,6 +226,27 @@ class Ceiling:
 
     def close(self) -> None:
         self.pool.close()
+
+
+class _FrictionRows(EpisodeHook):
+    """A hook that keeps, per episode, the model's ``pair_solreffriction`` at each control
+    sample where it changed (the tyre writes them: pe_mujoco.engines.mujoco.tyre), so the
+    replayed bare loop steps the same physics. As a caller's hook it runs after the tyre's."""
+
+    def __init__(self) -> None:
+        self.changes: list[dict[int, np.ndarray]] = []
+
+    def start_episode(self) -> None:
+        self.changes.append({})
+        self.last = None
+
+    def start(self, plan, sp) -> None:
+        self.rows = sp.model.pair_solreffriction
+
+    def control_step(self, k: int, sp) -> None:
+        if self.last is None or not np.array_equal(self.rows, self.last):
+            self.last = self.rows.copy()
+            self.changes[-1][k] = self.last
 
 
 def account(c: Ceiling, serial_only: bool = False) -> dict[str, dict[str, float]]:

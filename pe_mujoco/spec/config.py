@@ -267,8 +267,10 @@ class MujocoConfig:
         return out
 
     def as_dict(self) -> dict[str, Any]:
-        """Every field (patches as dicts), e.g. for a run's ``meta``."""
-        out = dataclasses.asdict(self)
+        """Every field (patches as dicts), e.g. for a run's ``meta``: a fresh dict each call.
+        The fields are immutable scalars, strings and tuples, so they are not copied
+        (``dataclasses.asdict`` deep-copies them: a sixth of a short serial episode's Python)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["low_friction_patches"] = [dataclasses.asdict(p) for p in self.low_friction_patches]
         return out
 

@@ -487,7 +487,8 @@ class PlausibilityMonitor:
             derived here).
 
     One simulation's buffer holds whole history rows (a contiguous copy per record; the
-    columns read are taken at the reduction), a batch's only the columns read.
+    columns read are taken at the reduction) until :meth:`direct_rows` is asked for, a
+    batch's only the columns read.
 
     Call :meth:`record` after every ``mj_step(m, d, nsub)`` with ``MjData.history`` (shape
     (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
@@ -523,11 +524,11 @@ class PlausibilityMonitor:
         self._mask = np.zeros((chunk, self.nsim), dtype=bool)
         self._j = 0
         self._gather = None  # the compiled lane's record of a batch (episode.lane)
+        self._cols = np.ascontiguousarray(self.layout.cols, dtype=np.intp)
         if not self._raw and lane.active():
             from pe_mujoco.engines.mujoco.episode import compiled
 
             self._gather = compiled.monitor_gather
-            self._cols = np.ascontiguousarray(self.layout.cols, dtype=np.intp)
         self._steps = np.zeros(self.nsim)
         # per robot, the accumulators (rows _ACC) of every simulation, updated by _reduce
         self._acc_rows = {role: np.zeros((len(_ACC), self.nsim)) for role in self.layout.names}
@@ -559,14 +560,20 @@ class PlausibilityMonitor:
         if self._j == self._buf.shape[0]:
             self._flush()
 
-    def direct_rows(self) -> np.ndarray:
-        """The buffer as (chunk, nhistory) rows, for a caller that copies each control
-        step's whole ``MjData.history`` into the next row itself (the serial kernel's
-        compiled step: one simulation, always stepped); then :meth:`filled`."""
-        if not self._raw:
+    def direct_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The buffer as (chunk, ncols) rows and the ``MjData.history`` columns (intp,
+        (ncols,)) they hold, for a caller that copies each control step's
+        ``history[cols]`` into the next row itself (the serial kernel's compiled step: one
+        simulation, always stepped); then :meth:`filled`. From this call on the buffer holds
+        the columns read only, as a batch's does: the reduction then takes no copy of them
+        (a whole row is 272 doubles, the columns read 145 in the default scene)."""
+        if self.nsim != 1:
             raise ValueError("direct rows are a one-simulation monitor's")
+        if self._raw:
+            self._raw = False
+            self._buf = np.zeros((self._buf.shape[0], 1, len(self._cols)))
         self._mask[:] = True
-        return self._buf[:, 0]
+        return self._buf[:, 0], self._cols
 
     def filled(self, n: int) -> None:
         """``n`` records were written into :meth:`direct_rows` since the last reduction

@@ -221,10 +221,13 @@ class Episode:
         if pk is not None:  # the compiled step does the tyre's and the monitor's sample too
             tyre_state = hooks[0].kernel_state()
             monitor = getattr(plausibility, "monitor", None)  # (a bench may replace the hook)
-            HB = monitor.direct_rows() if monitor is not None else np.zeros((1, m.nhistory))
+            if monitor is not None:
+                HB, hcols = monitor.direct_rows()
+            else:  # no monitor: no columns copied
+                HB, hcols = np.zeros((1, 0)), np.zeros(0, np.intp)
             hist, hj, hcap = d.history, 0, len(HB) if monitor is not None else 0
             user_hooks = hooks[2:]  # the caller's, called here
-            gather = (*tyre_state, hist, HB)
+            gather = (*tyre_state, hist, hcols, HB)
             # the loop itself compiled (compiled.serial_run: mj_step called from numba)
             # unless Python runs per sample: the caller's hooks, a per-physics-step hook,
             # teammates (their contacts are read while near)
@@ -533,14 +536,19 @@ class _Series:
         for i, name in enumerate(plan.robot_names):
             r = sp.robots[name]
             a, v = r.qpos, r.qvel
-            quat = tuple(QPOS[:, a + j] for j in range(3, 7))
+            # the freejoint's columns as contiguous rows (copies: the log arrays are reused
+            # by block); the elementwise series below then run on contiguous arrays (the
+            # same doubles, at about 0.6 of the time on strided columns)
+            qr = np.ascontiguousarray(QPOS[:, a : a + 7].T)  # x y z, qw qx qy qz
+            vr = np.ascontiguousarray(QVEL[:, v : v + 6].T)  # linear, angular velocity
+            quat = (qr[3], qr[4], qr[5], qr[6])
             qw, qx, qy, qz = quat
             yaw = self.yaw[name](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
-            poses[name] = np.stack([QPOS[:, a], QPOS[:, a + 1], yaw], axis=1)
+            poses[name] = np.stack([qr[0], qr[1], yaw], axis=1)
             block = RobotBlock(
                 quat=quat,
-                linvel=(QVEL[:, v], QVEL[:, v + 1], QVEL[:, v + 2]),
-                yaw_rate=QVEL[:, v + 5].copy(),  # copies: the log arrays are reused by block
+                linvel=(vr[0], vr[1], vr[2]),
+                yaw_rate=vr[5],
                 wheel=QVEL[:, r.wheel_qvel],
                 wheel_cmd=CTRL[:, r.actuators],
                 saturated=SAT[:, i].copy(),

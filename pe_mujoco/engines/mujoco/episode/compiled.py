@@ -606,7 +606,7 @@ def _table_block(plan, j, k0):
 @njit(cache=True)
 def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, noise, out, ctrl,
                 j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd, tyf, tyi, pair_rows, tc0, history,
-                HB, hj):  # fmt: skip
+                hcols, HB, hj):  # fmt: skip
     """:func:`control_step` of the serial kernel's one episode (row 0), then its logs at row
     j, as pe_mujoco.engines.mujoco.serial writes them: the state and every pair's errors;
     unless diverged the commands and the evader's target; the set points into ``ctrl``
@@ -618,9 +618,9 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
     ended, neither pending nor diverged) the step also does the two built-in hooks' work:
     the tyre's (:func:`pe_mujoco.engines.mujoco.tyre.sample_step` with
     :meth:`~pe_mujoco.engines.mujoco.tyre.TyreHook.kernel_state`'s arrays; ``tyf[2]`` its
-    hot flag) and, from sample 1, the plausibility monitor's record (``history`` copied into
-    row ``hj`` of :meth:`~pe_mujoco.engines.mujoco.plausibility.PlausibilityMonitor.
-    direct_rows` ``HB``)."""
+    hot flag) and, from sample 1, the plausibility monitor's record (``history[hcols]``
+    copied into row ``hj`` of :meth:`~pe_mujoco.engines.mujoco.plausibility.
+    PlausibilityMonitor.direct_rows` ``HB``)."""
     bad = np.zeros(1, np.bool_)
     for c in range(len(badw)):
         if wnum[badw[c]] != 0:
@@ -654,8 +654,9 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
         hot = tyre_step(sd, tyi[2:a], tyf[0], tyf[1], tyf[2] != 0.0, pair_rows,
                          tyi[a : a + npair], tc0, tyi[a + npair : a + 2 * npair])  # fmt: skip
         tyf[2] = 1.0 if hot else 0.0
-    if k > 0:  # the plausibility record of the interval (k - 1, k]
-        HB[hj, :] = history
+    if k > 0:  # the plausibility record of the interval (k - 1, k]: the columns it reads
+        for c in range(len(hcols)):
+            HB[hj, c] = history[hcols[c]]
     return st
 
 
@@ -694,7 +695,7 @@ def _call_model_data(typingctx, fn, m, d):
 @njit(cache=True, nogil=True)  # the GIL released, as mujoco.mj_step releases it
 def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ids, fs, ist, fp,
                ip, fifo, tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
-               tyf, tyi, pair_rows, tc0, history, HB, hj):  # fmt: skip
+               tyf, tyi, pair_rows, tc0, history, hcols, HB, hj):  # fmt: skip
     """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
     Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % WINDOW,
     then the hold's ``nsub`` physics steps, ``mj_step`` (address ``fn``) on the MjModel and
@@ -718,7 +719,7 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, id
     while True:
         s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo,
                         tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
-                        tyf, tyi, pair_rows, tc0, history, HB, hj)  # fmt: skip
+                        tyf, tyi, pair_rows, tc0, history, hcols, HB, hj)  # fmt: skip
         if s != S_NONE:
             return s, k, j, hj
         if k > 0 and hcap > 0:  # the step wrote the monitor's record in row hj
