@@ -114,15 +114,26 @@ class Episode:
         self.plan = build_plan(scenario, cfg, seed, self.sp.timestep)
         self.config, self.scenario, self.seed = cfg, self.plan.scenario, self.plan.seed
         self.nsub = self.plan.nsub
-        wl_cfg = wheel_layer_config(cfg)
-        self.layers = {name: WheelLayer(wl_cfg) for name in self.plan.robot_names}
+        self._layers: dict[str, WheelLayer] | None = None  # built when first asked for
         self.agent, self.opponent = self.plan.agent, self.plan.opponent
         self.log_dir = log_dir
         self.user_hooks = list(hooks)
 
+    @property
+    def layers(self) -> dict[str, WheelLayer]:
+        """{robot name: its WheelLayer} (the Python control step's; the compiled step packs
+        its own from the plan), built on first use and set to the start commands."""
+        if self._layers is None:
+            wl_cfg = wheel_layer_config(self.config)
+            self._layers = {name: WheelLayer(wl_cfg) for name in self.plan.robot_names}
+            for name, layer in self._layers.items():
+                layer.reset(*self.plan.start_commands[name])
+        return self._layers
+
     def reset(self) -> None:
-        """The plan's start state (every robot at its pose, rolling unless at rest)."""
-        self.plan.start(self.sp, self.layers)
+        """The plan's start state (every robot at its pose, rolling unless at rest; the wheel
+        layers, once built, at the start commands)."""
+        self.plan.start(self.sp, self._layers)
 
     def run(self, interruptible: bool = False) -> Trajectory:
         """Run to the end status. ``interruptible``: Ctrl-C (KeyboardInterrupt) ends the run

@@ -87,17 +87,8 @@ class WheelLayer:
         self._w_prev = 0.0
 
     def steady_command(self, v: float, omega: float) -> tuple[float, float]:
-        """The steady (v m/s, omega rad/s) this layer would realise for the law's command
-        (v, omega): the command itself where both wheels reach it, else what the saturation
-        policy makes of it at the wheel speed limit (inverse kinematics with the layer's
-        nominal geometry, saturation, forward kinematics). A robot started at speed starts
-        here, inside its envelope, not at a raw command its wheels cannot hold."""
-        v, omega = float(v), float(omega)
-        if self.config.w_max is None or not (math.isfinite(v) and math.isfinite(omega)):
-            return v, omega  # a non-finite command is the kernels' divergence to record
-        v_s, w_s, _ = saturate_unicycle(v, omega, self.geometry, self.config.w_max,
-                                        self.config.policy)  # fmt: skip
-        return v_s, w_s
+        """:func:`steady_command` of this layer's configuration."""
+        return steady_command(self.config, v, omega)
 
     def reset(self, v0: float = 0.0, omega0: float = 0.0) -> None:
         """Start from a steady command (v0 m/s, omega0 rad/s): limiters and extrapolation."""
@@ -115,6 +106,20 @@ class WheelLayer:
             self._w_prev = omega
             return self._mapper(v_hold, w_hold, self._dt)
         return self._mapper(v, omega, self._dt)
+
+
+def steady_command(config: WheelLayerConfig, v: float, omega: float) -> tuple[float, float]:
+    """The steady (v m/s, omega rad/s) a wheel layer of ``config`` would realise for the
+    law's command (v, omega): the command itself where both wheels reach it, else what the
+    saturation policy makes of it at the wheel speed limit (inverse kinematics with the
+    layer's nominal geometry, saturation, forward kinematics). A robot started at speed
+    starts here, inside its envelope, not at a raw command its wheels cannot hold. Needs no
+    layer (no limiter state): the episode plan calls it for every robot's start."""
+    v, omega = float(v), float(omega)
+    if config.w_max is None or not (math.isfinite(v) and math.isfinite(omega)):
+        return v, omega  # a non-finite command is the kernels' divergence to record
+    v_s, w_s, _ = saturate_unicycle(v, omega, config.geometry, config.w_max, config.policy)
+    return v_s, w_s
 
 
 def wheel_layer_config(cfg: MujocoConfig) -> WheelLayerConfig:

@@ -46,7 +46,7 @@ import numpy as np
 from pe_mujoco.engines.mujoco.episode.rules import CONTACT_MARGIN_M
 from pe_mujoco.engines.mujoco.episode.threat import evader_command
 from pe_mujoco.engines.mujoco.physics import planar_start
-from pe_mujoco.engines.mujoco.wheel_layer import WheelLayer, wheel_layer_config
+from pe_mujoco.engines.mujoco.wheel_layer import steady_command, wheel_layer_config
 from pe_mujoco.spec import constants as C
 from pe_mujoco.spec.config import MujocoConfig, capture_radius, effective_scenario, mujoco_config
 from pe_mujoco.spec.errors import UserError
@@ -117,7 +117,7 @@ class EpisodePlan:
         errors0 = [p.initial_errors for p in self.pairs]
         # At speed: the command the wheel layer realises (saturated by its policy at the
         # wheel speed limit), never a raw command beyond the robot's envelope.
-        steady = WheelLayer(wheel_layer_config(cfg)).steady_command
+        wl_cfg = wheel_layer_config(cfg)
         laws = self.agents if not self.is_pursuit else self.opponents  # the evader's
         team = self.opponents if not self.is_pursuit else self.agents  # the pursuers'
         v, w, _ = evader_command(
@@ -130,7 +130,7 @@ class EpisodePlan:
         if n == 1:  # the one-on-one order: agent, then opponent
             cmds = {r: cmds[r] for r in (self.agent_role, self.opponent_role)}
         self.start_commands = {
-            r: (steady(float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
+            r: (steady_command(wl_cfg, float(v), float(w)) if cfg.start_at_speed else (0.0, 0.0))
             for r, (v, w) in cmds.items()
         }
         #: per pair: the opponent's strategy depends on time only (its commands are a table)
