@@ -134,20 +134,26 @@ class Ceiling:
     def total_steps(self) -> int:
         return sum(self.steps)
 
-    def bare(self) -> tuple[int, float]:
+    def _ids(self, p: int | None) -> list[int]:
+        """The episodes of part ``p`` (paired.paired_ratios' ``parts``): episode p, or all."""
+        return list(range(len(self.scs))) if p is None else [p]
+
+    def bare(self, p: int | None = None) -> tuple[int, float]:
         d, step, wall = self.physics[1].data, mujoco.mj_step, 0.0
         m = self.m
-        for i, n in enumerate(self.steps):
+        ids = self._ids(p)
+        for i in ids:
+            mujoco.mj_resetData(m, d)
             mujoco.mj_setState(m, d, self.x0[i], STATE)
             d.ctrl[:] = self.u0[i]
             mujoco.mj_forward(m, d)
             t0 = time.perf_counter()
-            for _ in range(n):
+            for _ in range(self.steps[i]):
                 step(m, d)
             wall += time.perf_counter() - t0
-        return self.total_steps, wall
+        return sum(self.steps[i] for i in ids), wall
 
-    def replay(self) -> tuple[int, float]:
+    def replay(self, p: int | None = None) -> tuple[int, float]:
         """The bare loop with each serial run's own set points written at each control
         sample: the same physics as the serial run, no controller."""
         d, step, wall = self.physics[1].data, mujoco.mj_step, 0.0
@@ -155,7 +161,9 @@ class Ceiling:
         sp = self.physics[1]
         pa, ea = sp.robots["pursuer"].qpos, sp.robots["evader"].qpos
         rows = m.pair_solreffriction
-        for i, u in enumerate(self.set_points):
+        ids = self._ids(p)
+        for i in ids:
+            u = self.set_points[i]
             mujoco.mj_resetData(m, d)  # the solver's warm start too, as Episode.reset does
             mujoco.mj_setState(m, d, self.x0[i], STATE)
             d.ctrl[:] = self.u0[i]
@@ -174,7 +182,7 @@ class Ceiling:
                     and np.array_equal(d.qpos[ea : ea + 2], e)):  # fmt: skip
                 raise RuntimeError(f"episode {i}: the replayed set points did not reproduce "
                                    "the serial run's end poses")  # fmt: skip
-        return self.total_steps, wall
+        return sum(self.steps[i] for i in ids), wall
 
     def rollout(self, nthread: int) -> tuple[int, float]:
         t0 = time.perf_counter()
@@ -185,9 +193,12 @@ class Ceiling:
                               nstep=self.nstep)  # fmt: skip
         return len(self.scs) * self.nstep, time.perf_counter() - t0
 
-    def serial(self, compiled: bool = True, loop: bool = True) -> tuple[int, float]:
-        """The serial kernel; ``loop`` False: the compiled step's per-sample loop (MuJoCo's
-        mj_step called from Python), as when compiled.serial_run cannot be used."""
+    def serial(
+        self, compiled: bool = True, loop: bool = True, p: int | None = None
+    ) -> tuple[int, float]:
+        """The serial kernel (each episode built and run: Episode(...).run()); ``loop``
+        False: the compiled step's per-sample loop (MuJoCo's mj_step called from Python), as
+        when compiled.serial_run cannot be used."""
         from pe_mujoco.engines.mujoco.episode import compiled as cm
 
         found = cm.mj_step_address
@@ -196,15 +207,15 @@ class Ceiling:
             cm._NOTED.add("bench: per-sample loop")  # (no note)
         try:
             with _step(compiled):
-                return self._serial()
+                return self._serial(self._ids(p))
         finally:
             cm.mj_step_address = found
 
-    def _serial(self) -> tuple[int, float]:
+    def _serial(self, ids: list[int]) -> tuple[int, float]:
         t0 = time.perf_counter()
         n = 0
-        for sc in self.scs:
-            e = Episode(sc, self.cfg, physics=self.physics)
+        for i in ids:
+            e = Episode(self.scs[i], self.cfg, physics=self.physics)
             n += (len(e.run().t) - 1) * e.nsub
         return n, time.perf_counter() - t0
 
@@ -346,34 +357,49 @@ def main(argv=None) -> dict:
             ap.error(f"{name} {v}: allowed {'0 < s <= 1000' if name == '--t-final' else '>= 1'}")
     c = Ceiling(scenarios(args.episodes, args.t_final, args.seed))
     try:
-        variants = {
+        # the serial kernel against the bare loops, interleaved episode by episode (each
+        # variant's round: every episode once; its parts: one episode each)
+        serial = {
             "bare mj_step": c.bare,
             "bare mj_step, replayed": c.replay,
+            "serial Episode.run": lambda p: c.serial(p=p),
+            "serial Episode.run, per-sample loop": lambda p: c.serial(loop=False, p=p),
+            "serial Episode.run, py step": lambda p: c.serial(False, p=p),
+        }
+        sstats = paired_ratios(serial, baseline="bare mj_step", repeats=args.repeats,
+                               parts=len(c.scs))  # fmt: skip
+        # the batched kernel against rollout: whole runs (a batch is all its episodes)
+        batch = {
+            "bare mj_step": c.bare,
             "rollout open loop 1T": lambda: c.rollout(1),
             "rollout open loop 2T": lambda: c.rollout(2),
-            "serial Episode.run": c.serial,
-            "serial Episode.run, per-sample loop": lambda: c.serial(loop=False),
-            "serial Episode.run, py step": lambda: c.serial(False),
             "run_batch 1T": lambda: c.batch(1),
             "run_batch 2T": lambda: c.batch(2),
             "run_batch 2T, one Batch": lambda: c.batch(2, one=True),
             "run_batch 1T, py step": lambda: c.batch(1, False),
             "run_batch 2T, py step": lambda: c.batch(2, False),
         }
-        if args.serial_only:
-            variants = {k: v for k, v in variants.items() if k.startswith(("bare", "serial"))}
-        stats = paired_ratios(variants, baseline="bare mj_step", repeats=args.repeats)
+        bstats = None
+        if not args.serial_only:
+            bstats = paired_ratios(batch, baseline="bare mj_step", repeats=args.repeats)
         accounts = account(c, args.serial_only) if args.account else None
     finally:
         c.close()
     print(f"{CASE}, {args.episodes} episodes from random starts (seed {args.seed}), t_final "
           f"{args.t_final:g} s, {c.total_steps:,} physics steps, {c.nsub} per control step; "
           f"{sum(s == 'captured' for s in c.status)} captured")  # fmt: skip
-    notes = {
-        n: f"{1e6 * c.nsub / s.median_throughput:6.1f} us per episode per control step"
-        for n, s in stats.items()
-    }
-    print_table(stats, notes=notes)
+
+    def notes(stats):
+        return {
+            n: f"{1e6 * c.nsub / s.median_throughput:6.1f} us per episode per control step"
+            for n, s in stats.items()
+        }
+
+    print("serial kernel, rounds interleaved episode by episode:")
+    print_table(sstats, notes=notes(sstats))
+    if bstats is not None:
+        print("batched kernel and rollout, rounds of whole runs:")
+        print_table(bstats, notes=notes(bstats))
     if accounts:
         print(
             "where the time goes (one run each), us per episode per control step "
@@ -383,35 +409,36 @@ def main(argv=None) -> dict:
             print(f"  {name:22s} " + ", ".join(f"{k} {v:6.1f}" for k, v in parts.items()))
     out = {}
     for tag, sfx in (("compiled step", ""), ("Python step", ", py step")):
-        s = stats["serial Episode.run" + sfx]
-        rp, rlo, rhi = ratio_between(s, stats["bare mj_step, replayed"])
+        s = sstats["serial Episode.run" + sfx]
+        rp, rlo, rhi = ratio_between(s, sstats["bare mj_step, replayed"])
         line = (f"serial / bare mj_step: {s.median_ratio:.3f} [{s.min_ratio:.3f}, "
                 f"{s.max_ratio:.3f}], / bare replayed: {rp:.3f} [{rlo:.3f}, {rhi:.3f}] "
                 "(target >= 0.9)")  # fmt: skip
         b_over_r = math.nan
-        if not args.serial_only:
-            b_over_r, lo, hi = ratio_between(stats["run_batch 2T" + sfx],
-                                             stats["rollout open loop 2T"])  # fmt: skip
+        if bstats is not None:
+            b_over_r, lo, hi = ratio_between(bstats["run_batch 2T" + sfx],
+                                             bstats["rollout open loop 2T"])  # fmt: skip
             line = (f"run_batch / rollout, 2 threads: {b_over_r:.3f} [{lo:.3f}, {hi:.3f}] "
                     f"(target >= 0.9); " + line)  # fmt: skip
         print(f"{tag:13s}: {line}")
         out[sfx] = (b_over_r, s.median_ratio, rp)
-    loop, lo, hi = ratio_between(stats["serial Episode.run"],
-                                 stats["serial Episode.run, per-sample loop"])  # fmt: skip
+    loop, lo, hi = ratio_between(sstats["serial Episode.run"],
+                                 sstats["serial Episode.run, per-sample loop"])  # fmt: skip
     print(f"serial Episode.run, compiled loop / per-sample loop: {loop:.3f} [{lo:.3f}, {hi:.3f}]")
-    if not args.serial_only:
-        g, lo, hi = ratio_between(stats["run_batch 2T"], stats["run_batch 2T, one Batch"])
+    if bstats is not None:
+        g, lo, hi = ratio_between(bstats["run_batch 2T"], bstats["run_batch 2T, one Batch"])
         print(f"run_batch 2T, a Batch per thread / one Batch of 2 threads: {g:.3f} "
               f"[{lo:.3f}, {hi:.3f}]")  # fmt: skip
     return {
-        "stats": stats,
+        "stats": sstats,
+        "batch_stats": bstats,
         "batch_over_rollout_2t": out[""][0],
         "serial_over_bare": out[""][1],
         "batch_over_rollout_2t_python": out[", py step"][0],
         "serial_over_bare_python": out[", py step"][1],
         "serial_over_replayed": out[""][2],
         "serial_over_replayed_python": out[", py step"][2],
-        "replayed_over_bare": stats["bare mj_step, replayed"].median_ratio,
+        "replayed_over_bare": sstats["bare mj_step, replayed"].median_ratio,
         "serial_loop_over_per_sample": loop,
         "physics_steps": c.total_steps,
     }

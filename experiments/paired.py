@@ -14,6 +14,12 @@ which the median ignores.
 
 Each variant is a callable returning ``(work, seconds)``: the units of work it did
 (physics steps) and the wall time (s) of the part to compare (setup excluded).
+
+``parts=N`` interleaves finer: each variant is then called with a part index ``p`` (an
+episode, say) and does part p only; a round runs part 0 of every variant (order rotated),
+then part 1, and so on, and a variant's round is the sum of its parts. Load that changes
+within a round then hits every variant alike (a round of whole runs lasts seconds here, and
+this machine's speed moves by a third within that).
 """
 
 from __future__ import annotations
@@ -54,25 +60,40 @@ def paired_ratios(
     baseline: str,
     repeats: int,
     warmup: bool = True,
+    parts: int | None = None,
 ) -> dict[str, PairedStat]:
     """Run every variant once per round for ``repeats`` rounds, order rotated per round;
     returns each variant's :class:`PairedStat` (throughput per round and its ratio to the
     baseline's throughput in that round). ``warmup``: one untimed call of each first
-    (imports, compiled models, caches)."""
+    (imports, compiled models, caches). ``parts``: interleave by part (module docstring):
+    each variant is called as ``variant(p)`` for p in range(parts)."""
     if baseline not in variants:
         raise ValueError(f"baseline {baseline!r} is not one of {list(variants)}")
     if repeats < 1:
         raise ValueError(f"repeats={repeats}: allowed an integer >= 1")
+    if parts is not None and parts < 1:
+        raise ValueError(f"parts={parts}: allowed an integer >= 1 or None")
     names = list(variants)
+    pieces = [None] if parts is None else list(range(parts))
+
+    def call(name: str, p: int | None) -> tuple[float, float]:
+        return variants[name]() if p is None else variants[name](p)
+
     if warmup:
         for name in names:
-            variants[name]()
+            for p in pieces:
+                call(name, p)
     rates: dict[str, list[float]] = {n: [] for n in names}
     work: dict[str, float] = {}
     for r in range(repeats):
-        k = r % len(names)
-        for name in names[k:] + names[:k]:
-            w, s = variants[name]()
+        done = {n: [0.0, 0.0] for n in names}
+        for i, p in enumerate(pieces):
+            k = (r + i) % len(names)
+            for name in names[k:] + names[:k]:
+                w, s = call(name, p)
+                done[name][0] += w
+                done[name][1] += s
+        for name, (w, s) in done.items():
             work[name] = w
             rates[name].append(w / s)
     base = rates[baseline]
