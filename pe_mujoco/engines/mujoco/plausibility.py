@@ -47,6 +47,7 @@ The monitor copies only the sensor columns it reads, into a buffer of at most
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -452,6 +453,15 @@ def _reducer():
     return _reduce
 
 
+@functools.lru_cache(maxsize=256)
+def _derived(mu: float, torque_limit_nm: float, geometry: tuple) -> Envelope:
+    """:meth:`Envelope.derive` at friction ``mu`` and motor torque ``torque_limit_nm`` (N m)
+    for the robot geometry ``geometry`` (sorted items of :func:`robot_geometry`'s dict), once
+    per process for each (the serial kernel derives a monitor per episode; an Envelope is
+    frozen, so monitors share it)."""
+    return Envelope.derive(mu, torque_limit_nm, **dict(geometry))
+
+
 def scene_parts(sp) -> tuple:
     """What a :class:`PlausibilityMonitor` derives from the compiled scene alone (the sensor
     layout and the robot's geometry), computed once per
@@ -512,9 +522,9 @@ class PlausibilityMonitor:
         taus = np.broadcast_to(
             torque_limit(model) if torque_limit_nm is None else torque_limit_nm, (self.nsim,)
         )
+        geo = tuple(sorted(geometry.items()))
         self.envelopes = [
-            Envelope.derive(envelope_friction(u), float(t), **geometry)
-            for u, t in zip(mus, taus, strict=True)
+            _derived(envelope_friction(u), float(t), geo) for u, t in zip(mus, taus, strict=True)
         ]
         # one simulation: whole history rows (a memcpy each record; columns at the reduction)
         self._raw = self.nsim == 1

@@ -33,6 +33,7 @@ so the numbers are the plan's), and the output ``out``. Units SI.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 
@@ -511,20 +512,17 @@ class Packed:
         fp[DT] = float(wl.control_dt)
         fp[LEAD] = (0.5 * fp[DT] + float(wl.servo_lag_s)) / fp[DT]
         fp[HYST] = p.hysteresis
-        from controllers.wheels import AxisLimits, SpeedLimiter
-
         lims = []
         for c0, axis in ((VB, wl.linear), (WB, wl.angular)):
-            lim = SpeedLimiter(AxisLimits() if axis is None else axis)
-            lims.append(lim)
-            (a, b), (c, d), (e, f) = lim.limits.bounds()
-            fp[c0 : c0 + 6] = (a, b, c, d, e, f)
+            bounds, unlimited, jerk = _limiter(axis)
+            lims.append((unlimited, jerk))
+            fp[c0 : c0 + 6] = bounds
         ip[STOP], ip[LAST], ip[POLICY] = int(p.stop_on_contact), p.last_step, _POLICIES[wl.policy]
         ip[LAT], ip[DEPTH] = p.latency_steps, p.latency_steps + 1
         ip[MEAS], ip[NOISE] = int(p.measured_opponent_speed), int(p.has_noise)
         ip[RULE] = 0 if p.evader_rule == "nearest" else 1
-        ip[UNLIM] = int(lims[0].unlimited and lims[1].unlimited)
-        ip[JERK_V], ip[JERK_W] = int(lims[0]._has_jerk), int(lims[1]._has_jerk)
+        ip[UNLIM] = int(lims[0][0] and lims[1][0])
+        ip[JERK_V], ip[JERK_W] = int(lims[0][1]), int(lims[1][1])
         ip[COMP], ip[PURSUIT] = int(wl.hold_compensation), int(p.is_pursuit)
         ip[VE] = vadr[1]
         for j, (a, o) in enumerate(zip(p.agents, p.opponents, strict=True)):
@@ -586,6 +584,19 @@ class Packed:
 
     def status(self, i: int) -> str | None:
         return STATUS_NAMES[int(self.ist[i, ST])]
+
+
+@functools.lru_cache(maxsize=64)
+def _limiter(axis) -> tuple[tuple[float, ...], bool, bool]:
+    """What the compiled step reads of a rate limiter (controllers.wheels.SpeedLimiter) of
+    ``axis`` (an AxisLimits, None: unlimited): its six bounds (lower, upper of velocity,
+    acceleration, jerk), whether it is unlimited, whether it limits jerk. Derived by the
+    limiter itself, once per axis (a limiter's construction validates its limits)."""
+    from controllers.wheels import AxisLimits, SpeedLimiter
+
+    lim = SpeedLimiter(AxisLimits() if axis is None else axis)
+    (a, b), (c, d), (e, f) = lim.limits.bounds()
+    return (a, b, c, d, e, f), bool(lim.unlimited), bool(lim._has_jerk)
 
 
 def _table_block(plan, j, k0):
