@@ -153,7 +153,9 @@ def test_compiled_sample_equals_the_python_floats_path(form):
             ref_rows[hook.flat] = friction_timeconst(hook.tc0, s, 0.1)
         ref_hot = new_hot
         rows = hook.rows.copy()
-        hot = sample_step(sd, hook.idx, r, 0.1, hot, rows, hook.flat, hook.tc0, hook.wheel)
+        hot = sample_step(
+            sd, hook.idx, r, 0.1, hot, rows, hook.flat, hook.tc0, hook.wheel, hook.slips
+        )
         hook.rows[:] = rows
         assert hot == ref_hot and rows.tobytes() == ref_rows.tobytes(), scale
     hook.finish(0)

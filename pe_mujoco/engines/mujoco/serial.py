@@ -198,6 +198,9 @@ class Episode:
             wnum = d.warning.number  # live view of the warning counters
             badw = np.array(rules.DIVERGENCE_WARNINGS, dtype=np.intp)
             fs, ist, out = pk.fs, pk.ist, pk.out
+            # the compiled step's arguments before the logs (the same at every call)
+            head = (Q1, V1, wnum, badw, pk.bad, ids1, fs, ist, pk.fp, pk.ip, pk.fifo, pk.tab,
+                    pk.noise, out, pk.ws, ctrl)  # fmt: skip
             e0, e1, rp = pk.ERR, pk.ERR + 3 * n, pk.RP
             sstep, NONE, PENDING = compiled.serial_step, compiled.S_NONE, compiled.S_PENDING
             WINDOW = compiled.WINDOW
@@ -277,10 +280,8 @@ class Episode:
                     if row == 0:
                         pk.refill(k, [0])
                     if fast is not None:  # samples k, k + 1, .. until Python is due
-                        s_, k, j, hj = srun(*fast, k, cap, hcap, Q1, V1, wnum, badw, ids1, fs,
-                                            ist, pk.fp, pk.ip, pk.fifo, pk.tab, pk.noise, out,
-                                            ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
-                                            *gather, hj)  # fmt: skip
+                        s_, k, j, hj = srun(*fast, k, cap, hcap, *head, j, QPOS, QVEL, POL, CMD,
+                                            CTRL, SAT, TGT, *gather, hj)  # fmt: skip
                         if s_ == MORE:  # samples before k done; the logs, window, monitor
                             if hcap and hj == hcap:
                                 monitor.filled(hj)
@@ -288,15 +289,13 @@ class Episode:
                             continue
                         t, row = k * dt_c, k % WINDOW  # sample k's step returned s_
                     else:
-                        s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp, pk.ip,
-                                   pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS, QVEL, POL,
-                                   CMD, CTRL, SAT, TGT, *gather, hj)  # fmt: skip
+                        s_ = sstep(k, t, row, *head, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
+                                   *gather, hj)  # fmt: skip
                     if s_ != NONE:
                         if s_ == PENDING:  # a chassis contact may end it: MuJoCo's contacts
                             compiled.resolve_pending(pk, 0, k, touching)
-                            s_ = sstep(k, t, row, Q1, V1, wnum, badw, ids1, fs, ist, pk.fp,
-                                       pk.ip, pk.fifo, pk.tab, pk.noise, out, ctrl, j, QPOS,
-                                       QVEL, POL, CMD, CTRL, SAT, TGT, *gather, hj)  # fmt: skip
+                            s_ = sstep(k, t, row, *head, j, QPOS, QVEL, POL, CMD, CTRL, SAT,
+                                       TGT, *gather, hj)  # fmt: skip
                         if s_ == compiled.S_BADCMD:  # a non-finite command: raises
                             compiled.check_commands(pk, ids1, k)
                         if s_ == compiled.S_DIVERGED:

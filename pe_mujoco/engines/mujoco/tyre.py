@@ -88,7 +88,7 @@ class _Layout:
         return np.sqrt(sx * sx + sy * sy)
 
 
-def sample_step(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel):
+def sample_step(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel, slips):
     """One control sample of :class:`TyreHook` (plain Python on the Python lane; the compiled lane
     runs numba's compilation of this same function, ``episode.compiled.tyre_step``): every wheel's
     contact-point slip from the sensordata ``sd`` (columns ``idx``, 4 per wheel: v_x, v_y, omega_x,
@@ -96,9 +96,9 @@ def sample_step(sd, idx, r, s_sat, hot_before, rows, flat, tc0, wheel):
     (m/s), or on the sample after, the pairs' time constants ``rows[flat]`` =
     :func:`friction_timeconst` of ``tc0`` and their wheel's slip (``wheel``). Returns whether a
     wheel slid faster than ``s_sat`` (the largest slip as Python's ``max`` finds it: a NaN is kept
-    only when first)."""
+    only when first). ``slips``: (number of wheels,) scratch the slips are written into (the
+    caller's, allocated once: an allocation per sample cost the compiled step ~0.3 us)."""
     nw = idx.size // 4
-    slips = np.empty(nw)
     for q in range(nw):
         i = 4 * q
         sx = sd[idx[i]] - r * sd[idx[i + 3]]
@@ -147,6 +147,7 @@ class TyreHook(EpisodeHook):
         self.flat = np.ascontiguousarray(2 * L.pairs, dtype=np.intp)
         self.wheel = np.ascontiguousarray(L.wheel, dtype=np.intp)
         self.tc0 = np.ascontiguousarray(self.tc0, dtype=float)
+        self.slips = np.empty(self.idx.size // 4)  # sample_step's scratch
         self.hot = True  # the first sample writes the rows
         self.control_step(0, sp)
 
@@ -155,17 +156,18 @@ class TyreHook(EpisodeHook):
         if s_sat == math.inf:  # off: the model's own rows
             return
         self.hot = sample_step(self.sd, self.idx, self.L.radius, s_sat, self.hot, self.rows,
-                           self.flat, self.tc0, self.wheel)  # fmt: skip
+                           self.flat, self.tc0, self.wheel, self.slips)  # fmt: skip
 
     def kernel_state(self) -> tuple:
         """What the serial kernel's compiled step needs to run :meth:`control_step` itself
         (pe_mujoco.engines.mujoco.episode.compiled.serial_step, after :meth:`start`):
         (sensordata, floats [rolling radius, s_sat, hot], ints [wheels, pairs, idx, flat,
-        wheel], the flat friction rows, tc0); the kernel keeps ``hot`` in the floats."""
+        wheel], the flat friction rows, tc0, the slips' scratch); the kernel keeps ``hot`` in
+        the floats."""
         tyf = np.array([self.L.radius, self.s_sat, 1.0 if self.hot else 0.0])
         tyi = np.concatenate(([self.idx.size // 4, self.flat.size], self.idx, self.flat,
                               self.wheel)).astype(np.intp)  # fmt: skip
-        return self.sd, tyf, tyi, self.rows, self.tc0
+        return self.sd, tyf, tyi, self.rows, self.tc0, self.slips
 
     def finish(self, n: int) -> dict:
         self.m.pair_solreffriction[self.L.pairs, 0] = self.tc0

@@ -207,14 +207,15 @@ def _np_sum(a, n):
 
 
 @njit(cache=True)
-def control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out):
+def control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out, ws):
     """Control sample k (time t s, window row ``row``) of the episodes ``ids``.
 
     Q, V: the simulations' qpos, qvel (rows = episodes); bad: a divergence warning's
     counter is non-zero. An episode with ist[i, RESUME] = 1 was left pending (a possible
     chassis contact) by the previous call and its status resolved by the caller: it goes on
     from the laws. Writes ist[i, ST] (S_*), ist[i, BY], and for the sampled ones out[i]:
-    set points (2R), commands (2R), saturation flags (R)."""
+    set points (2R), commands (2R), saturation flags (R). ``ws``: (n, P, 10) scratch of
+    :func:`_commands` (Packed.ws; an allocation per sample and episode cost ~0.3 us each)."""
     for ii in range(len(ids)):
         i = ids[ii]
         P = _npairs(ip, i)
@@ -276,7 +277,7 @@ def control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, o
             if st == S_PENDING:
                 continue
         ist[i, RESUME] = 0
-        _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out)
+        _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out, ws[i])
         if ist[i, ST] == S_NONE:
             _set_points(k, i, P, fs, ist, fp, ip, fifo, out)
             for j in range(P):  # the ranges of the last sample that went on
@@ -306,11 +307,13 @@ def _fs_cols(P):
 
 
 @njit(cache=True)
-def _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out):
-    """Controller.commands: the measured errors, every robot's (v, omega) in out[i, CM:]."""
+def _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out, ws):
+    """Controller.commands: the measured errors, every robot's (v, omega) in out[i, CM:].
+    ``ws``: (P, 10) scratch (the measured errors, the team's and the evader's commands, the
+    weighted threat rule's terms)."""
     R = P + 1
     TD, TG, MD, MG, RP, ERR, POS, WL, FIN = _fs_cols(P)
-    meas = np.empty((P, 3))
+    meas = ws[:, 0:3]
     if ip[i, NOISE] == 1:
         first = ist[i, FIRST_M] == 1
         ist[i, FIRST_M] = 0
@@ -331,8 +334,8 @@ def _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out):
     LC, OC, VP = IP0, IP0 + P, IP0 + 2 * P
     OPf = LP + 8 * P
     measured = ip[i, MEAS] == 1
-    team = np.empty((P, 2))
-    ev = np.empty((P, 2))  # the evader's command against each pair
+    team = ws[:, 3:5]
+    ev = ws[:, 5:7]  # the evader's command against each pair
     pursuit = ip[i, PURSUIT] == 1
     for j in range(P):
         m0, m1, m2 = meas[j, 0], meas[j, 1], meas[j, 2]
@@ -366,12 +369,12 @@ def _commands(k, t, row, V, i, P, fs, ist, fp, ip, tab, noise, out):
         ist[i, TARGET] = jb
         ve, we = ev[jb, 0], ev[jb, 1]
     else:  # weighted by rho^-2
-        w = np.empty(P)
+        w = ws[:, 7]
         for j in range(P):
             w[j] = 1.0 / (meas[j, 0] * meas[j, 0])
         s = _np_sum(w, P)
-        pv = np.empty(P)
-        pw = np.empty(P)
+        pv = ws[:, 8]
+        pw = ws[:, 9]
         for j in range(P):
             wj = w[j] / s
             pv[j] = wj * ev[j, 0]
@@ -497,6 +500,8 @@ class Packed:
         width = 3 * R
         self.noise = np.zeros((n, WINDOW if any(p.has_noise for p in plans) else 1, width))
         self.out = np.zeros((n, 5 * R))
+        self.ws = np.zeros((n, P, 10))  # control_step's scratch (_commands)
+        self.bad = np.zeros(1, np.bool_)  # serial_step's divergence flag (scratch)
         self.big_tab: list = [None] * n  # the plan's current block of PLAN_BLOCK rows
         self.big_noise: list = [None] * n
         for i, p in enumerate(plans):
@@ -615,9 +620,9 @@ def _table_block(plan, j, k0):
 
 
 @njit(cache=True)
-def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, noise, out, ctrl,
-                j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd, tyf, tyi, pair_rows, tc0, history,
-                hcols, HB, hj):  # fmt: skip
+def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out,
+                ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd, tyf, tyi, pair_rows, tc0,
+                slips, history, hcols, HB, hj):  # fmt: skip
     """:func:`control_step` of the serial kernel's one episode (row 0), then its logs at row
     j, as pe_mujoco.engines.mujoco.serial writes them: the state and every pair's errors;
     unless diverged the commands and the evader's target; the set points into ``ctrl``
@@ -632,11 +637,11 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
     hot flag) and, from sample 1, the plausibility monitor's record (``history[hcols]``
     copied into row ``hj`` of :meth:`~pe_mujoco.engines.mujoco.plausibility.
     PlausibilityMonitor.direct_rows` ``HB``)."""
-    bad = np.zeros(1, np.bool_)
+    bad[0] = False
     for c in range(len(badw)):
         if wnum[badw[c]] != 0:
             bad[0] = True
-    control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out)
+    control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out, ws)
     P = _npairs(ip, 0)
     R = P + 1
     ERR = _fs_cols(P)[5]
@@ -663,7 +668,8 @@ def serial_step(k, t, row, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo, tab, no
         nw, npair = tyi[0], tyi[1]
         a = 2 + 4 * nw
         hot = tyre_step(sd, tyi[2:a], tyf[0], tyf[1], tyf[2] != 0.0, pair_rows,
-                         tyi[a : a + npair], tc0, tyi[a + npair : a + 2 * npair])  # fmt: skip
+                         tyi[a : a + npair], tc0, tyi[a + npair : a + 2 * npair],
+                         slips)  # fmt: skip
         tyf[2] = 1.0 if hot else 0.0
     if k > 0:  # the plausibility record of the interval (k - 1, k]: the columns it reads
         for c in range(len(hcols)):
@@ -704,9 +710,9 @@ def _call_model_data(typingctx, fn, m, d):
 
 
 @njit(cache=True, nogil=True)  # the GIL released, as mujoco.mj_step releases it
-def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ids, fs, ist, fp,
-               ip, fifo, tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
-               tyf, tyi, pair_rows, tc0, history, hcols, HB, hj):  # fmt: skip
+def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, bad, ids, fs, ist,
+               fp, ip, fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
+               sd, tyf, tyi, pair_rows, tc0, slips, history, hcols, HB, hj):  # fmt: skip
     """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
     Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % WINDOW,
     then the hold's ``nsub`` physics steps, ``mj_step`` (address ``fn``) on the MjModel and
@@ -728,9 +734,9 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, id
     default handler prints it and ends the process."""
     n = 0
     while True:
-        s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, ids, fs, ist, fp, ip, fifo,
-                        tab, noise, out, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd,
-                        tyf, tyi, pair_rows, tc0, history, hcols, HB, hj)  # fmt: skip
+        s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip,
+                        fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
+                        sd, tyf, tyi, pair_rows, tc0, slips, history, hcols, HB, hj)  # fmt: skip
         if s != S_NONE:
             return s, k, j, hj
         if k > 0 and hcap > 0:  # the step wrote the monitor's record in row hj
@@ -807,7 +813,7 @@ def resolve_pending(pk: Packed, i: int, k: int, touching) -> None:
 
 @njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
 def batch_step(k, t, row, Q, V, warning, badw, ids, fs, ist, fp, ip, fifo, tab, noise, out,
-               ctrl, acols):  # fmt: skip
+               ws, ctrl, acols):  # fmt: skip
     """:func:`control_step` of a batch's episodes ``ids``, the divergence flags read from
     MuJoCo's warning counters (``warning[i, badw, 1]``), the set points of those that go on
     written into the batch's ``ctrl`` (columns ``acols``). Returns (pending, ended,
@@ -820,7 +826,7 @@ def batch_step(k, t, row, Q, V, warning, badw, ids, fs, ist, fp, ip, fifo, tab, 
         for c in range(len(badw)):
             if warning[i, badw[c], 1] > 0:
                 bad[i] = True
-    control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out)
+    control_step(k, t, row, Q, V, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out, ws)
     pending = ended = badcmd = 0
     for ii in range(len(ids)):
         i = ids[ii]
@@ -867,7 +873,7 @@ def step(pk: Packed, k: int, t: float, Q, V, warning, badw, ids, touch, ctrl, ac
     row = k % WINDOW
     if row == 0:
         pk.refill(k, ids.tolist())
-    args = (pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab, pk.noise, pk.out, ctrl, acols)
+    args = (pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab, pk.noise, pk.out, pk.ws, ctrl, acols)
     pending, ended, badcmd = batch_step(k, t, row, Q, V, warning, badw, ids, *args)
     if pending:
         pend = ids[pk.ist[ids, ST] == S_PENDING]
