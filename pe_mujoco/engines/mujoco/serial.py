@@ -542,31 +542,37 @@ class _Series:
         T = np.arange(base, base + rows) * plan.control_dt
         n = plan.n_pursuers
         extra: dict[str, np.ndarray] = {}
-        poses = {}
-        for i, name in enumerate(plan.robot_names):
-            r = sp.robots[name]
-            a, v = r.qpos, r.qvel
-            # the freejoint's columns as contiguous rows (copies: the log arrays are reused
-            # by block); the elementwise series below then run on contiguous arrays (the
-            # same doubles, at about 0.6 of the time on strided columns)
-            qr = np.ascontiguousarray(QPOS[:, a : a + 7].T)  # x y z, qw qx qy qz
-            vr = np.ascontiguousarray(QVEL[:, v : v + 6].T)  # linear, angular velocity
-            quat = (qr[3], qr[4], qr[5], qr[6])
-            qw, qx, qy, qz = quat
-            yaw = self.yaw[name](np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)))
-            poses[name] = np.stack([qr[0], qr[1], yaw], axis=1)
-            block = RobotBlock(
-                quat=quat,
-                linvel=(vr[0], vr[1], vr[2]),
-                yaw_rate=vr[5],
-                wheel=QVEL[:, r.wheel_qvel],
-                wheel_cmd=CTRL[:, r.actuators],
-                saturated=SAT[:, i].copy(),
-                kv=cfg.motor_kv,
-                tau_max=cfg.torque_limit_nm,
-            )
-            for key, series in SERIES.items():
-                extra[f"{name}_{key}"] = series(block)
+        names = plan.robot_names
+        robots = [sp.robots[name] for name in names]
+        R = len(robots)
+        # every robot's freejoint columns as contiguous rows, (robot, column, sample) (copies:
+        # the log arrays are reused by block): each series below is then one numpy call for
+        # all robots on contiguous rows (elementwise: the same doubles as robot by robot on
+        # the strided columns, at about a third of the time)
+        qa = np.ascontiguousarray(QPOS[:, [r.qpos + c for r in robots for c in range(7)]].T)
+        va = np.ascontiguousarray(QVEL[:, [r.qvel + c for r in robots for c in range(6)]].T)
+        qa, va = qa.reshape(R, 7, rows), va.reshape(R, 6, rows)  # x y z qw qx qy qz; v, omega
+        quat = (qa[:, 3], qa[:, 4], qa[:, 5], qa[:, 6])
+        qw, qx, qy, qz = quat
+        yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))  # (R, rows)
+        poses = {
+            name: np.stack([qa[i, 0], qa[i, 1], self.yaw[name](yaw[i])], axis=1)
+            for i, name in enumerate(names)
+        }
+        block = RobotBlock(
+            quat=quat,
+            linvel=(va[:, 0], va[:, 1], va[:, 2]),
+            yaw_rate=va[:, 5],
+            wheel=np.stack([QVEL[:, r.wheel_qvel] for r in robots]),  # (R, rows, 2)
+            wheel_cmd=np.stack([CTRL[:, r.actuators] for r in robots]),
+            saturated=np.ascontiguousarray(SAT[:, :R].T),
+            kv=cfg.motor_kv,
+            tau_max=cfg.torque_limit_nm,
+        )
+        for key, series in SERIES.items():
+            values = series(block)  # (R, rows, ...): robot i's is row i
+            for i, name in enumerate(names):
+                extra[f"{name}_{key}"] = values[i]
         rho, delta, gamma = (POL[:, c::3].copy() for c in range(3))  # (rows, n)
         reo = np.stack([
             np.broadcast_to(np.asarray(plan.agents[i].reorientation_error(
