@@ -290,7 +290,7 @@ def account(c: Ceiling, serial_only: bool = False) -> dict[str, dict[str, float]
     timed(mujoco, "mj_step", "physics")
     timed(mb.Batch, "step", "physics")
     timed(plausibility.PlausibilityMonitor, "record", "plausibility")  # the batch's
-    timed(plausibility.PlausibilityMonitor, "filled", "plausibility")  # the serial's reductions
+    timed(plausibility.PlausibilityMonitor, "reduced", "plausibility")  # the serial's hand-over
     timed(compiled, "serial_step", "control step")
     timed(compiled, "serial_run", "compiled loop")
     timed(compiled, "step", "control step")

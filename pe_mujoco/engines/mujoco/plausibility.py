@@ -87,15 +87,16 @@ FIGURES = (
 )
 
 
+#: The per control interval series of a robot, in the reduction's order (its ``series``
+#: rows): the smallest driven-wheel load (N), the largest caster load (N), the largest
+#: contact-point slip speed of a loaded wheel (m/s).
+_SERIES_KEYS = ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
+
+
 def series_names(robots=C.ROLES) -> tuple[str, ...]:
     """The per control interval series of the serial loop (N, m/s) of the robots named
-    ``robots`` (attachment names): the smallest driven-wheel load, the largest caster load,
-    the largest contact-point slip speed of a loaded wheel."""
-    return tuple(
-        f"{role}_{name}"
-        for role in robots
-        for name in ("wheel_load_min_n", "caster_load_max_n", "contact_slip_max_m_s")
-    )
+    ``robots`` (attachment names): :data:`_SERIES_KEYS` of each."""
+    return tuple(f"{role}_{name}" for role in robots for name in _SERIES_KEYS)
 
 
 def keys_of(robots=C.ROLES) -> tuple[str, ...]:
@@ -497,8 +498,9 @@ class PlausibilityMonitor:
             derived here).
 
     One simulation's buffer holds whole history rows (a contiguous copy per record; the
-    columns read are taken at the reduction) until :meth:`direct_rows` is asked for, a
-    batch's only the columns read.
+    columns read are taken at the reduction), a batch's only the columns read; a caller that
+    reduces each record itself (:meth:`direct_reduction`, the serial kernel's compiled step)
+    uses no buffer.
 
     Call :meth:`record` after every ``mj_step(m, d, nsub)`` with ``MjData.history`` (shape
     (nhistory,)) or the batch's bound history ((nsim, nhistory)), then :meth:`results`.
@@ -541,7 +543,9 @@ class PlausibilityMonitor:
             self._gather = compiled.monitor_gather
         self._steps = np.zeros(self.nsim)
         # per robot, the accumulators (rows _ACC) of every simulation, updated by _reduce
-        self._acc_rows = {role: np.zeros((len(_ACC), self.nsim)) for role in self.layout.names}
+        # (views of one array: the serial kernel's compiled step updates them all in place)
+        self._acc_all = np.zeros((len(self.layout.names), len(_ACC), self.nsim))
+        self._acc_rows = dict(zip(self.layout.names, self._acc_all, strict=True))
         self._acc = {role: dict(zip(_ACC, rows, strict=True))  # views of the rows
                      for role, rows in self._acc_rows.items()}  # fmt: skip
 
@@ -570,26 +574,53 @@ class PlausibilityMonitor:
         if self._j == self._buf.shape[0]:
             self._flush()
 
-    def direct_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """The buffer as (chunk, ncols) rows and the ``MjData.history`` columns (intp,
-        (ncols,)) they hold, for a caller that copies each control step's
-        ``history[cols]`` into the next row itself (the serial kernel's compiled step: one
-        simulation, always stepped); then :meth:`filled`. From this call on the buffer holds
-        the columns read only, as a batch's does: the reduction then takes no copy of them
-        (a whole row is 272 doubles, the columns read 145 in the default scene)."""
+    def direct_reduction(self) -> tuple:
+        """The arrays with which a caller reduces each control step's record itself, at
+        once, where it is (the serial kernel's compiled step: one simulation, always
+        stepped; pe_mujoco.engines.mujoco.episode.compiled.serial_step calls the compiled
+        reduction, :func:`pe_mujoco.engines.mujoco.episode.compiled.reduce_into`, per robot
+        on ``MjData.history`` with k = 1), then :meth:`reduced`. Returns (MT, MWL, MCL, MLV,
+        MAV, floats, MTH, MACC, MSER, order, scratch): the sample times', wheel loads',
+        caster loads', wheel linear and angular velocities' columns in ``MjData.history``
+        (every robot's stacked: (n,), (R, n, 2), (R, n, 2), (R, n, 2, 3), (R, n, 2, 2)),
+        [rolling radius m, physics step s], each robot's [unloaded threshold N, loaded-caster
+        threshold N] (R, 2), the accumulators (R, rows, 1: this monitor's own, updated in
+        place), the per-record series (R, 3, chunk: smallest wheel load, largest caster load,
+        largest slip) and the reduction's scratch ((n,) int64, (2, n)). No buffer of records:
+        the history is read where MuJoCo wrote it."""
         if self.nsim != 1:
-            raise ValueError("direct rows are a one-simulation monitor's")
-        if self._raw:
-            self._raw = False
-            self._buf = np.zeros((self._buf.shape[0], 1, len(self._cols)))
-        self._mask[:] = True
-        return self._buf[:, 0], self._cols
+            raise ValueError("a direct reduction is a one-simulation monitor's")
+        L = self.layout
+        cols = self._cols
 
-    def filled(self, n: int) -> None:
-        """``n`` records were written into :meth:`direct_rows` since the last reduction
-        (the buffer full, or the run's end): reduce them."""
-        self._j = n
-        self._flush()
+        def stack(a):
+            return np.ascontiguousarray([cols[a[role]] for role in L.names], dtype=np.intp)
+
+        thresholds = [
+            (UNLOADED_LOAD_FRACTION * L.static_load[r],
+             L.caster_static[r] + CASTER_LOADED_FRACTION * L.weight[r])
+            for r in L.names
+        ]  # fmt: skip
+        self._ser = np.zeros((len(L.names), 3, self._buf.shape[0]))
+        n = L.n
+        return (
+            np.ascontiguousarray(cols[L.time_idx], dtype=np.intp),
+            stack(L.wheel_load), stack(L.caster_load), stack(L.linvel), stack(L.angvel),
+            np.array([L.radius, self.dt]), np.array(thresholds, dtype=float), self._acc_all,
+            self._ser, np.zeros(n, np.int64), np.zeros((2, n)),
+        )  # fmt: skip
+
+    def reduced(self, n: int) -> None:
+        """``n`` records were reduced through :meth:`direct_reduction`'s arrays since the
+        last call (its series full, or the run's end): count them, hand over their series."""
+        if n == 0:
+            return
+        self._steps += float(n * self.layout.n)
+        if self.series is not None:
+            put = self.series_sink or self._put_series
+            for q, role in enumerate(self.layout.names):
+                for c, key in enumerate(_SERIES_KEYS):
+                    put(f"{role}_{key}", self._ser[q, c, :n].copy())
 
     def _flush(self) -> None:
         k = self._j
@@ -611,9 +642,8 @@ class PlausibilityMonitor:
                     self._acc_rows[role], out)  # fmt: skip
             if self.series is not None:
                 put = self.series_sink or self._put_series
-                put(f"{role}_wheel_load_min_n", out[0].copy())
-                put(f"{role}_caster_load_max_n", out[1].copy())
-                put(f"{role}_contact_slip_max_m_s", out[2].copy())
+                for c, key in enumerate(_SERIES_KEYS):
+                    put(f"{role}_{key}", out[c].copy())
         self._j = 0
 
     def allow_collision(self, i: int, moment_n_m: float) -> None:

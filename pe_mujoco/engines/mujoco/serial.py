@@ -235,13 +235,20 @@ class Episode:
         if pk is not None:  # the compiled step does the tyre's and the monitor's sample too
             tyre_state = hooks[0].kernel_state()
             monitor = getattr(plausibility, "monitor", None)  # (a bench may replace the hook)
+            # the monitor's record reduced in the step, on the history in place (no robots
+            # without a monitor: no record)
             if monitor is not None:
-                HB, hcols = monitor.direct_rows()
-            else:  # no monitor: no columns copied
-                HB, hcols = np.zeros((1, 0)), np.zeros(0, np.intp)
-            hist, hj, hcap = d.history, 0, len(HB) if monitor is not None else 0
+                reduction = monitor.direct_reduction()
+            else:
+                nh = 1
+                reduction = (np.zeros(nh, np.intp), *(np.zeros((0, nh, 2, *e), np.intp)
+                             for e in ((), (), (3,), (2,))), np.zeros(2), np.zeros((0, 2)),
+                             np.zeros((0, 8, 1)), np.zeros((0, 3, 1)), np.zeros(nh, np.int64),
+                             np.zeros((2, nh)))  # fmt: skip
+            hj, hcap = 0, reduction[8].shape[2] if monitor is not None else 0
             user_hooks = hooks[2:]  # the caller's, called here
-            gather = (*tyre_state, hist, hcols, HB)
+            H1 = d.history.reshape(1, 1, -1)  # (k = 1, one simulation, nhistory): a view
+            gather = (*tyre_state, H1, np.ones((1, 1), np.bool_), *reduction)
             # the loop itself compiled (compiled.serial_run: mj_step called from numba)
             # unless Python runs per sample: the caller's hooks, a per-physics-step hook,
             # teammates (their contacts are read while near)
@@ -284,7 +291,7 @@ class Episode:
                                             CTRL, SAT, TGT, *gather, hj)  # fmt: skip
                         if s_ == MORE:  # samples before k done; the logs, window, monitor
                             if hcap and hj == hcap:
-                                monitor.filled(hj)
+                                monitor.reduced(hj)
                                 hj = 0
                             continue
                         t, row = k * dt_c, k % WINDOW  # sample k's step returned s_
@@ -309,10 +316,10 @@ class Episode:
                             for h in user_hooks:
                                 h.control_step(k, sp)
                             break
-                    if k and hcap:  # the step wrote the monitor's record in row hj
+                    if k and hcap:  # the step reduced the monitor's record into column hj
                         hj += 1
                         if hj == hcap:
-                            monitor.filled(hj)
+                            monitor.reduced(hj)
                             hj = 0
                     if user_hooks:
                         for h in user_hooks:
@@ -363,7 +370,7 @@ class Episode:
 
         if pk is not None:  # the ranges at the end and at the last sample that went on
             if monitor is not None:
-                monitor.filled(hj)  # the records written since the last reduction
+                monitor.reduced(hj)  # the records reduced since the last hand-over
             rhos = fs[0, e0:e1:3].tolist()
             rhos_prev = fs[0, rp : rp + n].tolist() if k else [0.0] * n
         if full is None:

@@ -622,7 +622,8 @@ def _table_block(plan, j, k0):
 @njit(cache=True)
 def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out,
                 ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd, tyf, tyi, pair_rows, tc0,
-                slips, history, hcols, HB, hj):  # fmt: skip
+                slips, H1, M1, MT, MWL, MCL, MLV, MAV, mon_f, MTH, MACC, MSER, order, scr,
+                hj):  # fmt: skip
     """:func:`control_step` of the serial kernel's one episode (row 0), then its logs at row
     j, as pe_mujoco.engines.mujoco.serial writes them: the state and every pair's errors;
     unless diverged the commands and the evader's target; the set points into ``ctrl``
@@ -634,9 +635,11 @@ def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, ta
     ended, neither pending nor diverged) the step also does the two built-in hooks' work:
     the tyre's (:func:`pe_mujoco.engines.mujoco.tyre.sample_step` with
     :meth:`~pe_mujoco.engines.mujoco.tyre.TyreHook.kernel_state`'s arrays; ``tyf[2]`` its
-    hot flag) and, from sample 1, the plausibility monitor's record (``history[hcols]``
-    copied into row ``hj`` of :meth:`~pe_mujoco.engines.mujoco.plausibility.
-    PlausibilityMonitor.direct_rows` ``HB``)."""
+    hot flag) and, from sample 1, the plausibility monitor's record of the interval, reduced
+    at once (:func:`reduce_into` for each robot, the sensor history ``H1`` (1, 1, nhistory)
+    read in place; the accumulators ``MACC``, the per-record series into column ``hj`` of
+    ``MSER``: :meth:`~pe_mujoco.engines.mujoco.plausibility.PlausibilityMonitor.
+    direct_reduction`'s arrays; no robots, no record)."""
     bad[0] = False
     for c in range(len(badw)):
         if wnum[badw[c]] != 0:
@@ -671,9 +674,11 @@ def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, ta
                          tyi[a : a + npair], tc0, tyi[a + npair : a + 2 * npair],
                          slips)  # fmt: skip
         tyf[2] = 1.0 if hot else 0.0
-    if k > 0:  # the plausibility record of the interval (k - 1, k]: the columns it reads
-        for c in range(len(hcols)):
-            HB[hj, c] = history[hcols[c]]
+    if k > 0:  # the plausibility record of the interval (k - 1, k], reduced now
+        for q in range(MACC.shape[0]):
+            reduce_into(H1, M1, MT, MWL[q], MCL[q], MLV[q], MAV[q], MTH[q, 0], MTH[q, 1],
+                        mon_f[0], mon_f[1], MACC[q], MSER[q, :, hj : hj + 1], order, scr[0],
+                        scr[1])  # fmt: skip
     return st
 
 
@@ -712,7 +717,8 @@ def _call_model_data(typingctx, fn, m, d):
 @njit(cache=True, nogil=True)  # the GIL released, as mujoco.mj_step releases it
 def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, bad, ids, fs, ist,
                fp, ip, fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
-               sd, tyf, tyi, pair_rows, tc0, slips, history, hcols, HB, hj):  # fmt: skip
+               sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV, mon_f, MTH,
+               MACC, MSER, order, scr, hj):  # fmt: skip
     """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
     Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % WINDOW,
     then the hold's ``nsub`` physics steps, ``mj_step`` (address ``fn``) on the MjModel and
@@ -722,7 +728,8 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ba
 
     Returns (code, k, j, hj). code :data:`S_MORE`: samples up to k - 1 are complete and
     the caller's bookkeeping is due before sample k: the logs are full (j == cap), the
-    monitor's buffer is full (hj == hcap > 0: reduce it, then hj = 0), k starts a window of
+    monitor's per-record series are full (hj == hcap > 0: hand them over, then hj = 0), k
+    starts a window of
     the opponent tables and noise (refill), or ``limit`` samples ran (Ctrl-C is seen
     between calls). Else code is serial_step's return of sample k (S_NONE excluded), which
     the caller handles as the per-sample loop does, nothing of sample k after the step
@@ -736,10 +743,11 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ba
     while True:
         s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip,
                         fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
-                        sd, tyf, tyi, pair_rows, tc0, slips, history, hcols, HB, hj)  # fmt: skip
+                        sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV,
+                        mon_f, MTH, MACC, MSER, order, scr, hj)  # fmt: skip
         if s != S_NONE:
             return s, k, j, hj
-        if k > 0 and hcap > 0:  # the step wrote the monitor's record in row hj
+        if k > 0 and hcap > 0:  # the step reduced the monitor's record into column hj
             hj += 1
         for _ in range(nsub):
             _call_model_data(fn, ma, da)
@@ -940,11 +948,20 @@ def monitor_reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc,
     loaded-caster threshold (N); ``r``: the rolling radius (m); ``dt``: the physics step (s);
     ``acc``: the accumulators (rows _ACC, one column per simulation), updated; ``series`` (3, k) or
     (3, 0): simulation 0's per record smallest wheel load, largest caster load, largest slip."""
+    n = time_idx.shape[0]
+    reduce_into(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series,
+                np.empty(n, np.int64), np.empty(n), np.empty(n))  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def reduce_into(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series, order, tv,
+                P):  # fmt: skip
+    """:func:`monitor_reduce` with its scratch passed in (``order`` int64, ``tv``, ``P``: (n,)
+    each, n the samples per record): the serial kernel's compiled step reduces each record
+    as it comes (k = 1), with no allocation per sample. The reduction is the same however
+    the records are chunked (its running sums go record by record)."""
     k, S = M.shape
     n = time_idx.shape[0]
-    order = np.empty(n, np.int64)
-    tv = np.empty(n)
-    P = np.empty(n)
     for s in range(S):
         unl = acc[0, s]
         cst = acc[1, s]
