@@ -35,16 +35,21 @@ rollout on 2 threads (target >= 0.9) and serial / bare (target >= 0.9), the seri
 against both bare loops.
 
     python experiments/bench_ceiling.py [--episodes 32] [--t-final 4] [--repeats 5]
-                                        [--seed 0] [--smoke] [--account]
+                                        [--seed 0] [--smoke] [--account] [--serial-only]
 
 ``--account``: also splits one run of the serial loop (compiled, and with the per-sample
 loop) and of run_batch (1 and 2 threads, compiled step) into the time in MuJoCo's step, in
 the contact-plausibility monitor, in the control step and the rest, in microseconds per
 episode per control step (the timers add a little to each). The serial loop's compiled
-step also does the tyre's slip check and copies the monitor's sensor history (its "control
-step"); its "plausibility" is the monitor's reductions; the compiled loop's calls
-(serial_run: control steps and mj_step together, no timer between them) are its
-"compiled loop".
+step also does the tyre's slip check and reduces the monitor's record of each control step
+(its "control step"); its "plausibility" is the hand-over of the monitor's series; the
+compiled loop's calls (serial_run: control steps and mj_step together, no timer between
+them) are its "compiled loop".
+
+The serial rounds are interleaved episode by episode (``paired_ratios(parts=...)``): each
+variant runs episode 0, then each runs episode 1, and so on, so this machine's speed,
+which moves by a third within seconds, hits every variant alike; the batch rounds are
+whole runs.
 
 ``--smoke``: 4 episodes of 0.3 s, 2 rounds (a test runs it in seconds).
 """

@@ -68,3 +68,31 @@ def test_paired_ratios_are_medians_of_per_round_ratios():
     assert ratio_between(stats["base"], stats["fast"]) == (0.5, 0.5, 0.5)
     with pytest.raises(ValueError, match="baseline"):
         paired_ratios({"a": variant("a", 1, 1)}, baseline="b", repeats=1)
+
+
+def test_paired_ratios_by_part_interleave_the_parts_and_sum_each_round():
+    """paired_ratios(parts=N): each round runs part 0 of every variant (order rotated per
+    part and round), then part 1, ...; a variant's round is the sum of its parts' work and
+    time, so load that changes from part to part hits both variants alike."""
+    sys.path.insert(0, str(REPO / "experiments"))
+    from paired import paired_ratios
+
+    calls = []
+    slow = {1: 4.0}  # part 1 runs while the machine is 4x slower, for both variants
+
+    def variant(name, s):
+        def run(p):
+            calls.append((name, p))
+            return 10.0, s * slow.get(p, 1.0)
+
+        return run
+
+    stats = paired_ratios({"base": variant("base", 1.0), "fast": variant("fast", 0.5)},
+                          baseline="base", repeats=2, warmup=False, parts=3)  # fmt: skip
+    assert calls == [("base", 0), ("fast", 0), ("fast", 1), ("base", 1), ("base", 2),
+                     ("fast", 2), ("fast", 0), ("base", 0), ("base", 1), ("fast", 1),
+                     ("fast", 2), ("base", 2)]  # fmt: skip
+    assert stats["base"].throughputs == (30.0 / 6.0, 30.0 / 6.0)  # (1 + 4 + 1) s per round
+    assert stats["fast"].ratios == (2.0, 2.0) and stats["fast"].work == 30.0
+    with pytest.raises(ValueError, match="parts=0"):
+        paired_ratios({"base": variant("base", 1.0)}, baseline="base", repeats=1, parts=0)
