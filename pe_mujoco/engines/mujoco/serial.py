@@ -576,10 +576,10 @@ class _Series:
             kv=cfg.motor_kv,
             tau_max=cfg.torque_limit_nm,
         )
-        for key, series in SERIES.items():
-            values = series(block)  # (R, rows, ...): robot i's is row i
-            for i, name in enumerate(names):
-                extra[f"{name}_{key}"] = values[i]
+        values = {key: series(block) for key, series in SERIES.items()}  # (R, rows, ...)
+        for i, name in enumerate(names):  # robot by robot, as the Trajectory lists them
+            for key, v in values.items():
+                extra[f"{name}_{key}"] = v[i]
         rho, delta, gamma = (POL[:, c::3].copy() for c in range(3))  # (rows, n)
         reo = np.stack([
             np.broadcast_to(np.asarray(plan.agents[i].reorientation_error(
