@@ -13,6 +13,7 @@ fixes the control period and the nominal geometry. Units: m, s, rad, m/s, rad/s.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -122,9 +123,12 @@ def steady_command(config: WheelLayerConfig, v: float, omega: float) -> tuple[fl
     return v_s, w_s
 
 
+@functools.lru_cache(maxsize=256)
 def wheel_layer_config(cfg: MujocoConfig) -> WheelLayerConfig:
     """The wheel layer of a robot configured by ``[mujoco]`` (IK radius and track with their
-    calibration scales, wheel-speed limit in rad/s, rate limits, saturation policy)."""
+    calibration scales, wheel-speed limit in rad/s, rate limits, saturation policy); both
+    configs are frozen, so it is derived once per config (every episode's plan and compiled
+    step ask for it)."""
     radius, track = cfg.ik_geometry
     lin = None
     if cfg.max_linear_acceleration is not None or cfg.max_linear_jerk is not None:
