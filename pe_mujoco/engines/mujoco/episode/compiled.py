@@ -675,10 +675,8 @@ def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, ta
                          slips)  # fmt: skip
         tyf[2] = 1.0 if hot else 0.0
     if k > 0:  # the plausibility record of the interval (k - 1, k], reduced now
-        for q in range(MACC.shape[0]):
-            reduce_into(H1, M1, MT, MWL[q], MCL[q], MLV[q], MAV[q], MTH[q, 0], MTH[q, 1],
-                        mon_f[0], mon_f[1], MACC[q], MSER[q, :, hj : hj + 1], order, scr[0],
-                        scr[1])  # fmt: skip
+        reduce_into(H1, M1, MT, MWL, MCL, MLV, MAV, MTH, mon_f[0], mon_f[1], MACC, MSER, hj,
+                    order, scr)  # fmt: skip
     return st
 
 
@@ -949,73 +947,85 @@ def monitor_reduce(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc,
     ``acc``: the accumulators (rows _ACC, one column per simulation), updated; ``series`` (3, k) or
     (3, 0): simulation 0's per record smallest wheel load, largest caster load, largest slip."""
     n = time_idx.shape[0]
-    reduce_into(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series,
-                np.empty(n, np.int64), np.empty(n), np.empty(n))  # fmt: skip
+    TH = np.empty((1, 2))
+    TH[0, 0], TH[0, 1] = loaded_min, over
+    reduce_into(H, M, time_idx, wl.reshape((1,) + wl.shape), cl.reshape((1,) + cl.shape),
+                lv.reshape((1,) + lv.shape), av.reshape((1,) + av.shape), TH, r, dt,
+                acc.reshape((1,) + acc.shape), series.reshape((1,) + series.shape), 0,
+                np.empty(n, np.int64), np.empty((2, n)))  # fmt: skip
 
 
-@njit(cache=True, nogil=True)
-def reduce_into(H, M, time_idx, wl, cl, lv, av, loaded_min, over, r, dt, acc, series, order, tv,
-                P):  # fmt: skip
-    """:func:`monitor_reduce` with its scratch passed in (``order`` int64, ``tv``, ``P``: (n,)
-    each, n the samples per record): the serial kernel's compiled step reduces each record
-    as it comes (k = 1), with no allocation per sample. The reduction is the same however
-    the records are chunked (its running sums go record by record)."""
+# inlined into its callers: a call with these 15 arguments cost ~0.2 us per control sample
+@njit(cache=True, nogil=True, inline="always")
+def reduce_into(H, M, time_idx, WL, CL, LV, AV, TH, r, dt, ACC, SER, col0, order, scr):
+    """:func:`monitor_reduce` of every robot q of stacked columns (``WL``/``CL`` (Q, n, 2),
+    ``LV`` (Q, n, 2, 3), ``AV`` (Q, n, 2, 2), ``TH`` (Q, 2): [unloaded threshold, loaded-caster
+    threshold] N, ``ACC`` (Q, rows, S), ``SER`` (Q, 3, m) written at columns col0 + kk, or
+    (Q, 3, 0)), with its scratch passed in (``order`` (n,) int64, ``scr`` (2, n)): the serial
+    kernel's compiled step reduces each record as it comes (k = 1, col0 its column) with no
+    allocation and no array view per sample. The reduction is the same however the records
+    are chunked (its running sums go record by record)."""
     k, S = M.shape
     n = time_idx.shape[0]
-    for s in range(S):
-        unl = acc[0, s]
-        cst = acc[1, s]
-        pw = acc[2, s]
-        pc = acc[3, s]
-        ps = acc[4, s]
-        W = acc[5, s]
-        wmin = acc[6, s]
-        inj = acc[7, s]
-        for kk in range(k):
-            m = M[kk, s]
-            h = H[kk, s]
-            smin, cmax, slmax = np.inf, -np.inf, -np.inf
-            for i in range(n):
-                f0, f1 = h[wl[i, 0]], h[wl[i, 1]]
-                c0, c1 = h[cl[i, 0]], h[cl[i, 1]]
-                l0, l1 = f0 >= loaded_min, f1 >= loaded_min
-                if m:
-                    if not (l0 and l1):
-                        unl += 1.0
-                    if c0 > over or c1 > over:
-                        cst += 1.0
-                pw = _mx(pw, _mx(f0, f1) if m else 0.0)
-                pc = _mx(pc, _mx(c0, c1) if m else 0.0)
-                sl = -np.inf
-                for w in range(2):
-                    sx = h[lv[i, w, 0]] - r * h[av[i, w, 1]]
-                    sy = h[lv[i, w, 1]] + r * h[av[i, w, 0]]
-                    lw = l0 if w == 0 else l1
-                    v = math.hypot(sx, sy) if (lw and m) else 0.0
-                    sl = _mx(sl, v)
-                ps = _mx(ps, sl)
-                if s == 0 and series.shape[1]:
-                    smin = _mn(smin, _mn(f0, f1))
-                    cmax = _mx(cmax, _mx(c0, c1))
-                    slmax = _mx(slmax, sl)
-                P[i] = (f0 * h[lv[i, 0, 2]] + f1 * h[lv[i, 1, 2]]) if m else 0.0
-                tv[i] = h[time_idx[i]]
-            if s == 0 and series.shape[1]:
-                series[0, kk], series[1, kk], series[2, kk] = smin, cmax, slmax
-            # the samples in time order (insertion sort: stable, as numpy's on a few values)
-            for i in range(n):
-                order[i] = i
-            for i in range(1, n):
-                j = i
-                while j > 0 and tv[order[j - 1]] > tv[order[j]]:
-                    order[j - 1], order[j] = order[j], order[j - 1]
-                    j -= 1
-            for i in range(n):
-                W = W + P[order[i]] * dt
-                wmin = _mn(wmin, W)
-                inj = _mx(inj, W - wmin)
-        acc[0, s], acc[1, s], acc[2, s], acc[3, s] = unl, cst, pw, pc
-        acc[4, s], acc[5, s], acc[6, s], acc[7, s] = ps, W, wmin, inj
+    tv = scr[0]
+    P = scr[1]
+    for q in range(WL.shape[0]):
+        loaded_min, over = TH[q, 0], TH[q, 1]
+        for s in range(S):
+            unl = ACC[q, 0, s]
+            cst = ACC[q, 1, s]
+            pw = ACC[q, 2, s]
+            pc = ACC[q, 3, s]
+            ps = ACC[q, 4, s]
+            W = ACC[q, 5, s]
+            wmin = ACC[q, 6, s]
+            inj = ACC[q, 7, s]
+            for kk in range(k):
+                m = M[kk, s]
+                h = H[kk, s]
+                smin, cmax, slmax = np.inf, -np.inf, -np.inf
+                for i in range(n):
+                    f0, f1 = h[WL[q, i, 0]], h[WL[q, i, 1]]
+                    c0, c1 = h[CL[q, i, 0]], h[CL[q, i, 1]]
+                    l0, l1 = f0 >= loaded_min, f1 >= loaded_min
+                    if m:
+                        if not (l0 and l1):
+                            unl += 1.0
+                        if c0 > over or c1 > over:
+                            cst += 1.0
+                    pw = _mx(pw, _mx(f0, f1) if m else 0.0)
+                    pc = _mx(pc, _mx(c0, c1) if m else 0.0)
+                    sl = -np.inf
+                    for w in range(2):
+                        sx = h[LV[q, i, w, 0]] - r * h[AV[q, i, w, 1]]
+                        sy = h[LV[q, i, w, 1]] + r * h[AV[q, i, w, 0]]
+                        lw = l0 if w == 0 else l1
+                        v = math.hypot(sx, sy) if (lw and m) else 0.0
+                        sl = _mx(sl, v)
+                    ps = _mx(ps, sl)
+                    if s == 0 and SER.shape[2]:
+                        smin = _mn(smin, _mn(f0, f1))
+                        cmax = _mx(cmax, _mx(c0, c1))
+                        slmax = _mx(slmax, sl)
+                    P[i] = (f0 * h[LV[q, i, 0, 2]] + f1 * h[LV[q, i, 1, 2]]) if m else 0.0
+                    tv[i] = h[time_idx[i]]
+                if s == 0 and SER.shape[2]:
+                    c = col0 + kk
+                    SER[q, 0, c], SER[q, 1, c], SER[q, 2, c] = smin, cmax, slmax
+                # the samples in time order (insertion sort: stable, as numpy's on a few values)
+                for i in range(n):
+                    order[i] = i
+                for i in range(1, n):
+                    j = i
+                    while j > 0 and tv[order[j - 1]] > tv[order[j]]:
+                        order[j - 1], order[j] = order[j], order[j - 1]
+                        j -= 1
+                for i in range(n):
+                    W = W + P[order[i]] * dt
+                    wmin = _mn(wmin, W)
+                    inj = _mx(inj, W - wmin)
+            ACC[q, 0, s], ACC[q, 1, s], ACC[q, 2, s], ACC[q, 3, s] = unl, cst, pw, pc
+            ACC[q, 4, s], ACC[q, 5, s], ACC[q, 6, s], ACC[q, 7, s] = ps, W, wmin, inj
 
 
 @njit(cache=True, nogil=True)  # run_batch's threads: the GIL released
