@@ -292,10 +292,12 @@ class _Batch:
     those of the plain API (tests/test_recording.py checks the schemas and values match).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, reuse_statics: bool = True) -> None:
+        self.reuse_statics = reuse_statics
         self.groups: dict[int, tuple[np.ndarray, list[pa.Field], list[pa.Array]]] = {}
         self.static_fields: list[pa.Field] = []
         self.static_arrays: list[pa.Array] = []
+        self.static_chunks: list[Any] = []
 
     def _group(self, t: np.ndarray) -> tuple[list[pa.Field], list[pa.Array]]:
         if id(t) not in self.groups:
@@ -317,11 +319,19 @@ class _Batch:
         self.static_components(path, _static_components(archetype))
 
     def static_components(
-        self, path: str, components: Iterable[tuple[rr.ComponentDescriptor, pa.Array]]
+        self,
+        path: str,
+        components: Iterable[tuple[rr.ComponentDescriptor, pa.Array]],
+        whole: bool = False,
     ) -> None:
         """Static components given as (descriptor, one-row Arrow array), e.g. from
-        :func:`_static_components` (which a caller may cache)."""
+        :func:`_static_components` (which a caller may cache). ``whole``: these are all the
+        entity's static components, in a tuple made once per process (an lru_cache's): the
+        entity's static chunk is then made once per process too (:func:`_static_chunk`)."""
         entity = _entity(path)
+        if whole and self.reuse_statics:
+            self.static_chunks.append(_static_chunk(entity, components))
+            return
         for desc, arr in components:
             self.static_fields.append(_field(entity, desc, arr.type))
             self.static_arrays.append(arr)
@@ -369,7 +379,7 @@ class _Batch:
             t, values = np.asarray(t, dtype=float)[ok], values[ok]
         entity = _entity(path)
         colors = tuple(tuple(int(v) for v in c) for c in colors)
-        self.static_components(entity, _series_style(tuple(names), colors, width))
+        self.static_components(entity, _series_style(tuple(names), colors, width), whole=True)
         n, k = values.shape
         offsets = pa.array(np.arange(0, n * k + 1, k, dtype=np.int32))
         arr = pa.ListArray.from_arrays(offsets, pa.array(values.ravel()))
@@ -378,8 +388,9 @@ class _Batch:
         arrays.append(arr)
 
     def send(self, rec: rr.RecordingStream) -> None:
-        """Send everything gathered: one record batch per time axis, one static, made
-        into rerun chunks (one per entity) and sent in one call."""
+        """Send everything gathered so far, and forget it: one record batch per time
+        axis, one static, made into rerun chunks (one per entity) and sent in one call.
+        The file sink's thread encodes them from then on, while the caller builds more."""
         from rerun.chunk import Chunk
 
         time_meta = {b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()}
@@ -399,7 +410,34 @@ class _Batch:
                 self.static_arrays, schema=pa.schema(self.static_fields)
             )
             chunks += Chunk.from_record_batch(batch, index=None)
-        rec.send_chunks(chunks)
+        chunks += self.static_chunks
+        self.__init__(self.reuse_statics)
+        if chunks:
+            rec.send_chunks(chunks)
+
+
+def _static_chunk(entity: str, components: tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]):
+    """The static rerun chunk of ``entity`` holding ``components`` (a tuple made once per
+    process), made once per process: Chunk.from_record_batch costs ~25 us a column, and a
+    run's ~50 static columns are mostly those of the run before (the robots' bodies, the
+    series' styles). The chunk is sent as it is, so with the same row and chunk ids in
+    every file of the process; ids are unique per recording, and each file is its own."""
+    key = (entity, id(components))
+    hit = _STATIC_CHUNKS.get(key)
+    if hit is None:
+        from rerun.chunk import Chunk
+
+        if len(_STATIC_CHUNKS) >= 4096:  # a long process of many model keys: start over
+            _STATIC_CHUNKS.clear()
+        fields = [_field(entity, desc, arr.type) for desc, arr in components]
+        batch = pa.RecordBatch.from_arrays([a for _, a in components], schema=pa.schema(fields))
+        (chunk,) = Chunk.from_record_batch(batch, index=None)
+        hit = _STATIC_CHUNKS[key] = (components, chunk)  # holds components: its id stays unique
+    return hit[1]
+
+
+#: :func:`_static_chunk`'s cache: (entity, id of the components) -> (components, chunk).
+_STATIC_CHUNKS: dict[tuple[str, int], tuple[Any, Any]] = {}
 
 
 @functools.lru_cache(maxsize=1024)
@@ -441,7 +479,7 @@ def _log_robots(w: _Batch, key: str, shade: int, traj: Trajectory, robot: RobotS
         w.vectors(base, t, "Transform3D", {"translation": translation, "quaternion": quaternion})
         # a team's robots are labelled (P1..PN, the evader); a pair's are not
         label = _label(name) if traj.n_pursuers > 1 else None
-        w.static_components(base, _robot_body(robot, rgb, wireframe, label))
+        w.static_components(base, _robot_body(robot, rgb, wireframe, label), whole=True)
         trail = np.column_stack([pose[:, 0], pose[:, 1], np.full(len(pose), TRAIL_HEIGHT_M)])
         w.static_components(f"world/{key}/{name}_trail", _trail_style(rgb))
         w.vectors(f"world/{key}/{name}_trail", t, "Points3D", {"positions": trail})
@@ -614,9 +652,26 @@ def _role_rgb(role: str, variant: int = 0) -> tuple[int, ...]:
     return tuple(int(round(c)) for c in rgb)
 
 
-def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Scenario) -> set[str]:
-    """Polar errors, commands and the ``extra`` series of one run, one Scalars entity per
-    panel (``plots/<panel>/<key>``, one series per component); returns the panels used."""
+#: One panel's series of a run: (values (N,), series name, RGB) each (:func:`_series_columns`).
+SeriesColumns = dict[str, list[tuple[np.ndarray, str, list[int]]]]
+
+
+def _send_series(w: _Batch, key: str, traj: Trajectory, cols: SeriesColumns) -> None:
+    """:func:`_series_columns`' panels of run ``key`` as Scalars entities into ``w``."""
+    for panel, series in cols.items():
+        w.scalars(
+            f"plots/{panel}/{key}",
+            traj.t,
+            np.column_stack([v for v, _, _ in series]),
+            [name for _, name, _ in series],
+            [rgb for _, _, rgb in series],
+        )
+
+
+def _series_columns(key: str, shade: int, traj: Trajectory, scenario: Scenario) -> SeriesColumns:
+    """The series of one run by panel (nothing converted yet): the polar errors (rad, m),
+    the commands (m/s, rad/s) and the ``extra`` series (the MuJoCo model's wheels,
+    saturation, slip, tilt; any other under ``other``), named with the model ``key``."""
     t = traj.t
     n = len(t)
     sfx = f" ({key})"
@@ -663,15 +718,7 @@ def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Sce
         else:
             for j in range(k):
                 add("other", values[:, j], name if k == 1 else f"{name}[{j}]", (200, 200, 200))
-    for panel, series in cols.items():
-        w.scalars(
-            f"plots/{panel}/{key}",
-            t,
-            np.column_stack([v for v, _, _ in series]),
-            [name for _, name, _ in series],
-            [rgb for _, _, rgb in series],
-        )
-    return set(cols)
+    return cols
 
 
 def _log_bounds(w: _Batch, scenario: Scenario, trajectories: Mapping[str, Trajectory]) -> float:
@@ -744,7 +791,7 @@ def _world_coordinates() -> tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]:
 
 def _log_scene(w: _Batch, scenario: Scenario) -> None:
     """Static world: z-up coordinates and the low-friction floor patches, if any."""
-    w.static_components("world", _world_coordinates())
+    w.static_components("world", _world_coordinates(), whole=True)
     patches = []
     try:
         patches = list((scenario.mujoco or {}).get("low_friction_patches", ()))
@@ -846,30 +893,48 @@ class _Capture:
 
 
 class _Replayed:
-    """A blueprint as rows of (entity path, components as (descriptor, one-row Arrow
-    array)), for ``RecordingStream.send_blueprint`` (rerun's BlueprintLike protocol:
-    ``to_blueprint`` and ``_log_to_stream``). The rows go to the blueprint stream as one
-    record batch at ``blueprint`` = 0, the time rerun's own blueprints are logged at."""
+    """A blueprint as rerun chunks (rerun's BlueprintLike protocol: ``to_blueprint`` and
+    ``_log_to_stream``, for ``RecordingStream.send_blueprint``): ``chunks``, made once per
+    process and sent as they are (so with the same row and chunk ids in every file of the
+    process: ids are unique per store, and each file's blueprint is its own store), and
+    ``rows`` of (entity path, components as (descriptor, one-row Arrow array)), made into
+    chunks per recording. All at ``blueprint`` = 0, the time rerun's own blueprints are
+    logged at."""
 
-    def __init__(self, rows: Iterable[tuple[str, Iterable[tuple[Any, pa.Array]]]]) -> None:
+    def __init__(
+        self,
+        chunks: Iterable[Any] = (),
+        rows: Iterable[tuple[str, Iterable[tuple[Any, pa.Array]]]] = (),
+    ) -> None:
+        self.chunks = list(chunks)
         self.rows = list(rows)
 
     def to_blueprint(self) -> _Replayed:
         return self
 
     def _log_to_stream(self, stream: Any) -> None:
-        fields, arrays = [], []
-        for path, components in self.rows:
-            entity = _entity(path)
-            for desc, arr in components:
-                fields.append(_field(entity, desc, arr.type))
-                arrays.append(arr)
-        meta = {b"rerun:kind": b"index", b"rerun:index_name": BLUEPRINT_TIMELINE.encode()}
-        index = pa.field(BLUEPRINT_TIMELINE, pa.int64(), metadata=meta)
-        batch = pa.RecordBatch.from_arrays(
-            [pa.array([0], pa.int64()), *arrays], schema=pa.schema([index, *fields])
-        )
-        stream.send_record_batch(batch, index=BLUEPRINT_TIMELINE)
+        stream.send_chunks(self.chunks + _blueprint_chunks_of(self.rows))
+
+
+def _blueprint_chunks_of(rows: Iterable[tuple[str, Iterable[tuple[Any, pa.Array]]]]) -> list:
+    """Blueprint ``rows`` (entity path, components) as rerun chunks (one per entity) at
+    ``blueprint`` = 0, from one record batch."""
+    from rerun.chunk import Chunk
+
+    fields, arrays = [], []
+    for path, components in rows:
+        entity = _entity(path)
+        for desc, arr in components:
+            fields.append(_field(entity, desc, arr.type))
+            arrays.append(arr)
+    if not fields:
+        return []
+    meta = {b"rerun:kind": b"index", b"rerun:index_name": BLUEPRINT_TIMELINE.encode()}
+    index = pa.field(BLUEPRINT_TIMELINE, pa.int64(), metadata=meta)
+    batch = pa.RecordBatch.from_arrays(
+        [pa.array([0], pa.int64()), *arrays], schema=pa.schema([index, *fields])
+    )
+    return Chunk.from_record_batch(batch, index=BLUEPRINT_TIMELINE)
 
 
 #: The timeline of a blueprint's rows (rerun.blueprint.api.create_in_memory_blueprint).
@@ -893,19 +958,24 @@ def _blueprint_rows(
     return tuple((p, _static_components(a)) for p, a in capture.rows), axis_path
 
 
+@functools.lru_cache(maxsize=32)
+def _blueprint_chunks(name: str, panels: frozenset[str]) -> tuple[tuple[Any, ...], str]:
+    """:func:`_blueprint_rows` but the range axis's, as rerun chunks made once per process
+    (their conversion, ~0.6 ms, is most of what a blueprint costs the caller's thread), and
+    the axis's entity path."""
+    rows, axis_path = _blueprint_rows(name, panels)
+    return tuple(_blueprint_chunks_of(r for r in rows if r[0] != axis_path)), axis_path
+
+
 def _replayed_blueprint(
     scenario: Scenario, panels: Iterable[str], range_top: float | None
 ) -> _Replayed:
-    """:func:`build_blueprint`'s layout from the cached rows, the run's range axis put in
+    """:func:`build_blueprint`'s layout from the cached chunks, the run's range axis put in
     (the one part that depends on the data)."""
-    rows, axis_path = _blueprint_rows(scenario.name, frozenset(panels))
+    chunks, axis_path = _blueprint_chunks(scenario.name, frozenset(panels))
     axis = _range_axis(range_top)
-    axis_row = _static_components(axis) if axis is not None else None
-    return _Replayed(
-        (p, axis_row if p == axis_path else c)
-        for p, c in rows
-        if p != axis_path or axis_row is not None
-    )
+    rows = [(axis_path, _static_components(axis))] if axis is not None else []
+    return _Replayed(chunks, rows)
 
 
 # --- public API -----------------------------------------------------------------------
@@ -971,16 +1041,24 @@ def record_run(
     try:
         rec.send_recording_name(f"{scenario.name} ({', '.join(trajectories)})")
         w = _Batch()
-        _log_scene(w, scenario)
         order = _model_order(trajectories)
-        panels: set[str] = set()
+        # The blueprint first, then each run's long columns as soon as they are built: the
+        # file sink's thread encodes, compresses and writes each part while this one builds
+        # the next, instead of all of it after the last send. What is left for the end (the
+        # events, the scene) is small.
+        series = {k: _series_columns(k, order[k], tr, scenario) for k, tr in trajectories.items()}
+        top = _log_bounds(w, scenario, trajectories)
+        if blueprint:
+            panels = set().union(*series.values())
+            rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
         for key, traj in trajectories.items():
             _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
-            panels |= _log_series(w, key, order[key], traj, scenario)
+            w.send(rec)
+            _send_series(w, key, traj, series[key])
+            w.send(rec)
+        for key, traj in trajectories.items():
             _log_events(w, key, order[key], scenario, traj, (guarantees or {}).get(key))
-        top = _log_bounds(w, scenario, trajectories)
-        if blueprint:  # first: built while the file sink has nothing to encode yet
-            rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
+        _log_scene(w, scenario)
         w.send(rec)
     finally:
         rec.disconnect()
