@@ -1,11 +1,10 @@
 """What a recording holds does not depend on how record_run sends it.
 
-record_run sends its parts in stages (the blueprint first, then each run's long columns as
-soon as they are built) and reuses chunks made once per process (the blueprint's, the
-constant statics'). These tests compare the whole file, both stores, entity by entity and
-component by component (Arrow type, rerun metadata, every row's index and values), with a
-reference written the plain way: everything built, every chunk converted afresh, rerun's
-own blueprint API, one send at the end.
+record_run reuses rerun chunks made once per process (the blueprint's but its range axis,
+the constant statics': the robots' bodies, the series' styles). These tests compare the
+whole file, both stores, entity by entity and component by component (Arrow type, rerun
+metadata, every row's index and values), with a reference written the plain way:
+everything built, every chunk converted afresh, rerun's own blueprint API.
 """
 
 from __future__ import annotations
@@ -25,7 +24,7 @@ _UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12
 
 
 def _reference(scenario, trajs, path: Path, guarantees=None) -> Path:
-    """The recording as written before the staged sends and the reused chunks."""
+    """The recording as written before the reused chunks."""
     rec = rr.RecordingStream(R.APP_ID, recording_id="reference")
     rec.save(path)
     rec.send_recording_name(f"{scenario.name} ({', '.join(trajs)})")
@@ -35,9 +34,7 @@ def _reference(scenario, trajs, path: Path, guarantees=None) -> Path:
     panels: set[str] = set()
     for key, traj in trajs.items():
         R._log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
-        cols = R._series_columns(key, order[key], traj, scenario)
-        R._send_series(w, key, traj, cols)
-        panels |= set(cols)
+        panels |= R._log_series(w, key, order[key], traj, scenario)
         R._log_events(w, key, order[key], scenario, traj, (guarantees or {}).get(key))
     top = R._log_bounds(w, scenario, trajs)
     rec.send_blueprint(R.build_blueprint(scenario, panels, top))

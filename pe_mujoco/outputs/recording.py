@@ -388,9 +388,9 @@ class _Batch:
         arrays.append(arr)
 
     def send(self, rec: rr.RecordingStream) -> None:
-        """Send everything gathered so far, and forget it: one record batch per time
-        axis, one static, made into rerun chunks (one per entity) and sent in one call.
-        The file sink's thread encodes them from then on, while the caller builds more."""
+        """Send everything gathered: one record batch per time axis, one static, made
+        into rerun chunks (one per entity), with the statics' chunks made once per
+        process (:func:`_static_chunk`), and sent in one call."""
         from rerun.chunk import Chunk
 
         time_meta = {b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()}
@@ -410,10 +410,7 @@ class _Batch:
                 self.static_arrays, schema=pa.schema(self.static_fields)
             )
             chunks += Chunk.from_record_batch(batch, index=None)
-        chunks += self.static_chunks
-        self.__init__(self.reuse_statics)
-        if chunks:
-            rec.send_chunks(chunks)
+        rec.send_chunks(chunks + self.static_chunks)
 
 
 def _static_chunk(entity: str, components: tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]):
@@ -652,26 +649,9 @@ def _role_rgb(role: str, variant: int = 0) -> tuple[int, ...]:
     return tuple(int(round(c)) for c in rgb)
 
 
-#: One panel's series of a run: (values (N,), series name, RGB) each (:func:`_series_columns`).
-SeriesColumns = dict[str, list[tuple[np.ndarray, str, list[int]]]]
-
-
-def _send_series(w: _Batch, key: str, traj: Trajectory, cols: SeriesColumns) -> None:
-    """:func:`_series_columns`' panels of run ``key`` as Scalars entities into ``w``."""
-    for panel, series in cols.items():
-        w.scalars(
-            f"plots/{panel}/{key}",
-            traj.t,
-            np.column_stack([v for v, _, _ in series]),
-            [name for _, name, _ in series],
-            [rgb for _, _, rgb in series],
-        )
-
-
-def _series_columns(key: str, shade: int, traj: Trajectory, scenario: Scenario) -> SeriesColumns:
-    """The series of one run by panel (nothing converted yet): the polar errors (rad, m),
-    the commands (m/s, rad/s) and the ``extra`` series (the MuJoCo model's wheels,
-    saturation, slip, tilt; any other under ``other``), named with the model ``key``."""
+def _log_series(w: _Batch, key: str, shade: int, traj: Trajectory, scenario: Scenario) -> set[str]:
+    """Polar errors, commands and the ``extra`` series of one run, one Scalars entity per
+    panel (``plots/<panel>/<key>``, one series per component); returns the panels used."""
     t = traj.t
     n = len(t)
     sfx = f" ({key})"
@@ -718,7 +698,15 @@ def _series_columns(key: str, shade: int, traj: Trajectory, scenario: Scenario) 
         else:
             for j in range(k):
                 add("other", values[:, j], name if k == 1 else f"{name}[{j}]", (200, 200, 200))
-    return cols
+    for panel, series in cols.items():
+        w.scalars(
+            f"plots/{panel}/{key}",
+            t,
+            np.column_stack([v for v, _, _ in series]),
+            [name for _, name, _ in series],
+            [rgb for _, _, rgb in series],
+        )
+    return set(cols)
 
 
 def _log_bounds(w: _Batch, scenario: Scenario, trajectories: Mapping[str, Trajectory]) -> float:
@@ -1041,24 +1029,16 @@ def record_run(
     try:
         rec.send_recording_name(f"{scenario.name} ({', '.join(trajectories)})")
         w = _Batch()
+        _log_scene(w, scenario)
         order = _model_order(trajectories)
-        # The blueprint first, then each run's long columns as soon as they are built: the
-        # file sink's thread encodes, compresses and writes each part while this one builds
-        # the next, instead of all of it after the last send. What is left for the end (the
-        # events, the scene) is small.
-        series = {k: _series_columns(k, order[k], tr, scenario) for k, tr in trajectories.items()}
-        top = _log_bounds(w, scenario, trajectories)
-        if blueprint:
-            panels = set().union(*series.values())
-            rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
+        panels: set[str] = set()
         for key, traj in trajectories.items():
             _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
-            w.send(rec)
-            _send_series(w, key, traj, series[key])
-            w.send(rec)
-        for key, traj in trajectories.items():
+            panels |= _log_series(w, key, order[key], traj, scenario)
             _log_events(w, key, order[key], scenario, traj, (guarantees or {}).get(key))
-        _log_scene(w, scenario)
+        top = _log_bounds(w, scenario, trajectories)
+        if blueprint:  # first: built while the file sink has nothing to encode yet
+            rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
         w.send(rec)
     finally:
         rec.disconnect()
