@@ -17,7 +17,9 @@ Usage::
     python experiments/overhead.py                 # pursuit-case1, 5 repeats, 640x480
     python experiments/overhead.py --all-cases --no-video  # rerun on the 4 paper cases
     python experiments/overhead.py --smoke         # a few seconds (the test runs this)
-    python experiments/overhead.py --no-video --breakdown   # + rerun's per-file, per-chunk cost
+    python experiments/overhead.py --no-video --breakdown   # + rerun's per-file, per-chunk,
+                                                            # blueprint and per-thread cost
+    perf record python experiments/overhead.py --record-loop 300  # only recordings
 
 Prints one ``key: value`` line per figure; ``--json FILE`` also writes them.
 """
@@ -101,6 +103,7 @@ def measure_rerun(
             _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
         sims: list[float] = []
         times: dict[str, list[float]] = {"new": [], "baseline": [], "no_blueprint": []}
+        cpu: dict[str, list[float]] = {"caller": [], "rerun": []}  # of the "new" records
         order = ["new"] + ["baseline"] * (baseline is not None)
         order += ["no_blueprint"] * blueprint_part
         for i in range(repeats):
@@ -109,13 +112,16 @@ def measure_rerun(
             b = time.perf_counter()
             blocks = {"mujoco": guarantees_block(scenario, traj, bounds)}
             for name in order if i % 2 == 0 else order[::-1]:
-                c = time.perf_counter()
+                c, pc, tc = time.perf_counter(), time.process_time(), time.thread_time()
                 if name == "baseline":
                     _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
                 else:
                     record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks,
                                blueprint=name == "new")  # fmt: skip
                 times[name].append(time.perf_counter() - c)
+                if name == "new":  # CPU of this thread, and of the others (rerun's)
+                    cpu["caller"].append(time.thread_time() - tc)
+                    cpu["rerun"].append(time.process_time() - pc - cpu["caller"][-1])
             sims.append(b - a)
         recs, bases = times["new"], times["baseline"]
         size = rrd.stat().st_size
@@ -132,6 +138,8 @@ def measure_rerun(
         "rerun_first_sim_s": t1 - t0,
         "rerun_first_record_s": t3 - t2,
         "rerun_file_bytes": float(size),
+        "rerun_record_caller_cpu_s": statistics.median(cpu["caller"]),
+        "rerun_record_rerun_threads_cpu_s": statistics.median(cpu["rerun"]),
     }
     if times["no_blueprint"]:
         out["rerun_blueprint_s"] = statistics.median(
@@ -151,23 +159,39 @@ def measure_breakdown(repeats: int, n: int = 1767) -> dict[str, float]:
     """What rerun charges (s, medians of ``repeats``): an empty file (stream, file sink,
     name, footer, close); each small static chunk (one entity's SeriesLines style, from 40
     of them); each temporal chunk of ``n`` rows of 4 series (from 10 of them), the latter
-    two as differences to one entity alone."""
+    two as differences to one entity alone; and a file holding only record_run's
+    blueprint of pursuit-case1's MuJoCo panels (its own stream, its 32 chunks, its
+    manifest), as a difference to the empty file, in wall time and in CPU (all threads)."""
     import uuid
 
     import numpy as np
     import rerun as rr
 
-    from pe_mujoco.outputs.recording import _Batch, _series_style
+    from pe_mujoco.outputs.recording import (
+        APP_ID,
+        PANELS,
+        _Batch,
+        _replayed_blueprint,
+        _series_style,
+    )
+    from pe_mujoco.spec.scenarios import get_scenario
+
+    scenario = get_scenario("pursuit-case1")
+    panels = {p for p, _ in PANELS}
 
     t = np.linspace(0.0, 10.0, n)
     v = np.random.default_rng(0).random((n, 4))
     style = _series_style(("a", "b"), ((1, 2, 3), (4, 5, 6)), None)
 
-    def one(path: Path, statics: int, temporals: int) -> float:
-        a = time.perf_counter()
-        rec = rr.RecordingStream("overhead", recording_id=uuid.uuid4().hex)
+    cpu: dict[str, list[float]] = {"empty": [], "blueprint": []}
+
+    def one(path: Path, statics: int, temporals: int, blueprint: bool = False) -> float:
+        a, c = time.perf_counter(), time.process_time()
+        rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4().hex)
         rec.save(path)
         rec.send_recording_name("breakdown")
+        if blueprint:
+            rec.send_blueprint(_replayed_blueprint(scenario, panels, 5.0))
         if statics or temporals:
             b = _Batch()
             for e in range(temporals):
@@ -176,23 +200,62 @@ def measure_breakdown(repeats: int, n: int = 1767) -> dict[str, float]:
                 b.static_components(f"s{e}", style)
             b.send(rec)
         rec.disconnect()
+        if not (statics or temporals):
+            cpu["blueprint" if blueprint else "empty"].append(time.process_time() - c)
         return time.perf_counter() - a
 
-    shapes = {"empty": (0, 0), "one": (0, 1), "statics": (40, 1), "temporals": (0, 10)}
+    shapes = {"empty": (0, 0), "one": (0, 1), "statics": (40, 1), "temporals": (0, 10),
+              "blueprint": (0, 0, True)}  # fmt: skip
     times: dict[str, list[float]] = {k: [] for k in shapes}
     with tempfile.TemporaryDirectory() as tmp:
         for k, shape in shapes.items():  # warm-up
             one(Path(tmp) / f"{k}.rrd", *shape)
+        cpu["empty"].clear()
+        cpu["blueprint"].clear()
         for _ in range(repeats):
             for k, shape in shapes.items():
                 times[k].append(one(Path(tmp) / f"{k}.rrd", *shape))
     med = {k: statistics.median(v) for k, v in times.items()}
     return {
         "breakdown_empty_file_s": med["empty"],
+        "breakdown_empty_file_cpu_s": statistics.median(cpu["empty"]),
+        "breakdown_blueprint_s": med["blueprint"] - med["empty"],
+        "breakdown_blueprint_cpu_s": statistics.median(cpu["blueprint"])
+        - statistics.median(cpu["empty"]),
         "breakdown_static_chunk_s": (med["statics"] - med["one"]) / 40,
         "breakdown_temporal_chunk_s": (med["temporals"] - med["one"]) / 9,
         "breakdown_temporal_rows": float(n),
     }
+
+
+def record_loop(case: str, n: int) -> dict[str, float]:
+    """Simulate ``case`` once, then only record it ``n`` times (given its guarantees block,
+    as in :func:`measure_rerun`), for a profiler to see where a recording's time goes;
+    prints and returns the mean wall time and the CPU of this thread and of the others
+    (rerun's) per recording (s)."""
+    from pe_mujoco.engines.mujoco.serial import simulate_mujoco
+    from pe_mujoco.outputs.recording import record_run
+    from pe_mujoco.spec.scenarios import get_scenario
+    from pe_mujoco.theory.guarantees import guarantees_block
+    from pe_mujoco.theory.summary import theorem_bounds
+
+    scenario = get_scenario(case)
+    traj = simulate_mujoco(scenario)
+    blocks = {"mujoco": guarantees_block(scenario, traj, theorem_bounds(scenario))}
+    with tempfile.TemporaryDirectory() as tmp:
+        rrd = Path(tmp) / "loop.rrd"
+        record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)  # warm-up
+        a, pc, tc = time.perf_counter(), time.process_time(), time.thread_time()
+        for _ in range(n):
+            record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks)
+        wall, caller = time.perf_counter() - a, time.thread_time() - tc
+        rerun = time.process_time() - pc - caller
+    out = {"loop_record_s": wall / n, "loop_caller_cpu_s": caller / n,
+           "loop_rerun_threads_cpu_s": rerun / n}  # fmt: skip
+    print(f"{case}: {n} recordings, {out['loop_record_s'] * 1e3:.2f} ms each, CPU "
+          f"{out['loop_caller_cpu_s'] * 1e3:.2f} ms on this thread and "
+          f"{out['loop_rerun_threads_cpu_s'] * 1e3:.2f} ms on rerun's")  # fmt: skip
+    return out
 
 
 def measure_video(
@@ -255,6 +318,10 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--breakdown", action="store_true",
                    help="also time rerun's own parts: an empty file, a chunk")  # fmt: skip
+    p.add_argument("--record-loop", type=int, metavar="N",
+                   help="only record the case's run N times, nothing else timed (for a "
+                        "profiler: perf record python experiments/overhead.py "
+                        "--record-loop 300)")  # fmt: skip
     p.add_argument("--baseline", type=Path, metavar="CHECKOUT",
                    help="also time another checkout's record_run in the same pairs "
                         "(e.g. a worktree of main)")  # fmt: skip
@@ -266,6 +333,10 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
                     "(holding pe_mujoco/outputs/recording.py)")  # fmt: skip
         baseline = load_baseline(args.baseline)
 
+    if args.record_loop is not None:
+        if args.record_loop < 1:
+            p.error(f"--record-loop {args.record_loop}: allowed an integer >= 1")
+        return record_loop(args.case, args.record_loop)
     t_final = None
     if args.smoke:
         args.repeats, args.frames, t_final = 1, 15, 2.0
@@ -290,6 +361,9 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
         if "rerun_blueprint_s" in r:
             print(f"  of which the blueprint {r['rerun_blueprint_s'] * 1e3:.1f} ms (median of "
                   "the per-pair differences to a recording without it)")  # fmt: skip
+            print(f"  CPU of a recording: {r['rerun_record_caller_cpu_s'] * 1e3:.1f} ms on the "
+                  f"caller's thread, {r['rerun_record_rerun_threads_cpu_s'] * 1e3:.1f} ms on "
+                  "rerun's (batchers, file writer: encoding, LZ4, manifest)")  # fmt: skip
         if "rerun_baseline_record_s" in r:
             print(f"  baseline {args.baseline}: record {r['rerun_baseline_record_s'] * 1e3:.1f} "
                   f"ms -> overhead {100 * r['rerun_baseline_overhead_ratio']:.1f} %; this "
@@ -298,10 +372,13 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
     if args.breakdown:
         b = measure_breakdown(2 if args.smoke else max(args.repeats, 3) * 3)
         results.update(b)
-        print(f"rerun's own parts: an empty file {b['breakdown_empty_file_s'] * 1e3:.2f} ms, "
+        print(f"rerun's own parts: an empty file {b['breakdown_empty_file_s'] * 1e3:.2f} ms "
+              f"({b['breakdown_empty_file_cpu_s'] * 1e3:.2f} ms CPU), "
               f"a small static chunk {b['breakdown_static_chunk_s'] * 1e3:.2f} ms, a chunk "
               f"of {b['breakdown_temporal_rows']:.0f} rows of 4 series "
-              f"{b['breakdown_temporal_chunk_s'] * 1e3:.2f} ms")  # fmt: skip
+              f"{b['breakdown_temporal_chunk_s'] * 1e3:.2f} ms, the blueprint alone "
+              f"{b['breakdown_blueprint_s'] * 1e3:.2f} ms "
+              f"({b['breakdown_blueprint_cpu_s'] * 1e3:.2f} ms CPU)")  # fmt: skip
     results["rerun_overhead_ratio_worst"] = worst
     results["rerun_target_met"] = float(worst <= RERUN_TARGET)
     met = "met" if worst <= RERUN_TARGET else "NOT met"

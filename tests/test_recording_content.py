@@ -121,3 +121,34 @@ def test_a_lost_or_altered_part_is_seen(cases, tmp_path, monkeypatch):
     monkeypatch.setattr(R, "_robots", lambda tr: [(n, p + 1e-9, c) for n, p, c in robots(tr)])
     moved = _content(R.record_run(scenario, trajs, tmp_path / "moved.rrd"))
     assert moved.keys() == want.keys() and moved != want
+
+
+def _overhead_module():
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        "pe_overhead2", root / "experiments" / "overhead.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_overhead_splits_a_recordings_cpu_and_loops(capsys):
+    """overhead.py's CPU split (the caller's thread, rerun's threads), the blueprint-alone
+    part of --breakdown, and --record-loop (recordings only, for a profiler)."""
+    overhead = _overhead_module()
+    out = overhead.run(["--smoke", "--no-video", "--breakdown"])
+    assert out["rerun_record_caller_cpu_s"] > 0.0 and out["rerun_record_rerun_threads_cpu_s"] > 0.0
+    assert out["breakdown_empty_file_cpu_s"] > 0.0
+    assert "breakdown_blueprint_s" in out and "breakdown_blueprint_cpu_s" in out
+    text = capsys.readouterr().out
+    assert "CPU of a recording" in text and "the blueprint alone" in text
+    loop = overhead.run(["--record-loop", "2"])
+    assert loop["loop_record_s"] > 0.0 and loop["loop_caller_cpu_s"] > 0.0
+    assert "2 recordings" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as e:
+        overhead.run(["--record-loop", "0"])
+    assert e.value.code == 2
+    assert "--record-loop 0: allowed an integer >= 1" in capsys.readouterr().err

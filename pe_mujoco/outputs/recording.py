@@ -44,16 +44,19 @@ batch, the static components one more, made into rerun chunks (one per entity) a
 one call; the blueprint is sent first. What does not depend on the run's data is built once
 per process: the robots' bodies and heading arrows (per robot, colour and model), the
 series' names and colours, the Arrow fields, the blueprint's rows (per scenario and panel
-set, the run's range axis put in). The verdict markers take the run's guarantees block
-(summary.json's) when the caller has it. What is left is mostly rerun's own work: the
-blueprint, 6-14 ms (its own stream of 30 entities, flushed to memory and then into the
-file), an empty file 2.2-3.2 ms (stream, sink, flush, footer, close), and one chunk per entity
-and kind (a MuJoCo run's 35 data chunks, 18 static; ~0.1-0.2 ms for a small static one,
-~0.4-0.8 ms for 1,767 rows of 4 series) and per sample (~1.5 us, ~600 B to encode): 25-58 ms
-for pursuit-case1's 1,767 samples (``overhead.py --breakdown``, 2-core machine, shared).
-``experiments/overhead.py``
-measures it against the simulation. The recording goes to its own
-:class:`rerun.RecordingStream`, never the global one.
+set, the run's range axis put in), and the rerun chunks of the blueprint (but its range
+axis) and of the statics that are all an entity's (bodies, series styles, the world's
+coordinates), which are sent as they are (``Chunk.from_record_batch`` costs ~25 us a
+column). The verdict markers take the run's guarantees block (summary.json's) when the
+caller has it. What is left is mostly rerun's own work, on the caller's thread and on
+rerun's (batchers, file writer: Arrow IPC encoding, LZ4, the footer's manifest), about as
+much CPU on each: for pursuit-case1's 1,767 samples 14-20 ms, 6-8 ms CPU on the caller's
+thread and 7-10 ms on rerun's, of which an empty file 1.5-2.8 ms and the blueprint alone
+4.4-5.6 ms (its own stream of 32 entities, flushed to memory, then into the file), then one
+chunk per entity and kind (35 data chunks, 18 static) (``overhead.py --all-cases --no-video
+--repeats 9 --breakdown``, 2-core machine, shared). ``experiments/overhead.py`` measures it
+against the simulation. The recording goes to its own :class:`rerun.RecordingStream`, never
+the global one.
 
 :func:`read_recording` reads an .rrd back with rerun's own reader (``rerun.chunk.RrdReader``)
 into numpy arrays, for tests and post-processing.
