@@ -375,10 +375,11 @@ class _Batch:
         values = np.asarray(values, dtype=float)
         if values.ndim == 1:
             values = values[:, None]
-        ok = np.isfinite(values).all(axis=1)
-        if not ok.any():
-            return
-        if not ok.all():
+        finite = np.isfinite(values)
+        if not finite.all():  # one pass over the whole block; rows only when one is not
+            ok = finite.all(axis=1)
+            if not ok.any():
+                return
             t, values = np.asarray(t, dtype=float)[ok], values[ok]
         entity = _entity(path)
         colors = tuple(tuple(int(v) for v in c) for c in colors)
