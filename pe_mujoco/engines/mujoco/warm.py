@@ -4,8 +4,9 @@ call (pe_mujoco.engines.mujoco.episode.compiled), on one short episode of each k
 ``make setup`` runs ``python -m pe_mujoco.engines.mujoco.warm`` after the install, so the
 first process on the compiled lane (pe_mujoco.engines.mujoco.episode.lane) does not pay the
 compilation: the control step, the serial loop (compiled.serial_run) and the batch's tyre and
-monitor kernels took 24.3 s from an empty cache on a fresh clone (2026-12-21; 2.7 s for this
-script once cached); such a process then loads the cached kernels in ~1.1 s.
+monitor kernels took 15.4 s from an empty cache on a fresh clone (2026-12-21, quiet machine,
+with the monitor's reduction inlined into the serial step; 24.3 s earlier that day, busier;
+2.7 s for this script once cached); such a process then loads the cached kernels in ~1.1 s.
 """
 
 from __future__ import annotations
