@@ -119,6 +119,13 @@ def test_unwrap_in_chunks_is_np_unwrap_bit_for_bit():
         u(p[a:b]) for a, b in zip([0, 1, 1, 2, 777, 3000], [1, 1, 2, 777, 3000, 5000], strict=True)
     ]
     np.testing.assert_array_equal(np.concatenate(parts), ref)
+    # several series at once (every robot's yaw: one row each), in the same chunks
+    q = np.stack([p, p[::-1], -p])
+    u = mujoco_sim._Unwrap()
+    cuts = zip([0, 1, 1, 2, 777, 3000], [1, 1, 2, 777, 3000, 5000], strict=True)
+    parts = [u(q[:, a:b]) for a, b in cuts]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), np.unwrap(q, axis=-1))
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1)[1], np.unwrap(p[::-1]))
 
 
 class _CtrlC(EpisodeHook):

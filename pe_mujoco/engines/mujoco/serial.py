@@ -496,19 +496,20 @@ def _grown(a: np.ndarray, rows: int) -> np.ndarray:
 
 
 class _Unwrap:
-    """``np.unwrap`` of a series given in consecutive chunks, bit for bit the same as one
-    call on the whole series (the carried correction continues the same running sum)."""
+    """``np.unwrap`` along the last axis of series given in consecutive chunks (each row its
+    own series: every robot's yaw at once), bit for bit the same as one call on each whole
+    series (the carried correction continues the same running sum, row by row)."""
 
     def __init__(self) -> None:
-        self.last = None  # last raw value of the previous chunk
-        self.corr = 0.0  # last cumulative correction (rad)
+        self.last = None  # last raw value of each row of the previous chunk
+        self.corr = 0.0  # last cumulative correction of each row (rad)
 
     def __call__(self, p: np.ndarray) -> np.ndarray:
-        if p.size == 0:
+        if p.shape[-1] == 0:
             return p.copy()
         first = self.last is None
-        x = p if first else np.concatenate(([self.last], p))
-        dd = np.diff(x)
+        x = p if first else np.concatenate((self.last[..., None], p), axis=-1)
+        dd = np.diff(x, axis=-1)
         period = 2 * math.pi
         ddmod = np.mod(dd + math.pi, period) - math.pi
         np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
@@ -516,14 +517,15 @@ class _Unwrap:
         np.copyto(ph, 0, where=abs(dd) < math.pi)
         up = np.array(p, dtype=float)
         if first:
-            cs = ph.cumsum()
-            up[1:] = p[1:] + cs
+            cs = ph.cumsum(axis=-1)
+            up[..., 1:] = p[..., 1:] + cs
         else:
-            cs = np.concatenate(([self.corr], ph)).cumsum()[1:]
-            up[:] = p + cs
-        if cs.size:
-            self.corr = cs[-1]
-        self.last = p[-1]
+            corr = np.broadcast_to(self.corr, p.shape[:-1])[..., None]  # 0.0 until a step
+            cs = np.concatenate((corr, ph), axis=-1).cumsum(axis=-1)[..., 1:]
+            up[...] = p + cs
+        if cs.shape[-1]:
+            self.corr = cs[..., -1]
+        self.last = p[..., -1]
         return up
 
 
@@ -536,7 +538,7 @@ class _Series:
 
     def __init__(self, ep: Episode) -> None:
         self.ep = ep
-        self.yaw = {name: _Unwrap() for name in ep.plan.robot_names}
+        self.yaw = _Unwrap()  # every robot's yaw, one row each (scene order)
         self.breached = False  # rho <= rho_min at some sample (evasion), any pair
         self.breached_by: int | None = None  # the pair that came within rho_min first
 
@@ -562,9 +564,9 @@ class _Series:
         quat = (qa[:, 3], qa[:, 4], qa[:, 5], qa[:, 6])
         qw, qx, qy, qz = quat
         yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))  # (R, rows)
+        yaw = self.yaw(yaw)  # unwrapped across blocks, row by row
         poses = {
-            name: np.stack([qa[i, 0], qa[i, 1], self.yaw[name](yaw[i])], axis=1)
-            for i, name in enumerate(names)
+            name: np.stack([qa[i, 0], qa[i, 1], yaw[i]], axis=1) for i, name in enumerate(names)
         }
         block = RobotBlock(
             quat=quat,
@@ -581,11 +583,11 @@ class _Series:
             for key, v in values.items():
                 extra[f"{name}_{key}"] = v[i]
         rho, delta, gamma = (POL[:, c::3].copy() for c in range(3))  # (rows, n)
-        reo = np.stack([
+        reo = [
             np.broadcast_to(np.asarray(plan.agents[i].reorientation_error(
                 *(np.ascontiguousarray(x[:, i]) for x in (rho, delta, gamma))), dtype=float),
                 T.shape)
-            for i in range(n)], axis=1)  # fmt: skip
+            for i in range(n)]  # fmt: skip
         if sc.role == "evasion" and sc.rho_min is not None and rows:
             hit = rho <= sc.rho_min
             if not self.breached and np.any(hit):
@@ -605,14 +607,14 @@ class _Series:
             "gamma": gamma[:, 0].copy(),
             "cmd_pursuer": CMD[:, 0].copy(),
             "cmd_evader": CMD[:, 1].copy(),
-            "reorientation_error": reo[:, 0].copy(),
+            "reorientation_error": reo[0].copy(),
         }
         if n > 1:
             extra.update({
                 "team_pursuer_pose": np.stack(pursuers, axis=1),
                 "team_rho": rho, "team_delta": delta, "team_gamma": gamma,
                 "team_cmd_pursuer": cmd_p.copy(),
-                "team_reorientation_error": reo,
+                "team_reorientation_error": np.stack(reo, axis=1),
                 "team_target": TGT.copy(),
             })  # fmt: skip
         out.update({_EXTRA + k: v for k, v in extra.items()})
