@@ -463,6 +463,33 @@ def _derived(mu: float, torque_limit_nm: float, geometry: tuple) -> Envelope:
     return Envelope.derive(mu, torque_limit_nm, **dict(geometry))
 
 
+def _direct_columns(L: _Layout) -> tuple:
+    """:meth:`PlausibilityMonitor.direct_reduction`'s read-only arrays of a layout, built
+    once and kept on it: the sample times', wheel loads', caster loads', wheel linear and
+    angular velocities' columns in ``MjData.history``, every robot's stacked, and each
+    robot's [unloaded threshold N, loaded-caster threshold N]. Shared by every monitor of
+    the layout (the compiled step only reads them; writable, so that numba compiles one
+    signature)."""
+    got = getattr(L, "_direct", None)
+    if got is None:
+        cols = np.asarray(L.cols, dtype=np.intp)
+
+        def stack(a):
+            return np.ascontiguousarray([cols[a[role]] for role in L.names], dtype=np.intp)
+
+        thresholds = [
+            (UNLOADED_LOAD_FRACTION * L.static_load[r],
+             L.caster_static[r] + CASTER_LOADED_FRACTION * L.weight[r])
+            for r in L.names
+        ]  # fmt: skip
+        got = L._direct = (
+            np.ascontiguousarray(cols[L.time_idx], dtype=np.intp),
+            stack(L.wheel_load), stack(L.caster_load), stack(L.linvel), stack(L.angvel),
+            np.array(thresholds, dtype=float),
+        )  # fmt: skip
+    return got
+
+
 def scene_parts(sp) -> tuple:
     """What a :class:`PlausibilityMonitor` derives from the compiled scene alone (the sensor
     layout and the robot's geometry), computed once per
@@ -591,22 +618,11 @@ class PlausibilityMonitor:
         if self.nsim != 1:
             raise ValueError("a direct reduction is a one-simulation monitor's")
         L = self.layout
-        cols = self._cols
-
-        def stack(a):
-            return np.ascontiguousarray([cols[a[role]] for role in L.names], dtype=np.intp)
-
-        thresholds = [
-            (UNLOADED_LOAD_FRACTION * L.static_load[r],
-             L.caster_static[r] + CASTER_LOADED_FRACTION * L.weight[r])
-            for r in L.names
-        ]  # fmt: skip
         self._ser = np.zeros((len(L.names), 3, self._buf.shape[0]))
         n = L.n
+        MT, MWL, MCL, MLV, MAV, MTH = _direct_columns(L)
         return (
-            np.ascontiguousarray(cols[L.time_idx], dtype=np.intp),
-            stack(L.wheel_load), stack(L.caster_load), stack(L.linvel), stack(L.angvel),
-            np.array([L.radius, self.dt]), np.array(thresholds, dtype=float), self._acc_all,
+            MT, MWL, MCL, MLV, MAV, np.array([L.radius, self.dt]), MTH, self._acc_all,
             self._ser, np.zeros(n, np.int64), np.zeros((2, n)),
         )  # fmt: skip
 
