@@ -490,6 +490,18 @@ def _direct_columns(L: _Layout) -> tuple:
     return got
 
 
+def no_reduction() -> tuple:
+    """:meth:`PlausibilityMonitor.direct_reduction`'s arrays for no robot (the same types
+    and dimensions, empty): what the serial kernel's compiled step gets where no monitor
+    listens (a bench that replaces the hook), so that it reduces nothing."""
+    return (
+        np.zeros(1, np.intp),
+        *(np.zeros((0, 1, 2, *e), np.intp) for e in ((), (), (3,), (2,))),
+        np.zeros(2), np.zeros((0, 2)), np.zeros((0, len(_ACC), 1)), np.zeros((0, 3, 1)),
+        np.zeros(1, np.int64), np.zeros((2, 1)),
+    )  # fmt: skip
+
+
 def scene_parts(sp) -> tuple:
     """What a :class:`PlausibilityMonitor` derives from the compiled scene alone (the sensor
     layout and the robot's geometry), computed once per
@@ -605,8 +617,8 @@ class PlausibilityMonitor:
         """The arrays with which a caller reduces each control step's record itself, at
         once, where it is (the serial kernel's compiled step: one simulation, always
         stepped; pe_mujoco.engines.mujoco.episode.compiled.serial_step calls the compiled
-        reduction, :func:`pe_mujoco.engines.mujoco.episode.compiled.reduce_into`, per robot
-        on ``MjData.history`` with k = 1), then :meth:`reduced`. Returns (MT, MWL, MCL, MLV,
+        reduction, :func:`pe_mujoco.engines.mujoco.episode.compiled.reduce_into`, for every
+        robot on ``MjData.history`` with k = 1), then :meth:`reduced`. Returns (MT, MWL, MCL, MLV,
         MAV, floats, MTH, MACC, MSER, order, scratch): the sample times', wheel loads',
         caster loads', wheel linear and angular velocities' columns in ``MjData.history``
         (every robot's stacked: (n,), (R, n, 2), (R, n, 2), (R, n, 2, 3), (R, n, 2, 2)),

@@ -70,6 +70,7 @@ from pe_mujoco.engines.mujoco.plausibility import (
     PlausibilityHook,
     collision_moment,
     figures_of,
+    no_reduction,
 )
 from pe_mujoco.engines.mujoco.series import SERIES, RobotBlock
 from pe_mujoco.engines.mujoco.tyre import TyreHook
@@ -235,17 +236,10 @@ class Episode:
         if pk is not None:  # the compiled step does the tyre's and the monitor's sample too
             tyre_state = hooks[0].kernel_state()
             monitor = getattr(plausibility, "monitor", None)  # (a bench may replace the hook)
-            # the monitor's record reduced in the step, on the history in place (no robots
-            # without a monitor: no record)
-            if monitor is not None:
-                reduction = monitor.direct_reduction()
-            else:
-                nh = 1
-                reduction = (np.zeros(nh, np.intp), *(np.zeros((0, nh, 2, *e), np.intp)
-                             for e in ((), (), (3,), (2,))), np.zeros(2), np.zeros((0, 2)),
-                             np.zeros((0, 8, 1)), np.zeros((0, 3, 1)), np.zeros(nh, np.int64),
-                             np.zeros((2, nh)))  # fmt: skip
-            hj, hcap = 0, reduction[8].shape[2] if monitor is not None else 0
+            # the monitor's record reduced in the step, on the history in place (no monitor:
+            # no robot, no record); hcap: the records its series hold between hand-overs
+            reduction = no_reduction() if monitor is None else monitor.direct_reduction()
+            hj, hcap = 0, 0 if monitor is None else reduction[8].shape[2]
             user_hooks = hooks[2:]  # the caller's, called here
             H1 = d.history.reshape(1, 1, -1)  # (k = 1, one simulation, nhistory): a view
             gather = (*tyre_state, H1, np.ones((1, 1), np.bool_), *reduction)
