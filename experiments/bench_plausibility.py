@@ -179,11 +179,11 @@ def main(argv=None) -> dict:
     ratio = rate["shipped"] / rate["fixed casters, dynamic contacts"]
     print(f"model cost: shipped / before = {ratio:.3f}")
     if args.batch:
-        mon = PlausibilityMonitor(Episode(sc).sp.model, nsim=args.batch)
+        steps, nsim, cols = PlausibilityMonitor(Episode(sc).sp.model, nsim=args.batch).buffer_shape
         print(
             f"batch of {args.batch}: {best['batch']:.2f} episodes/s; monitor buffer "
-            f"{mon._buf.nbytes / 1e6:.3f} MB ({mon._buf.shape[0]} control steps x "
-            f"{mon._buf.shape[2]} columns); with the old full-history buffer "
+            f"{8 * steps * nsim * cols / 1e6:.3f} MB ({steps} control steps x "
+            f"{cols} columns); with the old full-history buffer "
             f"{best['old_buffer']:.2f} episodes/s: ratio {best['batch'] / best['old_buffer']:.3f}"
         )
     return best

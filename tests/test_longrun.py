@@ -126,6 +126,16 @@ def test_unwrap_in_chunks_is_np_unwrap_bit_for_bit():
     parts = [u(q[:, a:b]) for a, b in cuts]
     np.testing.assert_array_equal(np.concatenate(parts, axis=1), np.unwrap(q, axis=-1))
     np.testing.assert_array_equal(np.concatenate(parts, axis=1)[1], np.unwrap(p[::-1]))
+    # a first chunk with no step of pi (the short path), then chunks with jumps; -0.0
+    # entries: np.unwrap keeps the first one's sign and turns the others into +0.0
+    s = np.concatenate([np.linspace(-3.0, 3.0, 400), p[:600]])
+    s[[0, 5, 9]] = -0.0
+    s = np.stack([s, -s])
+    ref = np.unwrap(s, axis=-1)
+    u = mujoco_sim._Unwrap()
+    got = np.concatenate([u(s[:, a:b]) for a, b in ((0, 300), (300, 700), (700, 1000))], axis=1)
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(ref))
 
 
 class _CtrlC(EpisodeHook):

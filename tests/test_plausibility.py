@@ -198,7 +198,9 @@ def test_monitor_copies_only_used_columns_into_a_bounded_buffer():
     m = sp.model
     for nsim in (1, 32, 512):
         mon = PlausibilityMonitor(m, nsim=nsim)
-        assert mon._buf.nbytes <= BUFFER_BYTES
+        assert mon._buf is None  # allocated at the first record (a direct reduction has none)
+        mon.record(np.zeros((nsim, m.nhistory)) if nsim > 1 else np.zeros(m.nhistory))
+        assert mon._buf.shape == mon.buffer_shape and mon._buf.nbytes <= BUFFER_BYTES
         # one simulation buffers whole history rows (a memcpy), a batch the columns read
         width = m.nhistory if nsim == 1 else len(mon.layout.cols)
         assert mon._buf.shape[-1] == width and len(mon.layout.cols) < m.nhistory

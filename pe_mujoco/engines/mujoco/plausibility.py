@@ -571,8 +571,10 @@ class PlausibilityMonitor:
         self._raw = self.nsim == 1
         ncols = int(model.nhistory) if self._raw else len(self.layout.cols)
         chunk = max(1, min(int(chunk), BUFFER_BYTES // (8 * self.nsim * ncols)))
-        self._buf = np.zeros((chunk, self.nsim, ncols))
-        self._mask = np.zeros((chunk, self.nsim), dtype=bool)
+        # the buffer of records, allocated at the first record (a direct reduction, the
+        # serial kernel's compiled step, never uses it: ~0.6 MB an episode not zeroed)
+        self._chunk, self._ncols = chunk, ncols
+        self._buf = self._mask = None
         self._j = 0
         self._gather = None  # the compiled lane's record of a batch (episode.lane)
         self._cols = np.ascontiguousarray(self.layout.cols, dtype=np.intp)
@@ -588,6 +590,12 @@ class PlausibilityMonitor:
         self._acc = {role: dict(zip(_ACC, rows, strict=True))  # views of the rows
                      for role, rows in self._acc_rows.items()}  # fmt: skip
 
+    @property
+    def buffer_shape(self) -> tuple[int, int, int]:
+        """(control steps, simulations, columns) of the buffer of records (8-byte floats;
+        allocated at the first :meth:`record`)."""
+        return (self._chunk, self.nsim, self._ncols)
+
     def _put_series(self, name: str, values: np.ndarray) -> None:
         self.series[name].append(values)
 
@@ -601,6 +609,9 @@ class PlausibilityMonitor:
         """Buffer one control step's sensor history (``active``: (nsim,) bool mask of the
         simulations that were stepped; default all)."""
         j = self._j
+        if self._buf is None:
+            self._buf = np.zeros((self._chunk, self.nsim, self._ncols))
+            self._mask = np.zeros((self._chunk, self.nsim), dtype=bool)
         if self._gather is not None and active is not None:  # the compiled lane's copy
             self._gather(self._buf, self._mask, j, history, self._cols, active)
         else:
@@ -630,7 +641,7 @@ class PlausibilityMonitor:
         if self.nsim != 1:
             raise ValueError("a direct reduction is a one-simulation monitor's")
         L = self.layout
-        self._ser = np.zeros((len(L.names), 3, self._buf.shape[0]))
+        self._ser = np.zeros((len(L.names), 3, self._chunk))
         n = L.n
         MT, MWL, MCL, MLV, MAV, MTH = _direct_columns(L)
         return (

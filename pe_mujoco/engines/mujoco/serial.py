@@ -504,11 +504,24 @@ class _Unwrap:
         first = self.last is None
         x = p if first else np.concatenate((self.last[..., None], p), axis=-1)
         dd = np.diff(x, axis=-1)
-        period = 2 * math.pi
-        ddmod = np.mod(dd + math.pi, period) - math.pi
-        np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
-        ph = ddmod - dd
-        np.copyto(ph, 0, where=abs(dd) < math.pi)
+        keep = ~(np.abs(dd) < math.pi)  # the steps np.unwrap corrects (a NaN's too)
+        if first and not keep.any():
+            # no step of pi or more (most runs' one block): np.unwrap's corrections are all
+            # +0.0, so its result is p with p[1:] + 0.0 (which turns a -0.0 into +0.0)
+            up = p.astype(float, copy=True)
+            up[..., 1:] += 0.0
+            if p.shape[-1] > 1:  # the last cumulative correction, as below
+                self.corr = np.zeros(p.shape[:-1])
+            self.last = p[..., -1]
+            return up
+        # np.unwrap's correction, elementwise, computed on the corrected steps only (np.mod
+        # is most of its cost); the others' is +0.0, as np.unwrap sets them
+        ph = np.zeros(dd.shape)
+        if keep.any():
+            dk = dd[keep]
+            dm = np.mod(dk + math.pi, 2 * math.pi) - math.pi
+            np.copyto(dm, math.pi, where=(dm == -math.pi) & (dk > 0))
+            ph[keep] = dm - dk
         up = np.array(p, dtype=float)
         if first:
             cs = ph.cumsum(axis=-1)
@@ -559,9 +572,8 @@ class _Series:
         qw, qx, qy, qz = quat
         yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))  # (R, rows)
         yaw = self.yaw(yaw)  # unwrapped across blocks, row by row
-        poses = {
-            name: np.stack([qa[i, 0], qa[i, 1], yaw[i]], axis=1) for i, name in enumerate(names)
-        }
+        xyyaw = np.stack([qa[:, 0], qa[:, 1], yaw], axis=-1)  # (R, rows, 3), one call
+        poses = {name: xyyaw[i] for i, name in enumerate(names)}
         block = RobotBlock(
             quat=quat,
             linvel=(va[:, 0], va[:, 1], va[:, 2]),
@@ -589,9 +601,7 @@ class _Series:
                 cand = [i for i in range(n) if hit[first[i], i]]
                 self.breached_by = min(cand, key=lambda i: (first[i], rho[first[i], i], i))
             self.breached = self.breached or bool(np.any(hit))
-        pursuers = [poses[name] for name in plan.pursuer_names]
         CMD = CMD.reshape(rows, n + 1, 2)  # (v, omega) of every robot, scene order
-        cmd_p = CMD[:, [0, *range(2, n + 1)], :]  # (rows, n, 2): pursuer 1, 2, ..
         out = {
             "t": T,
             "pursuer_pose": poses[C.PURSUER],
@@ -604,6 +614,8 @@ class _Series:
             "reorientation_error": reo[0].copy(),
         }
         if n > 1:
+            pursuers = [poses[name] for name in plan.pursuer_names]
+            cmd_p = CMD[:, [0, *range(2, n + 1)], :]  # (rows, n, 2): pursuer 1, 2, ..
             extra.update({
                 "team_pursuer_pose": np.stack(pursuers, axis=1),
                 "team_rho": rho, "team_delta": delta, "team_gamma": gamma,
