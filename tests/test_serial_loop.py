@@ -52,7 +52,7 @@ def _counted(monkeypatch) -> list:
     calls, f = [], compiled.serial_run
 
     def g(*a):
-        calls.append(a[6])  # k
+        calls.append(a[7])  # k
         return f(*a)
 
     monkeypatch.setattr(compiled, "serial_run", g)
@@ -66,9 +66,14 @@ def _per_sample(monkeypatch) -> None:
 @pytest.mark.parametrize("role", sorted(CASES))
 def test_the_compiled_loop_is_the_per_sample_loop_to_the_bit(role, monkeypatch, capsys):
     sc = CASES[role]
+    # windows of 100 samples and calls of at most 64 (the monitor's series handed over at
+    # each return): the runs cross both kinds of boundary (a run of up to 10,000 samples
+    # otherwise loads its tables once and returns every 1,000)
+    monkeypatch.setattr(compiled, "serial_window", lambda n: 100)
+    monkeypatch.setattr(compiled, "RUN_LIMIT", 64)
     calls = _counted(monkeypatch)
     a = Episode(sc, seed=5).run()
-    assert len(calls) > 1  # the compiled loop ran, across window and monitor boundaries
+    assert len(calls) >= 5  # the compiled loop ran, across window and monitor boundaries
     assert a.meta["hooks"]["plausibility"]["peak_contact_slip_m_s"] > 0.1  # the tyre acted
     n = len(calls)
     b = Episode(sc, seed=5, hooks=[_Nop()]).run()  # a caller's hook: per sample

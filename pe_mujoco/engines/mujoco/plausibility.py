@@ -624,7 +624,7 @@ class PlausibilityMonitor:
         if self._j == self._buf.shape[0]:
             self._flush()
 
-    def direct_reduction(self) -> tuple:
+    def direct_reduction(self, capacity: int | None = None) -> tuple:
         """The arrays with which a caller reduces each control step's record itself, at
         once, where it is (the serial kernel's compiled step: one simulation, always
         stepped; pe_mujoco.engines.mujoco.episode.compiled.serial_step calls the compiled
@@ -635,13 +635,14 @@ class PlausibilityMonitor:
         (every robot's stacked: (n,), (R, n, 2), (R, n, 2), (R, n, 2, 3), (R, n, 2, 2)),
         [rolling radius m, physics step s], each robot's [unloaded threshold N, loaded-caster
         threshold N] (R, 2), the accumulators (R, rows, 1: this monitor's own, updated in
-        place), the per-record series (R, 3, chunk: smallest wheel load, largest caster load,
+        place), the per-record series (R, 3, ``capacity`` records, default the buffer's
+        control steps: smallest wheel load, largest caster load,
         largest slip) and the reduction's scratch ((n,) int64, (2, n)). No buffer of records:
         the history is read where MuJoCo wrote it."""
         if self.nsim != 1:
             raise ValueError("a direct reduction is a one-simulation monitor's")
         L = self.layout
-        self._ser = np.zeros((len(L.names), 3, self._chunk))
+        self._ser = np.zeros((len(L.names), 3, self._chunk if capacity is None else capacity))
         n = L.n
         MT, MWL, MCL, MLV, MAV, MTH = _direct_columns(L)
         return (

@@ -187,7 +187,7 @@ class Episode:
         if lane.choose(plan.n_samples):
             from pe_mujoco.engines.mujoco.episode import compiled
 
-            pk = compiled.pack([plan], sp, ctrl)
+            pk = compiled.pack([plan], sp, ctrl, compiled.serial_window(plan.n_samples))
         if pk is None:
             controller = Controller(plan, self.layers, start,
                                     {r: sp.robots[r].qvel for r in names})  # fmt: skip
@@ -204,7 +204,7 @@ class Episode:
                     pk.noise, out, pk.ws, ctrl)  # fmt: skip
             e0, e1, rp = pk.ERR, pk.ERR + 3 * n, pk.RP
             sstep, NONE, PENDING = compiled.serial_step, compiled.S_NONE, compiled.S_PENDING
-            WINDOW = compiled.WINDOW
+            WINDOW = pk.window  # the run's samples up to PLAN_BLOCK: one refill
         isfinite = math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
@@ -238,7 +238,9 @@ class Episode:
             monitor = getattr(plausibility, "monitor", None)  # (a bench may replace the hook)
             # the monitor's record reduced in the step, on the history in place (no monitor:
             # no robot, no record); hcap: the records its series hold between hand-overs
-            reduction = no_reduction() if monitor is None else monitor.direct_reduction()
+            # handed over at each return of the compiled loop (at most RUN_LIMIT samples)
+            reduction = (no_reduction() if monitor is None
+                         else monitor.direct_reduction(compiled.RUN_LIMIT))  # fmt: skip
             hj, hcap = 0, 0 if monitor is None else reduction[8].shape[2]
             user_hooks = hooks[2:]  # the caller's, called here
             H1 = d.history.reshape(1, 1, -1)  # (k = 1, one simulation, nhistory): a view
@@ -252,7 +254,8 @@ class Episode:
                 if fn is None:
                     compiled.serial_loop_note(why)
                 else:
-                    fast = (fn, m._address, d._address, nsub, dt_c, compiled.RUN_LIMIT)
+                    fast = (fn, m._address, d._address, nsub, dt_c, compiled.RUN_LIMIT,
+                            WINDOW)  # fmt: skip
             srun, MORE = compiled.serial_run, compiled.S_MORE
 
         status = by = None
@@ -284,7 +287,7 @@ class Episode:
                         s_, k, j, hj = srun(*fast, k, cap, hcap, *head, j, QPOS, QVEL, POL, CMD,
                                             CTRL, SAT, TGT, *gather, hj)  # fmt: skip
                         if s_ == MORE:  # samples before k done; the logs, window, monitor
-                            if hcap and hj == hcap:
+                            if hj:  # the monitor's series so far, at every return
                                 monitor.reduced(hj)
                                 hj = 0
                             continue

@@ -61,9 +61,19 @@ _sat = njit(cache=True)(_saturate)
 #: the tyre's per-sample slip check (tyre.sample_step, written once in plain Python)
 tyre_step = njit(cache=True)(tyre.sample_step)
 
-#: Samples of opponent table and noise the kernel holds per episode (a divisor of PLAN_BLOCK).
+#: Samples of opponent table and noise the batched kernel holds per episode (a divisor of
+#: PLAN_BLOCK): its memory stays bounded whatever the batch size and t_final.
 WINDOW = 250
 assert PLAN_BLOCK % WINDOW == 0
+
+
+def serial_window(n_samples: int) -> int:
+    """The serial kernel's window (one episode): the whole run up to PLAN_BLOCK samples
+    (at most 10,000 rows of table, 480 kB of noise), so a run of up to that many samples
+    loads its tables once and :func:`serial_run` returns to Python only at its end, the
+    full logs and every RUN_LIMIT samples."""
+    return max(1, min(int(n_samples), PLAN_BLOCK))
+
 
 # law codes (ip[LC + j]) and opponent codes (ip[OC + j])
 LAW_PURSUIT, LAW_EVASION, LAW_PURE = 0, 1, 2
@@ -480,8 +490,12 @@ class Packed:
     ``start`` ((n, 2R) rad/s, scene order) and the free-joint qpos addresses ``adr`` and
     planar-velocity qvel indices ``vadr`` of the robots (scene order)."""
 
-    def __init__(self, plans, start, adr, vadr) -> None:
+    def __init__(self, plans, start, adr, vadr, window: int = WINDOW) -> None:
         n, P = len(plans), plans[0].n_pursuers
+        if PLAN_BLOCK % window and window < max(p.n_samples for p in plans):
+            raise ValueError(f"window {window}: allowed a divisor of {PLAN_BLOCK} or at least "
+                             f"every plan's samples")  # fmt: skip
+        self.window = window
         R = P + 1
         self.n, self.P, self.R, self.plans = n, P, R, plans
         cols = _fs_cols(P)
@@ -496,9 +510,9 @@ class Packed:
         self.ip = np.zeros((n, IP0 + 3 * P + R), dtype=np.int64)
         depth = max(p.latency_steps for p in plans) + 1
         self.fifo = np.zeros((n, depth, 2 * R))
-        self.tab = np.zeros((n, P, WINDOW, 2))
+        self.tab = np.zeros((n, P, window, 2))
         width = 3 * R
-        self.noise = np.zeros((n, WINDOW if any(p.has_noise for p in plans) else 1, width))
+        self.noise = np.zeros((n, window if any(p.has_noise for p in plans) else 1, width))
         self.out = np.zeros((n, 5 * R))
         self.ws = np.zeros((n, P, 10))  # control_step's scratch (_commands)
         self.bad = np.zeros(1, np.bool_)  # serial_step's divergence flag (scratch)
@@ -560,8 +574,8 @@ class Packed:
         self.fifo[i, :] = start
 
     def refill(self, k: int, ids) -> None:
-        """Copy samples k .. k + WINDOW - 1 of the episodes' opponent tables and noise into
-        the kernel's windows (k a multiple of WINDOW), drawing the plan's next block of
+        """Copy samples k .. k + window - 1 of the episodes' opponent tables and noise into
+        the kernel's windows (k a multiple of ``window``), drawing the plan's next block of
         PLAN_BLOCK rows where k starts one: the Python path's draws, the same numbers."""
         r0 = k % PLAN_BLOCK
         for i in ids:
@@ -571,11 +585,11 @@ class Packed:
                 self.big_noise[i] = p.noise_block(k, k + PLAN_BLOCK) if p.has_noise else None
             for j, blk in enumerate(self.big_tab[i]):
                 if blk is not None:
-                    rows = blk[r0 : r0 + WINDOW]
+                    rows = blk[r0 : r0 + self.window]
                     self.tab[i, j, : len(rows)] = rows
             z = self.big_noise[i]
             if z is not None:
-                rows = z[r0 : r0 + WINDOW]
+                rows = z[r0 : r0 + self.window]
                 self.noise[i, : len(rows)] = rows
 
     def finite(self, i: int) -> bool:
@@ -713,16 +727,17 @@ def _call_model_data(typingctx, fn, m, d):
 
 
 @njit(cache=True, nogil=True)  # the GIL released, as mujoco.mj_step releases it
-def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, bad, ids, fs, ist,
-               fp, ip, fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
-               sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV, mon_f, MTH,
-               MACC, MSER, order, scr, hj):  # fmt: skip
+def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, badw, bad, ids,
+               fs, ist, fp, ip, fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL,
+               SAT, TGT, sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV,
+               mon_f, MTH, MACC, MSER, order, scr, hj):  # fmt: skip
     """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
-    Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % WINDOW,
-    then the hold's ``nsub`` physics steps, ``mj_step`` (address ``fn``) on the MjModel and
-    MjData at addresses ``ma``, ``da`` (whose arrays Q, V, wnum, ctrl, sd, history and the
-    model's friction rows ``pair_rows`` view), sample after sample, the same operations in
-    the same order as the per-sample loop of pe_mujoco.engines.mujoco.serial.
+    Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % window
+    (:attr:`Packed.window`), then the hold's ``nsub`` physics steps, ``mj_step`` (address
+    ``fn``) on the MjModel and MjData at addresses ``ma``, ``da`` (whose arrays Q, V, wnum,
+    ctrl, sd, history and the model's friction rows ``pair_rows`` view), sample after
+    sample, the same operations in the same order as the per-sample loop of
+    pe_mujoco.engines.mujoco.serial.
 
     Returns (code, k, j, hj). code :data:`S_MORE`: samples up to k - 1 are complete and
     the caller's bookkeeping is due before sample k: the logs are full (j == cap), the
@@ -739,7 +754,7 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ba
     default handler prints it and ends the process."""
     n = 0
     while True:
-        s = serial_step(k, k * dt_c, k % WINDOW, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip,
+        s = serial_step(k, k * dt_c, k % window, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip,
                         fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
                         sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV,
                         mon_f, MTH, MACC, MSER, order, scr, hj)  # fmt: skip
@@ -752,7 +767,7 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, k, cap, hcap, Q, V, wnum, badw, ba
         k += 1
         j += 1
         n += 1
-        if j == cap or (hcap > 0 and hj == hcap) or k % WINDOW == 0 or n >= limit:
+        if j == cap or (hcap > 0 and hj == hcap) or k % window == 0 or n >= limit:
             return S_MORE, k, j, hj
 
 
@@ -876,7 +891,7 @@ def step(pk: Packed, k: int, t: float, Q, V, warning, badw, ids, touch, ctrl, ac
     the pending contact checks (``touch[i](j)``) and their resumption; raises the wheel
     layer's error on a non-finite command, as the Python path does. Returns whether any
     episode ended."""
-    row = k % WINDOW
+    row = k % pk.window
     if row == 0:
         pk.refill(k, ids.tolist())
     args = (pk.fs, pk.ist, pk.fp, pk.ip, pk.fifo, pk.tab, pk.noise, pk.out, pk.ws, ctrl, acols)
@@ -905,7 +920,7 @@ def check_commands(pk: Packed, ids, k: int) -> None:
 _NOTED: set[str] = set()
 
 
-def pack(plans, sp, ctrl) -> Packed | None:
+def pack(plans, sp, ctrl, window: int = WINDOW) -> Packed | None:
     """The compiled step's arrays for ``plans`` on the ScenePhysics ``sp`` (start set points
     read from ``ctrl``, one row per plan, or one MjData's ctrl), or None: a plan has no
     compiled form; then one note on stderr per reason and process (``pe-mujoco: note:
@@ -920,7 +935,8 @@ def pack(plans, sp, ctrl) -> Packed | None:
     robots = [sp.robots[r] for r in names]
     cols = [int(a) for r in robots for a in r.actuators]
     start = np.atleast_2d(ctrl)[:, cols]
-    return Packed(plans, start, [int(r.qpos) for r in robots], [int(r.qvel) for r in robots])
+    adr, vadr = [int(r.qpos) for r in robots], [int(r.qvel) for r in robots]
+    return Packed(plans, start, adr, vadr, window)
 
 
 @njit(cache=True)
