@@ -80,9 +80,12 @@ def measure_rerun(
     each repeat also records with it, the two in alternating order: its overhead and the
     median per-repeat ratio record / baseline record. With ``blueprint_part`` each repeat
     also records without the blueprint (``blueprint=False``), in the same alternation: the
-    median per-repeat difference is what the blueprint costs."""
+    median per-repeat difference is what the blueprint costs; and writes the recording's
+    parts built beforehand (:func:`~pe_mujoco.outputs.recording.write_parts`: the same name,
+    blueprint and chunks), rerun's part alone, what record_run would cost if all of its own
+    work were free (its ratio to the simulation is the floor of the overhead)."""
     from pe_mujoco.engines.mujoco.serial import simulate_mujoco
-    from pe_mujoco.outputs.recording import record_run
+    from pe_mujoco.outputs.recording import record_run, recording_parts, write_parts
     from pe_mujoco.spec.scenarios import get_scenario
     from pe_mujoco.theory.guarantees import guarantees_block
     from pe_mujoco.theory.summary import theorem_bounds
@@ -102,18 +105,24 @@ def measure_rerun(
         if baseline is not None:
             _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
         sims: list[float] = []
-        times: dict[str, list[float]] = {"new": [], "baseline": [], "no_blueprint": []}
+        times: dict[str, list[float]] = {"new": [], "baseline": [], "no_blueprint": [],
+                                         "rerun_only": []}  # fmt: skip
         cpu: dict[str, list[float]] = {"caller": [], "rerun": []}  # of the "new" records
         order = ["new"] + ["baseline"] * (baseline is not None)
-        order += ["no_blueprint"] * blueprint_part
+        order += ["no_blueprint", "rerun_only"] * blueprint_part
         for i in range(repeats):
             a = time.perf_counter()
             traj = simulate_mujoco(scenario)
             b = time.perf_counter()
             blocks = {"mujoco": guarantees_block(scenario, traj, bounds)}
+            if blueprint_part:  # the parts built outside the timer, the chunks made
+                name_, batch, bp = recording_parts(scenario, {"mujoco": traj}, guarantees=blocks)
+                prebuilt = (name_, _Made(batch.chunks()), bp)
             for name in order if i % 2 == 0 else order[::-1]:
                 c, pc, tc = time.perf_counter(), time.process_time(), time.thread_time()
-                if name == "baseline":
+                if name == "rerun_only":
+                    write_parts(rrd, prebuilt)
+                elif name == "baseline":
                     _record_baseline(baseline, scenario, {"mujoco": traj}, rrd, blocks)
                 else:
                     record_run(scenario, {"mujoco": traj}, rrd, guarantees=blocks,
@@ -145,6 +154,10 @@ def measure_rerun(
         out["rerun_blueprint_s"] = statistics.median(
             [r - n for r, n in zip(recs, times["no_blueprint"], strict=True)]
         )
+        out["rerun_only_s"] = statistics.median(times["rerun_only"])
+        out["rerun_only_ratio"] = statistics.median(
+            [r / s for r, s in zip(times["rerun_only"], sims, strict=True)]
+        )
     if bases:
         base_ratios = [r / s for r, s in zip(bases, sims, strict=True)]
         out["rerun_baseline_record_s"] = statistics.median(bases)
@@ -153,6 +166,16 @@ def measure_rerun(
             [r / b for r, b in zip(recs, bases, strict=True)]
         )
     return out
+
+
+class _Made:
+    """Chunks made beforehand, in the place of recording_parts' batch (its ``chunks()``)."""
+
+    def __init__(self, chunks: list) -> None:
+        self._chunks = chunks
+
+    def chunks(self) -> list:
+        return self._chunks
 
 
 def measure_breakdown(repeats: int, n: int = 1767) -> dict[str, float]:
@@ -364,6 +387,10 @@ def run(argv: list[str] | None = None) -> dict[str, float]:
             print(f"  CPU of a recording: {r['rerun_record_caller_cpu_s'] * 1e3:.1f} ms on the "
                   f"caller's thread, {r['rerun_record_rerun_threads_cpu_s'] * 1e3:.1f} ms on "
                   "rerun's (batchers, file writer: encoding, LZ4, manifest)")  # fmt: skip
+            print(f"  rerun's part alone (the same parts built beforehand, written: stream, "
+                  f"file sink, encoding, footer) {r['rerun_only_s'] * 1e3:.1f} ms -> "
+                  f"{100 * r['rerun_only_ratio']:.1f} % of the simulation: the floor of the "
+                  "overhead for this content")  # fmt: skip
         if "rerun_baseline_record_s" in r:
             print(f"  baseline {args.baseline}: record {r['rerun_baseline_record_s'] * 1e3:.1f} "
                   f"ms -> overhead {100 * r['rerun_baseline_overhead_ratio']:.1f} %; this "

@@ -392,9 +392,13 @@ class _Batch:
         arrays.append(arr)
 
     def send(self, rec: rr.RecordingStream) -> None:
-        """Send everything gathered: one record batch per time axis, one static, made
-        into rerun chunks (one per entity), with the statics' chunks made once per
-        process (:func:`_static_chunk`), and sent in one call."""
+        """Send everything gathered (:meth:`chunks`) in one call."""
+        rec.send_chunks(self.chunks())
+
+    def chunks(self) -> list:
+        """Everything gathered as rerun chunks: one record batch per time axis, one static,
+        made into chunks (one per entity), with the statics' chunks made once per process
+        (:func:`_static_chunk`)."""
         from rerun.chunk import Chunk
 
         time_meta = {b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()}
@@ -414,7 +418,7 @@ class _Batch:
                 self.static_arrays, schema=pa.schema(self.static_fields)
             )
             chunks += Chunk.from_record_batch(batch, index=None)
-        rec.send_chunks(chunks + self.static_chunks)
+        return chunks + self.static_chunks
 
 
 def _static_chunk(entity: str, components: tuple[tuple[rr.ComponentDescriptor, pa.Array], ...]):
@@ -1028,25 +1032,63 @@ def record_run(
             raise ValueError(f"model key {key!r}: must be a non-empty name without '/'")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream(APP_ID, recording_id=recording_id or uuid.uuid4().hex)
-    rec.save(path)
+    # the stream and its file sink first: rerun starts its threads while the parts are built
+    rec = _open(path, recording_id)
     try:
-        rec.send_recording_name(f"{scenario.name} ({', '.join(trajectories)})")
-        w = _Batch()
-        _log_scene(w, scenario)
-        order = _model_order(trajectories)
-        panels: set[str] = set()
-        for key, traj in trajectories.items():
-            _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
-            panels |= _log_series(w, key, order[key], traj, scenario)
-            _log_events(w, key, order[key], scenario, traj, (guarantees or {}).get(key))
-        top = _log_bounds(w, scenario, trajectories)
-        if blueprint:  # first: built while the file sink has nothing to encode yet
-            rec.send_blueprint(_replayed_blueprint(scenario, panels, top))
-        w.send(rec)
+        parts = recording_parts(scenario, trajectories, guarantees=guarantees, blueprint=blueprint)
+        _send(rec, parts)
     finally:
         rec.disconnect()
     return path
+
+
+def recording_parts(
+    scenario: Scenario,
+    trajectories: Mapping[str, Trajectory],
+    *,
+    guarantees: Mapping[str, Mapping[str, Any] | None] | None = None,
+    blueprint: bool = True,
+) -> tuple[str, _Batch, _Replayed | None]:
+    """What :func:`record_run` writes, built: (the recording's name, a :class:`_Batch` of
+    its data, whose ``chunks()`` makes the rerun chunks, its blueprint or None). The
+    caller's work (the chunks made when sent, after the blueprint, so that rerun encodes
+    the blueprint meanwhile); :func:`write_parts` is rerun's."""
+    w = _Batch()
+    _log_scene(w, scenario)
+    order = _model_order(trajectories)
+    panels: set[str] = set()
+    for key, traj in trajectories.items():
+        _log_robots(w, key, order[key], traj, scenario.mujoco.robot_spec)
+        panels |= _log_series(w, key, order[key], traj, scenario)
+        _log_events(w, key, order[key], scenario, traj, (guarantees or {}).get(key))
+    top = _log_bounds(w, scenario, trajectories)
+    bp = _replayed_blueprint(scenario, panels, top) if blueprint else None
+    return f"{scenario.name} ({', '.join(trajectories)})", w, bp
+
+
+def write_parts(path: Path, parts: tuple[str, Any, Any], recording_id: str | None = None) -> None:
+    """:func:`recording_parts`' parts to the .rrd file ``path``: rerun's whole part of a
+    recording (its stream and file sink, their threads, encoding, compression, footer)."""
+    rec = _open(path, recording_id)
+    try:
+        _send(rec, parts)
+    finally:
+        rec.disconnect()
+
+
+def _open(path: Path, recording_id: str | None) -> rr.RecordingStream:
+    rec = rr.RecordingStream(APP_ID, recording_id=recording_id or uuid.uuid4().hex)
+    rec.save(path)
+    return rec
+
+
+def _send(rec: rr.RecordingStream, parts: tuple[str, Any, Any]) -> None:
+    """The name, the blueprint (its own store), then the chunks."""
+    name, batch, blueprint = parts
+    rec.send_recording_name(name)
+    if blueprint is not None:
+        rec.send_blueprint(blueprint)
+    rec.send_chunks(batch.chunks())
 
 
 def read_recording(path: str | Path, prefix: str = "") -> dict[str, dict[str, np.ndarray]]:
