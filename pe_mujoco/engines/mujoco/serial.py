@@ -143,8 +143,10 @@ class Episode:
         With the compiled step and no Python to run per sample (no caller's hooks, no
         per-physics-step hook, one pursuer) the loop itself is compiled
         (:func:`pe_mujoco.engines.mujoco.episode.compiled.serial_run`: the step and MuJoCo's
-        ``mj_step`` from numba, returning to Python at full logs, full monitor buffers,
-        window boundaries and every RUN_LIMIT samples); the same numbers as per sample."""
+        ``mj_step`` from numba, returning to Python at full logs, every PLAN_BLOCK samples
+        (the opponent table's and noise's window: :func:`~pe_mujoco.engines.mujoco.episode.
+        compiled.serial_window`) and every RUN_LIMIT samples, the monitor's series handed
+        over at each return); the same numbers as per sample."""
         self.reset()
         plan, sp = self.plan, self.sp
         m, d = sp.model, sp.data
@@ -204,7 +206,7 @@ class Episode:
                     pk.noise, out, pk.ws, ctrl)  # fmt: skip
             e0, e1, rp = pk.ERR, pk.ERR + 3 * n, pk.RP
             sstep, NONE, PENDING = compiled.serial_step, compiled.S_NONE, compiled.S_PENDING
-            WINDOW = pk.window  # the run's samples up to PLAN_BLOCK: one refill
+            window = pk.window  # the run's samples up to PLAN_BLOCK: one refill
         isfinite = math.isfinite
         step = mujoco.mj_step
         end_status, DIVERGED = rules.end_status, rules.DIVERGED
@@ -255,7 +257,7 @@ class Episode:
                     compiled.serial_loop_note(why)
                 else:
                     fast = (fn, m._address, d._address, nsub, dt_c, compiled.RUN_LIMIT,
-                            WINDOW)  # fmt: skip
+                            window)  # fmt: skip
             srun, MORE = compiled.serial_run, compiled.S_MORE
 
         status = by = None
@@ -280,7 +282,7 @@ class Episode:
                             SAT[:] = 0.0
                 t = k * dt_c
                 if pk is not None:  # the compiled step and the logs (episode.compiled)
-                    row = k % WINDOW
+                    row = k % window
                     if row == 0:
                         pk.refill(k, [0])
                     if fast is not None:  # samples k, k + 1, .. until Python is due
@@ -291,7 +293,7 @@ class Episode:
                                 monitor.reduced(hj)
                                 hj = 0
                             continue
-                        t, row = k * dt_c, k % WINDOW  # sample k's step returned s_
+                        t, row = k * dt_c, k % window  # sample k's step returned s_
                     else:
                         s_ = sstep(k, t, row, *head, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
                                    *gather, hj)  # fmt: skip
