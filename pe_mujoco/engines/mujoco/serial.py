@@ -166,8 +166,13 @@ class Episode:
         n = plan.n_pursuers
         names = plan.robot_names  # scene order: pursuer, evader, pursuer2 ..
         POL = np.empty((cap, 3 * n))  # every pair's (rho, delta, gamma), pursuer order
-        QPOS = np.empty((cap, m.nq))
-        QVEL = np.empty((cap, m.nv))
+        # the state the series read, robot-major: each robot's freejoint qpos (x y z qw qx
+        # qy qz) and its freejoint qvel (v, omega) and wheel speeds, (robot, column, sample):
+        # each is then a contiguous row for _Series, and a sample writes 30 doubles, not
+        # the whole qpos and qvel
+        LCOL = _state_columns(sp, plan.robot_names)
+        QPOS = np.empty((len(LCOL), 7, cap))
+        QVEL = np.empty((len(LCOL), LCOL.shape[1] - 7, cap))
         CMD = np.empty((cap, 2 * (n + 1)))  # every robot's law output (v, omega), scene order
         CTRL = np.empty((cap, m.nu))
         SAT = np.zeros((cap, n + 1))  # every robot's wheel layer saturated, scene order
@@ -272,7 +277,9 @@ class Episode:
                     if spill is None:
                         with _no_sigint():
                             cap = min(n_max, 2 * cap)
-                            logs = [_grown(a, cap) for a in logs]
+                            logs = [
+                                _grown(a, cap, ax) for a, ax in zip(logs, _SAMPLE_AXES, strict=True)
+                            ]
                             POL, QPOS, QVEL, CMD, CTRL, SAT, TGT = logs
                     else:
                         with _no_sigint():  # a chunk is written whole
@@ -287,7 +294,7 @@ class Episode:
                         pk.refill(k, [0])
                     if fast is not None:  # samples k, k + 1, .. until Python is due
                         s_, k, j, hj = srun(*fast, k, cap, hcap, *head, j, QPOS, QVEL, POL, CMD,
-                                            CTRL, SAT, TGT, *gather, hj)  # fmt: skip
+                                            CTRL, SAT, TGT, LCOL, *gather, hj)  # fmt: skip
                         if s_ == MORE:  # samples before k done; the logs, window, monitor
                             if hj:  # the monitor's series so far, at every return
                                 monitor.reduced(hj)
@@ -296,12 +303,12 @@ class Episode:
                         t, row = k * dt_c, k % window  # sample k's step returned s_
                     else:
                         s_ = sstep(k, t, row, *head, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
-                                   *gather, hj)  # fmt: skip
+                                   LCOL, *gather, hj)  # fmt: skip
                     if s_ != NONE:
                         if s_ == PENDING:  # a chassis contact may end it: MuJoCo's contacts
                             compiled.resolve_pending(pk, 0, k, touching)
                             s_ = sstep(k, t, row, *head, j, QPOS, QVEL, POL, CMD, CTRL, SAT,
-                                       TGT, *gather, hj)  # fmt: skip
+                                       TGT, LCOL, *gather, hj)  # fmt: skip
                         if s_ == compiled.S_BADCMD:  # a non-finite command: raises
                             compiled.check_commands(pk, ids1, k)
                         if s_ == compiled.S_DIVERGED:
@@ -330,8 +337,8 @@ class Episode:
                 q = qpos.tolist()
                 poses, errors, rhos, check = true_sample(q, adr, polars)
                 flat = [v for e in errors for v in e]
-                QPOS[j] = qpos
-                QVEL[j] = qvel
+                QPOS[:, :, j] = qpos[LCOL[:, :7]]
+                QVEL[:, :, j] = qvel[LCOL[:, 7:]]
                 POL[j] = flat
                 bad = w0.number or w1.number or w2.number or w3.number
                 status, by = end_status(plan, k, rhos, bad or not isfinite(check), touching)
@@ -488,10 +495,29 @@ class _no_sigint:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
-def _grown(a: np.ndarray, rows: int) -> np.ndarray:
-    out = np.zeros((rows, *a.shape[1:]))
-    out[: len(a)] = a
+def _grown(a: np.ndarray, rows: int, axis: int = 0) -> np.ndarray:
+    """``a`` with its sample axis grown to ``rows`` (zeros after its samples)."""
+    shape = list(a.shape)
+    shape[axis] = rows
+    out = np.zeros(shape)
+    out[(slice(None),) * axis + (slice(0, a.shape[axis]),)] = a
     return out
+
+
+#: The sample axis of each log (POL, QPOS, QVEL, CMD, CTRL, SAT, TGT): the state's last.
+_SAMPLE_AXES = (0, 2, 2, 0, 0, 0, 0)
+
+
+def _state_columns(sp, names) -> np.ndarray:
+    """(R, 15) int: robot r's (scene order ``names``) freejoint qpos columns (7), then its
+    freejoint qvel columns (6) and wheel speed columns (2): where the state logs' rows come
+    from."""
+    rows = []
+    for name in names:
+        r = sp.robots[name]
+        rows.append([r.qpos + c for c in range(7)] + [r.qvel + c for c in range(6)]
+                    + [int(w) for w in r.wheel_qvel])  # fmt: skip
+    return np.array(rows, dtype=np.intp)
 
 
 class _Unwrap:
@@ -557,22 +583,18 @@ class _Series:
     def __call__(self, base, rows, POL, QPOS, QVEL, CMD, CTRL, SAT, TGT) -> dict[str, np.ndarray]:
         ep = self.ep
         sc, sp, cfg, plan = ep.scenario, ep.sp, ep.config, ep.plan
-        POL, QPOS, QVEL, CMD, CTRL, SAT, TGT = (
-            a[:rows] for a in (POL, QPOS, QVEL, CMD, CTRL, SAT, TGT)
-        )
+        POL, CMD, CTRL, SAT, TGT = (a[:rows] for a in (POL, CMD, CTRL, SAT, TGT))
+        # the state logs are robot-major already, (robot, column, sample): views of rows
+        qa, va = QPOS[:, :, :rows], QVEL[:, :, :rows]  # x y z qw qx qy qz; v, omega, wheels
         T = np.arange(base, base + rows) * plan.control_dt
         n = plan.n_pursuers
         extra: dict[str, np.ndarray] = {}
         names = plan.robot_names
         robots = [sp.robots[name] for name in names]
         R = len(robots)
-        # every robot's freejoint columns as contiguous rows, (robot, column, sample) (copies:
-        # the log arrays are reused by block): each series below is then one numpy call for
-        # all robots on contiguous rows (elementwise: the same doubles as robot by robot on
-        # the strided columns, at about a third of the time)
-        qa = np.ascontiguousarray(QPOS[:, [r.qpos + c for r in robots for c in range(7)]].T)
-        va = np.ascontiguousarray(QVEL[:, [r.qvel + c for r in robots for c in range(6)]].T)
-        qa, va = qa.reshape(R, 7, rows), va.reshape(R, 6, rows)  # x y z qw qx qy qz; v, omega
+        # each series below is one numpy call for all robots on contiguous rows (elementwise:
+        # the same doubles as robot by robot); what a series returns as it is (yaw rate,
+        # wheel speeds) is a copy, as the logs are reused by block
         quat = (qa[:, 3], qa[:, 4], qa[:, 5], qa[:, 6])
         qw, qx, qy, qz = quat
         yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))  # (R, rows)
@@ -582,8 +604,8 @@ class _Series:
         block = RobotBlock(
             quat=quat,
             linvel=(va[:, 0], va[:, 1], va[:, 2]),
-            yaw_rate=va[:, 5],
-            wheel=np.stack([QVEL[:, r.wheel_qvel] for r in robots]),  # (R, rows, 2)
+            yaw_rate=va[:, 5].copy(),
+            wheel=np.ascontiguousarray(va[:, 6:8].transpose(0, 2, 1)),  # (R, rows, 2)
             wheel_cmd=np.stack([CTRL[:, r.actuators] for r in robots]),
             saturated=np.ascontiguousarray(SAT[:, :R].T),
             kv=cfg.motor_kv,

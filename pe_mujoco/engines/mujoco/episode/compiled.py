@@ -635,11 +635,14 @@ def _table_block(plan, j, k0):
 
 @njit(cache=True)
 def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, tab, noise, out,
-                ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, sd, tyf, tyi, pair_rows, tc0,
-                slips, H1, M1, MT, MWL, MCL, MLV, MAV, mon_f, MTH, MACC, MSER, order, scr,
+                ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT, LCOL, sd, tyf, tyi, pair_rows,
+                tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV, mon_f, MTH, MACC, MSER, order, scr,
                 hj):  # fmt: skip
     """:func:`control_step` of the serial kernel's one episode (row 0), then its logs at row
-    j, as pe_mujoco.engines.mujoco.serial writes them: the state and every pair's errors;
+    j, as pe_mujoco.engines.mujoco.serial writes them: the state (each robot's freejoint
+    qpos into ``QPOS[r, :, j]``, its freejoint qvel and wheel speeds into ``QVEL[r, :, j]``,
+    robot r's columns of qpos and qvel at ``LCOL[r, :7]`` and ``LCOL[r, 7:]``) and every
+    pair's errors;
     unless diverged the commands and the evader's target; the set points into ``ctrl``
     (while it goes on) and the ctrl and saturation logs. A pending episode logs nothing
     beyond the state (the caller resolves it and calls again).
@@ -662,8 +665,11 @@ def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, ta
     P = _npairs(ip, 0)
     R = P + 1
     ERR = _fs_cols(P)[5]
-    QPOS[j, :] = Q[0]
-    QVEL[j, :] = V[0]
+    for r in range(LCOL.shape[0]):
+        for c in range(7):
+            QPOS[r, c, j] = Q[0, LCOL[r, c]]
+        for c in range(LCOL.shape[1] - 7):
+            QVEL[r, c, j] = V[0, LCOL[r, 7 + c]]
     for c in range(3 * P):
         POL[j, c] = fs[0, ERR + c]
     st = ist[0, ST]
@@ -729,8 +735,8 @@ def _call_model_data(typingctx, fn, m, d):
 @njit(cache=True, nogil=True)  # the GIL released, as mujoco.mj_step releases it
 def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, badw, bad, ids,
                fs, ist, fp, ip, fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL,
-               SAT, TGT, sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV,
-               mon_f, MTH, MACC, MSER, order, scr, hj):  # fmt: skip
+               SAT, TGT, LCOL, sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV,
+               MAV, mon_f, MTH, MACC, MSER, order, scr, hj):  # fmt: skip
     """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
     Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % window
     (:attr:`Packed.window`), then the hold's ``nsub`` physics steps, ``mj_step`` (address
@@ -756,8 +762,8 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, 
     while True:
         s = serial_step(k, k * dt_c, k % window, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip,
                         fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL, SAT, TGT,
-                        sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV, MAV,
-                        mon_f, MTH, MACC, MSER, order, scr, hj)  # fmt: skip
+                        LCOL, sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV,
+                        MAV, mon_f, MTH, MACC, MSER, order, scr, hj)  # fmt: skip
         if s != S_NONE:
             return s, k, j, hj
         if k > 0 and hcap > 0:  # the step reduced the monitor's record into column hj
