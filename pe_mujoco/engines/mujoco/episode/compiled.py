@@ -27,8 +27,9 @@ and the episode runs on the Python path.
 
 State lives in arrays, one row per episode (:class:`Packed`): the float state ``fs``, the int
 state ``ist``, the parameters ``fp`` / ``ip``, the latency ring, the opponent tables and the
-noise in windows of :data:`WINDOW` samples (copied from the plan's blocks of PLAN_BLOCK rows,
-so the numbers are the plan's), and the output ``out``. Units SI.
+noise in windows (:attr:`Packed.window`: :data:`WINDOW` samples in a batch, the whole run up to
+PLAN_BLOCK in the serial kernel; copied from the plan's blocks of PLAN_BLOCK rows, so the
+numbers are the plan's), and the output ``out``. Units SI.
 """
 
 from __future__ import annotations
