@@ -1,6 +1,7 @@
-"""The serial kernel of another revision against this checkout's, in one process, episode by
-episode: what a change to the per-episode Python or the compiled loop is worth, measured
-where whole bench runs cannot see it.
+"""Another revision's serial kernel against this checkout's, in one process, episode by episode.
+
+What a change to the per-episode Python or the compiled loop is worth, measured where whole
+bench runs cannot see it.
 
 Whole runs of ``bench_ceiling.py`` taken one after the other move by +-2 % on this VM
 (its speed changes within minutes), so a change worth 1 % of an episode is lost between
@@ -99,22 +100,16 @@ def _same(a, b) -> None:
 
 
 def run(argv: list[str] | None = None) -> dict[str, float]:
+    import bench_ceiling as bc
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rev", default="HEAD", help="the revision to compare (default HEAD)")
-    ap.add_argument("--rounds", type=int, default=6, help="rounds of all episodes (>= 1)")
-    ap.add_argument("--episodes", type=int, default=32)
-    ap.add_argument("--t-final", type=float, default=4.0, help="s, each episode at most")
-    ap.add_argument("--seed", type=int, default=0, help="of the random starts")
+    bc.add_episode_args(ap, rounds="--rounds", default=6)
     ap.add_argument("--smoke", action="store_true", help="HEAD, 4 episodes of 0.3 s, 1 round")
     args = ap.parse_args(argv)
     if args.smoke:
         args.rev, args.episodes, args.t_final, args.rounds = "HEAD", 4, 0.3, 1
-    for name, v, ok in (("--rounds", args.rounds, args.rounds >= 1),
-                        ("--episodes", args.episodes, args.episodes >= 1),
-                        ("--t-final", args.t_final, 0 < args.t_final <= 1000)):  # fmt: skip
-        if not ok:
-            ap.error(f"{name} {v}: allowed {'0 < s <= 1000' if name == '--t-final' else '>= 1'}")
-    import bench_ceiling as bc
+    bc.check_episode_args(ap, args, rounds="--rounds")
 
     from pe_mujoco.engines.mujoco.episode.lane import ENV
     from pe_mujoco.engines.mujoco.serial import Episode

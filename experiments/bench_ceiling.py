@@ -339,12 +339,30 @@ class _step:
             os.environ[ENV] = self.old
 
 
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_episode_args(
+    ap: argparse.ArgumentParser, rounds: str = "--repeats", default: int = 5
+) -> None:
+    """The episodes' options (--episodes, --t-final s, --seed) and the rounds' (``rounds``)
+    of this bench and of the scripts that run its episodes (ab_serial.py)."""
     ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--t-final", type=float, default=4.0, help="s, each episode at most")
-    ap.add_argument("--repeats", type=int, default=5, help="paired rounds")
+    ap.add_argument(rounds, type=int, default=default, help="paired rounds (>= 1)")
     ap.add_argument("--seed", type=int, default=0, help="of the random starts")
+
+
+def check_episode_args(ap: argparse.ArgumentParser, args, rounds: str = "--repeats") -> None:
+    """One message naming the option and its allowed range for a bad value."""
+    n = getattr(args, rounds.lstrip("-").replace("-", "_"))
+    for name, v, ok in (("--episodes", args.episodes, args.episodes >= 1),
+                        (rounds, n, n >= 1),
+                        ("--t-final", args.t_final, 0 < args.t_final <= 1000)):  # fmt: skip
+        if not ok:
+            ap.error(f"{name} {v}: allowed {'0 < s <= 1000' if name == '--t-final' else '>= 1'}")
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_episode_args(ap)
     ap.add_argument("--smoke", action="store_true", help="4 episodes of 0.3 s, 2 rounds")
     ap.add_argument("--account", action="store_true", help="where the time of one run goes")
     ap.add_argument(
@@ -355,11 +373,7 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     if args.smoke:
         args.episodes, args.t_final, args.repeats = 4, 0.3, 2
-    for name, v, ok in (("--episodes", args.episodes, args.episodes >= 1),
-                        ("--repeats", args.repeats, args.repeats >= 1),
-                        ("--t-final", args.t_final, 0 < args.t_final <= 1000)):  # fmt: skip
-        if not ok:
-            ap.error(f"{name} {v}: allowed {'0 < s <= 1000' if name == '--t-final' else '>= 1'}")
+    check_episode_args(ap, args)
     c = Ceiling(scenarios(args.episodes, args.t_final, args.seed))
     try:
         # the serial kernel against the bare loops, interleaved episode by episode (each

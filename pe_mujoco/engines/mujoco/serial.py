@@ -536,7 +536,8 @@ class _Unwrap:
         x = p if first else np.concatenate((self.last[..., None], p), axis=-1)
         dd = np.diff(x, axis=-1)
         keep = ~(np.abs(dd) < math.pi)  # the steps np.unwrap corrects (a NaN's too)
-        if first and not keep.any():
+        steps = bool(keep.any())
+        if first and not steps:
             # no step of pi or more (most runs' one block): np.unwrap's corrections are all
             # +0.0, so its result is p with p[1:] + 0.0 (which turns a -0.0 into +0.0)
             up = p.astype(float, copy=True)
@@ -548,7 +549,7 @@ class _Unwrap:
         # np.unwrap's correction, elementwise, computed on the corrected steps only (np.mod
         # is most of its cost); the others' is +0.0, as np.unwrap sets them
         ph = np.zeros(dd.shape)
-        if keep.any():
+        if steps:
             dk = dd[keep]
             dm = np.mod(dk + math.pi, 2 * math.pi) - math.pi
             np.copyto(dm, math.pi, where=(dm == -math.pi) & (dk > 0))
