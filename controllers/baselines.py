@@ -74,25 +74,15 @@ class HalfGlobalPursuit:
         return (v if v.ndim else float(v)), (w if w.ndim else float(w))
 
     def command_scalar(self, t, rho, delta, gamma, opponent_speed=None) -> tuple[float, float]:
-        """:meth:`command` for Python floats (the simulation hot loop), equal to it bit for bit:
-        the same numpy tan and cos (on a float they are the array loops :meth:`command` runs),
-        the same float arithmetic in the same order, min/max for where/minimum/clip. A
-        degenerate input (rho = 0, a non-finite value) takes :meth:`command` itself."""
+        """:meth:`command` for Python floats (the simulation hot loop):
+        :func:`half_global_scalar_core`, the math module's (libm's) cos and tan, which the
+        engines' compiled control step compiles too. It equals :meth:`command` to an ulp or
+        so, not to the bit: numpy's ``tan`` is SVML's on a CPU with AVX-512 (an ulp off libm
+        on ~0.5 % of inputs) and libm's on one without, so only libm's gives a MuJoCo run
+        the same numbers on every machine."""
         v_e = self.evader_speed if opponent_speed is None else opponent_speed
-        cg = float(np.cos(gamma))
-        gt = float(np.tan(gamma)) + self.c0 * delta
-        try:
-            if cg > 0.0:
-                v = min((1 + self.epsilon) * v_e / cg, self.v_max)
-                w = self.c * gt / (cg * cg) / rho
-            else:
-                v = self.v_max
-                w = self.c * gt / (cg * cg + 1e-12) / rho
-        except ZeroDivisionError:
-            return self.command(t, rho, delta, gamma, opponent_speed)
-        if not (math.isfinite(w) and math.isfinite(v)):
-            return self.command(t, rho, delta, gamma, opponent_speed)
-        return v, max(-self.omega_cap, min(self.omega_cap, w))
+        return half_global_scalar_core(rho, delta, gamma, v_e, self.epsilon, self.c0, self.c,
+                                       self.v_max, self.omega_cap)  # fmt: skip
 
     def reorientation_error(self, rho, delta, gamma):
         """tan(gamma) + c0 delta (-), NaN outside the domain."""
@@ -129,3 +119,29 @@ def pure_pursuit_scalar_core(gamma: float, speed: float, gain: float) -> tuple[f
     """:class:`PurePursuit` on a float gamma (rad): (speed m/s, gain * gamma rad/s). Plain
     floats (the engines' compiled control step compiles this very function)."""
     return speed, gain * gamma
+
+
+def half_global_scalar_core(
+    rho: float, delta: float, gamma: float, v_e: float, epsilon: float, c0: float, c: float,
+    v_max: float, omega_cap: float,
+) -> tuple[float, float]:  # fmt: skip
+    """:class:`HalfGlobalPursuit` on floats: (v_p m/s, omega_p rad/s) from rho (m), delta,
+    gamma (rad), the opponent's speed v_e (m/s) and the law's parameters (epsilon -, c0
+    1/rad, c m/s, v_max m/s, omega_cap rad/s). :meth:`HalfGlobalPursuit.command`'s
+    arithmetic in the same order, min/max for where/minimum/clip; rho = 0 gives what numpy
+    gives (c gamma_tilde sec^2 gamma / 0 = +-inf, clipped to +-omega_cap; 0 / 0 NaN) rather
+    than an exception. Plain floats and the math module only: the engines' compiled control
+    step compiles this very function (pe_mujoco.engines.mujoco.episode.compiled)."""
+    cg = math.cos(gamma)
+    gt = math.tan(gamma) + c0 * delta
+    if cg > 0.0:
+        v = min((1 + epsilon) * v_e / cg, v_max)
+        num = c * gt / (cg * cg)
+    else:  # outside the domain: v_max, and the steering formula run on (module docstring)
+        v = v_max
+        num = c * gt / (cg * cg + 1e-12)
+    if rho == 0.0:
+        if num == 0.0:
+            return v, math.nan
+        return v, (omega_cap if num > 0.0 else -omega_cap)
+    return v, max(-omega_cap, min(omega_cap, num / rho))

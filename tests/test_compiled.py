@@ -20,10 +20,9 @@ from pe_mujoco.engines.mujoco.serial import Episode
 from pe_mujoco.spec.registry import LAWS, OPPONENTS
 from pe_mujoco.spec.scenarios import get_scenario
 
-#: Laws with no compiled form (the Python path): half-global calls numpy's tan, which
-#: differs from libm's (numba's) by an ulp on ~0.5 % of inputs, and its cos(gamma) > 0
-#: branch turns an ulp into another run.
-PYTHON_PATH = {"half-global"}
+#: Registered laws with no compiled form (the Python path): none. (The half-global law had
+#: none while its scalar form called numpy's tan, an ulp off libm's on ~0.5 % of inputs.)
+PYTHON_PATH: set[str] = set()
 BASES = {"pursuit": "pursuit-case2", "evasion": "evasion-case1"}
 SHORT = {"t_final": 1.5, "capture_radius": 0.1}
 CASES = [
@@ -143,15 +142,38 @@ def test_teams_compile_to_the_bit(rule, role, monkeypatch):
     _assert_same_rows(ra, rb, (rule, role))
 
 
-def test_a_law_without_a_compiled_form_runs_on_the_python_path_with_one_note(capsys):
+class _OwnLaw:
+    """A user's own pursuit law, not a class the compiled step knows: the half-global law
+    through numpy's ``command`` (its form before it had a compiled one)."""
+
+    def __init__(self, law) -> None:
+        self.law = law
+
+    def command(self, *args, **kwargs):
+        return self.law.command(*args, **kwargs)
+
+    def command_scalar(self, t, rho, delta, gamma, opponent_speed=None):
+        v, w = self.law.command(t, rho, delta, gamma, opponent_speed)
+        return float(v), float(w)
+
+    def reorientation_error(self, rho, delta, gamma):
+        return self.law.reorientation_error(rho, delta, gamma)
+
+
+def test_a_law_without_a_compiled_form_runs_on_the_python_path_with_one_note(capsys, monkeypatch):
+    from pe_mujoco.spec.registry import LawKind
+
+    entry = LAWS["half-global"]
+    monkeypatch.setitem(LAWS, "half-global",
+                        LawKind(entry.roles, lambda s: _OwnLaw(entry.build(s))))  # fmt: skip
     sc = _scenario("pursuit", "half-global", "constant")
     plan = build_plan(sc)
-    assert "HalfGlobalPursuit" in compiled.compiled_form(plan)
+    assert "_OwnLaw" in compiled.compiled_form(plan)
     compiled._NOTED.clear()
     rows = run_batch([BatchEpisode(sc), BatchEpisode(sc, seed=1)])
     Episode(sc).run()
     err = capsys.readouterr().err
-    assert err.count("pe-mujoco: note: law HalfGlobalPursuit") == 1
+    assert err.count("pe-mujoco: note: law _OwnLaw") == 1
     assert rows[0]["status"] in ("captured", "time_limit")
 
 
@@ -178,6 +200,7 @@ def test_the_compiled_laws_are_the_controllers_own_functions():
         (compiled._pursuit, pursuit.pursuit_law_scalar_core),
         (compiled._evasion, evasion.evasion_law_scalar_core),
         (compiled._pure, baselines.pure_pursuit_scalar_core),
+        (compiled._half, baselines.half_global_scalar_core),
         (compiled._tanh_los, strategies.tanh_los_scalar_core),
         (compiled._rate_limit, wheels.rate_limit),
         (compiled._sat, wheels._saturate),

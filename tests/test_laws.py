@@ -317,10 +317,12 @@ def test_scalar_fast_paths_equal_array_laws():
             )
 
 
-def test_half_global_scalar_path_is_its_command_to_the_bit():
-    """HalfGlobalPursuit.command_scalar (the MuJoCo loops' form since the batch runs the
-    serial controller) returns command's floats exactly, inside and outside the domain, at
-    its edge cos(gamma) = 0 and with a measured opponent speed: adding it changed no run."""
+def test_half_global_scalar_path_is_libm_and_its_command_to_an_ulp():
+    """HalfGlobalPursuit.command_scalar (the MuJoCo loops' form, compiled by their control
+    step) is half_global_scalar_core on the math module's cos and tan: bit for bit the
+    formula on libm's functions, and numpy's ``command`` to an ulp (numpy's tan is SVML's
+    where the CPU has AVX-512), inside and outside the domain, at its edge cos(gamma) = 0,
+    with a measured opponent speed and at rho = 0 (numpy's inf, clipped to omega_cap)."""
     from controllers.baselines import HalfGlobalPursuit
 
     rng = np.random.default_rng(5)
@@ -329,10 +331,20 @@ def test_half_global_scalar_path_is_its_command_to_the_bit():
         g[:500] = np.pi / 2 + rng.normal(0.0, 1e-9, 500) * rng.integers(-3, 4, 500)
         for rho, d, gi, sp in zip(rng.uniform(1e-3, 30, 3000), rng.uniform(-9, 9, 3000), g,
                                   rng.uniform(0.5, 2.0, 3000), strict=True):  # fmt: skip
-            args = (0.0, float(rho), float(d), float(gi))
-            assert law.command_scalar(*args) == law.command(*args)
-            assert law.command_scalar(*args, float(sp)) == law.command(*args, float(sp))
-    with np.errstate(divide="ignore"):  # rho = 0: command's inf, clipped to omega_cap
-        assert HalfGlobalPursuit().command_scalar(0.0, 0.0, 0.1, 0.2) == (
-            HalfGlobalPursuit().command(0.0, 0.0, 0.1, 0.2)
-        )
+            rho, d, gi, sp = float(rho), float(d), float(gi), float(sp)
+            for v_e, speed in ((law.evader_speed, None), (sp, sp)):
+                got = law.command_scalar(0.0, rho, d, gi, speed)
+                cg, gt = math.cos(gi), math.tan(gi) + law.c0 * d
+                if cg > 0.0:
+                    v, w = min((1 + law.epsilon) * v_e / cg, law.v_max), law.c * gt / (cg * cg)
+                else:
+                    v, w = law.v_max, law.c * gt / (cg * cg + 1e-12)
+                assert got == (v, max(-law.omega_cap, min(law.omega_cap, w / rho)))
+                want = law.command(0.0, rho, d, gi, speed)
+                assert got == pytest.approx(want, rel=4e-15, abs=1e-300)
+    for args in ((0.0, 0.0, 0.1, 0.2), (0.0, 0.0, 0.1, -2.0), (0.0, 0.0, 0.0, 0.0)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            want = HalfGlobalPursuit().command(*args)
+        got = HalfGlobalPursuit().command_scalar(*args)
+        assert got[0] == want[0]
+        assert got[1] == want[1] or (math.isnan(got[1]) and math.isnan(want[1]))

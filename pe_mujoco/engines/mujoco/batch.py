@@ -26,10 +26,11 @@ physics step at a time, the same physics), as in the serial kernel.
   (:func:`pe_mujoco.engines.mujoco.episode.compiled.batch_step`: true sample, end checks, measured
   errors, laws, threat rule, wheel layers, latency ring, the set points into ``ctrl``), the same
   function the serial kernel calls with one episode, on the same IEEE doubles as the Python path
-  (tests/test_compiled.py). An episode whose law has no compiled form (half-global) runs the batch
-  on the Python path: each episode's :class:`pe_mujoco.engines.mujoco.episode.controller.Controller`
-  on Python floats, with one note on stderr; so does the Python lane (a short batch in a fresh
-  process, or ``PE_MUJOCO_COMPILED=0``, the tests' reference).
+  (tests/test_compiled.py). An episode whose law or opponent has no compiled form (a user's own
+  class; every registered one has one) runs the batch on the Python path: each episode's
+  :class:`pe_mujoco.engines.mujoco.episode.controller.Controller` on Python floats, with one
+  note on stderr; so does the Python lane (a short batch in a fresh process, or
+  ``PE_MUJOCO_COMPILED=0``, the tests' reference).
 
 Either way a batched episode's set points and states are bit-identical to ``pe-mujoco
 run``'s (tests/test_batch_mujoco.py), and a sweep row replays to the same status and numbers

@@ -21,9 +21,9 @@ The laws are controllers/' own scalar functions compiled here (``*_scalar_core``
 controllers.wheels.rate_limit and _saturate): one definition. What is written here again is
 checked against the Python path by tests/test_compiled.py: the polar tracking, CPython's
 hypot, the threat rules (numpy's argmin and pairwise sum), the wheel mapper's inverse
-kinematics. numpy's ``tan`` differs from libm's by an ulp on ~0.5 % of inputs, so the
-half-global law (which calls numpy's) has no compiled form: :func:`compiled_form` says why
-and the episode runs on the Python path.
+kinematics. Every registered law and opponent has a compiled form; a law or opponent that
+has none (a user's own class) runs its episode on the Python path, and
+:func:`compiled_form` says why, once per process.
 
 State lives in arrays, one row per episode (:class:`Packed`): the float state ``fs``, the int
 state ``ist``, the parameters ``fp`` / ``ip``, the latency ring, the opponent tables and the
@@ -43,7 +43,12 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from controllers.baselines import PurePursuit, pure_pursuit_scalar_core
+from controllers.baselines import (
+    HalfGlobalPursuit,
+    PurePursuit,
+    half_global_scalar_core,
+    pure_pursuit_scalar_core,
+)
 from controllers.evasion import EvasionLaw, evasion_law_scalar_core
 from controllers.pursuit import PursuitLaw, pursuit_law_scalar_core
 from controllers.strategies import TanhLOS, tanh_los_scalar_core
@@ -56,6 +61,7 @@ from pe_mujoco.engines.mujoco.wheel_layer import wheel_layer_config
 _pursuit = njit(cache=True)(pursuit_law_scalar_core)
 _evasion = njit(cache=True)(evasion_law_scalar_core)
 _pure = njit(cache=True)(pure_pursuit_scalar_core)
+_half = njit(cache=True)(half_global_scalar_core)
 _tanh_los = njit(cache=True)(tanh_los_scalar_core)
 _rate_limit = njit(cache=True)(rate_limit)
 _sat = njit(cache=True)(_saturate)
@@ -77,7 +83,7 @@ def serial_window(n_samples: int) -> int:
 
 
 # law codes (ip[LC + j]) and opponent codes (ip[OC + j])
-LAW_PURSUIT, LAW_EVASION, LAW_PURE = 0, 1, 2
+LAW_PURSUIT, LAW_EVASION, LAW_PURE, LAW_HALF = 0, 1, 2, 3
 OPP_TABLE, OPP_TANH = 0, 1
 # statuses (ist[:, ST])
 S_NONE, S_CAPTURED, S_BREACH, S_CONTACT, S_TIME, S_DIVERGED, S_PENDING = range(7)
@@ -182,6 +188,10 @@ def _law(code, fp, i, o, t, rho, delta, gamma, speed):
         v = fp[i, o + 5] if math.isnan(speed) else speed
         return _evasion(rho, delta, gamma - math.pi, v, fp[i, o], fp[i, o + 1], fp[i, o + 2],
                         fp[i, o + 3], fp[i, o + 4])  # fmt: skip
+    if code == LAW_HALF:
+        v = fp[i, o + 5] if math.isnan(speed) else speed
+        return _half(rho, delta, gamma, v, fp[i, o], fp[i, o + 1], fp[i, o + 2], fp[i, o + 3],
+                     fp[i, o + 4])  # fmt: skip
     return _pure(gamma, fp[i, o], fp[i, o + 1])
 
 
@@ -471,7 +481,7 @@ def compiled_form(plan) -> str | None:
     """None when the plan's every law and opponent has a compiled form, else one line
     saying which has none (the episode then runs on the Python path)."""
     for j, (a, o) in enumerate(zip(plan.agents, plan.opponents, strict=True)):
-        if not isinstance(a, PursuitLaw | EvasionLaw | PurePursuit):
+        if not isinstance(a, PursuitLaw | EvasionLaw | PurePursuit | HalfGlobalPursuit):
             return f"law {type(a).__name__} (pair {j}) has no compiled form"
         if not plan.open_loop_pairs[j] and not isinstance(o, TanhLOS):
             if plan.measured_opponent_speed and _time_only(plan, j):
@@ -555,6 +565,9 @@ class Packed:
                 g = a.gains
                 ip[IP0 + j] = LAW_EVASION
                 fp[o8 : o8 + 6] = (g.epsilon, g.c0, g.c, g.k, g.rho_min, a.pursuer_speed)
+            elif isinstance(a, HalfGlobalPursuit):
+                ip[IP0 + j] = LAW_HALF
+                fp[o8 : o8 + 6] = (a.epsilon, a.c0, a.c, a.v_max, a.omega_cap, a.evader_speed)
             else:
                 ip[IP0 + j] = LAW_PURE
                 fp[o8 : o8 + 2] = (a.speed, a.gain)

@@ -25,7 +25,8 @@ module's by an ulp, and the half-global law's branches turn an ulp into another 
 
 This is the Python path: by default both kernels run the compiled form of this step
 (pe_mujoco.engines.mujoco.episode.compiled, equal to it to the bit, tests/test_compiled.py);
-this one runs a scenario with no compiled form (the half-global law), the composer task,
+this one runs a scenario with no compiled form (a user's own law or opponent class: every
+registered one has one), the composer task,
 and every run under ``PE_MUJOCO_COMPILED=0``.
 """
 
