@@ -105,6 +105,35 @@ def test_logs_grown_or_spilled_mid_loop_are_the_per_sample_loops(spill, monkeypa
     _assert_same_run(a, b, spill)
 
 
+def test_a_team_runs_the_compiled_loop_between_its_pursuers_meetings(monkeypatch):
+    """Three pursuers, two of which converge behind the evader and touch: the compiled loop
+    runs while no two pursuers are near and hands each near sample to Python (S_NEAR),
+    whose hold reads the teammates' contacts every physics step; the same run, teammate
+    contacts included, as the per-sample loop's."""
+    from test_team_mujoco import MEET
+
+    from pe_mujoco.spec.scenarios import scenario_from_dict
+
+    meet3 = dict(MEET, pursuers=[*MEET["pursuers"], {"x": -3.0, "y": 0.0, "theta": 0.0}])
+    sc = scenario_from_dict({**meet3, "mujoco": {"pose_noise_m": 0.01}})
+    codes, f = [], compiled.serial_run
+
+    def g(*a):
+        out = f(*a)
+        codes.append((out[0], out[1] - a[7]))  # (code, samples run)
+        return out
+
+    monkeypatch.setattr(compiled, "serial_run", g)
+    a = Episode(sc, seed=4).run()
+    near = [n for c, n in codes if c == compiled.S_NEAR]
+    assert len(near) >= 3 and max(near) > 100, codes  # the loop ran 100 samples and more
+    _per_sample(monkeypatch)
+    b = Episode(sc, seed=4).run()
+    _assert_same_run(a, b, "team")
+    assert a.meta["teammate_contacts"] == b.meta["teammate_contacts"] != []
+    np.testing.assert_array_equal(a.extra["team_rho"], b.extra["team_rho"])
+
+
 def test_ctrl_c_between_calls_keeps_the_completed_samples(monkeypatch):
     """SIGINT mid-run (seen when a serial_run call returns: sent here just before the 4th
     call of 1,000 samples each, so the test does not race the clock): status interrupted,

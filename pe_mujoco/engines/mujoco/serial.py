@@ -141,12 +141,14 @@ class Episode:
         with status ``interrupted`` and the samples completed so far (else it propagates).
 
         With the compiled step and no Python to run per sample (no caller's hooks, no
-        per-physics-step hook, one pursuer) the loop itself is compiled
+        per-physics-step hook) the loop itself is compiled
         (:func:`pe_mujoco.engines.mujoco.episode.compiled.serial_run`: the step and MuJoCo's
         ``mj_step`` from numba, returning to Python at full logs, every PLAN_BLOCK samples
         (the opponent table's and noise's window: :func:`~pe_mujoco.engines.mujoco.episode.
         compiled.serial_window`) and every RUN_LIMIT samples, the monitor's series handed
-        over at each return); the same numbers as per sample."""
+        over at each return; a team's sample where two pursuers are near, or while a
+        teammate contact is open, is Python's: its hold reads their contacts every physics
+        step); the same numbers as per sample."""
         self.reset()
         plan, sp = self.plan, self.sp
         m, d = sp.model, sp.data
@@ -253,17 +255,20 @@ class Episode:
             H1 = d.history.reshape(1, 1, -1)  # (k = 1, one simulation, nhistory): a view
             gather = (*tyre_state, H1, np.ones((1, 1), np.bool_), *reduction)
             # the loop itself compiled (compiled.serial_run: mj_step called from numba)
-            # unless Python runs per sample: the caller's hooks, a per-physics-step hook,
-            # teammates (their contacts are read while near)
+            # unless Python runs per sample: the caller's hooks, a per-physics-step hook; a
+            # team's samples where two pursuers are near (their contacts are read every
+            # physics step) or a teammate contact is still open are Python's too
             fast = None
-            if not user_hooks and not phys_hooks and mates is None:
+            if not user_hooks and not phys_hooks:
                 fn, why = compiled.mj_step_address()
                 if fn is None:
                     compiled.serial_loop_note(why)
                 else:
                     fast = (fn, m._address, d._address, nsub, dt_c, compiled.RUN_LIMIT,
                             window)  # fmt: skip
-            srun, MORE = compiled.serial_run, compiled.S_MORE
+            near_r = 0.0 if mates is None or mates.range is None else float(mates.range)
+            padr = np.array(p_adr, dtype=np.int64)
+            srun, MORE, NEAR = compiled.serial_run, compiled.S_MORE, compiled.S_NEAR
 
         status = by = None
         full: DiskFull | None = None  # set when the streamed logs filled the disk
@@ -292,13 +297,23 @@ class Episode:
                     row = k % window
                     if row == 0:
                         pk.refill(k, [0])
-                    if fast is not None:  # samples k, k + 1, .. until Python is due
+                    if fast is not None and not (mates is not None and mates.open):
+                        # samples k, k + 1, .. until Python is due
                         s_, k, j, hj = srun(*fast, k, cap, hcap, *head, j, QPOS, QVEL, POL, CMD,
-                                            CTRL, SAT, TGT, LCOL, *gather, hj)  # fmt: skip
+                                            CTRL, SAT, TGT, LCOL, *gather, hj, near_r,
+                                            padr)  # fmt: skip
                         if s_ == MORE:  # samples before k done; the logs, window, monitor
                             if hj:  # the monitor's series so far, at every return
                                 monitor.reduced(hj)
                                 hj = 0
+                            continue
+                        if s_ == NEAR:  # sample k's step done, its record counted: the
+                            if hcap and hj == hcap:  # hold with the teammates' contacts read
+                                monitor.reduced(hj)
+                                hj = 0
+                            hold([(qpos[a], qpos[a + 1]) for a in p_adr])
+                            k += 1
+                            j += 1
                             continue
                         t, row = k * dt_c, k % window  # sample k's step returned s_
                     else:

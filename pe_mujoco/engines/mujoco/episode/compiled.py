@@ -723,6 +723,11 @@ def serial_step(k, t, row, Q, V, wnum, badw, bad, ids, fs, ist, fp, ip, fifo, ta
 S_MORE = -2
 #: :func:`serial_step`'s return when the law gave a non-finite command (check_commands raises).
 S_BADCMD = -1
+#: :func:`serial_run`'s return code when two pursuers are near at sample k (within the
+#: plan's ``teammate_range``, the test of TeammateContacts.near): sample k's control step is
+#: done (and its monitor record counted), its hold interval is not: the caller steps it one
+#: physics step at a time, reading the teammates' contacts.
+S_NEAR = -3
 #: Samples one :func:`serial_run` call runs at most (Ctrl-C waits for the call's end; the
 #: window boundary, every WINDOW samples, comes first while WINDOW is smaller).
 RUN_LIMIT = 1000
@@ -750,7 +755,7 @@ def _call_model_data(typingctx, fn, m, d):
 def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, badw, bad, ids,
                fs, ist, fp, ip, fifo, tab, noise, out, ws, ctrl, j, QPOS, QVEL, POL, CMD, CTRL,
                SAT, TGT, LCOL, sd, tyf, tyi, pair_rows, tc0, slips, H1, M1, MT, MWL, MCL, MLV,
-               MAV, mon_f, MTH, MACC, MSER, order, scr, hj):  # fmt: skip
+               MAV, mon_f, MTH, MACC, MSER, order, scr, hj, near_r, padr):  # fmt: skip
     """The serial kernel's loop from control sample k (log row j, monitor row hj) with no
     Python per sample: :func:`serial_step` at t = k dt_c (s) and window row k % window
     (:attr:`Packed.window`), then the hold's ``nsub`` physics steps, ``mj_step`` (address
@@ -766,7 +771,9 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, 
     the opponent tables and noise (refill), or ``limit`` samples ran (Ctrl-C is seen
     between calls). Else code is serial_step's return of sample k (S_NONE excluded), which
     the caller handles as the per-sample loop does, nothing of sample k after the step
-    done. ``hcap`` 0: no monitor records.
+    done. ``hcap`` 0: no monitor records. Code :data:`S_NEAR`: two of the pursuers at qpos
+    addresses ``padr`` are within ``near_r`` (m) at sample k (``near_r`` <= 0: never; a
+    pair or a pass-through team); sample k's step is done, its hold is the caller's.
 
     One difference from ``mujoco.mj_step``: a MuJoCo *error* (mju_error, not a warning;
     none is raised by stepping a valid model whose arena fits) is not turned into
@@ -782,6 +789,8 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, 
             return s, k, j, hj
         if k > 0 and hcap > 0:  # the step reduced the monitor's record into column hj
             hj += 1
+        if near_r > 0.0 and _near(Q, padr, near_r):
+            return S_NEAR, k, j, hj
         for _ in range(nsub):
             _call_model_data(fn, ma, da)
         k += 1
@@ -789,6 +798,19 @@ def serial_run(fn, ma, da, nsub, dt_c, limit, window, k, cap, hcap, Q, V, wnum, 
         n += 1
         if j == cap or (hcap > 0 and hj == hcap) or k % window == 0 or n >= limit:
             return S_MORE, k, j, hj
+
+
+@njit(cache=True)
+def _near(Q, padr, r):
+    """TeammateContacts.near's test on qpos row Q[0]: any two pursuers (free-joint qpos
+    addresses ``padr``) with centres closer than r (m) in the plane, by CPython's hypot."""
+    n = len(padr)
+    for b in range(1, n):
+        xb, yb = Q[0, padr[b]], Q[0, padr[b] + 1]
+        for a in range(b):
+            if _hypot(xb - Q[0, padr[a]], yb - Q[0, padr[a] + 1]) < r:
+                return True
+    return False
 
 
 _MJ_STEP: list = []  # (address of MuJoCo's mj_step, or None, and why not)
