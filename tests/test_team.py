@@ -184,6 +184,51 @@ def test_evasion_against_several_pursuers_is_no_theorem():
     assert all(0 <= j < 3 for _, j in tr.meta["target_switches"])
 
 
+@pytest.mark.parametrize("role", ["pursuit", "evasion"])
+def test_one_call_for_the_whole_team_is_a_call_per_pursuer_to_the_bit(role):
+    """The kinematic team loop calls the pursuers' shared law (or strategy), and the
+    evader's against every pair (rule weighted), once on all pairs' errors: the same doubles
+    as a call per pair (numpy's loops are elementwise), for every registered law and
+    opponent, at one state and at a batch of sample states (the series' evaluation)."""
+    from pe_mujoco.engines import kinematic
+    from pe_mujoco.spec.registry import LAWS, OPPONENTS
+
+    base = "pursuit-case2" if role == "pursuit" else "evasion-case1"
+    rng = np.random.default_rng(7)
+    for law in (k for k, e in LAWS.items() if role in e.roles):
+        for opp in OPPONENTS:
+            for rule in ("nearest", "weighted"):
+                sc = get_scenario(base, {"team.n": 3, "team.evader_rule": rule,
+                                         "law.kind": law, "opponent.kind": opp,
+                                         **OPPONENTS[opp].example})  # fmt: skip
+                y0, od, og = kinematic._team_initial_state(sc)
+                f = kinematic._TeamLoop(sc, od, og)
+                assert f.shared is not None, (law, opp)  # one law for the whole team
+                Y = y0 + rng.normal(0.0, 2.0, (64, len(y0)))
+                t = rng.uniform(0.0, 10.0, 64)
+                shared = [f.commands(1.7, Y[0]), f.commands(t, Y, target=np.arange(64) % 3)]
+                f.shared, loop = None, _PerPair(f.evader)
+                f.evader = loop if rule == "weighted" else f.evader
+                each = [f.commands(1.7, Y[0]), f.commands(t, Y, target=np.arange(64) % 3)]
+                for a, b in zip(shared, each, strict=True):
+                    for x, y in zip((*a[0], *a[1]), (*b[0], *b[1]), strict=True):
+                        assert np.array_equal(np.broadcast_to(x, np.shape(y)), y), (law, opp)
+
+
+class _PerPair:
+    """The evader's strategy called pair by pair (the weighted rule's former form)."""
+
+    def __init__(self, evader) -> None:
+        self.evader = evader
+
+    def command(self, t, rho, delta, gamma):
+        t = np.asarray(t)
+        cols = [self.evader.command(t[..., 0] if t.ndim else t, rho[..., i], delta[..., i],
+                                    gamma[..., i]) for i in range(rho.shape[-1])]  # fmt: skip
+        return tuple(np.stack([np.broadcast_to(c[k], rho.shape[:-1]) for c in cols], -1)
+                     for k in (0, 1))  # fmt: skip
+
+
 @pytest.mark.slow
 def test_random_teams_keep_every_pair_and_the_team_guarantee():
     """120 seeded random cases, N = 2..4, evaders within the theorem's assumptions (|omega_e|

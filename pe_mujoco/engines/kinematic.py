@@ -208,6 +208,12 @@ class _TeamLoop:
         self.lam = np.array([6] + [10 + 4 * (i - 1) for i in range(1, self.n)])
         self.target = 0
         self.limit = _wheel_limit(scenario)
+        #: the pursuers' one law (or strategy) when they all have the same one (frozen
+        #: dataclasses, equal by value): one call on every pair's errors, (..., N), not N
+        #: calls. numpy's loops are elementwise, so each pair's command is the same double
+        #: as from a call on its own errors (tests/test_team.py checks this on every law and
+        #: opponent); None: a call per pursuer.
+        self.shared = self.pursuers[0] if _all_equal(self.pursuers) else None
 
     executed = _ClosedLoop.executed
 
@@ -227,19 +233,21 @@ class _TeamLoop:
         """(v_p, w_p) each (..., N) and (v_e, w_e) (...,) at state(s) y; ``target``: the
         evader's target (an index, or an index array over samples) under the nearest rule."""
         rho, delta, gamma = self.errors(y)
-        vp, wp = [], []
-        for i, law in enumerate(self.pursuers):
-            v, w = law.command(t, rho[..., i], delta[..., i], gamma[..., i])
-            vp.append(np.broadcast_to(v, np.shape(rho[..., i])))
-            wp.append(np.broadcast_to(w, np.shape(rho[..., i])))
-        vp, wp = np.stack(vp, axis=-1), np.stack(wp, axis=-1)
-        if self.rule == "weighted":
-            ev, ew = [], []
-            for i in range(self.n):
-                v, w = self.evader.command(t, rho[..., i], delta[..., i], gamma[..., i])
-                ev.append(np.broadcast_to(v, np.shape(rho[..., i])))
-                ew.append(np.broadcast_to(w, np.shape(rho[..., i])))
-            ve, we = weighted_command(np.stack(ev, -1), np.stack(ew, -1), rho)
+        tn = t if np.ndim(t) == 0 else np.asarray(t)[..., None]  # samples' times over pairs
+        if self.shared is not None:
+            v, w = self.shared.command(tn, rho, delta, gamma)
+            vp, wp = (np.array(np.broadcast_to(x, rho.shape), dtype=float) for x in (v, w))
+        else:
+            vp, wp = [], []
+            for i, law in enumerate(self.pursuers):
+                v, w = law.command(t, rho[..., i], delta[..., i], gamma[..., i])
+                vp.append(np.broadcast_to(v, np.shape(rho[..., i])))
+                wp.append(np.broadcast_to(w, np.shape(rho[..., i])))
+            vp, wp = np.stack(vp, axis=-1), np.stack(wp, axis=-1)
+        if self.rule == "weighted":  # the evader's command against every pair: one call
+            ev, ew = self.evader.command(tn, rho, delta, gamma)
+            ve, we = weighted_command(np.broadcast_to(ev, rho.shape),
+                                      np.broadcast_to(ew, rho.shape), rho)  # fmt: skip
         else:
             j = self.target if target is None else target
             if np.ndim(j) == 0:
@@ -279,6 +287,14 @@ class _TeamLoop:
         out[self.pose], out[self.pose + 1], out[self.pose + 2] = dxp, dyp, wp
         out[self.lam] = (dx * (dyp - dye) - dy * (dxp - dxe)) / (dx * dx + dy * dy)
         return out
+
+
+def _all_equal(objs) -> bool:
+    """Whether every object of the list equals the first (by value)."""
+    try:
+        return all(o == objs[0] for o in objs[1:])
+    except Exception:  # an object whose == is not a bool (arrays inside): not shared
+        return False
 
 
 def _team_initial_state(scenario: Scenario):
