@@ -105,6 +105,22 @@ def test_logs_grown_or_spilled_mid_loop_are_the_per_sample_loops(spill, monkeypa
     _assert_same_run(a, b, spill)
 
 
+def test_a_run_near_the_end_of_mujocos_arena_leaves_the_compiled_loop(monkeypatch, capsys):
+    """Past ARENA_SHARE of MuJoCo's arena the run goes on in the per-sample loop, where the
+    bindings turn a MuJoCo error into mujoco.FatalError (inside the compiled loop it would
+    end the process): one note, the same run."""
+    sc = CASES["pursuit"]
+    a = Episode(sc, seed=1).run()
+    calls = _counted(monkeypatch)
+    monkeypatch.setattr(serial, "ARENA_SHARE", 0.0)
+    compiled._NOTED.clear()
+    b = Episode(sc, seed=1).run()
+    Episode(sc, seed=1).run()
+    assert calls == []
+    assert capsys.readouterr().err.count("of MuJoCo's arena") == 1
+    _assert_same_run(a, b, "arena")
+
+
 def test_a_team_runs_the_compiled_loop_between_its_pursuers_meetings(monkeypatch):
     """Three pursuers, two of which converge behind the evader and touch: the compiled loop
     runs while no two pursuers are near and hands each near sample to Python (S_NEAR),

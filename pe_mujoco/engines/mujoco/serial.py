@@ -267,6 +267,7 @@ class Episode:
                     fast = (fn, m._address, d._address, nsub, dt_c, compiled.RUN_LIMIT,
                             window)  # fmt: skip
             near_r = 0.0 if mates is None or mates.range is None else float(mates.range)
+            arena_cap = ARENA_SHARE * m.narena
             padr = np.array(p_adr, dtype=np.int64)
             srun, MORE, NEAR = compiled.serial_run, compiled.S_MORE, compiled.S_NEAR
 
@@ -297,6 +298,12 @@ class Episode:
                     row = k % window
                     if row == 0:
                         pk.refill(k, [0])
+                    if fast is not None and d.maxuse_arena + d.maxuse_stack > arena_cap:
+                        compiled.serial_loop_note(
+                            f"a run used more than {ARENA_SHARE:.0%} of "
+                            "MuJoCo's arena (<size memory=...> sets it)"
+                        )
+                        fast = None  # the rest of the run: a MuJoCo error is an exception
                     if fast is not None and not (mates is not None and mates.open):
                         # samples k, k + 1, .. until Python is due
                         s_, k, j, hj = srun(*fast, k, cap, hcap, *head, j, QPOS, QVEL, POL, CMD,
@@ -494,6 +501,12 @@ LOG_CHUNK = 6400
 #: Runs of more control samples than this (1000 s at 100 Hz) stream their logs to
 #: ``log_dir`` when one is given (pe-mujoco run gives the run's folder).
 SPILL_SAMPLES = 100_000
+#: The share of MuJoCo's arena (``narena`` bytes: contacts, constraints and the stack) a run
+#: may have used, at its high-water mark, for its next samples to take the compiled loop.
+#: A MuJoCo error (an arena or stack overflow) inside the compiled loop ends the process,
+#: where the bindings' ``mj_step`` raises ``mujoco.FatalError``; the paper's and the team
+#: scenes use at most 0.5 % of their arena, a heavier model of a user's may not.
+ARENA_SHARE = 0.5
 #: Key prefix of the Trajectory.extra series in the kernel's series dicts (as in the .npz).
 _EXTRA = "extra__"
 
