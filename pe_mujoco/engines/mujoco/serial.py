@@ -225,11 +225,12 @@ class Episode:
         hooks = self.hooks
         phys_hooks = [h for h in hooks if h.per_physics_step]
 
-        def hold(positions) -> None:
+        def hold() -> None:
             # one hold interval (nsub physics steps) of both control paths: step by step
             # while a per-physics-step hook listens or two pursuers are near (their
-            # contacts are read every step), else in one call
-            near = mates is not None and mates.near(positions)
+            # contacts are read every step; the pursuers' positions at the sample), else in
+            # one call
+            near = mates is not None and mates.near([(qpos[a], qpos[a + 1]) for a in p_adr])
             if phys_hooks or near:
                 for _ in range(nsub):
                     step(m, d)
@@ -318,7 +319,7 @@ class Episode:
                             if hcap and hj == hcap:  # hold with the teammates' contacts read
                                 monitor.reduced(hj)
                                 hj = 0
-                            hold([(qpos[a], qpos[a + 1]) for a in p_adr])
+                            hold()
                             k += 1
                             j += 1
                             continue
@@ -352,7 +353,7 @@ class Episode:
                     if user_hooks:
                         for h in user_hooks:
                             h.control_step(k, sp)
-                    hold([(qpos[a], qpos[a + 1]) for a in p_adr] if mates is not None else ())
+                    hold()
                     k += 1
                     j += 1
                     continue
@@ -384,7 +385,7 @@ class Episode:
                 if hooks:
                     for h in hooks:
                         h.control_step(k, sp)
-                hold([(q[a], q[a + 1]) for a in p_adr] if mates is not None else ())
+                hold()
                 rhos_prev = rhos
                 k += 1
                 j += 1
